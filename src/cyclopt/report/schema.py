@@ -81,7 +81,8 @@ UNITS: dict[str, str] = {
 
 #: The three ESD cases of the seed's Tables I and II, in their order.
 CASE_NAMES = ("single curvature, 70 mm", "double curvature, 70 mm", "double curvature, 60 mm")
-CaseName = Literal["single curvature, 70 mm", "double curvature, 70 mm", "double curvature, 60 mm"]
+#: A case's name is free (``[[cases]] name``); the seed's three are :data:`CASE_NAMES`.
+CaseName = Annotated[str, Field(min_length=1)]
 Instrument = Literal["left", "right"]
 
 #: The seed's §II-C baseline: dexterous workspace volumes, cm³.
@@ -127,6 +128,9 @@ class Meta(_Model):
     synthetic: bool = Field(description="true when the task-space is synthetic (generated, not recorded)")
     command: str | None = Field(None, description="the command line that produced the results")
     title: str | None = Field(None, description="a title for the report")
+    task_label: str | None = Field(None, description="what the task-space is: 'synthetic ESD recording (seed 0)', "
+                                                     "a file name, ...")
+    task_files: list[str] = Field(default_factory=list, description="the files the task-space was read from")
     notes: list[str] = Field(default_factory=list, description="free-text remarks shown in the report")
 
     @field_validator("date")

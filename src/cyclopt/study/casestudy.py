@@ -26,7 +26,6 @@ unreduced task-space.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import math
 import re
@@ -41,6 +40,19 @@ import numpy as np
 from ..data.taskspace import TaskSpace, Track
 from ..design import Design, save_design
 from ..statics import PointLoad
+from .build import (
+    build_problem,
+    design_space,
+    fit_standard_for,
+    load_label,
+    load_recording,
+    objective_options,
+    optimise,
+    reduce_for_optimisation,
+    seed_for,
+    track_of,
+    vector_of,
+)
 from .config import CaseConfig, InstrumentConfig, StudyConfig, dump_config
 from .outdir import RESULTS_NAME, atomic_write_json, prepare_out_dir
 
@@ -57,107 +69,6 @@ class StudyInterrupted(RuntimeError):
 
 def case_slug(instrument: str, case: str) -> str:
     return f"{instrument}-" + re.sub(r"[^a-z0-9]+", "-", case.lower()).strip("-")
-
-
-def _seed_for(base: int, label: str) -> int:
-    """A stable per-task seed from the study seed and a label (independent of order)."""
-    digest = hashlib.sha256(f"{base}/{label}".encode()).digest()
-    return int.from_bytes(digest[:4], "little")
-
-
-# ----------------------------------------------------------------- task-space
-def load_task(cfg: StudyConfig, out: Path, echo) -> TaskSpace:
-    from ..data.synth import default_taskspace
-
-    if cfg.task.source == "file":
-        from ..data.taskspace import load_taskspace
-
-        echo(f"task-space: {cfg.task.path}")
-        return load_taskspace(cfg.task.path)
-    preset = "esd" if cfg.task.source == "synthetic-esd" else "mockup"
-    echo(f"task-space: synthetic {preset} recording (seed {cfg.task.seed}) → Motive + ATI files → ingest")
-    return default_taskspace(cfg.task.seed, preset=preset, duration=cfg.task.duration_s, out_dir=out / "recording")
-
-
-def reduce_for_optimisation(ts: TaskSpace, max_samples: int) -> TaskSpace:
-    """Reduce with pose-space voxels, coarsening the voxel until every track fits ``max_samples``."""
-    from ..data import reduce_taskspace
-
-    voxel = 0.002
-    for _ in range(30):
-        red = reduce_taskspace(ts, voxel=voxel, angle_bin=math.radians(10.0) * voxel / 0.002)
-        if all(len(t) <= max_samples for t in red.tracks.values()):
-            return red
-        voxel *= 1.25
-    return red
-
-
-# ------------------------------------------------------------------ problem
-def _weights(icfg: InstrumentConfig) -> tuple[PointLoad, ...]:
-    if icfg.weight_N <= 0:
-        return ()
-    return (PointLoad(force=(0.0, 0.0, -icfg.weight_N), at=icfg.weight_at_mm / 1000.0),)
-
-
-def _load_label(icfg: InstrumentConfig) -> str:
-    parts = ["measured tip loads" if icfg.loads == "measured" else "no tip load"]
-    if icfg.weight_N > 0:
-        parts.append(f"{icfg.weight_N:g} N weight on the overtube at {icfg.weight_at_mm:g} mm")
-    return " + ".join(parts)
-
-
-def _objective_options(cfg: StudyConfig, icfg: InstrumentConfig, *, measure: str = "area", threads: int | None = 1):
-    from ..problem import ObjectiveOptions
-
-    ws = cfg.workspace
-    return ObjectiveOptions(
-        coverage_load="measured" if icfg.loads == "measured" else ("weight" if icfg.weight_N > 0 else "zero"),
-        weights=_weights(icfg),
-        workspace_load="weight" if icfg.weight_N > 0 else "zero",
-        measure=measure,
-        grid_step=ws.step_mm / 1000.0,
-        dexterous_yaw=math.radians(ws.yaw_deg),
-        dexterous_pitch=math.radians(ws.pitch_deg),
-        orientation_step=math.radians(ws.orientation_step_deg),
-        position_weight=ws.position_weight,
-        # A tool origin outside the scaffold makes that sample uncovered, for the
-        # standard and the optimised design alike, instead of disqualifying the design.
-        origin="coverage",
-        method="numba",
-        threads=threads,
-    )
-
-
-def _space(cfg: StudyConfig, curvature: str, bowel_diameter: float, **extra):
-    from ..problem import DesignSpace
-
-    d = cfg.design
-    return DesignSpace(
-        n_tendons=d.n_tendons,
-        curvature=curvature,
-        bowel_diameter=bowel_diameter,
-        scaffold_length=d.scaffold_length_mm / 1000.0,
-        tool_length=(d.tool_length_min_mm / 1000.0, d.tool_length_max_mm / 1000.0),
-        tension=(cfg.tension_min_N, cfg.tension_max_N),
-        **extra,
-    )
-
-
-def _as_space_design(design: Design, space) -> Design:
-    """The standard design in the space's tool model (a straight tool is a curved
-    one with zero bend placed just past the last attachment)."""
-    if space.curvature == "straight" or design.tool.curved:
-        return design
-    bend_at = min(float(design.attach.max()) + 1e-3, design.tool.length - max(space.min_distal_length, 1e-3))
-    return design.replace(tool={"length": design.tool.length, "bend_at": bend_at, "bend_y": 0.0, "bend_z": 0.0})
-
-
-def _vector_of(design: Design, space) -> np.ndarray | None:
-    try:
-        x = np.asarray(space.from_design(_as_space_design(design, space)), dtype=float)
-    except (ValueError, KeyError):
-        return None
-    return np.clip(x, space.lower, space.upper)
 
 
 # ---------------------------------------------------------------- evaluation
@@ -258,23 +169,6 @@ def _history(rounds, method: str = "hybrid") -> dict[str, Any]:
 
 
 # -------------------------------------------------------------- optimisation
-def _optimise(problem, initial, *, cfg: StudyConfig, max_evals: int, seed: int, checkpoint: Path, resume: bool,
-              executor, label: str, echo):
-    from ..optim import minimize, minimize_cma
-
-    o = cfg.optimiser
-    echo(f"  optimising {label} ({o.method}): {problem.dim} parameters, {len(problem.track)} task samples, "
-         f"{max_evals} evaluations, seed {seed}")
-    run = minimize if o.method == "hybrid" else minimize_cma
-    return run(
-        problem, problem.bounds, rng=seed, max_evals=max_evals, periodic=problem.periodic,
-        executor=executor, checkpoint=checkpoint, checkpoint_every=o.checkpoint_every, resume=resume,
-        problem_id=f"{cfg.name}/{label}/{o.method}", progress=None, progress_desc=label,
-        initial=initial, swarm_size=o.swarm_size, pattern_search=o.pattern_search, annealing=o.annealing,
-        pfo=o.pfo,
-    )
-
-
 #: Share of the budget of the first round; the rest goes to the verification round, if needed.
 FIRST_ROUND = 0.75
 #: Most full-task samples added to the optimisation set in the verification round.
@@ -305,7 +199,7 @@ def optimise_verified(reduced, full, x_std, *, cfg: StudyConfig, max_evals: int,
     for k in range(cfg.optimiser.starts):
         # Each start has its own seed and checkpoint; start 0 keeps the plain names.
         tag = "" if k == 0 else f".s{k}"
-        res = _optimise(reduced, init, cfg=cfg, max_evals=n1, seed=seed + 1000 * k,
+        res = optimise(reduced, init, cfg=cfg, max_evals=n1, seed=seed + 1000 * k,
                         checkpoint=ckpt.with_name(ckpt.stem + tag + ckpt.suffix), resume=resume,
                         executor=executor, label=label + ("" if k == 0 else f" (start {k + 1})"), echo=echo)
         rounds.append(("" if k == 0 else f"start {k + 1}", res))
@@ -327,7 +221,7 @@ def optimise_verified(reduced, full, x_std, *, cfg: StudyConfig, max_evals: int,
             echo(f"  {label}: the best design misses {missed.size} full-task samples the reduction dropped; "
                  f"round 2 adds {pick.size} of them")
             start = np.vstack([res1.x] + ([] if x_std is None else [x_std]))
-            res2 = _optimise(second, start, cfg=cfg, max_evals=max_evals - n1, seed=seed + 1,
+            res2 = optimise(second, start, cfg=cfg, max_evals=max_evals - n1, seed=seed + 1,
                              checkpoint=ckpt.with_name(ckpt.stem + ".r2" + ckpt.suffix), resume=resume,
                              executor=executor, label=label + " (round 2)", echo=echo)
             rounds.append(("round 2", res2))
@@ -376,21 +270,6 @@ def _merge_tracks(a: Track, b: Track) -> Track:
                  cat(a.forces, b.forces), cat(a.torques, b.torques))
 
 
-def _standard_fit(cfg: StudyConfig, track: Track, icfg: InstrumentConfig, radius: float, *, measure: str,
-                  tool_length: float = 0.10):
-    from ..workspace.standard import fit_standard
-
-    ws = cfg.workspace
-    return fit_standard(
-        track, scaffold_radius=radius, scaffold_length=cfg.design.scaffold_length_mm / 1000.0,
-        tool_length=tool_length, t_min=cfg.tension_min_N, t_max=cfg.tension_max_N,
-        l_att=[v / 1000.0 for v in cfg.standard.l_att_mm], l_entry=[v / 1000.0 for v in cfg.standard.l_entry_mm],
-        weights=list(_weights(icfg)) or None, loads=icfg.loads,
-        dexterous_range=math.radians(ws.yaw_deg), orientation_step=math.radians(ws.orientation_step_deg),
-        workspace_step=ws.step_mm / 1000.0, measure=measure,
-    )
-
-
 def _grid_entry(fit) -> dict[str, Any]:
     t = fit.table
     l_att = sorted(set(t["l_att"]))
@@ -420,22 +299,21 @@ def run_case(cfg: StudyConfig, ts_full: TaskSpace, ts_red: TaskSpace, instrument
     icfg = cfg.instruments[instrument]
     radius = case.scaffold_radius_si
     echo(f"{label}: fitting the standard configuration ({len(cfg.standard.l_att_mm)}×{len(cfg.standard.l_entry_mm)} grid)")
-    fit = _standard_fit(cfg, ts_full[instrument], icfg, radius, measure="area")
-    space = _space(cfg, case.curvature, case.bowel_diameter_mm / 1000.0)
-    options = _objective_options(cfg, icfg)
-    problem = DesignProblem(space, ts_red[instrument], options)
-    full_obj = DesignProblem(space, ts_full[instrument], options)
+    track = track_of(ts_full, instrument)
+    fit = fit_standard_for(cfg, track, icfg, radius, measure="area")
+    space = design_space(cfg, case)
+    problem = build_problem(cfg, instrument, case, track_of(ts_red, instrument), space=space)
+    full_obj = build_problem(cfg, instrument, case, track, space=space)
     # Scored on the full task-space with the pure dexterous measure (no position weighting).
-    full = DesignProblem(space, ts_full[instrument], options.model_copy(update={"position_weight": 0.0}))
-    x_std = _vector_of(fit.design, space) if fit.design is not None else None
-    seed = _seed_for(cfg.optimiser.seed, label)
+    full = build_problem(cfg, instrument, case, track, space=space, position_weight=0.0)
+    x_std = vector_of(fit.design, space) if fit.design is not None else None
+    seed = seed_for(cfg.optimiser.seed, label)
     x_best, rounds, info = optimise_verified(
         problem, full_obj, x_std, cfg=cfg, max_evals=cfg.optimiser.max_evals, seed=seed,
         ckpt=out / "checkpoints" / f"{slug}.ckpt", resume=resume, executor=executor, label=label, echo=echo)
     d_opt = space.to_design(x_best)
     s_std = _score(full, fit.design)
     s_opt = _score(full, d_opt)
-    track = ts_full[instrument]
     idx = _subsample_index(len(track))
     step = cfg.workspace.step_mm / 1000.0
     task = {
@@ -444,7 +322,7 @@ def run_case(cfg: StudyConfig, ts_full: TaskSpace, ts_red: TaskSpace, instrument
         "forces_n": track.forces[idx].tolist(),
         "times_s": track.times[idx].tolist(),
         "n_samples_total": len(track),
-        "load": _load_label(icfg),
+        "load": load_label(icfg),
     }
     seedvals = SEED_TABLES.get((instrument, case.name), {})
 
@@ -501,15 +379,15 @@ def run_baseline(cfg: StudyConfig, *, out: Path, resume: bool, executor, echo) -
     red = reduce_for_optimisation(mock, cfg.task.max_samples)
     radius = 0.035
     tool_length = 0.10
-    fit = _standard_fit(cfg, track, icfg, radius, measure="volume", tool_length=tool_length)
+    fit = fit_standard_for(cfg, track, icfg, radius, measure="volume", tool_length=tool_length)
     # Same size limits: same scaffold, the standard's tool length, straight tool.
-    space = _space(cfg, "straight", 2 * radius, fixed={"L_tool": tool_length})
+    space = design_space(cfg, curvature="straight", bowel_diameter=2 * radius, fixed={"L_tool": tool_length})
     # The seed's measure: dexterous volume only (no position weighting).
-    options = _objective_options(cfg, icfg, measure="volume").model_copy(update={"position_weight": 0.0})
+    options = objective_options(cfg, icfg, measure="volume").model_copy(update={"position_weight": 0.0})
     problem = DesignProblem(space, red["left"], options)
     full = DesignProblem(space, track, options)
-    x_std = _vector_of(fit.design, space)
-    seed = _seed_for(cfg.optimiser.seed, "baseline")
+    x_std = vector_of(fit.design, space)
+    seed = seed_for(cfg.optimiser.seed, "baseline")
     x_best, _, _ = optimise_verified(
         problem, full, x_std, cfg=cfg, max_evals=cfg.baseline_max_evals or cfg.optimiser.max_evals, seed=seed,
         ckpt=out / "checkpoints" / "baseline.ckpt", resume=resume, executor=executor, label="baseline", echo=echo)
@@ -535,6 +413,12 @@ def run_baseline(cfg: StudyConfig, *, out: Path, resume: bool, executor, echo) -
 
 
 # --------------------------------------------------------------------- tables
+def study_title(cfg: StudyConfig) -> str:
+    """The report's title: what was studied, on which data (never a fixed "synthetic ESD")."""
+    what = "ESD case study" if cfg.name.startswith("esd") else f"case study “{cfg.name}”"
+    return f"CYCLOPS {what} on the {cfg.task.label}" if cfg.task.synthetic else f"CYCLOPS {what} on {cfg.task.label}"
+
+
 def format_tables(results) -> str:
     """The seed's Tables I and II (and the baseline) as terminal text."""
     lines = []
@@ -552,11 +436,13 @@ def format_tables(results) -> str:
     def cell(v, fmt):
         return "—" if v is None else format(v, fmt)
 
+    task = results.meta.task_label or ("synthetic" if results.meta.synthetic else "recorded")
+
     for title, key, seed_key, fmt in (
         ("Table I: task-space reached, %", "task_coverage_pct", "seed_coverage_pct", ".1f"),
         ("Table II: workspace cross-section area, cm²", "area_cm2", "seed_area_cm2", ".2f"),
     ):
-        lines.append(f"{title}   [task-space: synthetic ESD recording]")
+        lines.append(f"{title}   [task-space: {task}]")
         lines.append(f"  {'instrument':10} {'case':26}{'standard':>10}{'optimised':>11}{'seed std':>10}{'seed opt':>10}")
         for c in results.cases:
             lines.append(
@@ -612,7 +498,7 @@ def run_study(cfg: StudyConfig, out: str | Path = "out", *, resume: bool = False
     executor = _make_executor(cfg, executor_spec)
     try:
         t = time.perf_counter()
-        ts = load_task(cfg, out, echo)
+        ts = load_recording(cfg.task, out_dir=out / "recording", echo=echo)
         red = reduce_for_optimisation(ts, cfg.task.max_samples)
         counts = {k: f"{len(ts[k])} → {len(red[k])}" for k in ts.instruments}
         echo(f"task-space: samples per instrument (full → reduced for optimisation): {counts}")
@@ -646,9 +532,10 @@ def run_study(cfg: StudyConfig, out: str | Path = "out", *, resume: bool = False
         seeds[f"{c['instrument']}/{c['case']}"] = c.pop("_seed")
         c.pop("_optimiser", None)
     meta = collect_meta(
-        seeds=seeds, timings_s=timings, config=cfg.model_dump(), synthetic=cfg.task.source != "file",
+        seeds=seeds, timings_s=timings, config=cfg.model_dump(), synthetic=cfg.task.synthetic,
         command=command or " ".join(["cyclopt", *sys.argv[1:]]),
-        title="CYCLOPS ESD case study" + (" (synthetic task-space)" if cfg.task.source != "file" else ""),
+        title=study_title(cfg), task_label=cfg.task.label,
+        task_files=[Path(p).name for p in (cfg.task.path, cfg.task.motive, cfg.task.ft) if p],
         # The report states that the task-space is synthetic from ``synthetic`` itself.
     )
     results = Results(meta=meta, baseline=baseline, cases=cases)

@@ -63,15 +63,13 @@ from .aggregate import AGGREGATIONS, AggregateProblem, pool_tracks
 from .config import (
     CaseConfig,
     ConfigError,
-    DesignSpaceConfig,
-    InstrumentConfig,
-    OptimiserConfig,
-    StandardFitConfig,
-    WorkspaceConfig,
     FrozenModel,
+    InstrumentConfig,
+    RecordingConfig,
+    StudyBase,
+    dump_config,
     format_validation_error,
     read_config_data,
-    dump_config,
 )
 from .outdir import RESULTS_NAME, atomic_write_json, prepare_out_dir
 
@@ -92,7 +90,6 @@ __all__ = [
 ]
 
 STUDY_PRESETS = ("study", "study-quick")
-_CASE_NAMES = ("single curvature, 70 mm", "double curvature, 70 mm", "double curvature, 60 mm")
 
 
 # ============================================================== configuration
@@ -119,43 +116,39 @@ class CohortConfig(FrozenModel):
         return self
 
 
-class CohortStudyConfig(FrozenModel):
-    """A many-recording study: the cohort, the cases and instruments, design space and optimiser.
+class CohortStudyConfig(StudyBase):
+    """A many-recording study: the recordings (or a synthetic cohort), the cases and
+    instruments, design space and optimiser.
 
-    The keys are those of :class:`~cyclopt.study.config.StudyConfig` that apply
-    (no ``task``, no ``baseline``: the task-spaces are the cohort's) plus ``[cohort]``.
+    The keys are those of :class:`~cyclopt.study.config.StudyBase` plus
+    ``[[recordings]]`` — each a recording table as ``[task]`` of a case study
+    (``source = "file"`` with ``path``, ``source = "recording"`` with ``motive``/``ft``,
+    or a synthetic one; relative paths are relative to the TOML) — or, when no
+    recordings are named, the synthetic ``[cohort]``.
     """
 
-    name: str = "cohort"
-    tension_min_N: float = Field(1.0, ge=0)
-    tension_max_N: float = Field(60.0, gt=0)
+    name: str = Field("cohort", min_length=1)
     cases: list[CaseConfig] = Field(default_factory=lambda: [
-        CaseConfig(name="single curvature, 70 mm", curvature="single", bowel_diameter_mm=70.0)])
-    instruments: dict[str, InstrumentConfig] = Field(default_factory=lambda: {"left": InstrumentConfig()})
-    design: DesignSpaceConfig = DesignSpaceConfig()
-    workspace: WorkspaceConfig = WorkspaceConfig()
-    standard: StandardFitConfig = StandardFitConfig()
-    optimiser: OptimiserConfig
+        CaseConfig(name="single curvature, 70 mm", curvature="single", bowel_diameter_mm=70.0)], min_length=1)
+    instruments: dict[str, InstrumentConfig] = Field(default_factory=lambda: {"left": InstrumentConfig()},
+                                                     min_length=1)
     cohort: CohortConfig = CohortConfig()
+    recordings: list[RecordingConfig] = Field(
+        default_factory=list, description="the recordings studied (none: the synthetic [cohort])")
 
     @model_validator(mode="after")
-    def _checks(self):
-        if not self.tension_min_N < self.tension_max_N:
-            raise ValueError("tension_min_N must be smaller than tension_max_N")
-        names = [c.name for c in self.cases]
-        if not names:
-            raise ValueError("cases: at least one case is needed")
-        if len(set(names)) != len(names):
-            raise ValueError(f"case names must be unique, got {names}")
-        for n in names:
-            if n not in _CASE_NAMES:
-                raise ValueError(f"cases: unknown case name {n!r} (expected one of {list(_CASE_NAMES)})")
-        if not self.instruments:
-            raise ValueError("instruments: at least one instrument is needed")
-        for key in self.instruments:
-            if key not in ("left", "right"):
-                raise ValueError(f"instruments: unknown instrument {key!r} (expected 'left' or 'right')")
+    def _recordings(self):
+        if self.recordings:
+            if len(self.recordings) < 2:
+                raise ValueError("recordings: a study needs at least 2 recordings")
+            labels = [r.label for r in self.recordings]
+            if len(set(labels)) != len(labels):
+                raise ValueError(f"recordings: names must be unique (set name = '...'), got {labels}")
         return self
+
+    @property
+    def synthetic(self) -> bool:
+        return not self.recordings or all(r.synthetic for r in self.recordings)
 
 
 def study_config_from_dict(data: dict[str, Any], source: str = "configuration") -> CohortStudyConfig:
@@ -252,6 +245,29 @@ def make_cohort(cohort: CohortConfig, out_dir: str | os.PathLike, *, reuse: bool
     atomic_write_json(marker, key)
     echo(f"cohort: ready ({time.perf_counter() - t0:.1f} s)")
     return result
+
+
+def load_recordings(cfg: "CohortStudyConfig", out_dir: str | os.PathLike, *, reuse: bool = False,
+                    echo: Callable[[str], Any] | None = None) -> list[CohortRecording]:
+    """The study's recordings: the ``[[recordings]]`` named (each through
+    :func:`cyclopt.study.build.load_recording`), else the synthetic ``[cohort]``."""
+    from .build import load_recording
+
+    if not cfg.recordings:
+        return make_cohort(cfg.cohort, out_dir, reuse=reuse, echo=echo)
+    echo = echo or (lambda s: None)
+    out = Path(out_dir)
+    recs = []
+    for k, rc in enumerate(cfg.recordings):
+        d = out / f"rec{k + 1}"
+        ts = load_recording(rc, out_dir=d if rc.synthetic else None, echo=echo)
+        for inst in cfg.instruments:
+            from .build import track_of
+
+            track_of(ts, inst, rc.label)
+        recs.append(CohortRecording(rc.label, rc.label, 1, d, ts))
+        echo(f"  {rc.label}: {', '.join(f'{n} {len(ts[n])} samples' for n in ts.instruments)}")
+    return recs
 
 
 @dataclass(frozen=True)
@@ -408,15 +424,8 @@ def run_cohort_study(cfg: CohortStudyConfig, out: str | os.PathLike = "out-study
     """
     from ..design import save_design
     from ..report.schema import Results, collect_meta, save_results
-    from .casestudy import (
-        StudyInterrupted,
-        _objective_options,
-        _seed_for,
-        _space,
-        _standard_fit,
-        _vector_of,
-        reduce_for_optimisation,
-    )
+    from .build import design_space, fit_standard_for, objective_options, reduce_for_optimisation, seed_for, vector_of
+    from .casestudy import StudyInterrupted
 
     echo = echo or (lambda s: print(s, flush=True))
     if dask is not None:
@@ -432,7 +441,7 @@ def run_cohort_study(cfg: CohortStudyConfig, out: str | os.PathLike = "out-study
     methods = ["standard", *cfg.cohort.aggregations]
     try:
         t = time.perf_counter()
-        cohort = make_cohort(cfg.cohort, out / "recording", reuse=resume, echo=echo)
+        cohort = load_recordings(cfg, out / "recording", reuse=resume, echo=echo)
         names = [r.name for r in cohort]
         reduced = [reduce_for_optimisation(r.taskspace, cfg.cohort.max_samples) for r in cohort]
         timings["cohort"] = time.perf_counter() - t
@@ -459,8 +468,8 @@ def run_cohort_study(cfg: CohortStudyConfig, out: str | os.PathLike = "out-study
         t = time.perf_counter()
         for inst, icfg in cfg.instruments.items():
             for case in cfg.cases:
-                space = _space(cfg, case.curvature, case.bowel_diameter_mm / 1000.0)
-                options = _objective_options(cfg, icfg)
+                space = design_space(cfg, case)
+                options = objective_options(cfg, icfg)
                 scorer = scorers[(inst, case.name)] = _Scorer(space, options, [r.taskspace[inst] for r in cohort])
                 for fold in folds:
                     path = _fold_path(out, inst, case.name, "standard", fold.name)
@@ -473,18 +482,18 @@ def run_cohort_study(cfg: CohortStudyConfig, out: str | os.PathLike = "out-study
                              f"{len(fold.train)} recordings pooled")
                         tf = time.perf_counter()
                         track = pool_tracks([cohort[i].taskspace[inst] for i in fold.train])
-                        fit = _standard_fit(cfg, track, icfg, case.scaffold_radius_si, measure="area")
+                        fit = fit_standard_for(cfg, track, icfg, case.scaffold_radius_si, measure="area")
                         store(_record(fold, "standard", fit.design, scorer(fit.design), names, key,
                                       l_att_m=fit.l_att, l_entry_m=fit.l_entry, wall_time_s=time.perf_counter() - tf),
                               path, inst, case.name)
                     # -- the optimisations of this fold, as jobs --------------------------------------
                     from ..design import Design
 
-                    x_std = _vector_of(Design.from_dict(records[(inst, case.name, "standard", fold.name)]["design"]),
+                    x_std = vector_of(Design.from_dict(records[(inst, case.name, "standard", fold.name)]["design"]),
                                        space)
                     for method in cfg.cohort.aggregations:
                         label = f"{inst}/{case.name}/{method}/{fold.name}"
-                        seed = seeds[label] = _seed_for(cfg.optimiser.seed, label)
+                        seed = seeds[label] = seed_for(cfg.optimiser.seed, label)
                         path = _fold_path(out, inst, case.name, method, fold.name)
                         rec = _load_fold(path, key) if resume else None
                         if rec is not None:
@@ -535,13 +544,25 @@ def run_cohort_study(cfg: CohortStudyConfig, out: str | os.PathLike = "out-study
                    "n_samples": int(sum(len(r.taskspace[i]) for i in cfg.instruments))} for r in cohort]
     timings["total"] = time.perf_counter() - t_start
     c = cfg.cohort
+    if cfg.recordings:
+        files = [Path(p).name for r in cfg.recordings for p in (r.path, r.motive, r.ft) if p]
+        kind = "synthetic recordings" if cfg.synthetic else "recordings"
+        title = f"CYCLOPS many-recording study ({len(cohort)} {kind}: {', '.join(names)})"
+        origin = (f"The recordings: {', '.join(f'{r.label} ({r.source})' for r in cfg.recordings)}"
+                  + ("; all synthetic, so every number here depends on the generator." if cfg.synthetic else "."))
+        task_label = f"{len(cohort)} {kind}"
+    else:
+        files = []
+        title = f"CYCLOPS many-recording study (synthetic cohort: {c.n_surgeons} surgeons × {c.n_repeats} repeats)"
+        origin = (f"The cohort is synthetic: {c.n_surgeons} generated surgeon profiles × {c.n_repeats} repeats of "
+                  f"{c.duration_s:g} s each (cyclopt.data.synth.cohort_recordings, seed {c.seed}), not recordings of "
+                  "real procedures; every number here depends on that generator.")
+        task_label = f"synthetic cohort of {len(cohort)} recordings"
     meta = collect_meta(
-        seeds=seeds, timings_s=timings, config=cfg.model_dump(), synthetic=True,
-        command=command or " ".join(["cyclopt", *sys.argv[1:]]),
-        title=f"CYCLOPS many-recording study (synthetic cohort: {c.n_surgeons} surgeons × {c.n_repeats} repeats)",
-        notes=[(f"The cohort is synthetic: {c.n_surgeons} generated surgeon profiles × {c.n_repeats} repeats of "
-               f"{c.duration_s:g} s each (cyclopt.data.synth.cohort_recordings, seed {c.seed}), not recordings of "
-               "real procedures; every number here depends on that generator."),
+        seeds=seeds, timings_s=timings, config=cfg.model_dump(), synthetic=cfg.synthetic,
+        command=command or " ".join(["cyclopt", *sys.argv[1:]]), title=title, task_label=task_label,
+        task_files=files,
+        notes=[origin,
                (f"Aggregations: pooled (all samples in one track), worst (worst recording first), mean-floor (mean "
                f"coverage, penalised below a floor of {c.floor_pct:g} % on any recording); standard: the standard "
                "configuration fitted to the recordings pooled. Held out: fold k fitted to every recording but k, "
@@ -561,8 +582,11 @@ def _make_job(cfg, space, options, tracks, method, seed, name, x_std, label, ech
     from ..parallel import Job
 
     o = cfg.optimiser
-    opts = {"max_evals": o.max_evals, "swarm_size": o.swarm_size, "pattern_search": o.pattern_search,
-            "annealing": o.annealing, "pfo": o.pfo, "checkpoint_every": o.checkpoint_every}
+    from .build import optimiser_options
+
+    opts = {"max_evals": o.max_evals, **optimiser_options(cfg)}
+    if opts["method"] == "hybrid":  # MERGE: drop once minimize takes method=
+        opts.pop("method")
     if x_std is not None:
         opts["initial"] = np.asarray(x_std, float)[None, :]
     if echo is not None:  # local runs only: a closure does not travel to a Dask worker
@@ -636,7 +660,7 @@ def write_study_figures(results, out_dir: str | os.PathLike) -> list[Path]:
         ax.set_xticks(x, names, rotation=30, ha="right")
         ax.set_ylim(0, 105)
         ax.set_ylabel("task-space reached (%)")
-        ax.set_title(f"{inst}, {case}: coverage per recording (synthetic cohort)")
+        ax.set_title(f"{inst}, {case}: coverage per recording ({results.meta.task_label or 'recordings'})")
         ax.legend(fontsize=7, ncol=4, loc="upper center", bbox_to_anchor=(0.5, -0.32), frameon=False)
         fig.tight_layout()
         try:
@@ -655,7 +679,7 @@ def format_study_tables(results) -> str:
         groups.setdefault((e.instrument, e.case), []).append(e)
     names = [r.name for r in st.recordings]
     for (inst, case), entries in groups.items():
-        lines.append(f"{inst}, {case}: task-space reached, %   [synthetic cohort of {len(names)} recordings]")
+        lines.append(f"{inst}, {case}: task-space reached, %   [{results.meta.task_label or f'{len(names)} recordings'}]")
         lines.append(f"  {'method':12}{'in-sample':>10}{'':>8}{'':>8}{'held out':>10}{'':>8}")
         lines.append(f"  {'':12}{'pooled':>10}{'mean':>8}{'worst':>8}{'mean':>10}{'worst':>8}")
         for e in entries:

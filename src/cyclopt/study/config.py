@@ -19,7 +19,7 @@ import os
 import tomllib
 from importlib import resources
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
@@ -27,7 +27,10 @@ from .._atomic import atomic_write_text
 
 __all__ = [
     "ConfigError",
+    "RecordingConfig",
     "TaskConfig",
+    "StudyBase",
+    "INSTRUMENTS",
     "CaseConfig",
     "InstrumentConfig",
     "OptimiserConfig",
@@ -53,30 +56,96 @@ class ConfigError(ValueError):
 
 
 class FrozenModel(BaseModel):
-    model_config = ConfigDict(frozen=True, extra="forbid")
+    """Frozen, strict configuration: unknown keys, strings or booleans given as
+    numbers, and non-finite numbers are all errors that name the key."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid", strict=True, allow_inf_nan=False)
 
 
-class TaskConfig(FrozenModel):
-    """Where the task-space comes from."""
+#: Sane upper bounds (anything past them is a typo, not a study).
+MAX_EVALS = 100_000_000
+MAX_TENSION_N = 1000.0
 
-    source: Literal["synthetic-esd", "synthetic-mockup", "file"] = "synthetic-esd"
-    path: str | None = Field(None, description="TaskSpace file (.npz) when source = 'file'")
-    seed: int = 0
-    duration_s: float | None = Field(None, gt=0, description="length of a synthetic recording, s (None: the preset's)")
-    max_samples: int = Field(300, gt=0, description="samples kept per instrument after reduction")
+TaskSource = Literal["synthetic-esd", "synthetic-mockup", "file", "recording"]
+
+
+def _check_file(path: str | None, key: str) -> None:
+    if path is not None and not Path(path).is_file():
+        raise ValueError(f"{key}: file not found: {path}")
+
+
+class RecordingConfig(FrozenModel):
+    """Where one recording (a task-space) comes from.
+
+    - ``synthetic-esd`` / ``synthetic-mockup``: the synthetic recording of ``seed``
+      (Motive CSV + ATI CSV written and read back through the real pipeline);
+    - ``file``: a task-space file, ``.npz`` (lossless) or ``.csv`` (cyclopt's plain format);
+    - ``recording``: a Motive CSV export (``motive``) and optionally an ATI F/T log
+      (``ft``), ingested with the options of ``ingest_options`` (a JSON file as
+      written by ``cyclopt synth``; default: the pipeline's defaults).
+
+    Relative paths are relative to the TOML file that names them.
+    """
+
+    source: TaskSource = "synthetic-esd"
+    name: str | None = Field(None, min_length=1, description="label in tables and the report (default: file name)")
+    path: str | None = Field(None, description="task-space file (.npz or .csv) when source = 'file'")
+    motive: str | None = Field(None, description="Motive CSV export when source = 'recording'")
+    ft: str | None = Field(None, description="ATI F/T log when source = 'recording' (optional)")
+    ingest_options: str | None = Field(None, description="ingest options JSON when source = 'recording'")
+    seed: int = Field(0, ge=0, description="seed of a synthetic recording")
+    duration_s: float | None = Field(None, gt=0, le=3600, description="length of a synthetic recording, s")
 
     @model_validator(mode="after")
-    def _path(self):
-        if self.source == "file" and not self.path:
-            raise ValueError("source = 'file' needs path = '<TaskSpace .npz>'")
+    def _sources(self):
+        given = {k for k in ("path", "motive", "ft", "ingest_options") if getattr(self, k) is not None}
+        allowed = {"file": {"path"}, "recording": {"motive", "ft", "ingest_options"}}.get(self.source, set())
+        if given - allowed:
+            raise ValueError(f"source = {self.source!r} takes no {', '.join(sorted(given - allowed))}")
+        if self.source == "file":
+            if not self.path:
+                raise ValueError("source = 'file' needs path = '<task-space .npz or .csv>'")
+            if Path(self.path).suffix.lower() not in (".npz", ".csv"):
+                raise ValueError(f"path: a task-space file is .npz or .csv, got {self.path!r}")
+            _check_file(self.path, "path")
+        if self.source == "recording":
+            if not self.motive:
+                raise ValueError("source = 'recording' needs motive = '<Motive CSV>' (and optionally ft = '<ATI log>')")
+            for key in ("motive", "ft", "ingest_options"):
+                _check_file(getattr(self, key), key)
         return self
+
+    @property
+    def synthetic(self) -> bool:
+        return self.source.startswith("synthetic")
+
+    @property
+    def label(self) -> str:
+        """What the data is, for titles and tables: "synthetic ESD recording (seed 0)", "suture.csv", ..."""
+        if self.name:
+            return self.name
+        if self.source == "file":
+            return Path(self.path or "").name
+        if self.source == "recording":
+            return Path(self.motive or "").name + (f" + {Path(self.ft).name}" if self.ft else "")
+        kind = "ESD" if self.source == "synthetic-esd" else "mock-up"
+        return f"synthetic {kind} recording (seed {self.seed})"
+
+
+class TaskConfig(RecordingConfig):
+    """The task-space of a case study: a recording, and how far it is reduced for optimisation."""
+
+    max_samples: int = Field(300, gt=0, le=100_000, description="samples kept per instrument after reduction")
+
+
+Curvature = Literal["straight", "single", "double"]
 
 
 class CaseConfig(FrozenModel):
-    """One case of the ESD study (the seed's Tables I and II)."""
+    """One case of a study (the seed's Tables I and II have three); the name is free."""
 
-    name: str
-    curvature: Literal["single", "double"]
+    name: str = Field(min_length=1)
+    curvature: Curvature
     bowel_diameter_mm: float = Field(gt=0, le=200)
 
     @property
@@ -88,29 +157,32 @@ class InstrumentConfig(FrozenModel):
     """Loads an instrument must carry along the task."""
 
     loads: Literal["measured", "zero"] = "measured"
-    weight_N: float = Field(0.0, ge=0, description="weight on the overtube, N (acts along −z)")
-    weight_at_mm: float = Field(0.0, ge=0, description="axial position of the weight from the tool origin, mm")
+    weight_N: float = Field(0.0, ge=0, le=100, description="weight on the overtube, N (acts along −z)")
+    weight_at_mm: float = Field(0.0, ge=0, le=1000, description="axial position of the weight from the tool origin, mm")
 
 
 class OptimiserConfig(FrozenModel):
     method: Literal["hybrid", "cma-es"] = Field(
         "hybrid", description="the seed's hybrid (PSwarm + annealing + PFO) or CMA-ES (bench/optimisers.py)")
-    max_evals: int = Field(gt=0)
-    seed: int = 0
-    swarm_size: int = Field(42, ge=4)
+    max_evals: int = Field(gt=0, le=MAX_EVALS)
+    seed: int = Field(0, ge=0)
+    swarm_size: int = Field(42, ge=4, le=10_000)
     starts: int = Field(1, ge=1, le=20, description="independent optimiser runs per case (different seeds); the best on the full task-space is kept")
     pattern_search: bool = True
     annealing: bool = True
     pfo: bool = True
-    workers: int = Field(2, ge=1, description="local worker processes (1 = serial)")
-    checkpoint_every: int = Field(5, ge=1, description="iterations between checkpoints")
+    workers: int = Field(2, ge=1, le=256, description="local worker processes (1 = serial)")
+    checkpoint_every: int = Field(5, ge=1, le=1_000_000, description="iterations between checkpoints")
 
 
 class WorkspaceConfig(FrozenModel):
-    step_mm: float = Field(2.0, gt=0)
+    """How workspaces are measured. These defaults are every verb's defaults too
+    (``cyclopt standard``, ``workspace``, ``evaluate``): one place."""
+
+    step_mm: float = Field(2.0, ge=0.25, le=50)
     yaw_deg: float = Field(5.0, ge=0, le=90)
     pitch_deg: float = Field(5.0, ge=0, le=90)
-    orientation_step_deg: float = Field(5.0, gt=0)
+    orientation_step_deg: float = Field(5.0, ge=0.5, le=90)
     position_weight: float = Field(
         0.25, ge=0, le=1,
         description="objective's band 3: weight of reaching a grid point at some orientation vs at all "
@@ -119,15 +191,17 @@ class WorkspaceConfig(FrozenModel):
 
 
 class StandardFitConfig(FrozenModel):
-    l_att_mm: list[float] = Field(default_factory=lambda: [10.0, 20.0, 30.0, 40.0, 50.0])
-    l_entry_mm: list[float] = Field(default_factory=lambda: [20.0, 35.0, 50.0, 65.0, 80.0])
+    l_att_mm: list[Annotated[float, Field(gt=0, le=500)]] = Field(
+        default_factory=lambda: [10.0, 20.0, 30.0, 40.0, 50.0], min_length=1)
+    l_entry_mm: list[Annotated[float, Field(gt=0, le=500)]] = Field(
+        default_factory=lambda: [20.0, 35.0, 50.0, 65.0, 80.0], min_length=1)
 
 
 class DesignSpaceConfig(FrozenModel):
     n_tendons: int = Field(6, ge=6, le=8)
-    scaffold_length_mm: float = Field(100.0, gt=0)
-    tool_length_min_mm: float = Field(40.0, gt=0)
-    tool_length_max_mm: float = Field(140.0, gt=0)
+    scaffold_length_mm: float = Field(100.0, gt=0, le=1000)
+    tool_length_min_mm: float = Field(40.0, gt=0, le=1000)
+    tool_length_max_mm: float = Field(140.0, gt=0, le=1000)
 
     @model_validator(mode="after")
     def _order(self):
@@ -136,21 +210,21 @@ class DesignSpaceConfig(FrozenModel):
         return self
 
 
-class StudyConfig(FrozenModel):
-    """A whole study: task-space, cases, instruments, design space, optimiser."""
+INSTRUMENTS = ("left", "right")
 
-    name: str = "esd"
-    task: TaskConfig = TaskConfig()
-    tension_min_N: float = Field(1.0, ge=0)
-    tension_max_N: float = Field(60.0, gt=0)
-    cases: list[CaseConfig]
-    instruments: dict[str, InstrumentConfig]
+
+class StudyBase(FrozenModel):
+    """What every study says: tensions, cases, instruments, design space, workspace, standard fit, optimiser."""
+
+    name: str = Field("esd", min_length=1)
+    tension_min_N: float = Field(1.0, ge=0, le=MAX_TENSION_N)
+    tension_max_N: float = Field(60.0, gt=0, le=MAX_TENSION_N)
+    cases: list[CaseConfig] = Field(min_length=1)
+    instruments: dict[str, InstrumentConfig] = Field(min_length=1)
     design: DesignSpaceConfig = DesignSpaceConfig()
     workspace: WorkspaceConfig = WorkspaceConfig()
     standard: StandardFitConfig = StandardFitConfig()
     optimiser: OptimiserConfig
-    baseline: bool = Field(True, description="run the seed's §II-C mock-up comparison first")
-    baseline_max_evals: int | None = Field(None, gt=0)
 
     @model_validator(mode="after")
     def _checks(self):
@@ -160,9 +234,17 @@ class StudyConfig(FrozenModel):
         if len(set(names)) != len(names):
             raise ValueError(f"case names must be unique, got {names}")
         for key in self.instruments:
-            if key not in ("left", "right"):
+            if key not in INSTRUMENTS:
                 raise ValueError(f"instruments: unknown instrument {key!r} (expected 'left' or 'right')")
         return self
+
+
+class StudyConfig(StudyBase):
+    """A case study: one task-space, its cases and instruments, and optionally the seed's baseline."""
+
+    task: TaskConfig = TaskConfig()
+    baseline: bool = Field(True, description="run the seed's §II-C mock-up comparison first")
+    baseline_max_evals: int | None = Field(None, gt=0, le=MAX_EVALS)
 
 
 def format_validation_error(exc: ValidationError, source: str) -> str:
@@ -184,18 +266,44 @@ def config_from_dict(data: dict[str, Any], source: str = "configuration") -> Stu
         raise ConfigError(format_validation_error(exc, source)) from None
 
 
+#: Keys that hold file paths, resolved against the TOML file's folder when relative.
+PATH_KEYS = ("path", "motive", "ft", "ingest_options")
+
+
+def resolve_paths(data: dict[str, Any], base_dir: Path) -> dict[str, Any]:
+    """``data`` with the relative paths of ``[task]`` and ``[[recordings]]`` made absolute against ``base_dir``."""
+
+    def fix(table):
+        if not isinstance(table, dict):
+            return table
+        return {k: (str((base_dir / v).resolve()) if k in PATH_KEYS and isinstance(v, str) else v)
+                for k, v in table.items()}
+
+    out = dict(data)
+    if "task" in out:
+        out["task"] = fix(out["task"])
+    if isinstance(out.get("recordings"), list):
+        out["recordings"] = [fix(r) for r in out["recordings"]]
+    return out
+
+
 def read_config_data(path: str | os.PathLike, base: BaseModel | None = None) -> dict[str, Any]:
     """Parse a TOML file into a dict, with the keys it lacks filled from ``base`` (a preset).
 
-    Raises ``ConfigError`` naming the file when it cannot be read or parsed.
+    Relative paths in ``[task]`` and ``[[recordings]]`` are made absolute against
+    the file's folder. Raises ``ConfigError`` naming the file when it cannot be
+    read, decoded or parsed.
     """
     path = Path(path)
     try:
-        data = tomllib.loads(path.read_text())
+        data = tomllib.loads(path.read_bytes().decode("utf-8"))
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read: {exc.strerror}") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{path}: not a UTF-8 text file (byte {exc.start}): a study configuration is TOML") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: invalid TOML: {exc}") from None
+    data = resolve_paths(data, path.resolve().parent)
     return merge_config(base.model_dump(), data) if base is not None else data
 
 

@@ -1,0 +1,276 @@
+"""One way from a configuration to a design problem, a standard fit and an optimisation.
+
+Every entry point (``cyclopt run``/``optimise``, ``cyclopt study``, the
+benchmarks, ``evaluate``/``standard``/``workspace`` and the Python API) builds
+its problems here, so a configuration means the same thing everywhere:
+
+- :func:`load_recording`: a ``[task]`` or ``[[recordings]]`` table → a TaskSpace
+  (synthetic recording, task-space file, or Motive + ATI recording ingested);
+- :func:`design_space`, :func:`objective_options`, :func:`build_problem`:
+  configuration + instrument + case + track → :class:`~cyclopt.problem.DesignProblem`
+  (units converted and loads chosen once, here);
+- :func:`fit_standard_for`: the standard configuration fitted with the study's settings;
+- :func:`optimise`: the one optimiser call (the method named by the configuration,
+  through :func:`cyclopt.optim.minimize`).
+
+Examples
+--------
+>>> import numpy as np
+>>> from cyclopt.study.config import load_preset
+>>> cfg = load_preset("quick")
+>>> space = design_space(cfg, cfg.cases[0])
+>>> space.curvature, round(space.bowel_diameter, 3)
+('single', 0.07)
+>>> objective_options(cfg, cfg.instruments["right"]).coverage_load
+'weight'
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from ..data.taskspace import TaskSpace, Track
+from ..design import Design
+from ..statics import PointLoad
+from .config import CaseConfig, ConfigError, InstrumentConfig, RecordingConfig, StudyBase
+
+__all__ = [
+    "load_recording",
+    "reduce_for_optimisation",
+    "point_loads",
+    "load_label",
+    "objective_options",
+    "design_space",
+    "build_problem",
+    "fit_standard_for",
+    "as_space_design",
+    "vector_of",
+    "seed_for",
+    "optimise",
+    "STANDARD_TOOL_LENGTH",
+]
+
+#: m. The standard configuration's tool (seed §II-C).
+STANDARD_TOOL_LENGTH = 0.10
+
+
+# ------------------------------------------------------------------ task-space
+def load_recording(rc: RecordingConfig, *, out_dir: Path | None = None,
+                   echo: Callable[[str], Any] | None = None) -> TaskSpace:
+    """The task-space a ``[task]`` / ``[[recordings]]`` table names.
+
+    Parameters
+    ----------
+    rc : RecordingConfig
+    out_dir : path, optional
+        Where a synthetic recording's Motive and ATI files are written (kept as evidence).
+    echo : callable, optional
+        Progress lines.
+
+    Returns
+    -------
+    TaskSpace
+        With ``meta["provenance"]``: the source and the file names (or the seed).
+    """
+    echo = echo or (lambda s: None)
+    if rc.source == "file":
+        from ..data.taskspace import read_taskspace
+
+        echo(f"task-space: {rc.path}")
+        ts = read_taskspace(rc.path)
+    elif rc.source == "recording":
+        from ..data.pipeline import IngestOptions, format_report, ingest, load_options
+
+        opts = load_options(rc.ingest_options) if rc.ingest_options else IngestOptions()
+        echo(f"task-space: recording {rc.motive}" + (f" + {rc.ft}" if rc.ft else "") + " → ingest")
+        base = Path(rc.ingest_options).parent if rc.ingest_options else None
+        ts = ingest(rc.motive, rc.ft, opts, base_dir=base)
+        echo(format_report(ts))
+    else:
+        from ..data.synth import default_taskspace
+
+        preset = "esd" if rc.source == "synthetic-esd" else "mockup"
+        echo(f"task-space: synthetic {preset} recording (seed {rc.seed}) → Motive + ATI files → ingest")
+        ts = default_taskspace(rc.seed, preset=preset, duration=rc.duration_s, out_dir=out_dir)
+    files = [p for p in (rc.path, rc.motive, rc.ft) if p]
+    prov = {"source": rc.source, "label": rc.label, "synthetic": rc.synthetic, "files": files}
+    if rc.synthetic:
+        prov["seed"] = rc.seed
+    return TaskSpace(ts.tracks, dict(ts.meta, provenance=prov))
+
+
+def reduce_for_optimisation(ts: TaskSpace, max_samples: int) -> TaskSpace:
+    """Reduce with pose-space voxels, coarsening the voxel until every track fits ``max_samples``."""
+    from ..data import reduce_taskspace
+
+    voxel = 0.002
+    red = ts
+    for _ in range(30):
+        red = reduce_taskspace(ts, voxel=voxel, angle_bin=math.radians(10.0) * voxel / 0.002)
+        if all(len(t) <= max_samples for t in red.tracks.values()):
+            return red
+        voxel *= 1.25
+    return red
+
+
+def track_of(ts: TaskSpace, instrument: str, source: str = "task-space") -> Track:
+    """``ts[instrument]``, or a ConfigError naming the instruments the task-space has."""
+    if instrument not in ts.tracks:
+        raise ConfigError(f"{source}: no track for instrument {instrument!r} (it has {sorted(ts.tracks)}); "
+                          "name only the instruments the recording holds in [instruments]")
+    return ts[instrument]
+
+
+# ------------------------------------------------------------------- problem
+def point_loads(icfg: InstrumentConfig) -> tuple[PointLoad, ...]:
+    """The loads on the tool's axis that always act (the knife's weight), SI."""
+    if icfg.weight_N <= 0:
+        return ()
+    return (PointLoad(force=(0.0, 0.0, -icfg.weight_N), at=icfg.weight_at_mm / 1000.0),)
+
+
+def load_label(icfg: InstrumentConfig) -> str:
+    parts = ["measured tip loads" if icfg.loads == "measured" else "no tip load"]
+    if icfg.weight_N > 0:
+        parts.append(f"{icfg.weight_N:g} N weight on the overtube at {icfg.weight_at_mm:g} mm")
+    return " + ".join(parts)
+
+
+def objective_options(cfg: StudyBase, icfg: InstrumentConfig, *, measure: str = "area", threads: int | None = 1,
+                      position_weight: float | None = None):
+    """The :class:`~cyclopt.problem.ObjectiveOptions` of a study's instrument (SI)."""
+    from ..problem import ObjectiveOptions
+
+    ws = cfg.workspace
+    return ObjectiveOptions(
+        coverage_load="measured" if icfg.loads == "measured" else ("weight" if icfg.weight_N > 0 else "zero"),
+        weights=point_loads(icfg),
+        workspace_load="weight" if icfg.weight_N > 0 else "zero",
+        measure=measure,
+        grid_step=ws.step_mm / 1000.0,
+        dexterous_yaw=math.radians(ws.yaw_deg),
+        dexterous_pitch=math.radians(ws.pitch_deg),
+        orientation_step=math.radians(ws.orientation_step_deg),
+        position_weight=ws.position_weight if position_weight is None else position_weight,
+        # A tool origin outside the scaffold makes that sample uncovered, for the
+        # standard and the optimised design alike, instead of disqualifying the design.
+        origin="coverage",
+        method="numba",
+        threads=threads,
+    )
+
+
+def design_space(cfg: StudyBase, case: CaseConfig | None = None, *, curvature: str | None = None,
+                 bowel_diameter: float | None = None, **extra):
+    """The :class:`~cyclopt.problem.DesignSpace` of a case (or of ``curvature`` and ``bowel_diameter``, m)."""
+    from ..problem import DesignSpace
+
+    d = cfg.design
+    return DesignSpace(
+        n_tendons=d.n_tendons,
+        curvature=curvature if curvature is not None else case.curvature,
+        bowel_diameter=bowel_diameter if bowel_diameter is not None else case.bowel_diameter_mm / 1000.0,
+        scaffold_length=d.scaffold_length_mm / 1000.0,
+        tool_length=(d.tool_length_min_mm / 1000.0, d.tool_length_max_mm / 1000.0),
+        tension=(cfg.tension_min_N, cfg.tension_max_N),
+        **extra,
+    )
+
+
+def build_problem(cfg: StudyBase, instrument: str, case: CaseConfig, track: Track, *, measure: str = "area",
+                  position_weight: float | None = None, space=None):
+    """The design problem of ``instrument`` in ``case`` over ``track``: the one place a study builds it.
+
+    Parameters
+    ----------
+    cfg : StudyConfig or CohortStudyConfig
+    instrument : str
+        A key of ``cfg.instruments``.
+    case : CaseConfig
+    track : Track
+        The task samples (positions (n, 3) m, rotations (n, 3, 3), loads N, N·m).
+    measure : {"area", "volume"}
+    position_weight : float, optional
+        Override of ``cfg.workspace.position_weight`` (0: the pure dexterous measure used for scoring).
+    space : DesignSpace, optional
+        Default :func:`design_space` of the case.
+    """
+    from ..problem import DesignProblem
+
+    if instrument not in cfg.instruments:
+        raise ConfigError(f"instrument {instrument!r} is not in the configuration's [instruments]")
+    options = objective_options(cfg, cfg.instruments[instrument], measure=measure, position_weight=position_weight)
+    return DesignProblem(space if space is not None else design_space(cfg, case), track, options)
+
+
+def fit_standard_for(cfg: StudyBase, track: Track, icfg: InstrumentConfig, radius: float, *, measure: str,
+                     tool_length: float = STANDARD_TOOL_LENGTH):
+    """The standard configuration fitted to ``track`` with the study's grid, tensions and workspace settings."""
+    from ..workspace.standard import fit_standard
+
+    ws = cfg.workspace
+    return fit_standard(
+        track, scaffold_radius=radius, scaffold_length=cfg.design.scaffold_length_mm / 1000.0,
+        tool_length=tool_length, t_min=cfg.tension_min_N, t_max=cfg.tension_max_N,
+        l_att=[v / 1000.0 for v in cfg.standard.l_att_mm], l_entry=[v / 1000.0 for v in cfg.standard.l_entry_mm],
+        weights=list(point_loads(icfg)) or None, loads=icfg.loads,
+        dexterous_range=math.radians(ws.yaw_deg), orientation_step=math.radians(ws.orientation_step_deg),
+        workspace_step=ws.step_mm / 1000.0, measure=measure,
+    )
+
+
+def as_space_design(design: Design, space) -> Design:
+    """The standard design in the space's tool model (a straight tool is a curved
+    one with zero bend placed just past the last attachment)."""
+    if space.curvature == "straight" or design.tool.curved:
+        return design
+    bend_at = min(float(design.attach.max()) + 1e-3, design.tool.length - max(space.min_distal_length, 1e-3))
+    return design.replace(tool={"length": design.tool.length, "bend_at": bend_at, "bend_y": 0.0, "bend_z": 0.0})
+
+
+def vector_of(design: Design, space) -> np.ndarray | None:
+    """``design`` as a vector of ``space`` (clipped to its bounds), or None if it has no such form."""
+    try:
+        x = np.asarray(space.from_design(as_space_design(design, space)), dtype=float)
+    except (ValueError, KeyError):
+        return None
+    return np.clip(x, space.lower, space.upper)
+
+
+def seed_for(base: int, label: str) -> int:
+    """A stable per-task seed from the study seed and a label (independent of order)."""
+    digest = hashlib.sha256(f"{base}/{label}".encode()).digest()
+    return int.from_bytes(digest[:4], "little")
+
+
+# -------------------------------------------------------------- optimisation
+def optimiser_options(cfg: StudyBase) -> dict[str, Any]:
+    """The optimiser keywords a configuration sets (method included), for :func:`cyclopt.optim.minimize`."""
+    o = cfg.optimiser
+    return {"method": o.method, "swarm_size": o.swarm_size, "pattern_search": o.pattern_search,
+            "annealing": o.annealing, "pfo": o.pfo, "checkpoint_every": o.checkpoint_every}
+
+
+def optimise(problem, initial, *, cfg: StudyBase, max_evals: int, seed: int, checkpoint: Path, resume: bool,
+             executor, label: str, echo, callback=None):
+    """Run the configuration's optimiser on ``problem``: the one optimiser call of every study."""
+    from ..optim import minimize, minimize_cma
+
+    echo(f"  optimising {label} ({cfg.optimiser.method}): {problem.dim} parameters, {len(problem.track)} task "
+         f"samples, {max_evals} evaluations, seed {seed}")
+    opts = optimiser_options(cfg)
+    method = opts.pop("method")
+    run = minimize if method == "hybrid" else minimize_cma
+    if method != "hybrid":
+        opts = {"checkpoint_every": opts["checkpoint_every"]}
+    return run(
+        problem, problem.bounds, rng=seed, max_evals=max_evals, periodic=problem.periodic,
+        executor=executor, checkpoint=checkpoint, resume=resume,
+        problem_id=f"{cfg.name}/{label}/{method}", progress=None, progress_desc=label,
+        initial=initial, callback=callback, **opts,
+    )
