@@ -3,17 +3,24 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Optional
 
 import typer
 
 
-def execute(cfg, out: Path, *, resume: bool, force: bool, dask: str | None, report: bool = True) -> None:
+def execute(verb: str, settled, out: Path, *, resume: bool, force: bool, report: bool = True) -> None:
     """Shared by ``run`` and ``optimise``: run the study, print the tables, map errors to exit codes."""
+    from ..report.schema import load_results
     from ..study.casestudy import format_tables, run_study
     from ._errors import study_errors
 
-    with study_errors(f"cyclopt run --resume --out {out}"):
-        results = run_study(cfg, out, resume=resume, force=force, executor_spec=dask, report=report)
+    with study_errors(settled.hint):
+        if resume and settled.finished:
+            results = load_results(out / "results.json")
+            typer.echo(f"{out}: this run finished earlier; nothing to resume (results left as they are)")
+        else:
+            results = run_study(settled.cfg, out, resume=resume, force=force, executor_spec=settled.dask,
+                                report=report, resume_hint=settled.hint, manifest=settled.manifest(verb))
     typer.echo("")
     typer.echo(format_tables(results))
     typer.echo(f"\nwrote {out / 'results.json'}" + (f", {out / 'report.html'}" if report else ""))
@@ -22,10 +29,12 @@ def execute(cfg, out: Path, *, resume: bool, force: bool, dask: str | None, repo
 def register(app: typer.Typer) -> None:
     @app.command("run")
     def run(
-        quick: bool = typer.Option(False, "--quick", help="the CI-sized budget (about two minutes)"),
+        quick: Optional[bool] = typer.Option(None, "--quick/--full", help="the CI-sized budget (about two minutes) "
+                                             "or the full one (default; with --resume: as the run was started)"),
         config: Path = typer.Option(None, "--config", help="study TOML; keys it lacks come from the preset"),
         out: Path = typer.Option(Path("out"), "--out", help="output folder"),
-        resume: bool = typer.Option(False, "--resume", help="continue an interrupted run from its checkpoints"),
+        resume: bool = typer.Option(False, "--resume", help="continue an interrupted run from its checkpoints, "
+                                    "with the configuration it was started with (out/config.resolved.toml)"),
         force: bool = typer.Option(False, "--force", help="replace the results already in --out"),
         dask: str = typer.Option(None, "--dask", help="evaluate on Dask: 'local:N' or 'tcp://scheduler:8786'"),
         report: bool = typer.Option(True, "--report/--no-report", help="write report.html and figures"),
@@ -35,8 +44,14 @@ def register(app: typer.Typer) -> None:
         results.json, designs, figures)."""
         from ..study.config import load_config, load_preset
         from ._errors import study_errors
+        from ._resume import settle
 
+        def build(preset: str, cfg_path: Path | None):
+            base = load_preset(preset)
+            return load_config(cfg_path, base=base) if cfg_path else base
+
+        preset = None if quick is None else ("quick" if quick else "full")
         with study_errors(f"cyclopt run --resume --out {out}"):
-            base = load_preset("quick" if quick else "full")
-            cfg = load_config(config, base=base) if config else base
-        execute(cfg, out, resume=resume, force=force, dask=dask, report=report)
+            settled = settle("run", out, resume=resume, preset=preset, config=config, dask=dask,
+                             default_preset="full", build=build, load_resolved=load_config)
+        execute("run", settled, out, resume=resume, force=force, report=report)

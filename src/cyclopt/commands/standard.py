@@ -13,7 +13,12 @@ from typing import Optional
 import numpy as np
 import typer
 
+from ..study.config import WorkspaceConfig
+
 __all__ = ["register", "parse_range_mm"]
+
+#: The studies' workspace settings are every verb's defaults (one place: WorkspaceConfig).
+_WS = WorkspaceConfig()
 
 
 def _fail(msg: str) -> None:
@@ -63,9 +68,11 @@ def register(app: typer.Typer) -> None:
         weight_at_mm: Optional[float] = typer.Option(None, "--weight-at-mm", help="where it acts, mm "
                                                      "(default: half the tool length)"),
         loads: str = typer.Option("measured", help="coverage loads: measured or zero"),
-        dexterous_deg: float = typer.Option(15.0, "--dexterous-deg", help="dexterous set: yaw/pitch ± this, deg"),
-        angle_step_deg: float = typer.Option(5.0, "--angle-step-deg", help="orientation step, degrees"),
-        step_mm: float = typer.Option(2.0, "--step-mm", help="workspace grid step, mm"),
+        dexterous_deg: float = typer.Option(_WS.yaw_deg, "--dexterous-deg", help="dexterous set: yaw/pitch ± this, "
+                                            "deg (the studies' default)"),
+        angle_step_deg: float = typer.Option(_WS.orientation_step_deg, "--angle-step-deg",
+                                             help="orientation step, degrees"),
+        step_mm: float = typer.Option(_WS.step_mm, "--step-mm", help="workspace grid step, mm"),
         measure: str = typer.Option("area", help="dexterous measure: area (plane x = task centroid) or volume"),
         method: str = typer.Option("numba", help="kernel: numba or numpy"),
         table: bool = typer.Option(False, "--table/--no-table", help="print every grid point"),

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Optional
 
 import typer
 
@@ -12,7 +13,8 @@ def register(app: typer.Typer) -> None:
     def study(
         config: Path = typer.Argument(None, help="study TOML ([cohort], cases, instruments, budget); keys it lacks "
                                                  "come from the preset; none: the preset itself"),
-        quick: bool = typer.Option(False, "--quick", help="the CI-sized preset (study-quick) instead of 'study'"),
+        quick: Optional[bool] = typer.Option(None, "--quick/--full", help="the CI-sized preset (study-quick) instead "
+                                             "of 'study'; with --resume: as the study was started"),
         out: Path = typer.Option(Path("out-study"), "--out", help="output folder"),
         resume: bool = typer.Option(False, "--resume", help="continue an interrupted study: finished folds are kept"),
         force: bool = typer.Option(False, "--force", help="replace the results already in --out"),
@@ -25,13 +27,27 @@ def register(app: typer.Typer) -> None:
         validate them leave-one-recording-out. Prints in-sample and held-out coverage; writes
         results.json (its study section), report.html, the designs and the resolved
         configuration. Ctrl-C stops cleanly; --resume continues."""
+        from ..report.schema import load_results
         from ..study.cohort import format_study_tables, load_study_config, load_study_preset, run_cohort_study
         from ._errors import study_errors
+        from ._resume import settle
 
+        def build(preset: str, cfg_path: Path | None):
+            base = load_study_preset(preset)
+            return load_study_config(cfg_path, base=base) if cfg_path else base
+
+        preset = None if quick is None else ("study-quick" if quick else "study")
         with study_errors(f"cyclopt study --resume --out {out}"):
-            base = load_study_preset("study-quick" if quick else "study")
-            cfg = load_study_config(config, base=base) if config else base
-            results = run_cohort_study(cfg, out, resume=resume, force=force, dask=dask, report=report)
+            settled = settle("study", out, resume=resume, preset=preset, config=config, dask=dask,
+                             default_preset="study", build=build, load_resolved=load_study_config)
+        with study_errors(settled.hint):
+            if resume and settled.finished:
+                results = load_results(out / "results.json")
+                typer.echo(f"{out}: this study finished earlier; nothing to resume (results left as they are)")
+            else:
+                results = run_cohort_study(settled.cfg, out, resume=resume, force=force, dask=settled.dask,
+                                           report=report, resume_hint=settled.hint,
+                                           manifest=settled.manifest("study"))
         typer.echo("")
         typer.echo(format_study_tables(results))
         typer.echo(f"wrote {out / 'results.json'}" + (f", {out / 'report.html'}" if report else ""))

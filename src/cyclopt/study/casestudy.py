@@ -54,7 +54,7 @@ from .build import (
     vector_of,
 )
 from .config import CaseConfig, InstrumentConfig, StudyConfig, dump_config
-from .outdir import RESULTS_NAME, atomic_write_json, prepare_out_dir
+from .outdir import RESULTS_NAME, atomic_write_json, prepare_out_dir, run_lock, write_manifest
 
 __all__ = ["run_study", "StudyInterrupted", "case_slug", "format_tables", "SEED_TABLES"]
 
@@ -469,8 +469,14 @@ def _make_executor(cfg: StudyConfig, executor_spec: str | None):
 
 def run_study(cfg: StudyConfig, out: str | Path = "out", *, resume: bool = False, force: bool = False,
               executor_spec: str | None = None, echo: Callable[[str], Any] | None = None,
-              command: str | None = None, report: bool = True):
+              command: str | None = None, report: bool = True, resume_hint: str | None = None,
+              manifest: dict[str, Any] | None = None):
     """Run the baseline comparison and the ESD case study; write ``out/``.
+
+    One live run per folder: ``out/.cyclopt.lock`` is held while it runs
+    (:func:`cyclopt.study.outdir.run_lock`). ``manifest`` (what the command line
+    ran: verb, preset, configuration file, executor) goes to ``out/run.json`` with
+    ``resume_hint``, the command that continues the run, also printed on Ctrl-C.
 
     Parameters
     ----------
@@ -488,10 +494,20 @@ def run_study(cfg: StudyConfig, out: str | Path = "out", *, resume: bool = False
     -------
     cyclopt.report.schema.Results
     """
+    command = command or " ".join(["cyclopt", *sys.argv[1:]])
+    with run_lock(out, command):
+        return _run_study(cfg, Path(out), resume=resume, force=force, executor_spec=executor_spec, echo=echo,
+                          command=command, report=report, resume_hint=resume_hint, manifest=manifest)
+
+
+def _run_study(cfg: StudyConfig, out: Path, *, resume: bool, force: bool, executor_spec: str | None, echo,
+               command: str, report: bool, resume_hint: str | None, manifest: dict[str, Any] | None):
     from ..report.schema import Results, collect_meta, save_results
 
     echo = echo or (lambda s: print(s, flush=True))
     out = prepare_out_dir(out, resume=resume, force=force)
+    hint = resume_hint or f"cyclopt run --resume --out {out}"
+    write_manifest(out, **(manifest or {}), resume=hint, finished=False)
     t0 = time.perf_counter()
     dump_config(cfg, out / "config.resolved.toml")
     timings: dict[str, float] = {}
@@ -517,7 +533,7 @@ def run_study(cfg: StudyConfig, out: str | Path = "out", *, resume: bool = False
                 timings[f"{instrument}/{case.name}"] = time.perf_counter() - t
     except KeyboardInterrupt:
         raise StudyInterrupted(f"interrupted; checkpoints kept in {out / 'checkpoints'}: "
-                               f"continue with `cyclopt run --resume --out {out}`") from None
+                               f"continue with `{hint}`") from None
     finally:
         if executor is not None and hasattr(executor, "shutdown"):
             executor.shutdown()
@@ -533,7 +549,7 @@ def run_study(cfg: StudyConfig, out: str | Path = "out", *, resume: bool = False
         c.pop("_optimiser", None)
     meta = collect_meta(
         seeds=seeds, timings_s=timings, config=cfg.model_dump(), synthetic=cfg.task.synthetic,
-        command=command or " ".join(["cyclopt", *sys.argv[1:]]),
+        command=command,
         title=study_title(cfg), task_label=cfg.task.label,
         task_files=[Path(p).name for p in (cfg.task.path, cfg.task.motive, cfg.task.ft) if p],
         # The report states that the task-space is synthetic from ``synthetic`` itself.
@@ -545,4 +561,5 @@ def run_study(cfg: StudyConfig, out: str | Path = "out", *, resume: bool = False
 
         figs = write_figures(results, out / "figures")
         write_report(results, out, figures=figs)
+    write_manifest(out, finished=True)
     return results

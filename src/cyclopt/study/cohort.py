@@ -71,7 +71,7 @@ from .config import (
     format_validation_error,
     read_config_data,
 )
-from .outdir import RESULTS_NAME, atomic_write_json, prepare_out_dir
+from .outdir import RESULTS_NAME, atomic_write_json, prepare_out_dir, run_lock, write_manifest
 
 __all__ = [
     "STUDY_PRESETS",
@@ -389,8 +389,12 @@ class _Progress:
 def run_cohort_study(cfg: CohortStudyConfig, out: str | os.PathLike = "out-study", *, resume: bool = False,
                      force: bool = False, dask: str | None = None, echo: Callable[[str], Any] | None = None,
                      command: str | None = None, report: bool = True,
-                     on_fold: Callable[[dict], Any] | None = None):
+                     on_fold: Callable[[dict], Any] | None = None, resume_hint: str | None = None,
+                     manifest: dict[str, Any] | None = None):
     """Run the many-recording study; write ``out/``.
+
+    One live run per folder (``out/.cyclopt.lock``); ``manifest`` and ``resume_hint``
+    go to ``out/run.json`` as in :func:`cyclopt.study.casestudy.run_study`.
 
     Parameters
     ----------
@@ -422,6 +426,14 @@ def run_cohort_study(cfg: CohortStudyConfig, out: str | os.PathLike = "out-study
     StudyInterrupted
         On Ctrl-C; checkpoints are kept for ``resume=True``.
     """
+    command = command or " ".join(["cyclopt", *sys.argv[1:]])
+    with run_lock(out, command):
+        return _run_cohort_study(cfg, Path(out), resume=resume, force=force, dask=dask, echo=echo, command=command,
+                                 report=report, on_fold=on_fold, resume_hint=resume_hint, manifest=manifest)
+
+
+def _run_cohort_study(cfg, out: Path, *, resume, force, dask, echo, command, report, on_fold, resume_hint,
+                      manifest):
     from ..design import save_design
     from ..report.schema import Results, collect_meta, save_results
     from .build import design_space, fit_standard_for, objective_options, reduce_for_optimisation, seed_for, vector_of
@@ -433,6 +445,8 @@ def run_cohort_study(cfg: CohortStudyConfig, out: str | os.PathLike = "out-study
 
         parse_dask_option(dask)  # a bad spec fails before any work
     out = prepare_out_dir(out, resume=resume, force=force)
+    hint = resume_hint or f"cyclopt study --resume --out {out}"
+    write_manifest(out, **(manifest or {}), resume=hint, finished=False)
     t_start = time.perf_counter()
     key = _config_key(cfg)
     dump_config(cfg, out / "config.resolved.toml")
@@ -513,7 +527,7 @@ def run_cohort_study(cfg: CohortStudyConfig, out: str | os.PathLike = "out-study
         timings["optimisations"] = time.perf_counter() - t
     except KeyboardInterrupt:
         raise StudyInterrupted(f"interrupted; finished folds and checkpoints kept in {out / 'checkpoints'}: "
-                               f"continue with `cyclopt study --resume --out {out}` (same configuration)") from None
+                               f"continue with `{hint}`") from None
 
     # -- assemble the results -----------------------------------------------------------------
     designs = out / "designs"
@@ -560,7 +574,7 @@ def run_cohort_study(cfg: CohortStudyConfig, out: str | os.PathLike = "out-study
         task_label = f"synthetic cohort of {len(cohort)} recordings"
     meta = collect_meta(
         seeds=seeds, timings_s=timings, config=cfg.model_dump(), synthetic=cfg.synthetic,
-        command=command or " ".join(["cyclopt", *sys.argv[1:]]), title=title, task_label=task_label,
+        command=command, title=title, task_label=task_label,
         task_files=files,
         notes=[origin,
                (f"Aggregations: pooled (all samples in one track), worst (worst recording first), mean-floor (mean "
@@ -575,6 +589,7 @@ def run_cohort_study(cfg: CohortStudyConfig, out: str | os.PathLike = "out-study
 
         figs = write_study_figures(results, out / "figures")
         write_report(results, out, figures=figs)
+    write_manifest(out, finished=True)
     return results
 
 

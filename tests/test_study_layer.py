@@ -1,0 +1,300 @@
+"""The one study layer (issue 13) and strict configuration / exact resume (issue 16):
+every entry point builds its problems in cyclopt.study.build; configurations are
+validated whole before any computation; --resume resumes what was run."""
+
+from __future__ import annotations
+
+import json
+import os
+import socket
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from cyclopt.cli import app
+from cyclopt.data.taskspace import TaskSpace, Track, write_taskspace_csv
+from cyclopt.study.build import build_problem, design_space, objective_options
+from cyclopt.study.config import ConfigError, config_from_dict, load_config, load_preset
+from cyclopt.study.outdir import LOCK_NAME, OutDirError, run_lock
+
+runner = CliRunner()
+
+TINY = """
+name = "suturing"
+baseline = false
+[task]
+source = "file"
+path = "{path}"
+max_samples = 40
+[[cases]]
+name = "straight, 70 mm"
+curvature = "straight"
+bowel_diameter_mm = 70.0
+[instruments.left]
+loads = "zero"
+[workspace]
+step_mm = 6.0
+[standard]
+l_att_mm = [20.0, 40.0]
+l_entry_mm = [40.0, 60.0]
+[optimiser]
+max_evals = 120
+swarm_size = 12
+workers = 1
+checkpoint_every = 1
+"""
+
+
+def _track(rng, k=60, shift=(0.0, 0.0, 0.0)):
+    """A small task near the standard design's home pose (straight tool, 35 mm scaffold)."""
+    import cyclopt
+    from cyclopt.rotations import matrix_from_yaw_pitch_roll
+
+    d = cyclopt.standard_design()
+    p, R = cyclopt.home_pose(d)
+    P = p + np.asarray(shift) + rng.uniform(-0.004, 0.004, (k, 3))
+    Rs = R @ matrix_from_yaw_pitch_roll(rng.uniform(-0.04, 0.04, (k, 3)))
+    return Track(np.arange(k) / 30.0, P, Rs, np.zeros((k, 3)))
+
+
+def _write_task(folder: Path, name="suture.csv", seed=0, shift=(0.0, 0.0, 0.0)) -> Path:
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / name
+    write_taskspace_csv(TaskSpace({"left": _track(np.random.default_rng(seed), shift=shift)}), path)
+    return path
+
+
+@pytest.fixture()
+def project(tmp_path):
+    """A TOML next to its task-space CSV (relative path), and another working directory."""
+    data = tmp_path / "study"
+    _write_task(data)
+    (data / "study.toml").write_text(TINY.format(path="suture.csv"))
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    return data / "study.toml", elsewhere
+
+
+# ------------------------------------------------------------------ configuration
+def test_paths_are_relative_to_the_toml_and_checked_before_anything_runs(project, tmp_path):
+    toml, elsewhere = project
+    cfg = load_config(toml, base=load_preset("quick"))
+    assert Path(cfg.task.path) == (toml.parent / "suture.csv").resolve()
+    assert cfg.task.label == "suture.csv" and not cfg.task.synthetic
+    missing = tmp_path / "missing.toml"
+    missing.write_text(TINY.format(path="nope.csv"))
+    with pytest.raises(ConfigError, match=r"path: file not found: .*nope\.csv"):
+        load_config(missing, base=load_preset("quick"))
+    # The CLI refuses before it makes out/.
+    out = elsewhere / "out"
+    r = runner.invoke(app, ["optimise", str(missing), "--preset", "quick", "--out", str(out)])
+    assert r.exit_code == 2 and "nope.csv" in r.output and "Traceback" not in r.output
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("patch, key", [
+    ({"tension_max_N": "60"}, "tension_max_N"),
+    ({"tension_max_N": float("inf")}, "tension_max_N"),
+    ({"optimiser": {"max_evals": True}}, "optimiser.max_evals"),
+    ({"optimiser": {"swarm_size": 100_000_000}}, "optimiser.swarm_size"),
+    ({"instruments": {"left": {"weight_N": float("inf")}}}, "instruments.left.weight_N"),
+    ({"cases": []}, "cases"),
+    ({"instruments": {}}, "instruments"),
+    ({"cases": [{"name": "x", "curvature": "single", "bowel_diameter_mm": "70"}]}, "cases.0.bowel_diameter_mm"),
+    ({"task": {"source": "file", "path": "a.txt"}}, "task"),
+])
+def test_strict_types_and_bounds_name_the_key(patch, key):
+    from cyclopt.study.config import merge_config
+
+    data = merge_config(load_preset("quick").model_dump(), patch)
+    if "instruments" in patch:
+        data["instruments"] = patch["instruments"]
+    with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
+        config_from_dict(data, "test.toml")
+
+
+def test_a_binary_or_non_utf8_toml_is_a_named_error(tmp_path):
+    bad = tmp_path / "binary.toml"
+    bad.write_bytes(b"\x89PNG\r\n\x1a\n\xff\xfe")
+    with pytest.raises(ConfigError, match="binary.toml.*UTF-8"):
+        load_config(bad)
+    r = runner.invoke(app, ["run", "--config", str(bad), "--out", str(tmp_path / "o")])
+    assert r.exit_code == 2 and "binary.toml" in r.output and "Traceback" not in r.output
+
+
+def test_cohort_cases_are_free_and_method_is_validated():
+    from cyclopt.study.cohort import load_study_preset, study_config_from_dict
+
+    base = load_study_preset("study-quick").model_dump()
+    base["cases"] = [{"name": "my case", "curvature": "straight", "bowel_diameter_mm": 65.0}]
+    assert study_config_from_dict(base).cases[0].name == "my case"
+    base["optimiser"]["method"] = "nelder-mead"
+    with pytest.raises(ConfigError, match="optimiser.method"):
+        study_config_from_dict(base)
+
+
+# ----------------------------------------------------------------- one way through
+def test_default_esd_problem_is_the_case_study_problem():
+    from cyclopt.problem import default_esd_problem
+    from cyclopt.study.build import load_recording, reduce_for_optimisation
+
+    cfg = load_preset("full")
+    case = cfg.cases[1]  # double curvature, 70 mm
+    p = default_esd_problem("right", "double")
+    ts = reduce_for_optimisation(load_recording(cfg.task), cfg.task.max_samples)
+    q = build_problem(cfg, "right", case, ts["right"])
+    assert p.options == q.options == objective_options(cfg, cfg.instruments["right"])
+    assert p.space.model_dump() == q.space.model_dump() == design_space(cfg, case).model_dump()
+    assert np.array_equal(p.track.positions, q.track.positions)
+    assert p.options.dexterous_yaw == pytest.approx(np.radians(5.0)) and p.options.origin == "coverage"
+
+
+def test_verbs_share_the_study_workspace_defaults():
+    import typer
+
+    from cyclopt.study.config import WorkspaceConfig
+
+    ws = WorkspaceConfig()
+    commands = typer.main.get_command(app).commands
+    defaults = {verb: {p.name: p.default for p in commands[verb].params} for verb in ("standard", "workspace")}
+    assert defaults["standard"]["dexterous_deg"] == ws.yaw_deg == 5.0
+    assert defaults["workspace"]["yaw_deg"] == ws.yaw_deg and defaults["workspace"]["pitch_deg"] == ws.pitch_deg
+    for verb in defaults:
+        assert defaults[verb]["step_mm"] == ws.step_mm
+        assert defaults[verb]["angle_step_deg"] == ws.orientation_step_deg
+
+
+# ------------------------------------------------------------------ end to end
+def test_optimise_a_task_csv_with_a_straight_case_from_another_directory(project):
+    toml, elsewhere = project
+    out = elsewhere / "out"
+    cwd = os.getcwd()
+    os.chdir(elsewhere)
+    try:
+        r = runner.invoke(app, ["optimise", str(toml), "--preset", "quick", "--out", "out"])
+    finally:
+        os.chdir(cwd)
+    assert r.exit_code == 0, r.output
+    res = json.loads((out / "results.json").read_text())
+    assert res["cases"][0]["case"] == "straight, 70 mm"
+    assert res["meta"]["synthetic"] is False and res["meta"]["task_files"] == ["suture.csv"]
+    assert "suture.csv" in res["meta"]["title"] and "synthetic" not in res["meta"]["title"]
+    assert "[task-space: suture.csv]" in r.output and "synthetic ESD" not in r.output
+    html = (out / "report.html").read_text()
+    assert "suture.csv" in html
+    assert res["cases"][0]["optimised"]["design"]["tool"].get("bend_at") is None  # a straight tool
+
+
+def test_study_on_three_recordings_given_as_files(tmp_path):
+    data = tmp_path / "data"
+    for k in range(3):
+        _write_task(data, f"rec{k + 1}.csv", seed=k, shift=(0.0, 0.002 * k, 0.0))
+    (data / "study.toml").write_text("""
+name = "three"
+[[recordings]]
+source = "file"
+path = "rec1.csv"
+[[recordings]]
+source = "file"
+path = "rec2.csv"
+[[recordings]]
+source = "file"
+path = "rec3.csv"
+[cohort]
+aggregations = ["pooled"]
+max_samples = 30
+[[cases]]
+name = "straight, 70 mm"
+curvature = "straight"
+bowel_diameter_mm = 70.0
+[instruments.left]
+loads = "zero"
+[workspace]
+step_mm = 6.0
+[standard]
+l_att_mm = [20.0, 40.0]
+l_entry_mm = [40.0, 60.0]
+[optimiser]
+max_evals = 60
+swarm_size = 12
+workers = 1
+""")
+    cwd = os.getcwd()
+    os.chdir(tmp_path)
+    try:
+        r = runner.invoke(app, ["study", str(data / "study.toml"), "--quick", "--out", "out"])
+    finally:
+        os.chdir(cwd)
+    assert r.exit_code == 0, r.output
+    res = json.loads((tmp_path / "out" / "results.json").read_text())
+    assert [x["name"] for x in res["study"]["recordings"]] == ["rec1.csv", "rec2.csv", "rec3.csv"]
+    assert res["meta"]["synthetic"] is False and res["meta"]["task_files"] == ["rec1.csv", "rec2.csv", "rec3.csv"]
+    held = [e for e in res["study"]["entries"] if e["method"] == "pooled"][0]["heldout_coverage_pct"]
+    assert len(held) == 3
+    html = (tmp_path / "out" / "report.html").read_text()
+    assert all(f"rec{k}.csv" in html for k in (1, 2, 3))
+    assert "synthetic cohort" not in r.output
+
+
+# ----------------------------------------------------------------------- resume
+def test_resume_reads_the_run_and_refuses_contradicting_flags(project):
+    toml, elsewhere = project
+    out = elsewhere / "out"
+    r = runner.invoke(app, ["optimise", str(toml), "--preset", "quick", "--out", str(out), "--no-report"])
+    assert r.exit_code == 0, r.output
+    manifest = json.loads((out / "run.json").read_text())
+    assert manifest["finished"] is True and manifest["preset"] == "quick"
+    assert manifest["resume"] == f"cyclopt optimise {toml} --preset quick --resume --out {out}"
+    before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    # A finished run resumed changes nothing, with or without the flags it was started with.
+    for extra in ([], ["--preset", "quick"]):
+        r = runner.invoke(app, ["optimise", str(toml), *extra, "--resume", "--out", str(out), "--no-report"])
+        assert r.exit_code == 0 and "finished earlier" in r.output, r.output
+    assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == before
+    # A flag that contradicts the run is refused, naming what differs and the exact command.
+    r = runner.invoke(app, ["optimise", str(toml), "--preset", "full", "--resume", "--out", str(out)])
+    assert r.exit_code == 2, r.output
+    assert "optimiser.max_evals" not in r.output or "--resume" in r.output
+    assert "baseline_max_evals" in r.output or "task.max_samples" in r.output or "workspace" in r.output
+    assert manifest["resume"] in r.output.replace("\n", " ") or "--preset quick" in r.output
+    # Another verb's folder.
+    r = runner.invoke(app, ["run", "--resume", "--out", str(out)])
+    assert r.exit_code == 2 and "optimise" in r.output
+
+
+def test_run_hint_keeps_quick_and_dask():
+    from cyclopt.commands._resume import resume_hint
+
+    assert resume_hint("run", Path("o"), preset="quick", config=None, dask="local:2", default_preset="full") \
+        == "cyclopt run --quick --resume --out o --dask local:2"
+    assert resume_hint("study", Path("o"), preset="study", config=None, dask=None, default_preset="study") \
+        == "cyclopt study --resume --out o"
+
+
+# -------------------------------------------------------------------------- lock
+def test_one_live_run_per_folder_and_a_stale_lock_is_taken_over(tmp_path, capsys):
+    out = tmp_path / "out"
+    sleeper = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        out.mkdir()
+        (out / LOCK_NAME).write_text(json.dumps({"pid": sleeper.pid, "host": socket.gethostname(),
+                                                 "command": "cyclopt run --out out"}))
+        with pytest.raises(OutDirError, match=rf"in use by a live run \(PID {sleeper.pid}: cyclopt run --out out\)"):
+            with run_lock(out):
+                pass
+        cfg = load_preset("quick")
+        from cyclopt.study.casestudy import run_study
+
+        with pytest.raises(OutDirError, match="live run"):
+            run_study(cfg, out, echo=lambda s: None)
+    finally:
+        sleeper.kill()
+        sleeper.wait()
+    with run_lock(out) as path:  # the holder is gone: taken over
+        assert json.loads(path.read_text())["pid"] == os.getpid()
+    assert "taking over" in capsys.readouterr().err
+    assert not (out / LOCK_NAME).exists()
