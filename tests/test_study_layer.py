@@ -298,3 +298,56 @@ def test_one_live_run_per_folder_and_a_stale_lock_is_taken_over(tmp_path, capsys
         assert json.loads(path.read_text())["pid"] == os.getpid()
     assert "taking over" in capsys.readouterr().err
     assert not (out / LOCK_NAME).exists()
+
+
+# ---------------------------------------------------------------- process hygiene
+def _children(pid: int) -> list[int]:
+    kids = []
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                if int((d / "stat").read_text().rsplit(")", 1)[1].split()[1]) == pid:
+                    kids.append(int(d.name))
+            except (OSError, IndexError, ValueError):
+                pass
+    return kids
+
+
+def _gone(pid: int) -> bool:
+    try:
+        state = (Path("/proc") / str(pid) / "stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return True
+    return state == "Z"
+
+
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="needs /proc")
+def test_sigterm_is_handled_like_ctrl_c_with_the_exact_resume_hint_and_no_orphans(project):
+    import signal
+    import time
+
+    toml, elsewhere = project
+    text = toml.read_text().replace("max_evals = 120", "max_evals = 3000").replace("workers = 1", "workers = 2")
+    toml.write_text(text)
+    out = elsewhere / "out"
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    proc = subprocess.Popen([sys.executable, "-m", "cyclopt.cli", "optimise", str(toml), "--preset", "quick",
+                             "--out", str(out), "--no-report"], cwd=elsewhere, env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    ckpt = out / "checkpoints" / "left-straight-70-mm.ckpt"
+    deadline = time.time() + 180
+    while not ckpt.exists() and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    assert ckpt.exists(), proc.communicate()[0]
+    workers = _children(proc.pid)
+    assert workers, "the run should evaluate on worker processes"
+    proc.send_signal(signal.SIGTERM)
+    output, _ = proc.communicate(timeout=120)
+    assert proc.returncode == 143, output
+    assert f"cyclopt optimise {toml} --preset quick --resume --out {out}" in output.replace("\n", "")
+    assert "Traceback" not in output
+    deadline = time.time() + 20
+    while not all(_gone(w) for w in workers) and time.time() < deadline:
+        time.sleep(0.1)
+    assert all(_gone(w) for w in workers), f"orphaned workers {workers}"
+    assert not (out / LOCK_NAME).exists()

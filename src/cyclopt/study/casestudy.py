@@ -532,7 +532,7 @@ def _run_study(cfg: StudyConfig, out: Path, *, resume: bool, force: bool, execut
                                       echo=echo))
                 timings[f"{instrument}/{case.name}"] = time.perf_counter() - t
     except KeyboardInterrupt:
-        raise StudyInterrupted(f"interrupted; checkpoints kept in {out / 'checkpoints'}: "
+        raise StudyInterrupted(f"checkpoints kept in {out / 'checkpoints'}: "
                                f"continue with `{hint}`") from None
     finally:
         if executor is not None and hasattr(executor, "shutdown"):

@@ -526,7 +526,7 @@ def _run_cohort_study(cfg, out: Path, *, resume, force, dask, echo, command, rep
             _run_jobs(cfg, jobs, job_info, out, resume, dask, echo, scorers, names, key, store)
         timings["optimisations"] = time.perf_counter() - t
     except KeyboardInterrupt:
-        raise StudyInterrupted(f"interrupted; finished folds and checkpoints kept in {out / 'checkpoints'}: "
+        raise StudyInterrupted(f"finished folds and checkpoints kept in {out / 'checkpoints'}: "
                                f"continue with `{hint}`") from None
 
     # -- assemble the results -----------------------------------------------------------------
