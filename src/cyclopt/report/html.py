@@ -656,7 +656,8 @@ def _provenance(res: Results) -> str:
     m = res.meta
     rows = [("cyclopt", m.cyclopt_version), ("Python", m.python_version), ("NumPy", m.numpy_version),
             ("git commit", m.git_commit or MISSING), ("date", m.date), ("command", m.command or MISSING),
-            ("task-space", "synthetic" if m.synthetic else "recorded")]
+            ("task-space", (m.task_label or "") + (" (synthetic)" if m.synthetic else " (recorded)"))]
+    rows += [("task file", f) for f in m.task_files]
     rows += [(f"seed: {k}", v) for k, v in m.seeds.items()]
     info = "".join(f"<tr><th class=param>{_e(k)}</th><td>{_e(v)}</td></tr>" for k, v in rows)
     timing = "".join(f"<tr><td>{_e(k)}</td>{_num(v, 's', f'meta.timings_s.{k}')}</tr>" for k, v in m.timings_s.items())
@@ -704,7 +705,7 @@ def render_report(results: Results | dict, *, figures: Iterable[os.PathLike] | N
     for note in res.meta.notes:
         body.append(f'<div class="note">{_e(note)}</div>')
     if res.cases:
-        body.append('<h2 id="tables">ESD case study: Tables I and II</h2>'
+        body.append(f'<h2 id="tables">Case study on {_e(res.meta.task_label or "the task-space")}: Tables I and II</h2>'
                     '<p>Each instrument and case with tensions limited to the design\'s t<sub>min</sub>…t<sub>max</sub>. '
                     '<span style="color:var(--seed)">Seed</span> columns hold the seed\'s published values; '
                     'bold: the optimised design reaches at least as much as the standard configuration.</p>')
