@@ -26,7 +26,7 @@ def register(app: typer.Typer) -> None:
     def ingest_cmd(
         motive: Path = typer.Option(None, "--motive", help="Motive CSV export (format 1.2x) with the instruments' rigid bodies."),
         ft: Path = typer.Option(None, "--ft", help="ATI DAQ F/T or Net F/T log of the load cell (format detected)."),
-        from_csv: Path = typer.Option(None, "--from-csv", help="Instead of --motive/--ft: a task-space CSV (cyclopt's plain format)."),
+        from_csv: Path = typer.Option(None, "--from-csv", help="Instead of --motive/--ft: a task-space file, .csv (cyclopt's plain format) or .npz."),
         options: Path = typer.Option(None, "--options", help="Ingest options JSON (e.g. ingest.json from cyclopt synth); flags override it."),
         rigid_body_left: str = typer.Option(None, "--rigid-body-left", help="Motive rigid-body name of the left instrument."),
         rigid_body_right: str = typer.Option(None, "--rigid-body-right", help="Motive rigid-body name of the right instrument."),
@@ -42,26 +42,103 @@ def register(app: typer.Typer) -> None:
         cutoff: float = typer.Option(None, "--cutoff", help="Load-cell low-pass cut-off, Hz (default 20)."),
         trim_start: float = typer.Option(None, "--trim-start", help="Drop samples before this tracker time, s (e.g. the tap)."),
         out: Path = typer.Option(..., "--out", help="Task-space file to write: .npz (lossless) or .csv (plain)."),
+        jigsaws: Path = typer.Option(None, "--jigsaws", help="Instead of --motive/--ft: a JIGSAWS kinematics .txt "
+                                     "(76 columns, 30 Hz; no loads: they are zero)."),
+        manipulators: str = typer.Option(None, "--manipulators", help="JIGSAWS: which manipulators, e.g. psm1,psm2 "
+                                         "(default; PSM1 → left = columns 39-57, PSM2 → right = 58-76) or left=psm2."),
+        axis_column: str = typer.Option(None, "--axis-column", help="JIGSAWS: column of the rotation that is the "
+                                        "instrument axis, +x..-z (default +z)."),
+        subsample: int = typer.Option(None, "--subsample", help="JIGSAWS: keep every k-th frame (default 1)."),
+        bad_rotations: str = typer.Option(None, "--bad-rotations", help="JIGSAWS: non-orthonormal rotations: "
+                                          "orthonormalise (default, counted) or refuse."),
+        rotation_tolerance: float = typer.Option(None, "--rotation-tolerance", help="JIGSAWS: max |RᵀR − I| "
+                                                 "accepted as orthonormal (default 0.01)."),
+        place: bool = typer.Option(False, "--place", help="Then place the task (cyclopt place): tip centroid to "
+                                   "--centroid (default 120,0,0 mm), mean tool axis onto +x; prints the standard's "
+                                   "coverage before and after."),
     ) -> None:
         """Read a recording, run the pipeline (gaps, tip, loads, time alignment, registration) and write
         a task-space in S, printing what was read, filled, cut and dropped."""
         from cyclopt.data.errors import DataFormatError
         from cyclopt.data.pipeline import IngestOptions, format_report, ingest, load_options
-        from cyclopt.data.taskspace import read_taskspace_csv
+        from cyclopt.data.taskspace import read_taskspace
+
+        def fail(msg):
+            print(f"error: {msg}", file=sys.stderr)
+            raise typer.Exit(2)
+
+        sources = [n for n, v in (("--motive", motive), ("--from-csv", from_csv), ("--jigsaws", jigsaws)) if v is not None]
+        if len(sources) > 1:
+            fail(f"give one of --motive (with --ft), --from-csv, --jigsaws; got {', '.join(sources)}")
+        if not sources:
+            fail("--motive is required (or --from-csv, --jigsaws)")
+        jig_opts = {"--manipulators": manipulators, "--axis-column": axis_column, "--subsample": subsample,
+                    "--bad-rotations": bad_rotations, "--rotation-tolerance": rotation_tolerance}
+        motive_opts = {"--ft": ft, "--options": options, "--rigid-body-left": rigid_body_left,
+                       "--rigid-body-right": rigid_body_right, "--tip-offset-left": tip_offset_left,
+                       "--tip-offset-right": tip_offset_right, "--pivot-left": pivot_left, "--pivot-right": pivot_right,
+                       "--time-offset": time_offset, "--max-gap": max_gap, "--cutoff": cutoff}
+        # Registration/placement options are honoured on every path or refused: never ignored.
+        if view_axis is None and not place:
+            unused = [n for n, v in (("--centroid", centroid), ("--up-axis", up_axis)) if v is not None]
+            if unused:
+                fail(f"{' and '.join(unused)} need --view-axis (registration) or --place (placement)")
+        if motive is None:
+            given = [n for n, v in motive_opts.items() if v is not None]
+            if given:
+                fail(f"{', '.join(given)}: only for --motive input, not for {sources[0]}")
+        if jigsaws is None:
+            given = [n for n, v in jig_opts.items() if v is not None]
+            if given:
+                fail(f"{', '.join(given)}: only for --jigsaws input, not for {sources[0]}")
+
+        def finish(ts, report):
+            """Registration (CSV/JIGSAWS), trim, placement, then write: shared by the non-Motive paths."""
+            from cyclopt.data.placement import DEFAULT_CENTROID, register_taskspace
+
+            target = _vec(centroid, "--centroid") or DEFAULT_CENTROID
+            if view_axis is not None:
+                ts = register_taskspace(ts, view_axis=view_axis, up_axis=up_axis or "+y", centroid=target)
+                print(f"registration: view axis {view_axis} → +x, up {up_axis or '+y'} → +z, centroid → "
+                      + ",".join(f"{1e3 * v:g}" for v in target) + " mm")
+            if trim_start is not None:
+                ts = ts.subset({k: t.times >= trim_start - 1e-9 for k, t in ts.tracks.items()},
+                               meta=dict(ts.meta, trim_start_s=trim_start))
+                print(f"trimmed before {trim_start:g} s: " + ", ".join(f"{k} {len(t)} kept" for k, t in ts.tracks.items()))
+            if report:
+                print(report)
+            return ts
 
         try:
             if from_csv is not None:
-                if motive is not None or ft is not None:
-                    print("error: give --from-csv or --motive/--ft, not both", file=sys.stderr)
-                    raise typer.Exit(2)
-                ts = read_taskspace_csv(from_csv)
-                ts.save(out)
+                ts = read_taskspace(from_csv)
                 print(f"read {from_csv}: " + ", ".join(f"{k} {len(t)} samples" for k, t in ts.tracks.items()))
-                print(f"wrote {out}")
-                return
-            if motive is None:
-                print("error: --motive is required (or --from-csv)", file=sys.stderr)
-                raise typer.Exit(2)
+                ts = finish(ts, None)
+            elif jigsaws is not None:
+                from cyclopt.data.jigsaws import format_jigsaws_report, read_jigsaws
+
+                kw = {k: v for k, v in (("manipulators", manipulators), ("axis_column", axis_column),
+                                        ("subsample", subsample), ("bad_rotations", bad_rotations),
+                                        ("rotation_tolerance", rotation_tolerance)) if v is not None}
+                ts = read_jigsaws(jigsaws, **kw)
+                ts = finish(ts, format_jigsaws_report(ts))
+                if view_axis is None and not place:
+                    print("note: the positions are in the JIGSAWS recording's frame, not in the scaffold frame S; "
+                          "place them (--place, or cyclopt place) before a study")
+        except DataFormatError as exc:
+            fail(str(exc))
+        except (ValueError, FileNotFoundError) as exc:
+            fail(str(exc))
+        if motive is None:
+            if place:
+                from .place import place_and_print
+
+                ts = place_and_print(ts, centroid=_vec(centroid, "--centroid") or (0.12, 0.0, 0.0),
+                                     up="+z" if view_axis is not None else up_axis)
+            ts.save(out)
+            print(f"wrote {out} ({ts.n_samples} samples)")
+            return
+        try:
             base = load_options(options) if options is not None else IngestOptions()
             d = base.model_dump()
             for side, name, off, piv in (("left", rigid_body_left, tip_offset_left, pivot_left),
@@ -94,5 +171,10 @@ def register(app: typer.Typer) -> None:
             print(f"error: {exc}", file=sys.stderr)
             raise typer.Exit(2)
         print(format_report(ts))
+        if place:
+            from .place import place_and_print
+
+            ts = place_and_print(ts, centroid=_vec(centroid, "--centroid") or (0.12, 0.0, 0.0),
+                                 up="+z" if view_axis is not None else up_axis)
         ts.save(out)
         print(f"wrote {out} ({ts.n_samples} samples)")

@@ -204,7 +204,8 @@ def read_jigsaws(path, *, manipulators="psm1,psm2", axis_column: str = "+z", sub
 
     text = path.read_text(encoding="utf-8-sig")
     rows, line_no = [], []
-    for i, line in enumerate(text.splitlines(), start=1):
+    raw = text.splitlines()
+    for i, line in enumerate(raw, start=1):
         cells = line.split()
         if not cells:
             continue
@@ -224,7 +225,7 @@ def read_jigsaws(path, *, manipulators="psm1,psm2", axis_column: str = "+z", sub
     bad = ~np.isfinite(a)
     if bad.any():
         r, c = np.argwhere(bad)[0]
-        raise DataFormatError(path, int(line_no[r]), f"column {c + 1}: {rows[r][c]!r} is not finite")
+        raise DataFormatError(path, int(line_no[r]), f"column {c + 1}: {raw[line_no[r] - 1].split()[c]!r} is not finite")
 
     frames = np.arange(len(a))
     keep = frames[::subsample]
