@@ -177,7 +177,7 @@ def test_ingest_refuses_registration_options_it_cannot_use(tmp_path):
     src, _ = _csv_task(tmp_path)
     out = tmp_path / "x.npz"
     r = CliRunner().invoke(app, ["ingest", "--from-csv", str(src), "--centroid", "120,0,0", "--out", str(out)])
-    assert r.exit_code == 2 and "--centroid need --view-axis (registration) or --place" in r.output
+    assert r.exit_code == 2 and "--centroid needs --view-axis (registration) or --place" in r.output
     r = CliRunner().invoke(app, ["ingest", "--from-csv", str(src), "--time-offset", "0.1", "--out", str(out)])
     assert r.exit_code == 2 and "--time-offset: only for --motive input" in r.output
     r = CliRunner().invoke(app, ["ingest", "--from-csv", str(src), "--motive", str(src), "--out", str(out)])
@@ -225,3 +225,26 @@ def test_cli_place(tmp_path):
     assert r.exit_code == 2 and "--centroid-mm must be three" in r.output
     r = CliRunner().invoke(app, ["place", str(tmp_path / "nope.npz"), "--out", str(out)])
     assert r.exit_code == 2 and "no such task-space file" in r.output
+
+
+def test_ingest_motive_place_and_refusals(tmp_path):
+    """Motive path: --place moves the ingested task; --centroid/--up-axis alone were ignored before, now refused."""
+    from cyclopt.cli import app
+
+    r = CliRunner().invoke(app, ["synth", "mockup", "--out", str(tmp_path), "--seed", "2", "--duration", "10"])
+    assert r.exit_code == 0, r.output
+    base = ["ingest", "--motive", str(tmp_path / "take.csv"), "--ft", str(tmp_path / "ft.csv"),
+            "--options", str(tmp_path / "ingest.json")]
+    out = tmp_path / "placed.npz"
+    r = CliRunner().invoke(app, base + ["--place", "--centroid", "118,0,0", "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    assert "kept" in r.output and "placement (transform from all" in r.output
+    ts = load_taskspace(out)
+    allp = np.concatenate([t.positions for t in ts.tracks.values()])
+    np.testing.assert_allclose(allp.mean(axis=0), [0.118, 0.0, 0.0], atol=1e-12)
+    assert "ingest" in ts.meta and ts.meta["placement"][0]["reference"] == "all"
+    for extra, msg in ((["--centroid", "120,0,0"], "--centroid needs --view-axis"),
+                       (["--up-axis", "+y"], "--up-axis needs --view-axis"),
+                       (["--subsample", "3"], "--subsample: only for --jigsaws input")):
+        r = CliRunner().invoke(app, base + extra + ["--out", str(tmp_path / "x.npz")])
+        assert r.exit_code == 2 and msg in r.output, r.output

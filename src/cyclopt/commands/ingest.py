@@ -82,7 +82,8 @@ def register(app: typer.Typer) -> None:
         if view_axis is None and not place:
             unused = [n for n, v in (("--centroid", centroid), ("--up-axis", up_axis)) if v is not None]
             if unused:
-                fail(f"{' and '.join(unused)} need --view-axis (registration) or --place (placement)")
+                fail(f"{' and '.join(unused)} need{'s' if len(unused) == 1 else ''} --view-axis (registration) "
+                     "or --place (placement)")
         if motive is None:
             given = [n for n, v in motive_opts.items() if v is not None]
             if given:
