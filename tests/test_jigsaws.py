@@ -201,3 +201,59 @@ def test_cli_ingest_jigsaws_place(recording, tmp_path):
     allp = np.concatenate([t.positions for t in ts.tracks.values()])
     np.testing.assert_allclose(allp.mean(axis=0), [0.115, 0.0, 0.0], atol=1e-12)
     assert ts.meta["frame"] == "S" and len(ts.meta["placement"]) == 1
+
+
+def esd_in_jigsaws_layout(path, camera_ypr=(2.0, -0.6, 1.1), camera_offset=(0.02, -0.05, 0.15)):
+    """The synthetic ESD task (seed 0, 120 Hz → 30 Hz, loads dropped) written in the JIGSAWS
+    layout in a made-up camera frame; returns ``(path, {track: original Track at 30 Hz})``."""
+    from cyclopt.data.synth import default_taskspace
+    from cyclopt.data.taskspace import Track
+    from cyclopt.rotations import matrix_from_yaw_pitch_roll
+
+    ts = default_taskspace(0)
+    n = min(len(t) for t in ts.tracks.values())
+    idx = np.arange(0, n, 4)
+    Q0, t0 = matrix_from_yaw_pitch_roll(list(camera_ypr)), np.asarray(camera_offset)
+    P = axis_permutation("+z")
+    a = np.zeros((len(idx), 76))
+    orig = {}
+    for name, c in (("left", 39), ("right", 58)):
+        tr = ts[name]
+        a[:, c - 1:c + 2] = tr.positions[idx] @ Q0.T + t0
+        a[:, c + 2:c + 11] = (Q0 @ tr.rotations[idx] @ P.T).reshape(-1, 9)
+        orig[name] = Track(tr.times[idx], tr.positions[idx], tr.rotations[idx], np.zeros((len(idx), 3)))
+    np.savetxt(path, a, fmt="%.6f", delimiter="    ")
+    return path, orig
+
+
+def test_esd_roundtrip_geometry(tmp_path):
+    """Camera frame → read → place: the task comes back rigidly (distances, relative rotations kept)."""
+    from cyclopt.data.placement import place_taskspace
+
+    path, orig = esd_in_jigsaws_layout(tmp_path / "esd.txt")
+    ts = read_jigsaws(path)
+    placed, rep = place_taskspace(ts, coverage=False)
+    for k in ("left", "right"):
+        a, b = orig[k], placed[k]
+        np.testing.assert_allclose(np.linalg.norm(b.positions - b.positions[0], axis=1),
+                                   np.linalg.norm(a.positions - a.positions[0], axis=1), atol=1e-5)
+        np.testing.assert_allclose(np.einsum("ji,njk->nik", b.rotations[0], b.rotations),
+                                   np.einsum("ji,njk->nik", a.rotations[0], a.rotations), atol=1e-5)
+    allp = np.concatenate([placed[k].positions for k in placed.tracks])
+    np.testing.assert_allclose(allp.mean(axis=0), [0.12, 0.0, 0.0], atol=1e-12)
+
+
+@pytest.mark.slow
+def test_esd_roundtrip_coverage(tmp_path):
+    """The numbers in docs/data.md (placement section): ``pytest -m slow -s tests/test_jigsaws.py -k coverage``."""
+    from cyclopt.data.placement import place_taskspace, standard_coverage
+
+    path, orig = esd_in_jigsaws_layout(tmp_path / "esd.txt")
+    ts = read_jigsaws(path)
+    pooled, rp = place_taskspace(ts)
+    each, re_ = place_taskspace(ts, each=True)
+    for k in ("left", "right"):
+        o = standard_coverage(orig[k], scaffold_radius=0.035)[0]
+        print(f"{k}: original {o:.1f} %, camera frame {rp.coverage_before[k][0]}, pooled "
+              f"{rp.coverage_after[k][0]:.1f} % (rotated {rp.rotation_deg(k):.1f}°), each {re_.coverage_after[k][0]:.1f} %")
+        assert rp.coverage_before[k][0] is None and rp.coverage_after[k][0] > 0
