@@ -40,7 +40,7 @@ def recording(tmp_path):
 
 
 def test_positions_rotations_times_and_zero_loads(recording):
-    path, a, truth = recording
+    path, _a, truth = recording
     ts = read_jigsaws(path, axis_column="+x")
     assert ts.instruments == ["left", "right"]
     for track, manip in (("left", "psm1"), ("right", "psm2")):
@@ -131,13 +131,14 @@ def test_empty_file(tmp_path):
 
 
 def test_non_orthonormal_rotation_refused_or_projected(recording, tmp_path):
-    path, a, truth = recording
+    _path, a, truth = recording
     a = a.copy()
     c = BLOCKS["psm1"] + 2  # 0-based first rotation column
     R_bad = truth["psm1"][1][9] * 1.05  # scaled: |RᵀR − I| ≈ 0.1
     a[9, c:c + 9] = R_bad.reshape(9)
     p = write_frames(tmp_path / "skew.txt", a)
-    with pytest.raises(DataFormatError, match=r"skew\.txt, line 10: psm1 \(columns 42-50\): rotation is not orthonormal"):
+    with pytest.raises(DataFormatError,
+                       match=r"skew\.txt, line 10: psm1 \(columns 42-50\): rotation is not orthonormal"):
         read_jigsaws(p, bad_rotations="refuse")
     ts = read_jigsaws(p, axis_column="+x")
     info = ts.meta["jigsaws"]["instruments"]["left"]
@@ -149,7 +150,7 @@ def test_non_orthonormal_rotation_refused_or_projected(recording, tmp_path):
 
 
 def test_reflection_always_refused(recording, tmp_path):
-    path, a, truth = recording
+    _path, a, truth = recording
     a = a.copy()
     c = BLOCKS["psm2"] + 2
     a[2, c:c + 9] = (-truth["psm2"][1][2]).reshape(9)
@@ -232,7 +233,7 @@ def test_esd_roundtrip_geometry(tmp_path):
 
     path, orig = esd_in_jigsaws_layout(tmp_path / "esd.txt")
     ts = read_jigsaws(path)
-    placed, rep = place_taskspace(ts, coverage=False)
+    placed, _rep = place_taskspace(ts, coverage=False)
     for k in ("left", "right"):
         a, b = orig[k], placed[k]
         np.testing.assert_allclose(np.linalg.norm(b.positions - b.positions[0], axis=1),
@@ -250,10 +251,11 @@ def test_esd_roundtrip_coverage(tmp_path):
 
     path, orig = esd_in_jigsaws_layout(tmp_path / "esd.txt")
     ts = read_jigsaws(path)
-    pooled, rp = place_taskspace(ts)
-    each, re_ = place_taskspace(ts, each=True)
+    _pooled, rp = place_taskspace(ts)
+    _each, re_ = place_taskspace(ts, each=True)
     for k in ("left", "right"):
         o = standard_coverage(orig[k], scaffold_radius=0.035)[0]
         print(f"{k}: original {o:.1f} %, camera frame {rp.coverage_before[k][0]}, pooled "
-              f"{rp.coverage_after[k][0]:.1f} % (rotated {rp.rotation_deg(k):.1f}°), each {re_.coverage_after[k][0]:.1f} %")
+              f"{rp.coverage_after[k][0]:.1f} % (rotated {rp.rotation_deg(k):.1f}°), "
+              f"each {re_.coverage_after[k][0]:.1f} %")
         assert rp.coverage_before[k][0] is None and rp.coverage_after[k][0] > 0

@@ -38,7 +38,7 @@ def test_recovers_a_known_rigid_move():
     ref = TaskSpace({"left": placed_task()})
     Q0 = random_rotations(3, 1)[0]
     far = moved(ref, Q0, [0.3, -0.2, 0.05])
-    back, rep = place_taskspace(far, up=Q0 @ [0.0, 0.0, 1.0], coverage=False)
+    back, _rep = place_taskspace(far, up=Q0 @ [0.0, 0.0, 1.0], coverage=False)
     np.testing.assert_allclose(back["left"].positions, ref["left"].positions, atol=1e-12)
     np.testing.assert_allclose(back["left"].rotations, ref["left"].rotations, atol=1e-12)
     np.testing.assert_allclose(back["left"].forces, ref["left"].forces, atol=1e-12)
@@ -83,7 +83,7 @@ def test_curved_tool_aligns_the_overtube_axis():
     tool = Tool(length=0.10, bend_at=0.07, bend_y=math.radians(30), bend_z=0.0)
     tr = placed_task(rng=2)
     far = moved(TaskSpace({"left": tr}), matrix_from_yaw_pitch_roll([0.2, 0.1, 0.0]), [0.0, 0.01, 0.0])
-    out, rep = place_taskspace(far, bend_at=0.07, bend_y=math.radians(30), coverage=False)
+    out, _rep = place_taskspace(far, bend_at=0.07, bend_y=math.radians(30), coverage=False)
     t = out["left"]
     _, R_T = tool_pose_from_tip_pose(tool, t.centroid[None], mean_rotation(t.rotations)[None])
     np.testing.assert_allclose(R_T[0][:, 0], [1.0, 0.0, 0.0], atol=1e-12)

@@ -67,7 +67,8 @@ def register(app: typer.Typer) -> None:
             print(f"error: {msg}", file=sys.stderr)
             raise typer.Exit(2)
 
-        sources = [n for n, v in (("--motive", motive), ("--from-csv", from_csv), ("--jigsaws", jigsaws)) if v is not None]
+        sources = [n for n, v in (("--motive", motive), ("--from-csv", from_csv), ("--jigsaws", jigsaws))
+                   if v is not None]
         if len(sources) > 1:
             fail(f"give one of --motive (with --ft), --from-csv, --jigsaws; got {', '.join(sources)}")
         if not sources:
@@ -105,7 +106,8 @@ def register(app: typer.Typer) -> None:
             if trim_start is not None:
                 ts = ts.subset({k: t.times >= trim_start - 1e-9 for k, t in ts.tracks.items()},
                                meta=dict(ts.meta, trim_start_s=trim_start))
-                print(f"trimmed before {trim_start:g} s: " + ", ".join(f"{k} {len(t)} kept" for k, t in ts.tracks.items()))
+                print(f"trimmed before {trim_start:g} s: "
+                      + ", ".join(f"{k} {len(t)} kept" for k, t in ts.tracks.items()))
             if report:
                 print(report)
             return ts

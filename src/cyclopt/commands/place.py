@@ -16,7 +16,7 @@ from typing import Optional
 
 import typer
 
-__all__ = ["register", "parse_mm3"]
+__all__ = ["parse_mm3", "register"]
 
 
 def _fail(msg: str) -> None:
@@ -59,17 +59,17 @@ def register(app: typer.Typer) -> None:
     def place_cmd(
         task: Path = typer.Argument(..., help="task-space file (.npz or .csv, SI) in any frame"),
         out: Path = typer.Option(..., "--out", help="placed task-space to write: .npz or .csv"),
-        instrument: Optional[str] = typer.Option(None, "--instrument", help="compute the move from this "
+        instrument: str | None = typer.Option(None, "--instrument", help="compute the move from this "
                                                  "instrument's track (applied to all; default: all tracks pooled)"),
         each: bool = typer.Option(False, "--each", help="place every instrument on its own (their relative pose "
                                   "is not kept)"),
-        centroid_mm: Optional[str] = typer.Option(None, "--centroid-mm", help="where the tip centroid goes in S, "
+        centroid_mm: str | None = typer.Option(None, "--centroid-mm", help="where the tip centroid goes in S, "
                                                   "'x,y,z' mm (default 120,0,0)"),
-        up_axis: Optional[str] = typer.Option(None, "--up-axis", help="task-frame axis (+x, -z, ...) turned toward "
+        up_axis: str | None = typer.Option(None, "--up-axis", help="task-frame axis (+x, -z, ...) turned toward "
                                               "S's +z (default: the shortest rotation)"),
         bowel_diameter_mm: float = typer.Option(70.0, "--bowel-diameter-mm", help="bowel diameter (2 R_s), mm"),
         tool_length_mm: float = typer.Option(100.0, "--tool-length-mm", help="L_tool, mm"),
-        bend_at_mm: Optional[float] = typer.Option(None, "--bend-at-mm", help="bend a_L, mm (curved tool)"),
+        bend_at_mm: float | None = typer.Option(None, "--bend-at-mm", help="bend a_L, mm (curved tool)"),
         bend_y_deg: float = typer.Option(0.0, "--bend-y-deg", help="ξ_y, degrees"),
         bend_z_deg: float = typer.Option(0.0, "--bend-z-deg", help="ξ_z, degrees"),
         coverage: bool = typer.Option(True, "--coverage/--no-coverage", help="fit the standard configuration "
@@ -86,9 +86,10 @@ def register(app: typer.Typer) -> None:
             _fail(f"{task}: no such task-space file")
         except ValueError as exc:
             _fail(str(exc))
-        kwargs = dict(instrument=instrument, each=each, up=up_axis, bowel_diameter=bowel_diameter_mm * 1e-3,
-                      tool_length=tool_length_mm * 1e-3, bend_at=None if bend_at_mm is None else bend_at_mm * 1e-3,
-                      bend_y=math.radians(bend_y_deg), bend_z=math.radians(bend_z_deg), coverage=coverage)
+        kwargs = {"instrument": instrument, "each": each, "up": up_axis, "bowel_diameter": bowel_diameter_mm * 1e-3,
+                  "tool_length": tool_length_mm * 1e-3,
+                  "bend_at": None if bend_at_mm is None else bend_at_mm * 1e-3,
+                  "bend_y": math.radians(bend_y_deg), "bend_z": math.radians(bend_z_deg), "coverage": coverage}
         c = parse_mm3(centroid_mm, "--centroid-mm")
         if c is not None:
             kwargs["centroid"] = c

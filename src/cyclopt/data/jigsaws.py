@@ -50,8 +50,15 @@ import numpy as np
 from .errors import DataFormatError
 from .taskspace import TaskSpace, Track, jsonable
 
-__all__ = ["JIGSAWS_COLUMNS", "JIGSAWS_RATE_HZ", "MANIPULATORS", "read_jigsaws", "axis_permutation",
-           "parse_manipulators", "format_jigsaws_report"]
+__all__ = [
+    "JIGSAWS_COLUMNS",
+    "JIGSAWS_RATE_HZ",
+    "MANIPULATORS",
+    "axis_permutation",
+    "format_jigsaws_report",
+    "parse_manipulators",
+    "read_jigsaws",
+]
 
 #: Columns per frame in a JIGSAWS kinematics file.
 JIGSAWS_COLUMNS = 76
@@ -221,11 +228,12 @@ def read_jigsaws(path, *, manipulators="psm1,psm2", axis_column: str = "+z", sub
     if not rows:
         raise DataFormatError(path, None, "no data lines: not a JIGSAWS kinematics file (76 numbers per line)")
     a = np.array(rows)
-    line_no = np.array(line_no)
+    lines_at = np.array(line_no)
     bad = ~np.isfinite(a)
     if bad.any():
         r, c = np.argwhere(bad)[0]
-        raise DataFormatError(path, int(line_no[r]), f"column {c + 1}: {raw[line_no[r] - 1].split()[c]!r} is not finite")
+        cell = raw[lines_at[r] - 1].split()[c]
+        raise DataFormatError(path, int(lines_at[r]), f"column {c + 1}: {cell!r} is not finite")
 
     frames = np.arange(len(a))
     keep = frames[::subsample]
@@ -240,18 +248,18 @@ def read_jigsaws(path, *, manipulators="psm1,psm2", axis_column: str = "+z", sub
         flip = det <= 0.5
         if flip.any():
             r = int(np.flatnonzero(flip)[0])
-            raise DataFormatError(path, int(line_no[r]), f"{m.name} (columns {m.first + 3}-{m.first + 11}): rotation "
+            raise DataFormatError(path, int(lines_at[r]), f"{m.name} (columns {m.first + 3}-{m.first + 11}): rotation "
                                   f"has determinant {det[r]:.4g}, not a rotation (a reflection or degenerate)")
         out_tol = dev > rotation_tolerance
         if out_tol.any() and bad_rotations == "refuse":
             r = int(np.flatnonzero(out_tol)[0])
-            raise DataFormatError(path, int(line_no[r]), f"{m.name} (columns {m.first + 3}-{m.first + 11}): rotation "
+            raise DataFormatError(path, int(lines_at[r]), f"{m.name} (columns {m.first + 3}-{m.first + 11}): rotation "
                                   f"is not orthonormal (max |RᵀR − I|, |det − 1| = {dev[r]:.3g} > tolerance "
                                   f"{rotation_tolerance:g}); use bad_rotations='orthonormalise' to project it")
         R = _nearest_rotations(Rj) @ P
         tracks[m.track] = Track(keep / rate, pos[keep], R[keep], np.zeros((len(keep), 3)), np.zeros((len(keep), 3)))
         per[m.track] = {"manipulator": m.name, "columns": [m.first, m.first + _BLOCK - 1],
-                        "frames_read": int(len(a)), "kept": int(len(keep)),
+                        "frames_read": len(a), "kept": len(keep),
                         "rotations_orthonormalised": int(out_tol[keep].sum()),
                         "rotations_orthonormalised_all_frames": int(out_tol.sum()),
                         "max_rotation_deviation": float(dev.max()),
@@ -262,7 +270,7 @@ def read_jigsaws(path, *, manipulators="psm1,psm2", axis_column: str = "+z", sub
         "frame": "recording (JIGSAWS camera/robot frame, not S): place it in the scaffold before use",
         "rate_hz": rate / subsample,
         "loads": "none: JIGSAWS has no force data; every force and torque is zero",
-        "jigsaws": {"file": str(path), "frames": int(len(a)), "subsample": subsample, "rate_hz": rate,
+        "jigsaws": {"file": str(path), "frames": len(a), "subsample": subsample, "rate_hz": rate,
                     "axis_column": axis_column, "axis_permutation": P.tolist(),
                     "rotation_tolerance": rotation_tolerance, "bad_rotations": bad_rotations,
                     "length_unit": "m", "instruments": per},

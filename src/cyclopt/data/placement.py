@@ -47,8 +47,16 @@ import numpy as np
 
 from .taskspace import TaskSpace, Track, jsonable
 
-__all__ = ["PlacementReport", "place_taskspace", "transform_taskspace", "mean_tool_axis", "rotation_onto_x",
-           "register_taskspace", "standard_coverage", "DEFAULT_CENTROID"]
+__all__ = [
+    "DEFAULT_CENTROID",
+    "PlacementReport",
+    "mean_tool_axis",
+    "place_taskspace",
+    "register_taskspace",
+    "rotation_onto_x",
+    "standard_coverage",
+    "transform_taskspace",
+]
 
 #: Where :func:`place_taskspace` puts the tip centroid by default, m in S.
 DEFAULT_CENTROID = (0.12, 0.0, 0.0)
@@ -207,10 +215,10 @@ def standard_coverage(track: Track, *, scaffold_radius: float, tool_length: floa
     from ..workspace.standard import fit_standard
 
     ws, sf = WorkspaceConfig(), StandardFitConfig()
-    opts: dict[str, Any] = dict(l_att=[v / 1000 for v in sf.l_att_mm], l_entry=[v / 1000 for v in sf.l_entry_mm],
-                                dexterous_range=math.radians(ws.yaw_deg),
-                                orientation_step=math.radians(ws.orientation_step_deg),
-                                workspace_step=ws.step_mm / 1000, loads="measured")
+    opts: dict[str, Any] = {"l_att": [v / 1000 for v in sf.l_att_mm], "l_entry": [v / 1000 for v in sf.l_entry_mm],
+                                "dexterous_range": math.radians(ws.yaw_deg),
+                                "orientation_step": math.radians(ws.orientation_step_deg),
+                                "workspace_step": ws.step_mm / 1000, "loads": "measured"}
     opts.update(fit_options)
     try:
         fit = fit_standard(track, scaffold_radius=scaffold_radius, tool_length=tool_length, bend_at=bend_at,
