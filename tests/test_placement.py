@@ -219,6 +219,11 @@ def test_cli_place(tmp_path):
     got = load_taskspace(out)
     np.testing.assert_allclose(got["left"].centroid, [0.125, 0.0, 0.0], atol=1e-12)
     assert got.meta["placement"][0]["bowel_diameter_m"] == pytest.approx(0.06)
+    r = CliRunner().invoke(app, ["place", str(src), "--out", str(out), "--roll-step-deg", "60"])
+    assert r.exit_code == 0 and "roll about the axis searched for left: 2 rolls, 0..60°" in r.output, r.output
+    assert load_taskspace(out).meta["placement"][0]["roll_search"]["left"]["roll_deg"] == pytest.approx([0, 60])
+    r = CliRunner().invoke(app, ["place", str(src), "--out", str(out), "--roll-step-deg", "10", "--up-axis", "+z"])
+    assert r.exit_code == 2 and "give up or roll_step, not both" in r.output
     r = CliRunner().invoke(app, ["place", str(src), "--out", str(out), "--instrument", "right", "--no-coverage"])
     assert r.exit_code == 2 and "no instrument 'right'" in r.output
     r = CliRunner().invoke(app, ["place", str(src), "--out", str(out), "--centroid-mm", "1,2"])
@@ -248,3 +253,39 @@ def test_ingest_motive_place_and_refusals(tmp_path):
                        (["--subsample", "3"], "--subsample: only for --jigsaws input")):
         r = CliRunner().invoke(app, base + extra + ["--out", str(tmp_path / "x.npz")])
         assert r.exit_code == 2 and msg in r.output, r.output
+
+
+def test_roll_search_is_at_least_the_shortest_rotation_and_3_fold_symmetric():
+    """Roll 0 is in the search, so it cannot do worse; the standard's triads repeat every 120°."""
+    tr = placed_task(n=40, rng=5, spread_deg=5.0)
+    P = tr.positions.copy()
+    P[:, 1] = (P[:, 1] - P[:, 1].mean()) * 7.5  # elongated across the axis: the roll matters
+    tr = Track(tr.times, P, tr.rotations, tr.forces)
+    ts = moved(TaskSpace({"left": tr}), matrix_from_yaw_pitch_roll([0.4, 0.3, 0.2]), [0.0, 0.05, 0.0])
+    fit = {"l_att": [0.02, 0.03], "l_entry": [0.04, 0.05], "method": "numpy"}
+    _, plain = place_taskspace(ts, **fit)
+    out, rep = place_taskspace(ts, roll_step=math.radians(30), **fit)
+    table = rep.roll_search["left"]
+    assert table["roll_deg"] == pytest.approx([0.0, 30.0, 60.0, 90.0])
+    assert table["mean_coverage_pct"][0] == pytest.approx(plain.coverage_after["left"][0])
+    assert rep.coverage_after["left"][0] == pytest.approx(max(table["mean_coverage_pct"]))
+    assert rep.coverage_after["left"][0] >= plain.coverage_after["left"][0]
+    assert max(table["mean_coverage_pct"]) > min(table["mean_coverage_pct"]) + 5  # not a flat table
+    np.testing.assert_allclose(out["left"].centroid, [0.12, 0.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(rep.axis_after["left"], [1.0, 0.0, 0.0], atol=1e-12)
+    assert "roll about the axis searched" in rep.summary() and "roll_search" in out.meta["placement"][0]
+    # Symmetry (an independent check of the search range): rolling the placed task by 120° about
+    # the axis through the target changes no coverage.
+    a = 2 * math.pi / 3
+    Rx = np.array([[1, 0, 0], [0, math.cos(a), -math.sin(a)], [0, math.sin(a), math.cos(a)]])
+    c = np.array([0.12, 0.0, 0.0])
+    turned = moved(out, Rx, c - Rx @ c)
+    from cyclopt.data.placement import standard_coverage
+
+    assert standard_coverage(turned["left"], scaffold_radius=0.035, **fit)[0] == pytest.approx(
+        rep.coverage_after["left"][0])
+    with pytest.raises(ValueError, match="not both"):
+        place_taskspace(ts, up="+z", roll_step=0.1, coverage=False)
+    # Off the axis the symmetry is lost: the whole turn is searched.
+    _, rep = place_taskspace(ts, centroid=(0.12, 0.01, 0.0), roll_step=math.radians(90), coverage=False, **fit)
+    assert rep.roll_search["left"]["roll_deg"] == pytest.approx([0.0, 90.0, 180.0, 270.0])

@@ -71,6 +71,9 @@ def register(app: typer.Typer) -> None:
         bend_at_mm: float | None = typer.Option(None, "--bend-at-mm", help="bend a_L, mm (curved tool)"),
         bend_y_deg: float = typer.Option(0.0, "--bend-y-deg", help="ξ_y, degrees"),
         bend_z_deg: float = typer.Option(0.0, "--bend-z-deg", help="ξ_z, degrees"),
+        roll_step_deg: float | None = typer.Option(None, "--roll-step-deg", help="search the roll about the axis in "
+                                                   "this step for the best standard coverage (default: shortest "
+                                                   "rotation)"),
         coverage: bool = typer.Option(True, "--coverage/--no-coverage", help="fit the standard configuration "
                                       "before and after and print its coverage"),
     ) -> None:
@@ -88,7 +91,8 @@ def register(app: typer.Typer) -> None:
         kwargs = {"instrument": instrument, "each": each, "up": up_axis, "bowel_diameter": bowel_diameter_mm * 1e-3,
                   "tool_length": tool_length_mm * 1e-3,
                   "bend_at": None if bend_at_mm is None else bend_at_mm * 1e-3,
-                  "bend_y": math.radians(bend_y_deg), "bend_z": math.radians(bend_z_deg), "coverage": coverage}
+                  "bend_y": math.radians(bend_y_deg), "bend_z": math.radians(bend_z_deg), "coverage": coverage,
+                  "roll_step": None if roll_step_deg is None else math.radians(roll_step_deg)}
         c = parse_mm3(centroid_mm, "--centroid-mm")
         if c is not None:
             kwargs["centroid"] = c

@@ -248,6 +248,9 @@ class PlacementReport:
         Per instrument, samples after the move farther from the scaffold axis than the bowel radius.
     coverage_before, coverage_after : dict of (float or None, str)
         Per instrument standard coverage (%) and a note (:func:`standard_coverage`); empty without coverage.
+    roll_search : dict
+        With ``roll_step``: per group of instruments, the rolls tried (deg), their mean
+        coverage (%) and the chosen roll.
     bowel_diameter : float
         m.
     """
@@ -262,6 +265,7 @@ class PlacementReport:
     bowel_diameter: float
     coverage_before: dict = field(default_factory=dict)
     coverage_after: dict = field(default_factory=dict)
+    roll_search: dict = field(default_factory=dict)
 
     def rotation_deg(self, instrument: str) -> float:
         """Angle of the rotation applied to ``instrument``, degrees."""
@@ -286,6 +290,12 @@ class PlacementReport:
 
     def summary(self) -> str:
         lines = [f"placement (transform from {self.reference}; p' = Q p + t):"]
+        for names, r in self.roll_search.items():
+            cov = r["mean_coverage_pct"]
+            lines.append(f"  roll about the axis searched for {names}: {len(cov)} rolls, "
+                         f"{r['roll_deg'][0]:g}..{r['roll_deg'][-1]:g}°, standard coverage "
+                         f"{min(cov):.1f}..{max(cov):.1f} %; "
+                         f"chosen {r['chosen_roll_deg']:g}°")
         for k in self.transforms:
             c0 = np.round(np.asarray(self.centroid_before[k]) * 1e3, 2).tolist()
             c1 = np.round(np.asarray(self.centroid_after[k]) * 1e3, 2).tolist()
@@ -309,7 +319,8 @@ def _pct(cv):
 def place_taskspace(ts: TaskSpace, *, instrument: str | None = None, each: bool = False,
                     centroid=DEFAULT_CENTROID, up=None, tool_length: float = 0.10, bend_at: float | None = None,
                     bend_y: float = 0.0, bend_z: float = 0.0, bowel_diameter: float = 0.07,
-                    coverage: bool = True, **fit_options) -> tuple[TaskSpace, PlacementReport]:
+                    coverage: bool = True, roll_step: float | None = None,
+                    **fit_options) -> tuple[TaskSpace, PlacementReport]:
     """Move a task so its tip centroid and mean tool axis sit where the standard configuration wants them.
 
     Parameters
@@ -338,6 +349,15 @@ def place_taskspace(ts: TaskSpace, *, instrument: str | None = None, each: bool 
     coverage : bool
         Fit the standard configuration before and after and report its coverage
         per instrument (:func:`standard_coverage`, ~0.5 s per fit after the first numba compile).
+    roll_step : float, optional
+        Instead of the shortest rotation (or ``up``), search the roll about +x in
+        this step (rad) for the highest mean standard coverage of the instruments
+        the transform is computed from; the roll turns the task about the
+        line through ``centroid`` along +x. With ``centroid`` on the axis and
+        no ``weights`` in ``fit_options`` the search covers 0-120° (the
+        standard's triads are 3-fold symmetric about the axis and the loads
+        turn with the task), else 0-360°. One fit per roll and instrument;
+        the table is in ``meta["placement"]``.
     **fit_options
         Passed to :func:`standard_coverage`.
 
@@ -361,6 +381,11 @@ def place_taskspace(ts: TaskSpace, *, instrument: str | None = None, each: bool 
     if not (bowel_diameter > 0 and math.isfinite(bowel_diameter)):
         raise ValueError(f"bowel diameter must be a positive length in m, got {bowel_diameter!r}")
     up_v = None if up is None else axis_vector(up)
+    if roll_step is not None:
+        if up is not None:
+            raise ValueError("give up or roll_step, not both: both fix the roll about the axis")
+        if not (math.isfinite(roll_step) and 0 < roll_step <= math.pi):
+            raise ValueError(f"roll_step must be in (0, pi] rad, got {roll_step!r}")
     tool = _tool(tool_length, bend_at, bend_y, bend_z)
     for k, tr in ts.tracks.items():
         if len(tr) == 0:
@@ -372,12 +397,42 @@ def place_taskspace(ts: TaskSpace, *, instrument: str | None = None, each: bool 
         Q = rotation_onto_x(mean_tool_axis(P, R, tool), up_v)
         return Q, target - Q @ P.mean(axis=0)
 
+    r_s = bowel_diameter / 2
+    kw = dict(scaffold_radius=r_s, tool_length=tool_length, bend_at=bend_at, bend_y=bend_y, bend_z=bend_z,
+              **fit_options)
+    roll_table: dict = {}
+
+    def best_roll(Qt, names):
+        """The roll about +x (after Qt) with the best mean standard coverage of ``names``."""
+        Q, t = Qt
+        on_axis = abs(target[1]) < 1e-12 and abs(target[2]) < 1e-12
+        span = 2 * math.pi / 3 if on_axis and not fit_options.get("weights") else 2 * math.pi
+        angles = np.arange(0.0, span - 1e-9, roll_step)
+        c = target  # the centroid sits on target; rolling about the line through it along +x keeps it there
+        rows = []
+        for a in angles:
+            Rx = np.array([[1, 0, 0], [0, math.cos(a), -math.sin(a)], [0, math.sin(a), math.cos(a)]])
+            Qa = Rx @ Q
+            ta = Rx @ (t - c) + c
+            covs = [standard_coverage(transform_taskspace(TaskSpace({k: ts[k]}), Qa, ta)[k], **kw)[0] for k in names]
+            score = float(np.mean([-1.0 if v is None else v for v in covs]))
+            rows.append((float(a), score, covs, Qa, ta))
+        best = max(rows, key=lambda r: r[1])  # first of equal scores: the smallest roll
+        roll_table[",".join(names)] = {"roll_deg": [math.degrees(r[0]) for r in rows],
+                                       "mean_coverage_pct": [r[1] for r in rows],
+                                       "chosen_roll_deg": math.degrees(best[0])}
+        return best[3], best[4]
+
     if each:
         transforms = {k: transform_from(t.positions, t.rotations) for k, t in ts.tracks.items()}
+        if roll_step is not None:
+            transforms = {k: best_roll(Qt, [k]) for k, Qt in transforms.items()}
         reference = "each"
     else:
         src = [ts[instrument]] if instrument is not None else list(ts.tracks.values())
         Qt = transform_from(np.concatenate([t.positions for t in src]), np.concatenate([t.rotations for t in src]))
+        if roll_step is not None:
+            Qt = best_roll(Qt, [instrument] if instrument is not None else list(ts.tracks))
         transforms = {k: Qt for k in ts.tracks}
         reference = instrument if instrument is not None else "all"
 
@@ -385,15 +440,12 @@ def place_taskspace(ts: TaskSpace, *, instrument: str | None = None, each: bool 
     for k, tr in ts.tracks.items():
         Q, t = transforms[k]
         moved[k] = transform_taskspace(TaskSpace({k: tr}), Q, t)[k]
-    r_s = bowel_diameter / 2
     axis = {k: mean_tool_axis(t.positions, t.rotations, tool) for k, t in ts.tracks.items()}
     axis_after = {k: mean_tool_axis(t.positions, t.rotations, tool) for k, t in moved.items()}
     outside = {k: int(np.count_nonzero(np.hypot(t.positions[:, 1], t.positions[:, 2]) > r_s))
                for k, t in moved.items()}
     cov_b, cov_a = {}, {}
     if coverage:
-        kw = dict(scaffold_radius=r_s, tool_length=tool_length, bend_at=bend_at, bend_y=bend_y, bend_z=bend_z,
-                  **fit_options)
         for k in ts.tracks:
             cov_b[k] = standard_coverage(ts[k], **kw)
             cov_a[k] = standard_coverage(moved[k], **kw)
@@ -401,13 +453,17 @@ def place_taskspace(ts: TaskSpace, *, instrument: str | None = None, each: bool 
                              centroid_before={k: t.centroid for k, t in ts.tracks.items()},
                              centroid_after={k: t.centroid for k, t in moved.items()},
                              axis_before=axis, axis_after=axis_after, outside_bowel=outside,
-                             bowel_diameter=float(bowel_diameter), coverage_before=cov_b, coverage_after=cov_a)
+                             bowel_diameter=float(bowel_diameter), coverage_before=cov_b, coverage_after=cov_a,
+                             roll_search=jsonable(roll_table))
     meta = dict(ts.meta)
     entry = report.to_dict()
     entry.update({"target_centroid_m": target, "up": up_v,
                   "tool_m_rad": {"length": tool_length, "bend_at": bend_at, "bend_y": bend_y, "bend_z": bend_z},
                   "method": "tip centroid → target; centre-pose tool axis → +x (shortest rotation"
-                            + (", then roll: up → +z)" if up_v is not None else ")")})
+                            + (", then roll: up → +z)" if up_v is not None else
+                               ", then the roll with the best standard coverage)" if roll_step is not None else ")")})
+    if roll_table:
+        entry["roll_search"] = roll_table
     meta["placement"] = list(meta.get("placement", [])) + [jsonable(entry)]
     meta["frame"] = "S"
     return TaskSpace(moved, meta), report
