@@ -253,6 +253,12 @@ def test_esd_roundtrip_coverage(tmp_path):
     ts = read_jigsaws(path)
     _pooled, rp = place_taskspace(ts)
     _each, re_ = place_taskspace(ts, each=True)
+    _, rr = place_taskspace(ts, each=True, roll_step=np.radians(10))
+    for k in ("left", "right"):
+        print(f"{k}: each, roll searched in 10° steps: {rr.coverage_after[k][0]:.1f} % at "
+              f"{rr.roll_search[k]['chosen_roll_deg']:.0f}° (range {min(rr.roll_search[k]['mean_coverage_pct']):.1f}"
+              f"..{max(rr.roll_search[k]['mean_coverage_pct']):.1f} %)")
+        assert rr.coverage_after[k][0] >= re_.coverage_after[k][0] - 1e-9
     for k in ("left", "right"):
         o = standard_coverage(orig[k], scaffold_radius=0.035)[0]
         print(f"{k}: original {o:.1f} %, camera frame {rp.coverage_before[k][0]}, pooled "
