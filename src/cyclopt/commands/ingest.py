@@ -36,7 +36,7 @@ def register(app: typer.Typer) -> None:
         pivot_right: Path = typer.Option(None, "--pivot-right", help="Motive pivot-calibration take for the right instrument."),
         time_offset: float = typer.Option(None, "--time-offset", help="t_tracker = t_loadcell + OFFSET, s (default: estimated from the tap)."),
         view_axis: str = typer.Option(None, "--view-axis", help="Registration: tracker axis the endoscope looks along (+x, -z, ...)."),
-        up_axis: str = typer.Option(None, "--up-axis", help="Registration: tracker axis pointing up (default +y, Motive)."),
+        up_axis: str = typer.Option(None, "--up-axis", help="Registration: tracker axis pointing up (default +y, Motive); with --place alone: the task's axis turned toward S's +z."),
         centroid: str = typer.Option(None, "--centroid", help="Registration: where the tips' centroid goes in S, 'x,y,z' in mm (default 120,0,0)."),
         max_gap: float = typer.Option(None, "--max-gap", help="Occlusions up to this long are interpolated, longer ones cut, s (default 0.2)."),
         cutoff: float = typer.Option(None, "--cutoff", help="Load-cell low-pass cut-off, Hz (default 20)."),
@@ -95,9 +95,11 @@ def register(app: typer.Typer) -> None:
                 fail(f"{', '.join(given)}: only for --jigsaws input, not for {sources[0]}")
 
         def finish(ts, report):
-            """Registration (CSV/JIGSAWS), trim, placement, then write: shared by the non-Motive paths."""
+            """Report, registration, trim: shared by the non-Motive paths (placement follows)."""
             from cyclopt.data.placement import DEFAULT_CENTROID, register_taskspace
 
+            if report:
+                print(report)
             target = _vec(centroid, "--centroid") or DEFAULT_CENTROID
             if view_axis is not None:
                 ts = register_taskspace(ts, view_axis=view_axis, up_axis=up_axis or "+y", centroid=target)
@@ -108,8 +110,6 @@ def register(app: typer.Typer) -> None:
                                meta=dict(ts.meta, trim_start_s=trim_start))
                 print(f"trimmed before {trim_start:g} s: "
                       + ", ".join(f"{k} {len(t)} kept" for k, t in ts.tracks.items()))
-            if report:
-                print(report)
             return ts
 
         try:
