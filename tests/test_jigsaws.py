@@ -265,3 +265,20 @@ def test_esd_roundtrip_coverage(tmp_path):
               f"{rp.coverage_after[k][0]:.1f} % (rotated {rp.rotation_deg(k):.1f}°), "
               f"each {re_.coverage_after[k][0]:.1f} %")
         assert rp.coverage_before[k][0] is None and rp.coverage_after[k][0] > 0
+
+
+def test_cli_ingest_jigsaws_registration(recording, tmp_path):
+    """--view-axis/--up-axis/--centroid are honoured for JIGSAWS input (the same registration as Motive's)."""
+    from cyclopt.cli import app
+    from cyclopt.data.processing import registration_from_view
+
+    path, _, truth = recording
+    out = tmp_path / "reg.npz"
+    r = CliRunner().invoke(app, ["ingest", "--jigsaws", str(path), "--view-axis", "+z", "--up-axis", "-y",
+                                 "--centroid", "110,0,0", "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    ts = load_taskspace(out)
+    allp = np.concatenate([truth["psm1"][0], truth["psm2"][0]])
+    reg = registration_from_view("+z", allp.mean(axis=0), [0.11, 0.0, 0.0], "-y")
+    np.testing.assert_allclose(ts["left"].positions, reg.points(truth["psm1"][0]), atol=1e-8)
+    assert ts.meta["registration"]["method"] == "view-axis" and ts.meta["frame"] == "S"
