@@ -214,7 +214,7 @@ def standard_coverage(track: Track, *, scaffold_radius: float, tool_length: floa
     from ..workspace.grids import GridError
     from ..workspace.standard import fit_standard
 
-    ws, sf = WorkspaceConfig(), StandardFitConfig()
+    ws, sf = WorkspaceConfig.model_validate({}), StandardFitConfig.model_validate({})  # the defaults
     opts: dict[str, Any] = {"l_att": [v / 1000 for v in sf.l_att_mm], "l_entry": [v / 1000 for v in sf.l_entry_mm],
                                 "dexterous_range": math.radians(ws.yaw_deg),
                                 "orientation_step": math.radians(ws.orientation_step_deg),
