@@ -351,3 +351,28 @@ def test_sigterm_is_handled_like_ctrl_c_with_the_exact_resume_hint_and_no_orphan
         time.sleep(0.1)
     assert all(_gone(w) for w in workers), f"orphaned workers {workers}"
     assert not (out / LOCK_NAME).exists()
+
+
+def test_a_jigsaws_recording_is_a_task_source_and_must_be_placed(tmp_path):
+    from cyclopt.study.build import load_recording
+    from cyclopt.study.config import RecordingConfig
+
+    rng = np.random.default_rng(4)
+    a = rng.normal(size=(30, 76)) * 0.1
+    for c in (39, 58):  # PSM1, PSM2 (1-based): tip position (m), rotation row-major
+        a[:, c - 1:c + 2] = np.array([0.01, -0.03, 0.12]) + 0.005 * rng.normal(size=(30, 3))
+        a[:, c + 2:c + 11] = np.eye(3).ravel()
+    path = tmp_path / "Suturing_B001.txt"
+    np.savetxt(path, a, fmt="%.8f", delimiter="    ")
+    with pytest.raises(Exception, match="place"):
+        RecordingConfig(source="jigsaws", path=str(path))
+    with pytest.raises(Exception, match="takes no place"):
+        RecordingConfig(source="recording", motive=str(path), place="each")
+    rc = RecordingConfig(source="jigsaws", path=str(path), place="each", subsample=2)
+    ts = load_recording(rc)
+    assert set(ts.tracks) == {"left", "right"} and len(ts["left"]) == 15
+    assert ts.meta["provenance"] == {"source": "jigsaws", "label": "Suturing_B001.txt", "synthetic": False,
+                                     "files": [str(path)]}
+    for t in ts.tracks.values():
+        assert np.allclose(t.positions.mean(axis=0), [0.12, 0.0, 0.0], atol=1e-9)
+        assert np.all(t.forces == 0)

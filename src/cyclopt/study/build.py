@@ -91,12 +91,24 @@ def load_recording(rc: RecordingConfig, *, out_dir: Path | None = None,
         base = Path(rc.ingest_options).parent if rc.ingest_options else None
         ts = ingest(rc.motive, rc.ft, opts, base_dir=base)
         echo(format_report(ts))
+    elif rc.source == "jigsaws":
+        from ..data.jigsaws import read_jigsaws
+
+        echo(f"task-space: JIGSAWS kinematics {rc.path} (no loads recorded: zero loads)")
+        kw = {k: v for k, v in (("manipulators", rc.manipulators), ("axis_column", rc.axis_column),
+                                ("subsample", rc.subsample)) if v is not None}
+        ts = read_jigsaws(rc.path, **kw)
     else:
         from ..data.synth import default_taskspace
 
         preset = "esd" if rc.source == "synthetic-esd" else "mockup"
         echo(f"task-space: synthetic {preset} recording (seed {rc.seed}) → Motive + ATI files → ingest")
         ts = default_taskspace(rc.seed, preset=preset, duration=rc.duration_s, out_dir=out_dir)
+    if rc.place != "none":
+        from ..data.placement import place_taskspace
+
+        ts, report = place_taskspace(ts, each=rc.place == "each", coverage=False)
+        echo(report.summary())
     files = [p for p in (rc.path, rc.motive, rc.ft) if p]
     prov = {"source": rc.source, "label": rc.label, "synthetic": rc.synthetic, "files": files}
     if rc.synthetic:

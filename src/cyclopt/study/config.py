@@ -66,7 +66,7 @@ class FrozenModel(BaseModel):
 MAX_EVALS = 100_000_000
 MAX_TENSION_N = 1000.0
 
-TaskSource = Literal["synthetic-esd", "synthetic-mockup", "file", "recording"]
+TaskSource = Literal["synthetic-esd", "synthetic-mockup", "file", "recording", "jigsaws"]
 
 
 def _check_file(path: str | None, key: str) -> None:
@@ -95,13 +95,30 @@ class RecordingConfig(FrozenModel):
     ingest_options: str | None = Field(None, description="ingest options JSON when source = 'recording'")
     seed: int = Field(0, ge=0, description="seed of a synthetic recording")
     duration_s: float | None = Field(None, gt=0, le=3600, description="length of a synthetic recording, s")
+    manipulators: str | None = Field(None, description="JIGSAWS: manipulators → instruments, e.g. 'psm1,psm2'")
+    axis_column: str | None = Field(None, description="JIGSAWS: the rotation's column along the tool, e.g. '+z'")
+    subsample: int | None = Field(None, ge=1, le=1000, description="JIGSAWS: keep every k-th 30 Hz frame")
+    place: Literal["none", "together", "each"] = Field(
+        "none", description="move the task so its centroid and mean tool axis sit where the standard configuration "
+                            "wants them (cyclopt place): both instruments together, each on its own, or not at all")
 
     @model_validator(mode="after")
     def _sources(self):
-        given = {k for k in ("path", "motive", "ft", "ingest_options") if getattr(self, k) is not None}
-        allowed = {"file": {"path"}, "recording": {"motive", "ft", "ingest_options"}}.get(self.source, set())
+        keys = ("path", "motive", "ft", "ingest_options", "manipulators", "axis_column", "subsample")
+        given = {k for k in keys if getattr(self, k) is not None}
+        if self.place != "none":
+            given.add("place")
+        allowed = {"file": {"path", "place"}, "recording": {"motive", "ft", "ingest_options"},
+                   "jigsaws": {"path", "manipulators", "axis_column", "subsample", "place"}}.get(self.source, set())
         if given - allowed:
             raise ValueError(f"source = {self.source!r} takes no {', '.join(sorted(given - allowed))}")
+        if self.source == "jigsaws":
+            if not self.path:
+                raise ValueError("source = 'jigsaws' needs path = '<JIGSAWS kinematics .txt>'")
+            if self.place == "none":
+                raise ValueError("source = 'jigsaws': a JIGSAWS file is in the recording's frame; say where it goes "
+                                 "in the scaffold with place = 'together' or 'each'")
+            _check_file(self.path, "path")
         if self.source == "file":
             if not self.path:
                 raise ValueError("source = 'file' needs path = '<task-space .npz or .csv>'")
@@ -124,7 +141,7 @@ class RecordingConfig(FrozenModel):
         """What the data is, for titles and tables: "synthetic ESD recording (seed 0)", "suture.csv", ..."""
         if self.name:
             return self.name
-        if self.source == "file":
+        if self.source in ("file", "jigsaws"):
             return Path(self.path or "").name
         if self.source == "recording":
             return Path(self.motive or "").name + (f" + {Path(self.ft).name}" if self.ft else "")
