@@ -22,7 +22,8 @@ from pathlib import Path
 from typing import Annotated, Any
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic_core import PydanticCustomError
 
 from ._atomic import atomic_write_text
 
@@ -41,6 +42,10 @@ __all__ = [
 
 # A length above this in a SI design file is almost surely millimetres.
 _MAX_PLAUSIBLE_LENGTH = 1.0  # m
+# A tendon tension above this is no CYCLOPS tendon (the seed uses 60 N); likely a unit slip.
+_MAX_PLAUSIBLE_TENSION = 1000.0  # N
+# More tendons than this is no design anyone builds (and a structure matrix nobody can solve fast).
+_MAX_TENDONS = 64
 _TWO_PI = 2.0 * math.pi
 
 
@@ -48,7 +53,18 @@ class DesignError(ValueError):
     """A design is invalid; the message names the field (and the file)."""
 
 
-FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
+#: A float given as a JSON number: strings ("0.035") and booleans (true) are refused, not converted;
+#: NaN/inf are refused.
+def _no_text_or_bool(v):
+    # Lax float conversion would take "0.035" and true; numpy scalars stay welcome.
+    if isinstance(v, (str, bytes, bool, np.bool_)):
+        raise PydanticCustomError("not_a_number", "must be a JSON number, got {kind} {value}",
+                                  {"kind": "boolean" if isinstance(v, (bool, np.bool_)) else "string",
+                                   "value": ("true" if v else "false") if isinstance(v, (bool, np.bool_)) else repr(v)})
+    return v
+
+
+FiniteFloat = Annotated[float, BeforeValidator(_no_text_or_bool), Field(allow_inf_nan=False)]
 
 
 def _check_length(name: str, value: float, *, positive: bool = True) -> float:
@@ -155,6 +171,9 @@ class TensionLimits(_Frozen):
             raise ValueError(f"min = {self.min!r} N must be non-negative: tendons can only pull")
         if not self.min < self.max:
             raise ValueError(f"min = {self.min!r} N must be smaller than max = {self.max!r} N")
+        if self.max > _MAX_PLAUSIBLE_TENSION:
+            raise ValueError(f"max = {self.max!r} N is implausibly large for a tendon "
+                             f"(limit {_MAX_PLAUSIBLE_TENSION:g} N); tensions are in newtons")
         return self
 
 
@@ -171,6 +190,8 @@ class Design(_Frozen):
         n = len(self.tendons)
         if n < 6:
             raise ValueError(f"tendons: a CYCLOPS instrument needs at least 6 tendons (5 DOF + 1 redundancy), got {n}")
+        if n > _MAX_TENDONS:
+            raise ValueError(f"tendons: {n} tendons is more than the {_MAX_TENDONS} a design may have")
         limit = self.tool.bend_at if self.tool.curved else self.tool.length
         where = "the bend (tool.bend_at)" if self.tool.curved else "the tool tip (tool.length)"
         for i, t in enumerate(self.tendons):
@@ -238,9 +259,16 @@ class Design(_Frozen):
     @classmethod
     def from_json(cls, text: str, source: str = "design JSON") -> "Design":
         try:
-            data = json.loads(text)
+            data = json.loads(text, object_pairs_hook=_unique_keys)
         except json.JSONDecodeError as exc:
             raise DesignError(f"{source}: line {exc.lineno}, column {exc.colno}: invalid JSON: {exc.msg}") from None
+        except _DuplicateKey as exc:
+            raise DesignError(f"{source}: invalid JSON: key {exc.args[0]!r} appears twice in one object") from None
+        except RecursionError:
+            raise DesignError(f"{source}: invalid JSON: nested too deeply") from None
+        if not isinstance(data, dict):
+            raise DesignError(f"{source}: invalid design: the top level must be a JSON object "
+                              f"{{\"scaffold\": ..., \"tendons\": [...], \"tool\": ...}}, got {type(data).__name__}")
         return cls.from_dict(data, source)
 
     def replace(self, **changes) -> "Design":
@@ -249,6 +277,19 @@ class Design(_Frozen):
         for key, value in changes.items():
             data[key] = value.model_dump() if isinstance(value, BaseModel) else value
         return Design.from_dict(data)
+
+
+class _DuplicateKey(ValueError):
+    pass
+
+
+def _unique_keys(pairs):
+    out = {}
+    for k, v in pairs:
+        if k in out:
+            raise _DuplicateKey(k)
+        out[k] = v
+    return out
 
 
 def _format_validation_error(exc: ValidationError, source: str) -> str:
@@ -262,6 +303,8 @@ def _format_validation_error(exc: ValidationError, source: str) -> str:
             msg = "unknown key (not in the design JSON of MODEL.md)"
         elif err["type"] == "finite_number":
             msg = "must be a finite number (NaN/inf given)"
+        elif err["type"] == "not_a_number" and isinstance(err.get("input"), str):
+            msg += " (write the number without quotes)"
         lines.append(f"{loc or '(top level)'}: {msg}")
     return f"{source}: invalid design:\n  " + "\n  ".join(lines)
 
@@ -276,9 +319,15 @@ def load_design(path: str | os.PathLike) -> Design:
     """
     path = Path(path)
     try:
-        text = path.read_text()
+        raw = path.read_bytes()
     except OSError as exc:
         raise DesignError(f"{path}: cannot read design: {exc.strerror}") from None
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = raw[: exc.start].count(b"\n") + 1
+        raise DesignError(f"{path}: line {line}: not a UTF-8 text file (byte 0x{raw[exc.start]:02x} at offset "
+                          f"{exc.start}); a design file is JSON text") from None
     return Design.from_json(text, source=str(path))
 
 
