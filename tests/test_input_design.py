@@ -54,7 +54,7 @@ def test_malformed_json_is_a_design_error(text, pattern):
 @pytest.mark.parametrize("raw,pattern", [
     (b"\xff\xfe{\x00}\x00", r"d\.json: line 1: not a UTF-8 text file"),
     (b'{"scaffold":\n {"radius": 0.0\xe9}}', r"d\.json: line 2: not a UTF-8 text file"),
-    (bytes(range(256)), r"d\.json: line 1: not a UTF-8 text file"),
+    (bytes(range(256)), r"d\.json: line 2: not a UTF-8 text file \(byte 0x80 at offset 128\)"),
 ])
 def test_undecodable_file_names_the_file(tmp_path, raw, pattern):
     p = tmp_path / "d.json"
