@@ -47,6 +47,7 @@ from pathlib import Path
 import numpy as np
 
 from .._atomic import atomic_write_text
+from .checks import MAX_FORCE_N, MAX_RATE_HZ, MAX_TORQUE_NM, first_implausible, read_text
 from .errors import DataFormatError
 
 __all__ = ["ForceLog", "read_ft", "read_ati_daq", "read_ati_netft", "write_ati_daq", "FORCE_UNITS", "TORQUE_UNITS"]
@@ -79,6 +80,10 @@ class ForceLog:
         Effective sample rate, Hz.
     lost : int
         Samples known to be missing (Net F/T RDT sequence gaps).
+    nonfinite : int
+        Rows with a NaN or ±inf cell, dropped like lost samples (their times
+        become a gap that the pipeline fills or cuts); ``info["nonfinite_lines"]``
+        lists the first few.
     units : dict
         Units as found in the file.
     info : dict
@@ -96,6 +101,7 @@ class ForceLog:
     units: dict = field(default_factory=dict)
     info: dict = field(default_factory=dict)
     first_data_line: int = 1
+    nonfinite: int = 0
 
     def __len__(self) -> int:
         return self.times.shape[0]
@@ -148,12 +154,34 @@ def _parse_numbers(path, rows, first_line, names, decimal_comma):
         raise
 
 
+def _screen_loads(path, loads, first_line, names):
+    """``loads (N, 6)`` in N and N·m → mask of finite rows; a finite value beyond any load
+    cell's range is an error naming the line and column."""
+    finite = np.isfinite(loads).all(axis=1)
+    lim = np.array([MAX_FORCE_N] * 3 + [MAX_TORQUE_NM] * 3)
+    bad = first_implausible(np.where(np.isfinite(loads), loads, 0.0) / lim, 1.0)
+    if bad is not None:
+        i, j = bad
+        unit = "N" if j < 3 else "N·m"
+        raise DataFormatError(path, first_line + i, f"column {names[j]}: {loads[i, j]:.6g} {unit} is beyond any "
+                              f"load cell's range (|value| > {lim[j]:g} {unit}): a corrupt cell or a wrong unit")
+    if not finite.any():
+        raise DataFormatError(path, first_line, "no row has finite forces and torques (every row has a NaN or inf cell)")
+    return finite
+
+
+def _nonfinite_info(info, finite, first_line):
+    bad = np.flatnonzero(~finite)
+    if bad.size:
+        info["nonfinite_lines"] = [int(first_line + i) for i in bad[:10]]
+    return int(bad.size)
+
+
 def read_ft(path, *, format: str = "auto") -> ForceLog:
     """Read an ATI log, detecting the format (``"auto"``, ``"daq"`` or ``"netft"``)."""
     path = Path(path)
     if format == "auto":
-        with open(path, encoding="utf-8-sig", errors="replace") as fh:
-            head = fh.read(4096)
+        head = read_text(path, strict=False)[:4096]
         format = "netft" if ("RDT Sequence" in head or "RDT Sample Rate" in head) else "daq"
     if format == "daq":
         return read_ati_daq(path)
@@ -189,7 +217,7 @@ def read_ati_daq(path, *, frequency: float | None = None) -> ForceLog:
         units, missing frequency, a truncated file or short row, a non-numeric cell.
     """
     path = Path(path)
-    text = path.read_text(encoding="utf-8-sig", errors="replace")
+    text = read_text(path, strict=False)
     lines = text.splitlines()
     info: dict = {}
     t0 = 0.0
@@ -239,12 +267,16 @@ def read_ati_daq(path, *, frequency: float | None = None) -> ForceLog:
             freq = float(info["Frequency"].replace(",", "."))
         except ValueError:
             raise DataFormatError(path, k + 1, f"Frequency = {info['Frequency']!r} is not a number") from None
-    if freq is None or not freq > 0:
+    if freq is None:
         raise DataFormatError(path, k + 1, "no 'Frequency = ...' in the header (pass frequency=... to set the rate)")
+    if not 0 < freq <= MAX_RATE_HZ:
+        raise DataFormatError(path, k + 1, f"Frequency = {freq!r} Hz is not a sample rate (0 < rate ≤ {MAX_RATE_HZ:g})")
     try:
         avg = int(float(info.get("Averaging Level", "1")))
-    except ValueError:
+    except (ValueError, OverflowError):
         raise DataFormatError(path, k + 1, f"Averaging Level = {info['Averaging Level']!r} is not a number") from None
+    if not 1 <= avg <= 1_000_000:
+        raise DataFormatError(path, k + 1, f"Averaging Level = {avg} is not a count of samples (1 to 1000000)")
     rate = freq / max(avg, 1)
     if "skipped_samples" in info:
         t0 = info["skipped_samples"] / rate
@@ -263,12 +295,16 @@ def read_ati_daq(path, *, frequency: float | None = None) -> ForceLog:
                 raise DataFormatError(path, ln, f"truncated file: last row has {len(cells)} of 6 values")
             raise DataFormatError(path, ln, f"row has {len(cells)} values, expected 6")
         rows.append([c.strip() for c in cells[:6]])
-    a = _parse_numbers(path, rows, first + 1, [c for c in cols[:6]], decimal_comma) * np.array(factors)
+    with np.errstate(invalid="ignore", over="ignore"):
+        a = _parse_numbers(path, rows, first + 1, [c for c in cols[:6]], decimal_comma) * np.array(factors)
     n = a.shape[0]
+    ok = _screen_loads(path, a, first + 1, cols[:6])
     info["averaging"] = avg
     info["frequency"] = freq
-    return ForceLog(path, "ati-daq", t0 + np.arange(n) / rate, a[:, :3].copy(), a[:, 3:].copy(), rate, 0,
-                    units, info, first + 1)
+    nonfinite = _nonfinite_info(info, ok, first + 1)
+    times = (t0 + np.arange(n) / rate)[ok]
+    return ForceLog(path, "ati-daq", times, a[ok, :3].copy(), a[ok, 3:].copy(), rate, 0,
+                    units, info, first + 1, nonfinite)
 
 
 def read_ati_netft(path, *, values: str = "auto") -> ForceLog:
@@ -289,7 +325,7 @@ def read_ati_netft(path, *, values: str = "auto") -> ForceLog:
         a truncated file.
     """
     path = Path(path)
-    text = path.read_text(encoding="utf-8-sig", errors="replace")
+    text = read_text(path, strict=False)
     lines = text.splitlines()
     pre: dict = {}
     k = 0
@@ -315,6 +351,9 @@ def read_ati_netft(path, *, values: str = "auto") -> ForceLog:
         cpt = float(pre["Counts per Unit Torque"])
     except ValueError as exc:
         raise DataFormatError(path, line_of.get("RDT Sample Rate"), f"preamble value is not a number ({exc})") from None
+    for key, v in (("RDT Sample Rate", rate), ("Counts per Unit Force", cpf), ("Counts per Unit Torque", cpt)):
+        if not 0 < v <= (MAX_RATE_HZ if key == "RDT Sample Rate" else 1e12):
+            raise DataFormatError(path, line_of.get(key), f"{key} = {v!r} is not a positive finite number")
     ff = _unit_factor(path, line_of["Force Units"], pre["Force Units"], FORCE_UNITS, "force")
     tf = _unit_factor(path, line_of["Torque Units"], pre["Torque Units"], TORQUE_UNITS, "torque")
     cols = [c.strip() for c in _split_csv(lines[k], ",")]
@@ -336,23 +375,34 @@ def read_ati_netft(path, *, values: str = "auto") -> ForceLog:
         rows.append([cells[idx[w]].strip() for w in want])
     a = _parse_numbers(path, rows, first + 1, want, False)
     seq = a[:, 0]
+    bad = np.flatnonzero(~np.isfinite(seq) | (np.abs(seq) > 2.0**53) | (seq != np.round(seq)))
+    if bad.size:
+        raise DataFormatError(path, first + bad[0] + 1, f"RDT Sequence {rows[bad[0]][0]!r} is not an integer sample "
+                              "number: the sample cannot be placed in time")
     d = np.diff(seq)
     if np.any(d <= 0):
         j = int(np.flatnonzero(d <= 0)[0]) + 1
         raise DataFormatError(path, first + j + 1, f"RDT sequence does not increase ({int(seq[j - 1])} → {int(seq[j])}): "
                               "time going backwards")
+    if np.any(d > 60 * rate):
+        j = int(np.flatnonzero(d > 60 * rate)[0]) + 1
+        raise DataFormatError(path, first + j + 1, f"RDT sequence jumps from {int(seq[j - 1])} to {int(seq[j])} "
+                              f"(over a minute of lost packets at {rate:g} Hz): a corrupt sequence cell?")
     lost = int(np.sum(d - 1))
     if values == "auto":
         values = "counts" if all("." not in r[j] and "e" not in r[j].lower() for r in rows[:200] for j in range(1, 7)) else "units"
     if values not in ("counts", "units"):
         raise ValueError(f"values must be 'auto', 'counts' or 'units', got {values!r}")
     scale = np.array([ff / cpf] * 3 + [tf / cpt] * 3) if values == "counts" else np.array([ff] * 3 + [tf] * 3)
-    ft = a[:, 1:] * scale
+    with np.errstate(invalid="ignore", over="ignore"):
+        ft = a[:, 1:] * scale
+    ok = _screen_loads(path, ft, first + 1, want[1:])
     info = {k_: v for k_, v in pre.items() if k_ not in need}
     info.update({"values": values, "first_rdt_sequence": int(seq[0])})
-    return ForceLog(path, "ati-netft", (seq - seq[0]) / rate, ft[:, :3].copy(), ft[:, 3:].copy(), rate, lost,
+    nonfinite = _nonfinite_info(info, ok, first + 1)
+    return ForceLog(path, "ati-netft", ((seq - seq[0]) / rate)[ok], ft[ok, :3].copy(), ft[ok, 3:].copy(), rate, lost,
                     {"force": pre["Force Units"], "torque": pre["Torque Units"],
-                     "counts_per_force": cpf, "counts_per_torque": cpt}, info, first + 1)
+                     "counts_per_force": cpf, "counts_per_torque": cpt}, info, first + 1, nonfinite)
 
 
 def write_ati_daq(path, forces, torques, *, frequency: float = 1000.0, averaging: int = 1, serial: str = "FT00000",

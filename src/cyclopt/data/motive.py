@@ -37,6 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from .._atomic import atomic_write_text
+from .checks import MAX_COORDINATE_M, MAX_RATE_HZ, MAX_TIME_S, MIN_ROOM_EXTENT_M, first_implausible, read_text
 from .errors import DataFormatError
 
 __all__ = ["RigidBody", "MotiveTake", "MotiveBody", "read_motive", "write_motive", "LENGTH_UNITS"]
@@ -158,10 +159,15 @@ def read_motive(path) -> MotiveTake:
         column), frames or times going backwards.
     """
     path = Path(path)
-    text = path.read_text(encoding="utf-8-sig", errors="replace")
+    text = read_text(path, strict=False)
     lines = text.splitlines()
     if not lines or not lines[0].startswith("Format Version"):
         raise DataFormatError(path, 1, "not a Motive CSV export: line 1 must start with 'Format Version'")
+    for sep, label in ((";", "semicolons"), ("\t", "tabs")):
+        if lines[0].count(sep) > lines[0].count(","):
+            raise DataFormatError(path, 1, f"fields are separated by {label} ({sep!r}), Motive exports use commas: "
+                                  "the file was re-saved with another separator (a spreadsheet's locale?); "
+                                  "export it again from Motive or convert the separator to ','")
     first = _split(lines[0])
     header = {first[i].strip(): first[i + 1].strip() for i in range(0, len(first) - 1, 2)}
     version = header.get("Format Version", "")
@@ -182,6 +188,8 @@ def read_motive(path) -> MotiveTake:
         rate = float(rate_text)
     except (TypeError, ValueError):
         raise DataFormatError(path, 1, f"Export Frame Rate {rate_text!r} is not a number") from None
+    if not 0 < rate <= MAX_RATE_HZ:
+        raise DataFormatError(path, 1, f"Export Frame Rate {rate_text!r} is not a frame rate (0 < rate ≤ {MAX_RATE_HZ:g} Hz)")
 
     # Rows 3..7 hold the column description; find them by their labels.
     rows: dict[str, int] = {}
@@ -256,10 +264,14 @@ def read_motive(path) -> MotiveTake:
                                               f"column {j + 1} ({what}): {v!r} is not a number") from None
         raise
     frames_f, times = numbers[:, 0], numbers[:, 1]
-    for arr_, label in ((frames_f, "Frame"), (times, "Time (Seconds)")):
-        bad = np.flatnonzero(~np.isfinite(arr_))
+    for j_, (arr_, label, lim) in enumerate(((frames_f, "Frame", 2.0**53), (times, "Time (Seconds)", MAX_TIME_S))):
+        with np.errstate(invalid="ignore"):
+            bad = np.flatnonzero(~np.isfinite(arr_) | (np.abs(arr_) > lim))
         if bad.size:
-            raise DataFormatError(path, first_data + bad[0] + 1, f"empty {label} cell")
+            v = table[bad[0]][j_]
+            what = "empty" if v == "" else f"{v!r} is not a finite" if not np.isfinite(arr_[bad[0]]) else f"{v!r} is an implausible"
+            raise DataFormatError(path, first_data + bad[0] + 1, f"{what} {label} cell" +
+                                  ("" if v == "" or not np.isfinite(arr_[bad[0]]) else f" (|value| > {lim:g})"))
     d = np.diff(frames_f)
     if np.any(d <= 0):
         k = int(np.flatnonzero(d <= 0)[0]) + 1
@@ -268,6 +280,19 @@ def read_motive(path) -> MotiveTake:
     if np.any(d <= 0):
         k = int(np.flatnonzero(d <= 0)[0]) + 1
         raise DataFormatError(path, first_data + k + 1, f"time goes backwards ({times[k - 1]} s → {times[k]} s)")
+
+    def what_col(j):
+        return f"{cell(names, j)} {cell(quants, j)} {cell(axes, j)}".strip()
+
+    def check_coords(values, cols_, asset):
+        # ±inf or a coordinate beyond any capture volume: a corrupt cell or a unit slip, not an occlusion.
+        bad = first_implausible(values, MAX_COORDINATE_M)
+        if bad is not None:
+            i_, j_ = bad
+            raise DataFormatError(path, first_data + i_ + 1, f"column {cols_[j_] + 1} ({what_col(cols_[j_])}): "
+                                  f"{table[i_][cols_[j_]]!r} {unit} is {values[i_, j_]:.6g} m from the origin, "
+                                  f"beyond any capture volume ({MAX_COORDINATE_M:g} m): a corrupt cell, or "
+                                  f"Length Units {unit!r} wrong (millimetres labelled {unit}?)")
 
     bodies, markers, marker_types = {}, {}, {}
     for (typ, name), a in assets.items():
@@ -281,13 +306,28 @@ def read_motive(path) -> MotiveTake:
             if None in rc or None in pos_cols:
                 raise DataFormatError(path, rows["axis"] + 1, f"rigid body {name!r} lacks Rotation/Position columns")
             pos = numbers[:, pos_cols] * scale
+            check_coords(pos, pos_cols, name)
             if rot_type == "Quaternion":
                 xyzw = numbers[:, rc]
+                with np.errstate(invalid="ignore", over="ignore"):
+                    norm = np.linalg.norm(xyzw, axis=1)
+                    off = np.flatnonzero(np.isinf(xyzw).any(axis=1) | (np.abs(norm - 1.0) > 0.05))
+                if off.size:
+                    i_ = int(off[0])
+                    raise DataFormatError(path, first_data + i_ + 1, f"rigid body {name!r}: rotation "
+                                          f"{[table[i_][c] for c in rc]} (X, Y, Z, W) is not a unit quaternion "
+                                          f"(norm {norm[i_]:.6g}): a corrupt cell")
                 q = xyzw[:, [3, 0, 1, 2]]
                 with np.errstate(invalid="ignore"):
                     q = q / np.linalg.norm(q, axis=1, keepdims=True)
             else:
-                q = _euler_to_quaternion(numbers[:, rc], rot_type)
+                ang = numbers[:, rc]
+                bad = first_implausible(ang, 720.0)
+                if bad is not None:
+                    raise DataFormatError(path, first_data + bad[0] + 1, f"column {rc[bad[1]] + 1} "
+                                          f"({what_col(rc[bad[1]])}): {table[bad[0]][rc[bad[1]]]!r} is not an "
+                                          "angle in degrees (|angle| ≤ 720)")
+                q = _euler_to_quaternion(ang, rot_type)
             valid = np.all(np.isfinite(pos), axis=1) & np.all(np.isfinite(q), axis=1)
             pos[~valid] = np.nan
             q[~valid] = np.nan
@@ -296,7 +336,17 @@ def read_motive(path) -> MotiveTake:
             bodies[name] = RigidBody(name, a["id"], pos, q, err, valid, tuple(sorted(cols.values())))
         elif None not in pos_cols:
             markers[name] = numbers[:, pos_cols] * scale
+            check_coords(markers[name], pos_cols, name)
             marker_types[name] = typ
+    if scale != 1.0:
+        tracked = [b.positions[b.valid] for b in bodies.values()] + [m[np.isfinite(m).all(axis=1)] for m in markers.values()]
+        tracked = [p for p in tracked if len(p)]
+        if tracked:
+            reach = max(float(np.abs(p).max()) for p in tracked)
+            if reach < MIN_ROOM_EXTENT_M:
+                raise DataFormatError(path, 1, f"Length Units is {unit!r}, but every tracked position lies within "
+                                      f"{1e3 * reach:.3g} mm of the origin (no capture volume is that small): the "
+                                      "values look like metres; fix 'Length Units' in line 1 (Meters)")
     return MotiveTake(path, header, rate, unit, rot_type, frames_f.astype(np.int64), times, bodies, markers,
                       first_data + 1, marker_types)
 

@@ -27,8 +27,10 @@ from typing import Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
+from ..design import FiniteFloat
 from ..rotations import matrix_from_quaternion
 from .ati import ForceLog, read_ft
+from .checks import MAX_TIP_EXTENT_M, check_taskspace_finite
 from .errors import DataFormatError
 from .motive import MotiveTake, read_motive
 from .processing import (STATUS_CUT, STATUS_FILLED, Registration, fill_uniform, estimate_time_offset,
@@ -38,8 +40,24 @@ from .taskspace import TaskSpace, Track, jsonable
 __all__ = ["InstrumentOptions", "LoadCellOptions", "RegistrationOptions", "IngestOptions", "ingest",
            "format_report", "load_options"]
 
-Vec3 = tuple[float, float, float]
-Quat = tuple[float, float, float, float]
+# Numbers as JSON numbers (no "0.035", no true), finite.
+Vec3 = tuple[FiniteFloat, FiniteFloat, FiniteFloat]
+Quat = tuple[FiniteFloat, FiniteFloat, FiniteFloat, FiniteFloat]
+#: Offsets and levers on an instrument (m) beyond this are millimetres written as metres.
+_MAX_OFFSET_M = 1.0
+
+
+def _short(name: str, v, limit: float = _MAX_OFFSET_M):
+    if v is not None and float(np.linalg.norm(v)) > limit:
+        raise ValueError(f"{name} = {list(v)} is {float(np.linalg.norm(v)):g} m long; lengths here are in metres "
+                         f"(at most {limit:g} m): millimetres given as metres?")
+    return v
+
+
+def _unit_quat(name: str, q):
+    if q is not None and not 0.5 < float(np.linalg.norm(q)) < 2.0:
+        raise ValueError(f"{name} = {list(q)} is not a unit quaternion (w, x, y, z)")
+    return q
 
 
 class _Frozen(BaseModel):
@@ -60,6 +78,16 @@ class InstrumentOptions(_Frozen):
     pivot: str | None = None
     tip_rotation: Quat = (1.0, 0.0, 0.0, 0.0)
 
+    @field_validator("tip_offset")
+    @classmethod
+    def _offset(cls, v):
+        return _short("tip_offset", v)
+
+    @field_validator("tip_rotation")
+    @classmethod
+    def _rot(cls, v):
+        return _unit_quat("tip_rotation", v)
+
 
 class LoadCellOptions(_Frozen):
     """The load cell: which instrument carries it, and the fixed sensor-to-tip transform.
@@ -76,10 +104,20 @@ class LoadCellOptions(_Frozen):
     rotation: Quat = (1.0, 0.0, 0.0, 0.0)
     lever: Vec3 = (0.0, 0.0, 0.0)
     sign: Literal[1, -1] = 1
-    cutoff: float | None = Field(20.0, gt=0)
-    order: int = Field(4, ge=1, le=8)
-    max_gap: float = Field(0.05, ge=0)
+    cutoff: FiniteFloat | None = Field(20.0, gt=0)
+    order: int = Field(4, ge=1, le=8, strict=True)
+    max_gap: FiniteFloat = Field(0.05, ge=0)
     format: Literal["auto", "daq", "netft"] = "auto"
+
+    @field_validator("lever")
+    @classmethod
+    def _lever(cls, v):
+        return _short("lever", v)
+
+    @field_validator("rotation")
+    @classmethod
+    def _rot(cls, v):
+        return _unit_quat("rotation", v)
 
 
 class RegistrationOptions(_Frozen):
@@ -93,6 +131,21 @@ class RegistrationOptions(_Frozen):
     view_axis: str | Vec3 | None = None
     up_axis: str | Vec3 = "+y"
     centroid: Vec3 = (0.12, 0.0, 0.0)
+
+    @field_validator("translation")
+    @classmethod
+    def _translation(cls, v):
+        return _short("translation", v, 100.0)
+
+    @field_validator("centroid")
+    @classmethod
+    def _centroid(cls, v):
+        return _short("centroid", v)
+
+    @field_validator("rotation")
+    @classmethod
+    def _rot(cls, v):
+        return _unit_quat("rotation", v)
 
     @field_validator("view_axis")
     @classmethod
@@ -116,19 +169,28 @@ class IngestOptions(_Frozen):
                                                  "right": InstrumentOptions(rigid_body="right")}
     load_cell: LoadCellOptions = LoadCellOptions()
     registration: RegistrationOptions = RegistrationOptions()
-    time_offset: float | None = None
-    tap_window: tuple[float, float] = (0.0, 10.0)
-    max_lag: float = Field(5.0, gt=0)
-    rate: float | None = Field(None, gt=0)
-    max_gap: float = Field(0.2, ge=0)
-    trim: tuple[float | None, float | None] = (None, None)
+    time_offset: FiniteFloat | None = Field(None, ge=-3600.0, le=3600.0)
+    tap_window: tuple[FiniteFloat, FiniteFloat] = (0.0, 10.0)
+    max_lag: FiniteFloat = Field(5.0, gt=0, le=3600.0)
+    rate: FiniteFloat | None = Field(None, gt=0, le=10000.0)
+    max_gap: FiniteFloat = Field(0.2, ge=0)
+    trim: tuple[FiniteFloat | None, FiniteFloat | None] = (None, None)
+
+    @field_validator("instruments")
+    @classmethod
+    def _some(cls, v):
+        if not v:
+            raise ValueError("at least one instrument is needed")
+        return v
 
 
 def load_options(path) -> IngestOptions:
     """Read :class:`IngestOptions` from JSON; unknown keys and bad values name the field and file."""
+    from .checks import read_text
+
     path = Path(path)
     try:
-        data = json.loads(path.read_text())
+        data = json.loads(read_text(path, strict=True))
     except json.JSONDecodeError as exc:
         raise DataFormatError(path, exc.lineno, f"not valid JSON: {exc.msg}") from None
     try:
@@ -188,7 +250,13 @@ def ingest(motive, ft=None, options: IngestOptions | dict | None = None, *, base
     rate = options.rate or take.frame_rate
     t_first, t_last = float(take.times[0]), float(take.times[-1])
     # +1e-3 absorbs the 6-decimal rounding of Motive's time column.
-    grid = t_first + np.arange(int(np.floor((t_last - t_first) * rate + 1e-3)) + 1) / rate
+    n_grid = int(np.floor((t_last - t_first) * rate + 1e-3)) + 1
+    if n_grid > max(20 * len(take), 3600 * rate):
+        k = int(np.argmax(np.diff(take.times))) + 1
+        raise DataFormatError(motive, take.first_data_line + k, f"time jumps from {take.times[k - 1]:.6g} s to "
+                              f"{take.times[k]:.6g} s: {len(take)} frames would span {n_grid} samples at {rate:g} Hz; "
+                              "a corrupt Time cell or a wrong Export Frame Rate")
+    grid = t_first + np.arange(n_grid) / rate
 
     meta_inst: dict = {}
     world: dict = {}
@@ -202,6 +270,12 @@ def ingest(motive, ft=None, options: IngestOptions | dict | None = None, *, base
         Rb = np.full((len(grid), 3, 3), np.nan)
         Rb[keep] = matrix_from_quaternion(Q[keep])
         p_tip, R_tip = tip_poses(P, Rb, offset, Rbt)
+        if keep.any():
+            extent = float(np.linalg.norm(np.nanmax(p_tip[keep], axis=0) - np.nanmin(p_tip[keep], axis=0)))
+            if not extent <= MAX_TIP_EXTENT_M:
+                raise DataFormatError(motive, None, f"instrument {name!r}: the tip moves over {extent:.3g} m "
+                                      f"(bounding-box diagonal), more than a room ({MAX_TIP_EXTENT_M:g} m): "
+                                      f"wrong length unit ({take.length_unit}) or tip offset {off_meta['offset_m']} m?")
         world[name] = (p_tip, R_tip, status)
         exp_frames = int(round((t_last - t_first) * take.frame_rate)) + 1
         meta_inst[name] = {
@@ -222,7 +296,12 @@ def ingest(motive, ft=None, options: IngestOptions | dict | None = None, *, base
             raise ValueError(f"load_cell.instrument {lc.instrument!r} is not one of the instruments "
                              f"{sorted(options.instruments)}")
         log: ForceLog = read_ft(ft, format=lc.format)
-        fg, vals, fstat = fill_uniform(log.times, np.column_stack([log.forces, log.torques]), log.rate, lc.max_gap)
+        if len(log) < 2:
+            raise DataFormatError(ft, None, f"{len(log)} usable load-cell sample(s): nothing to align or resample")
+        try:
+            fg, vals, fstat = fill_uniform(log.times, np.column_stack([log.forces, log.torques]), log.rate, lc.max_gap)
+        except ValueError as exc:
+            raise DataFormatError(ft, None, f"load-cell samples: {exc}") from None
         vals = lowpass(vals, log.rate, lc.cutoff, lc.order)
         R_ts = matrix_from_quaternion(np.asarray(lc.rotation, float))
         f_tip, tau_tip = loads_at_tip(vals[:, :3], vals[:, 3:], R_ts, lc.lever, lc.sign)
@@ -230,8 +309,12 @@ def ingest(motive, ft=None, options: IngestOptions | dict | None = None, *, base
         if options.time_offset is None:
             ok = st != STATUS_CUT
             # Force in a fixed frame for the event: the magnitude is frame-independent.
-            offset_t, score = estimate_time_offset(grid[ok], p_w[ok], fg, vals[:, :3], window=options.tap_window,
-                                                   max_lag=options.max_lag)
+            try:
+                offset_t, score = estimate_time_offset(grid[ok], p_w[ok], fg, vals[:, :3], window=options.tap_window,
+                                                       max_lag=options.max_lag)
+            except ValueError as exc:
+                raise DataFormatError(ft, None, f"time alignment (tap cross-correlation) failed: {exc}; "
+                                      "give the offset (time_offset, --time-offset)") from None
             time_meta = {"method": "tap cross-correlation", "offset_s": offset_t, "score": score,
                          "window_s": list(options.tap_window)}
         else:
@@ -247,6 +330,7 @@ def ingest(motive, ft=None, options: IngestOptions | dict | None = None, *, base
         loads[lc.instrument] = (fi, ti, inside & ~ft_cut)
         ft_meta = {"file": str(ft), "format": log.format, "instrument": lc.instrument, "units": log.units,
                    "rate_hz": log.rate, "samples": int(len(log)), "lost": int(log.lost),
+                   "nonfinite": int(log.nonfinite),
                    "filled": int((fstat == STATUS_FILLED).sum()), "cut_long_gaps": int((fstat == STATUS_CUT).sum()),
                    "lowpass": {"cutoff_hz": lc.cutoff, "order": lc.order, "type": "Butterworth, zero-phase (sosfiltfilt)"}
                    if lc.cutoff else None,
@@ -270,7 +354,8 @@ def ingest(motive, ft=None, options: IngestOptions | dict | None = None, *, base
             pts.append(p_w[m])
         allp = np.concatenate(pts)
         if not len(allp):
-            raise ValueError("no tracked tip samples to compute the task centroid")
+            raise DataFormatError(motive, None, "registration: no tracked tip samples (after gaps, load-cell span "
+                                  "and trim) to compute the task centroid from")
         reg = registration_from_view(ro.view_axis, allp.mean(axis=0), ro.centroid, ro.up_axis)
     else:
         reg = Registration.identity()
@@ -312,7 +397,10 @@ def ingest(motive, ft=None, options: IngestOptions | dict | None = None, *, base
         "options": json.loads(options.model_dump_json()),
         "frame": "S",
     }
-    return TaskSpace(tracks, jsonable(meta))
+    ts = TaskSpace(tracks, jsonable(meta))
+    # The readers screen their cells; this is the guard that nothing non-finite got through a step.
+    check_taskspace_finite(ts, motive)
+    return ts
 
 
 def _trim_mask(grid, trim):
@@ -348,7 +436,8 @@ def format_report(taskspace: TaskSpace) -> str:
         out.append("")
         out.append(f"load cell ({lc['format']}, on {lc['instrument']}): {lc['samples']} samples at {lc['rate_hz']:g} Hz, "
                    f"units {lc['units'].get('force')} / {lc['units'].get('torque')}, lost {lc['lost']}, "
-                   f"filled {lc['filled']}, cut {lc['cut_long_gaps']}")
+                   f"filled {lc['filled']}, cut {lc['cut_long_gaps']}"
+                   + (f" (of which {lc['nonfinite']} rows with NaN/inf, dropped as lost)" if lc.get("nonfinite") else ""))
         if lc.get("lowpass"):
             out.append(f"low-pass: {lc['lowpass']['cutoff_hz']:g} Hz, order {lc['lowpass']['order']}, zero-phase")
         extra = f" (correlation {ta['score']:.2f})" if "score" in ta else ""

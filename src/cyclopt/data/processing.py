@@ -308,7 +308,11 @@ def fill_uniform(times, values, rate: float, max_gap: float):
     """
     t = np.asarray(times, float)
     v = np.asarray(values, float)
+    if t.size == 0 or not (np.all(np.isfinite(t)) and np.all(np.isfinite(v))):
+        raise ValueError("fill_uniform needs at least one sample and finite times and values")
     n = int(round((t[-1] - t[0]) * rate)) + 1
+    if n > 100 * t.size + 10 * rate:
+        raise ValueError(f"{t.size} samples span {t[-1] - t[0]:.6g} s at {rate:g} Hz: too sparse to fill")
     grid = t[0] + np.arange(n) / rate
     k = np.rint((t - t[0]) * rate).astype(np.int64)
     if k.size == n and np.all(k == np.arange(n)):
@@ -371,6 +375,10 @@ def estimate_time_offset(tracker_times, tip_positions, ft_times, ft_forces, *, w
     from scipy.signal import correlate
 
     tt = np.asarray(tracker_times, float)
+    for label, arr in (("tracker times", tt), ("tip positions", tip_positions), ("load-cell times", ft_times),
+                       ("forces", ft_forces)):
+        if not np.all(np.isfinite(np.asarray(arr, float))):
+            raise ValueError(f"{label} contain NaN or inf: the correlation would be meaningless")
     w0, w1 = window
     m = (tt >= w0) & (tt <= w1)
     if m.sum() < 10:
@@ -420,4 +428,9 @@ def estimate_time_offset(tracker_times, tip_positions, ft_times, ft_forces, *, w
         den = y0 - 2 * y1 + y2
         frac = 0.5 * (y0 - y2) / den if den != 0 else 0.0
     score = float(min(1.0, ncc[i]))
+    if not (np.isfinite(delta[i] + frac) and np.isfinite(score)):
+        raise ValueError("the correlation peak is not finite")
+    if np.linalg.norm(b) == 0 or np.linalg.norm(a) == 0:
+        raise ValueError("no tap: the " + ("force" if np.linalg.norm(b) == 0 else "tool speed")
+                         + " does not change in the tap window")
     return float(delta[i] + frac / rate), max(0.0, score)

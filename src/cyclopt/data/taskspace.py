@@ -57,6 +57,7 @@ __all__ = [
     "read_taskspace_csv",
     "read_taskspace",
     "jsonable",
+    "KNOWN_INSTRUMENTS",
 ]
 
 FORMAT_NAME = "cyclopt-taskspace"
@@ -257,7 +258,11 @@ def load_taskspace(path) -> TaskSpace:
                 tracks[name] = Track(*(z[f"{name}.{f}"] for f in _FIELDS))
             except ValueError as exc:
                 raise DataFormatError(path, None, f"instrument {name!r}: {exc}") from None
-    return TaskSpace(tracks, header.get("meta", {}))
+    from .checks import check_taskspace_finite
+
+    ts = TaskSpace(tracks, header.get("meta", {}))
+    check_taskspace_finite(ts, path)
+    return ts
 
 
 # --------------------------------------------------------------------------- CSV
@@ -322,7 +327,15 @@ def _parse_column(path, line, col: str):
     return key, factor
 
 
-def read_taskspace_csv(path, *, instrument: str = "left") -> TaskSpace:
+#: Instrument names a task-space CSV may use unless the caller names others.
+KNOWN_INSTRUMENTS = ("left", "right")
+#: Per-column magnitude limits of the CSV reader (SI): beyond them a cell is corrupt or in the wrong unit.
+_CSV_LIMITS = {"time": 1e6, "x": 100.0, "y": 100.0, "z": 100.0, "qw": 2.0, "qx": 2.0, "qy": 2.0, "qz": 2.0,
+               "fx": 1e4, "fy": 1e4, "fz": 1e4, "tx": 1e3, "ty": 1e3, "tz": 1e3}
+_CSV_SI = {"time": "s", "x": "m", "y": "m", "z": "m", "fx": "N", "fy": "N", "fz": "N", "tx": "N·m", "ty": "N·m", "tz": "N·m"}
+
+
+def read_taskspace_csv(path, *, instrument: str = "left", instruments=KNOWN_INSTRUMENTS) -> TaskSpace:
     """Read the plain task-space CSV (ours, or another tool's with the same columns).
 
     Columns are found by name, in any order, with their units: ``time (s|ms)``,
@@ -331,17 +344,38 @@ def read_taskspace_csv(path, *, instrument: str = "left") -> TaskSpace:
     ``instrument`` (else every row belongs to ``instrument``). ``#`` lines are
     comments; ``# meta: {json}`` restores the metadata.
 
-    Raises :class:`DataFormatError` with the file and line for a missing
-    header or column, an unknown unit, a short row, a non-numeric cell or
-    time going backwards within an instrument.
+    Parameters
+    ----------
+    path : path-like
+    instrument : str
+        The instrument of every row when there is no ``instrument`` column.
+    instruments : collection of str or None
+        The names an ``instrument`` column may hold (default ``left``, ``right``;
+        pass the set a study names, or None for any).
+
+    Raises :class:`DataFormatError` with the file and line for text that is
+    not UTF-8, an unknown format version, a missing header or column, an
+    unknown unit, no data rows, a short or long row, a non-numeric, NaN,
+    infinite or implausibly large cell (beyond 100 m, 10 kN, 1 kN·m, 10⁶ s),
+    an instrument name not in ``instruments``, a repeated time (a duplicated
+    row) or time going backwards within an instrument, a zero or non-unit
+    quaternion (norm off 1 by more than 10 %).
     """
+    from .checks import read_text
+
     path = Path(path)
-    text = path.read_text(encoding="utf-8-sig")
+    text = read_text(path, strict=True)
     lines = text.splitlines()
     meta: dict = {}
     header_line = None
     for i, line in enumerate(lines, start=1):
         if line.startswith("#"):
+            if line.lstrip("# ").startswith(FORMAT_NAME):
+                head = line.lstrip("# ")[len(FORMAT_NAME):].strip()
+                ver = head.split("version", 1)[1].strip() if "version" in head else None
+                if ver != str(FORMAT_VERSION):
+                    raise DataFormatError(path, i, f"{FORMAT_NAME} csv version {ver!r} is not supported "
+                                          f"(this cyclopt reads version {FORMAT_VERSION})")
             if line.startswith("# meta:"):
                 try:
                     meta = json.loads(line[len("# meta:"):])
@@ -367,18 +401,29 @@ def read_taskspace_csv(path, *, instrument: str = "left") -> TaskSpace:
         if not line.strip() or line.startswith("#"):
             continue
         cells = line.split(",")
-        if len(cells) < len(cols):
-            what = "truncated file: " if i == len(lines) - 1 and not text.endswith("\n") else ""
+        if len(cells) != len(cols):
+            what = "truncated file: " if i == len(lines) - 1 and not text.endswith("\n") and len(cells) < len(cols) else ""
             raise DataFormatError(path, i + 1, f"{what}row has {len(cells)} cells, the header has {len(cols)}")
         name = cells[index["instrument"][0]].strip() if "instrument" in index else instrument
+        if "instrument" in index and instruments is not None and name not in instruments:
+            raise DataFormatError(path, i + 1, f"instrument {name!r} is not one of {sorted(instruments)}")
         vals = []
         for k in numeric:
             j, f = index[k]
             try:
-                vals.append(float(cells[j]) * f)
+                v = float(cells[j]) * f
             except ValueError:
                 raise DataFormatError(path, i + 1, f"column {j + 1} ({cols[j]!r}): {cells[j]!r} is not a number") from None
+            if not math.isfinite(v):
+                raise DataFormatError(path, i + 1, f"column {j + 1} ({cols[j]!r}): {cells[j]!r} is not a finite "
+                                      "number (a task-space has no missing samples: drop the row)")
+            if abs(v) > _CSV_LIMITS[k]:
+                raise DataFormatError(path, i + 1, f"column {j + 1} ({cols[j]!r}): {cells[j]!r} is implausibly large "
+                                      f"(|value| > {_CSV_LIMITS[k]:g} {_CSV_SI.get(k, '')}): a corrupt cell or a wrong unit")
+            vals.append(v)
         rows.setdefault(name, []).append((i + 1, vals))
+    if not rows:
+        raise DataFormatError(path, header_line, "no data rows after the header: an empty task-space")
     tracks = {}
     for name, rs in rows.items():
         a = np.array([v for _, v in rs])
@@ -388,11 +433,19 @@ def read_taskspace_csv(path, *, instrument: str = "left") -> TaskSpace:
             ln = rs[back[0] + 1][0]
             raise DataFormatError(path, ln, f"time goes backwards for instrument {name!r} "
                                   f"({t[back[0]]:.6g} s → {t[back[0] + 1]:.6g} s)")
+        same = np.flatnonzero(np.diff(t) == 0)
+        if same.size:
+            raise DataFormatError(path, rs[same[0] + 1][0], f"instrument {name!r} has a second sample at "
+                                  f"{t[same[0]]:.6g} s (line {rs[same[0]][0]} has the first): a duplicated row?")
         q = a[:, 4:8]
         norm = np.linalg.norm(q, axis=1)
         if np.any(norm < 1e-9):
             ln = rs[int(np.flatnonzero(norm < 1e-9)[0])][0]
             raise DataFormatError(path, ln, "zero quaternion")
+        off = np.flatnonzero(np.abs(norm - 1.0) > 0.1)
+        if off.size:
+            raise DataFormatError(path, rs[int(off[0])][0], f"quaternion (qw, qx, qy, qz) has norm {norm[off[0]]:.6g}, "
+                                  "not 1 (within 10 %): a corrupt cell?")
         tau = a[:, 11:14] if a.shape[1] >= 14 else np.zeros((len(a), 3))
         tracks[name] = Track(t, a[:, 1:4], matrix_from_quaternion(q), a[:, 8:11], tau)
     ignored = [c for c, (k, f) in zip(cols, parsed) if f is None]
