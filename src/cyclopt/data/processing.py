@@ -430,7 +430,7 @@ def estimate_time_offset(tracker_times, tip_positions, ft_times, ft_forces, *, w
     score = float(min(1.0, ncc[i]))
     if not (np.isfinite(delta[i] + frac) and np.isfinite(score)):
         raise ValueError("the correlation peak is not finite")
-    if np.linalg.norm(b) == 0 or np.linalg.norm(a) == 0:
-        raise ValueError("no tap: the " + ("force" if np.linalg.norm(b) == 0 else "tool speed")
-                         + " does not change in the tap window")
+    for label, sig in (("force", mag), ("tool position", pg)):
+        if np.ptp(sig, axis=0).max() <= 1e-9 * max(1.0, float(np.abs(sig).max())):
+            raise ValueError(f"no tap: the {label} does not change in the tap window")
     return float(delta[i] + frac / rate), max(0.0, score)
