@@ -294,6 +294,9 @@ def read_ati_daq(path, *, frequency: float | None = None) -> ForceLog:
             if i == len(data) - 1 and not text.endswith(("\n", "\r")):
                 raise DataFormatError(path, ln, f"truncated file: last row has {len(cells)} of 6 values")
             raise DataFormatError(path, ln, f"row has {len(cells)} values, expected 6")
+        if any(c.strip() for c in cells[6:]):
+            raise DataFormatError(path, first + i + 1, f"row has {len(cells)} values, expected 6"
+                                  + (" (a decimal comma in a comma-separated file?)" if sep == "," else ""))
         rows.append([c.strip() for c in cells[:6]])
     with np.errstate(invalid="ignore", over="ignore"):
         a = _parse_numbers(path, rows, first + 1, [c for c in cols[:6]], decimal_comma) * np.array(factors)
