@@ -293,3 +293,40 @@ def test_fuzz_cli_from_csv_exit_codes(data):
             assert "in-ts.csv" in r.output and not out.exists()
         else:
             assert out.exists()
+
+
+# --------------------------------------------------------------------------- task-space .npz
+
+
+@functools.lru_cache(maxsize=None)
+def _small_npz() -> bytes:
+    from cyclopt.data.taskspace import save_taskspace
+
+    rec, ts = _recording()
+    sub = ts.subset({k: np.arange(0, len(t), 40) for k, t in ts.tracks.items()})
+    with tempfile.TemporaryDirectory() as d:
+        return save_taskspace(sub, Path(d) / "ts.npz").read_bytes()
+
+
+@settings(max_examples=40)
+@given(kind=st.sampled_from(["flip", "truncate", "zero"]), where=st.floats(0.0, 1.0), byte=st.integers(0, 255))
+def test_fuzz_taskspace_npz(kind, where, byte):
+    from cyclopt.data.taskspace import load_taskspace
+
+    raw = bytearray(_small_npz())
+    k = min(int(where * len(raw)), len(raw) - 1)
+    if kind == "flip":
+        raw[k] ^= byte or 1
+    elif kind == "zero":
+        raw[k: k + 64] = bytes(len(raw[k: k + 64]))
+    else:
+        raw = raw[:k]
+    with tempfile.TemporaryDirectory() as d:
+        p = Path(d) / "fuzzed.npz"
+        p.write_bytes(bytes(raw))
+        try:
+            ts = load_taskspace(p)
+        except DataFormatError as exc:
+            _named(exc, "fuzzed.npz")
+            return
+    _assert_finite(ts)

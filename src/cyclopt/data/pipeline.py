@@ -211,7 +211,10 @@ def _tip_offset(name: str, opt: InstrumentOptions, base: Path | None):
             p = base / p
         take = read_motive(p)
         body = take.rigid_body(opt.rigid_body)
-        cal = pivot_calibration(body.positions, body.quaternions)
+        try:
+            cal = pivot_calibration(body.positions, body.quaternions)
+        except ValueError as exc:
+            raise DataFormatError(p, None, f"pivot calibration of {opt.rigid_body!r}: {exc}") from None
         return cal.offset, {"method": "pivot", "file": str(p), "offset_m": cal.offset.tolist(),
                             "rms_residual_m": cal.rms, "samples": cal.n, "spread_deg": cal.spread_deg}
     return np.zeros(3), {"method": "none (rigid-body pivot point taken as the tip)", "offset_m": [0.0, 0.0, 0.0]}
@@ -360,6 +363,9 @@ def ingest(motive, ft=None, options: IngestOptions | dict | None = None, *, base
     else:
         reg = Registration.identity()
 
+    def opt_name(name):
+        return options.instruments[name].rigid_body
+
     tracks = {}
     for name, (p_w, R_w, st) in world.items():
         m_keep = st != STATUS_CUT
@@ -376,6 +382,12 @@ def ingest(motive, ft=None, options: IngestOptions | dict | None = None, *, base
         else:
             f_s = np.zeros((keep.sum(), 3))
             t_s = np.zeros((keep.sum(), 3))
+        if not keep.any():
+            mi = meta_inst[name]
+            raise DataFormatError(motive, None, f"instrument {name!r} (rigid body {opt_name(name)!r}): no sample left "
+                                  f"({mi['read']} frames read, {mi['occluded']} occluded, {mi['cut_long_gaps']} cut, "
+                                  f"{int((m_keep & ~m_ft).sum())} outside the load cell's span, "
+                                  f"{int((m_keep & m_ft & ~m_trim).sum())} trimmed): an empty track")
         tracks[name] = Track(grid[keep], p_s, R_s, f_s, t_s)
         mi = meta_inst[name]
         mi["outside_load_cell"] = int((m_keep & ~m_ft).sum())

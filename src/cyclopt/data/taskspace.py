@@ -35,6 +35,8 @@ import io
 import json
 import math
 import os
+import zipfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -237,6 +239,13 @@ def load_taskspace(path) -> TaskSpace:
         raise
     except Exception as exc:  # zipfile/ValueError: not an npz at all
         raise DataFormatError(path, None, f"not a cyclopt task-space .npz file ({exc})") from None
+    try:
+        return _load_npz(path, z)
+    except (zipfile.BadZipFile, zlib.error, EOFError, OSError) as exc:  # a damaged member
+        raise DataFormatError(path, None, f"damaged .npz archive ({type(exc).__name__}: {exc})") from None
+
+
+def _load_npz(path, z) -> TaskSpace:
     with z:
         if "header" not in z.files:
             raise DataFormatError(path, None, "no 'header' entry: not a cyclopt task-space .npz file")
@@ -330,7 +339,7 @@ def _parse_column(path, line, col: str):
 #: Instrument names a task-space CSV may use unless the caller names others.
 KNOWN_INSTRUMENTS = ("left", "right")
 #: Per-column magnitude limits of the CSV reader (SI): beyond them a cell is corrupt or in the wrong unit.
-_CSV_LIMITS = {"time": 1e6, "x": 100.0, "y": 100.0, "z": 100.0, "qw": 2.0, "qx": 2.0, "qy": 2.0, "qz": 2.0,
+_CSV_LIMITS = {"time": 1e6, "x": 100.0, "y": 100.0, "z": 100.0, "qw": 1e6, "qx": 1e6, "qy": 1e6, "qz": 1e6,
                "fx": 1e4, "fy": 1e4, "fz": 1e4, "tx": 1e3, "ty": 1e3, "tz": 1e3}
 _CSV_SI = {"time": "s", "x": "m", "y": "m", "z": "m", "fx": "N", "fy": "N", "fz": "N", "tx": "N·m", "ty": "N·m", "tz": "N·m"}
 
