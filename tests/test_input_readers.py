@@ -78,7 +78,7 @@ def test_one_nonfinite_ati_row_is_a_counted_gap(rec, copy, bad):
     assert lc["nonfinite"] == 1 and lc["filled"] + lc["cut_long_gaps"] == 1
     assert lc["samples"] == 18836  # one of the 18837 rows dropped
     assert abs(lc["time_alignment"]["offset_s"] - rec.time_offset) < 0.02
-    assert "1 rows with NaN/inf" in format_report(ts)
+    assert "(of which 1 row with NaN/inf, dropped as lost)" in format_report(ts)
 
 
 def test_ati_huge_cell_is_an_error_with_line(copy):

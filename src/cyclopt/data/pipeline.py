@@ -449,7 +449,8 @@ def format_report(taskspace: TaskSpace) -> str:
         out.append(f"load cell ({lc['format']}, on {lc['instrument']}): {lc['samples']} samples at {lc['rate_hz']:g} Hz, "
                    f"units {lc['units'].get('force')} / {lc['units'].get('torque')}, lost {lc['lost']}, "
                    f"filled {lc['filled']}, cut {lc['cut_long_gaps']}"
-                   + (f" (of which {lc['nonfinite']} rows with NaN/inf, dropped as lost)" if lc.get("nonfinite") else ""))
+                   + (f" (of which {lc['nonfinite']} row{'s' if lc['nonfinite'] != 1 else ''} with NaN/inf, dropped as lost)"
+                      if lc.get("nonfinite") else ""))
         if lc.get("lowpass"):
             out.append(f"low-pass: {lc['lowpass']['cutoff_hz']:g} Hz, order {lc['lowpass']['order']}, zero-phase")
         extra = f" (correlation {ta['score']:.2f})" if "score" in ta else ""
