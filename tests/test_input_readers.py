@@ -338,3 +338,19 @@ def test_npz_with_nan_is_refused(tmp_path):
     p = save_taskspace(TaskSpace({"left": tr}), tmp_path / "t.npz")
     with pytest.raises(DataFormatError, match=r"t\.npz: instrument 'left': positions of sample 1 is not finite"):
         load_taskspace(p)
+
+
+def test_instrument_with_no_sample_left_is_an_error(rec, copy):
+    opts = rec.options.model_copy(update={"trim": (1000.0, None)})
+    with pytest.raises(DataFormatError, match=r"take\.csv: instrument 'left' .*no sample left .* trimmed\): an empty track"):
+        ingest(copy / "take.csv", copy / "ft.csv", opts, base_dir=copy)
+
+
+def test_pivot_calibration_on_an_occluded_take_names_the_file(rec, copy):
+    pivot = copy / "pivot_left.csv"
+    L = _lines(pivot)
+    width = len(L[7].split(","))
+    L[7:] = [",".join(c.split(",")[:2] + [""] * (width - 2)) for c in L[7:] if c]  # every sample occluded
+    _write(pivot, L + [""])
+    with pytest.raises(DataFormatError, match=r"pivot_left\.csv: pivot calibration of .*at least 3 tracked samples"):
+        ingest(copy / "take.csv", copy / "ft.csv", rec.options, base_dir=copy)
