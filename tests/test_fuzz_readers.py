@@ -16,11 +16,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from typer.testing import CliRunner
 
-from cyclopt.data.errors import DataFormatError
 from cyclopt.data.ati import read_ft
+from cyclopt.data.errors import DataFormatError
 from cyclopt.data.motive import read_motive
 from cyclopt.data.pipeline import IngestOptions, ingest
 from cyclopt.data.synth import esd_recording
@@ -38,7 +39,7 @@ VALUES = ["nan", "NaN", "inf", "-inf", "1e300", "-1e300", "1e400", "abc", "", " 
 ENCODINGS = ["utf-16", "utf-16-le", "latin-1", "utf-8-sig"]
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _recording():
     d = Path(tempfile.mkdtemp(prefix="cyclopt-fuzz-"))
     rec = esd_recording(7, d, preset="mockup", duration=20.0)
@@ -243,9 +244,9 @@ def test_fuzz_netft(data):
 # --------------------------------------------------------------------------- task-space CSV (ingest --from-csv)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _small_csv() -> bytes:
-    rec, ts = _recording()
+    _, ts = _recording()
     sub = ts.subset({k: np.arange(0, len(t), 40) for k, t in ts.tracks.items()})
     with tempfile.TemporaryDirectory() as d:
         return write_taskspace_csv(sub, Path(d) / "ts.csv").read_bytes()
@@ -298,11 +299,11 @@ def test_fuzz_cli_from_csv_exit_codes(data):
 # --------------------------------------------------------------------------- task-space .npz
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _small_npz() -> bytes:
     from cyclopt.data.taskspace import save_taskspace
 
-    rec, ts = _recording()
+    _, ts = _recording()
     sub = ts.subset({k: np.arange(0, len(t), 40) for k, t in ts.tracks.items()})
     with tempfile.TemporaryDirectory() as d:
         return save_taskspace(sub, Path(d) / "ts.npz").read_bytes()

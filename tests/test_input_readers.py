@@ -6,7 +6,6 @@ The recordings are synthetic (``cyclopt.data.synth``) or the real Motive exports
 ``../shared/realdata`` (skipped where absent).
 """
 
-import math
 import shutil
 from pathlib import Path
 
@@ -14,14 +13,20 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
+from cyclopt.data.ati import read_ft
 from cyclopt.data.errors import DataFormatError
 from cyclopt.data.motive import MotiveBody, read_motive, write_motive
-from cyclopt.data.ati import read_ft
 from cyclopt.data.pipeline import IngestOptions, format_report, ingest
 from cyclopt.data.processing import estimate_time_offset
 from cyclopt.data.synth import esd_recording
-from cyclopt.data.taskspace import (TaskSpace, Track, load_taskspace, read_taskspace_csv, save_taskspace,
-                                    write_taskspace_csv)
+from cyclopt.data.taskspace import (
+    TaskSpace,
+    Track,
+    load_taskspace,
+    read_taskspace_csv,
+    save_taskspace,
+    write_taskspace_csv,
+)
 
 REAL = Path(__file__).resolve().parents[1] / ".." / "shared" / "realdata" / "motive-export"
 if not REAL.exists():

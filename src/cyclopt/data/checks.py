@@ -25,8 +25,18 @@ import numpy as np
 
 from .errors import DataFormatError
 
-__all__ = ["MAX_COORDINATE_M", "MAX_TIP_EXTENT_M", "MAX_FORCE_N", "MAX_TORQUE_NM", "MAX_TIME_S", "MAX_RATE_HZ",
-           "MIN_ROOM_EXTENT_M", "read_text", "first_implausible", "check_taskspace_finite"]
+__all__ = [
+    "MAX_COORDINATE_M",
+    "MAX_FORCE_N",
+    "MAX_RATE_HZ",
+    "MAX_TIME_S",
+    "MAX_TIP_EXTENT_M",
+    "MAX_TORQUE_NM",
+    "MIN_ROOM_EXTENT_M",
+    "check_taskspace_finite",
+    "first_implausible",
+    "read_text",
+]
 
 #: No tracker's capture volume has a coordinate beyond this (m): a larger one is a unit slip
 #: (millimetres labelled metres) or a corrupt cell.
