@@ -53,8 +53,6 @@ class DesignError(ValueError):
     """A design is invalid; the message names the field (and the file)."""
 
 
-#: A float given as a JSON number: strings ("0.035") and booleans (true) are refused, not converted;
-#: NaN/inf are refused.
 def _no_text_or_bool(v):
     # Lax float conversion would take "0.035" and true; numpy scalars stay welcome.
     if isinstance(v, (str, bytes, bool, np.bool_)):
@@ -64,6 +62,8 @@ def _no_text_or_bool(v):
     return v
 
 
+#: A float given as a number: strings ("0.035") and booleans (true) are refused, not converted;
+#: NaN/inf are refused. Reusable by other configuration models (the ingest options use it).
 FiniteFloat = Annotated[float, BeforeValidator(_no_text_or_bool), Field(allow_inf_nan=False)]
 
 
