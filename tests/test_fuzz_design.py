@@ -151,3 +151,51 @@ def test_fuzz_design_cli_exit_codes(case):
             r = CliRunner().invoke(app, ["evaluate", str(p), str(Path(d) / "missing.npz")])
             assert r.exit_code == 2, (r.output, r.exception)
             assert "fuzzed-design.json" in r.output
+
+
+@settings(max_examples=80)
+@given(case=st.data())
+def test_fuzz_ingest_options_json(case):
+    """The ingest options file (``ingest.json`` from ``cyclopt synth``): a mutated one is a
+    :class:`DataFormatError` naming the file, or options whose every number is finite."""
+    from cyclopt.data.errors import DataFormatError
+    from cyclopt.data.pipeline import IngestOptions, load_options
+
+    base = json.loads(_ingest_json())
+    leaves = list(_paths(base))
+    path, _ = leaves[case.draw(st.integers(0, len(leaves) - 1))]
+    kind = case.draw(st.sampled_from(["value", "value", "drop", "truncate", "latin-1"]))
+    if kind == "value":
+        _set(base, path, case.draw(REPLACEMENTS))
+    elif kind == "drop":
+        _del(base, path)
+    raw = json.dumps(base).encode()
+    if kind == "truncate":
+        raw = raw[: case.draw(st.integers(0, len(raw) - 1))]
+    elif kind == "latin-1":
+        raw = json.dumps(base, ensure_ascii=False).replace('"left"', '"l\u00e9ft"', 1).encode("latin-1")
+    with tempfile.TemporaryDirectory() as d:
+        p = Path(d) / "fuzzed-ingest.json"
+        p.write_bytes(raw)
+        try:
+            opts = load_options(p)
+        except DataFormatError as exc:
+            assert "fuzzed-ingest.json" in str(exc), str(exc)
+            return
+    assert isinstance(opts, IngestOptions) and opts.instruments
+    for _, v in _paths(json.loads(opts.model_dump_json())):
+        assert not isinstance(v, float) or math.isfinite(v)
+
+
+def _ingest_json() -> str:
+    from cyclopt.data.synth import esd_recording
+
+    global _INGEST_JSON
+    if _INGEST_JSON is None:
+        with tempfile.TemporaryDirectory() as d:
+            rec = esd_recording(3, d, preset="mockup", duration=12.0, write_truth=False)
+            _INGEST_JSON = (rec.directory / "ingest.json").read_text()
+    return _INGEST_JSON
+
+
+_INGEST_JSON = None

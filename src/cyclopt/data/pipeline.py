@@ -22,10 +22,10 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Literal
+from typing import Annotated, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, field_validator
 
 from ..design import FiniteFloat
 from ..rotations import matrix_from_quaternion
@@ -51,6 +51,12 @@ def _short(name: str, v, limit: float = _MAX_OFFSET_M):
     if v is not None and float(np.linalg.norm(v)) > limit:
         raise ValueError(f"{name} = {list(v)} is {float(np.linalg.norm(v)):g} m long; lengths here are in metres "
                          f"(at most {limit:g} m): millimetres given as metres?")
+    return v
+
+
+def _no_bool(v):
+    if isinstance(v, bool):
+        raise ValueError(f"must be 1 or -1, got {str(v).lower()}")
     return v
 
 
@@ -103,10 +109,10 @@ class LoadCellOptions(_Frozen):
     instrument: str = "left"
     rotation: Quat = (1.0, 0.0, 0.0, 0.0)
     lever: Vec3 = (0.0, 0.0, 0.0)
-    sign: Literal[1, -1] = 1
+    sign: Annotated[Literal[1, -1], BeforeValidator(_no_bool)] = 1
     cutoff: FiniteFloat | None = Field(20.0, gt=0)
     order: int = Field(4, ge=1, le=8, strict=True)
-    max_gap: FiniteFloat = Field(0.05, ge=0)
+    max_gap: FiniteFloat = Field(0.05, ge=0, le=3600.0)
     format: Literal["auto", "daq", "netft"] = "auto"
 
     @field_validator("lever")
@@ -173,7 +179,7 @@ class IngestOptions(_Frozen):
     tap_window: tuple[FiniteFloat, FiniteFloat] = (0.0, 10.0)
     max_lag: FiniteFloat = Field(5.0, gt=0, le=3600.0)
     rate: FiniteFloat | None = Field(None, gt=0, le=10000.0)
-    max_gap: FiniteFloat = Field(0.2, ge=0)
+    max_gap: FiniteFloat = Field(0.2, ge=0, le=3600.0)
     trim: tuple[FiniteFloat | None, FiniteFloat | None] = (None, None)
 
     @field_validator("instruments")
@@ -181,6 +187,9 @@ class IngestOptions(_Frozen):
     def _some(cls, v):
         if not v:
             raise ValueError("at least one instrument is needed")
+        for name in v:
+            if not name or "." in name:
+                raise ValueError(f"instrument name {name!r} must be non-empty and contain no '.'")
         return v
 
 
@@ -193,6 +202,8 @@ def load_options(path) -> IngestOptions:
         data = json.loads(read_text(path, strict=True))
     except json.JSONDecodeError as exc:
         raise DataFormatError(path, exc.lineno, f"not valid JSON: {exc.msg}") from None
+    except RecursionError:
+        raise DataFormatError(path, None, "not valid JSON: nested too deeply") from None
     try:
         return IngestOptions.model_validate(data)
     except ValidationError as exc:
