@@ -110,6 +110,8 @@ def _assert_finite(ts):
     for name, tr in ts.tracks.items():
         for f in ("times", "positions", "rotations", "forces", "torques"):
             assert np.isfinite(getattr(tr, f)).all(), (name, f)
+        if len(tr):  # and plausible: within a room (plus a registration), loads within a load cell's range
+            assert np.abs(tr.positions).max() <= 200.0 and np.abs(tr.forces).max() <= 1e4, name
 
 
 def _assert_accounted(ts):
