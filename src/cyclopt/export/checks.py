@@ -1,0 +1,140 @@
+"""Rules checked before a scaffold is exported; each violation names its rule.
+
+Rules (see ``docs/export.md``):
+
+- ``wall-too-thin``: wall, end rings or struts thinner than ``material_min_wall``;
+- ``hole-too-small``: hole diameter below ``min_hole_diameter``;
+- ``hole-too-oblique``: a hole's axis more than ``max_hole_angle`` from the wall's
+  normal (or never reaching the inner surface);
+- ``hole-outside-tube``: a hole's edge closer than ``min_edge_distance`` to an end of the tube;
+- ``hole-edge-distance``: two holes' edges closer than ``min_edge_distance`` within the wall;
+- ``hole-in-window``: a hole within ``min_edge_distance`` of a window (through a strut's edge or a window);
+- ``tendon-too-long``: a tendon longer than ``max_tendon_length`` (over the task, else at home);
+- ``tension-over-limit``: a peak tension over the task above ``max_peak_tension``.
+
+Examples
+--------
+>>> from cyclopt import standard_design
+>>> from cyclopt.export.options import ExportOptions
+>>> from cyclopt.export.holes import holes_from_designs
+>>> from cyclopt.export.scaffold import scaffold_layout
+>>> d, o = standard_design(), ExportOptions()
+>>> holes = holes_from_designs({"tool": d}, o)
+>>> layout = scaffold_layout(d.scaffold.radius, d.scaffold.length, holes, o)
+>>> check_export(layout, holes, o, {})
+[]
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Mapping
+
+import numpy as np
+
+from ..problem.constraints import segment_distances
+from .holes import Hole
+from .options import ExportOptions, Violation
+from .scaffold import Layout
+from .tendons import TendonStats
+
+__all__ = ["check_export", "RULES"]
+
+RULES = ("wall-too-thin", "hole-too-small", "hole-too-oblique", "hole-outside-tube", "hole-edge-distance",
+         "hole-in-window", "tendon-too-long", "tension-over-limit")
+
+
+def _mm(v: float) -> str:
+    return f"{v * 1e3:.3g} mm"
+
+
+def _wrap(a):
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+def _segment(h: Hole):
+    return h.centre, (h.inner if h.inner is not None else h.centre)
+
+
+def check_export(layout: Layout, holes: list[Hole], options: ExportOptions,
+                 stats: Mapping[str, TendonStats]) -> list[Violation]:
+    """All violated rules (empty when the part can be printed as designed).
+
+    Parameters
+    ----------
+    layout : Layout
+    holes : list of Hole
+    options : ExportOptions
+    stats : mapping instrument → TendonStats
+    """
+    o = options
+    out: list[Violation] = []
+    add = lambda rule, msg: out.append(Violation(rule=rule, message=msg))  # noqa: E731
+    # -- material -------------------------------------------------------------
+    if o.wall_thickness < o.material_min_wall:
+        add("wall-too-thin", f"wall_thickness {_mm(o.wall_thickness)} < material_min_wall {_mm(o.material_min_wall)}")
+    if o.wall_thickness >= layout.radius:
+        add("wall-too-thin", f"wall_thickness {_mm(o.wall_thickness)} ≥ scaffold radius {_mm(layout.radius)}: no bore")
+    if layout.windows:
+        if 0 < o.ring_width < o.material_min_wall:
+            add("wall-too-thin", f"ring_width {_mm(o.ring_width)} < material_min_wall {_mm(o.material_min_wall)}")
+        ws = sorted(layout.windows, key=lambda w: (w.x_start, w.theta_start))
+        for i, a in enumerate(ws):
+            for b in ws[i + 1:]:
+                if min(a.x_end, b.x_end) <= max(a.x_start, b.x_start):
+                    continue
+                gap = _wrap(b.theta_start - a.theta_end) % (2 * math.pi)
+                gap = min(gap, _wrap(a.theta_start - b.theta_end) % (2 * math.pi))
+                if gap * layout.inner_radius < o.material_min_wall:
+                    add("wall-too-thin", f"the strut between windows at θ {math.degrees(a.theta_end):.1f}° and "
+                        f"{math.degrees(b.theta_start):.1f}° is {_mm(gap * layout.inner_radius)} wide at the bore "
+                        f"< material_min_wall {_mm(o.material_min_wall)}")
+    if o.hole_diameter < o.min_hole_diameter:
+        add("hole-too-small", f"hole_diameter {_mm(o.hole_diameter)} < min_hole_diameter {_mm(o.min_hole_diameter)}")
+    # -- each hole ------------------------------------------------------------
+    e = o.min_edge_distance
+    for h in holes:
+        if h.inner is None or h.angle_from_radial > o.max_hole_angle:
+            add("hole-too-oblique", f"hole {h.label}: axis {math.degrees(h.angle_from_radial):.1f}° from the wall's "
+                f"normal > max_hole_angle {math.degrees(o.max_hole_angle):.1f}°"
+                + ("" if h.inner is not None else " (it never reaches the inner surface)"))
+            continue
+        lo, hi = h.x_extent()
+        if lo < e or hi > layout.length - e:
+            add("hole-outside-tube", f"hole {h.label}: spans x {lo * 1e3:.2f}..{hi * 1e3:.2f} mm; its edge must stay "
+                f"{_mm(e)} inside the tube x ∈ [0, {layout.length * 1e3:.2f}] mm")
+        t0, t1 = h.theta_extent(layout.inner_radius)
+        margin_th = e / layout.inner_radius
+        for w in layout.windows:
+            if lo - e >= w.x_end or hi + e <= w.x_start:
+                continue
+            # angular overlap on the circle
+            c_w = 0.5 * (w.theta_start + w.theta_end)
+            half_w = 0.5 * (w.theta_end - w.theta_start) + margin_th
+            c_h, half_h = 0.5 * (t0 + t1), 0.5 * (t1 - t0)
+            if abs(_wrap(c_h - c_w)) < half_w + half_h:
+                add("hole-in-window", f"hole {h.label} (θ {math.degrees(h.theta):.1f}°, x {h.centre[0] * 1e3:.2f} mm) "
+                    f"is within {_mm(e)} of the window x {w.x_start * 1e3:.2f}..{w.x_end * 1e3:.2f} mm, "
+                    f"θ {math.degrees(w.theta_start):.1f}..{math.degrees(w.theta_end):.1f}°")
+                break
+    # -- pairs of holes -------------------------------------------------------
+    good = [h for h in holes if h.inner is not None]
+    for i, a in enumerate(good):
+        for b in good[i + 1:]:
+            d = float(segment_distances(*_segment(a), *_segment(b))) - a.radius - b.radius
+            if d < e:
+                add("hole-edge-distance", f"holes {a.label} and {b.label}: edges {_mm(max(d, 0.0))} apart"
+                    + (" (they overlap)" if d < 0 else "") + f" < min_edge_distance {_mm(e)}")
+    # -- tendons over the task -----------------------------------------------
+    for name, s in stats.items():
+        if o.max_tendon_length is not None:
+            longest = s.length_max if s.length_max is not None else s.home_length
+            where = "over the task" if s.length_max is not None else "at the home pose"
+            for i in np.flatnonzero(longest > o.max_tendon_length):
+                add("tendon-too-long", f"tendon {name}:{i + 1}: {_mm(float(longest[i]))} {where} > "
+                    f"max_tendon_length {_mm(o.max_tendon_length)}")
+        if o.max_peak_tension is not None and s.peak_tension is not None:
+            for i in np.flatnonzero(np.nan_to_num(s.peak_tension, nan=-np.inf) > o.max_peak_tension):
+                add("tension-over-limit", f"tendon {name}:{i + 1}: peak tension {s.peak_tension[i]:.3g} N over the "
+                    f"task > max_peak_tension {o.max_peak_tension:.3g} N")
+    return out
