@@ -23,7 +23,7 @@ Examples
 >>> res = export_design({"tool": standard_design()}, tempfile.mkdtemp(),
 ...                     options=ExportOptions(tube_segments=64, hole_segments=16, render_segments=32))
 >>> res.violations, sorted(res.files)[:3]
-((), ['holes_csv', 'holes_json', 'manifest'])
+((), ['3mf', 'holes_csv', 'holes_json'])
 """
 
 from __future__ import annotations
