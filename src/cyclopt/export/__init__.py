@@ -278,7 +278,9 @@ def export_design(designs: Mapping[str, Design], out_dir, *, options: ExportOpti
     from .render import render_png
 
     picture = render_png(mesh_mm(build_scaffold(layout, holes, options, segments=options.render_segments)),
-                         [(h.label, h.centre * 1e3 * 1.04) for h in holes] if len(holes) <= 24 else [])
+                         [(h.label, h.centre * 1e3 * 1.04) for h in holes] if len(holes) <= 24 else [],
+                         title=f"R_s {layout.radius * 1e3:.1f} mm, L_s {layout.length * 1e3:.1f} mm, "
+                               f"wall {layout.wall * 1e3:.1f} mm, {len(holes)} feeding holes (labels: instrument:tendon)")
     files["picture"] = atomic_write_bytes(out / "scaffold.png", picture)
     timings["picture"] = time.perf_counter() - t0
     vol = float(mesh.volume)
