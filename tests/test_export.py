@@ -339,3 +339,25 @@ def test_cli_export(tmp_path):
         import build123d  # noqa: F401
     except ImportError:
         assert step.returncode == 2 and "'step' extra" in step.stderr
+
+
+def test_task_as_a_task_space_per_instrument(tmp_path):
+    from cyclopt.data.taskspace import TaskSpace
+
+    left = standard_design()
+    d = left.to_dict()
+    for t in d["tendons"]:
+        t["theta"] += math.radians(60.0)
+    right = Design.from_dict(d)
+    ts = TaskSpace(tracks={"left": _track_at_home(left), "right": _track_at_home(right, force=(0.0, 0.0, -1.0))})
+    res = export_design({"left": left, "right": right}, tmp_path, options=ExportOptions(**FAST), task=ts)
+    assert res.stats["left"].n_samples == 5 and res.stats["right"].peak_tension is not None
+    with pytest.raises(ExportError, match="not \\['other'\\]"):
+        export_design({"left": left, "other": right}, tmp_path, task=ts)
+    with pytest.raises(ExportError, match="one track given for 2 instruments"):
+        export_design({"left": left, "right": right}, tmp_path, task=ts["left"])
+
+
+def test_struts_that_fill_the_circumference_are_refused(tmp_path):
+    with pytest.raises(ExportError, match="no room for windows"):
+        export_design({"tool": standard_design()}, tmp_path, options=ExportOptions(n_struts=64, strut_width=4e-3))

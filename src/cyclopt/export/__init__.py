@@ -124,8 +124,18 @@ def _shared_scaffold(designs: Mapping[str, Design]):
 
 
 def _tracks(designs: Mapping[str, Design], task):
+    from ..data.taskspace import TaskSpace
+
     if task is None:
         return {n: None for n in designs}
+    if isinstance(task, TaskSpace):
+        if len(designs) == 1 and len(task.instruments) == 1:
+            return {next(iter(designs)): task[task.instruments[0]]}
+        missing = [n for n in designs if n not in task.instruments]
+        if missing:
+            raise ExportError(f"task: the task-space has instruments {task.instruments}, not {missing}: "
+                              f"name the designs after them or pass a mapping instrument → track")
+        return {n: task[n] for n in designs}
     if isinstance(task, Mapping):
         unknown = set(task) - set(designs)
         if unknown:
@@ -140,8 +150,9 @@ def _tracks(designs: Mapping[str, Design], task):
 def check_designs(designs: Mapping[str, Design], *, options: ExportOptions = ExportOptions(), task=None):
     """Run the pre-export checks only: ``(layout, holes, stats, violations)``.
 
-    ``task`` is None, a :class:`~cyclopt.data.taskspace.Track` (one instrument), or a
-    mapping instrument → Track.
+    ``task`` is None, a :class:`~cyclopt.data.taskspace.Track` (one instrument), a
+    mapping instrument → Track, or a :class:`~cyclopt.data.taskspace.TaskSpace` whose
+    instruments are the designs' names (or one design and one instrument).
     """
     scaffold = _shared_scaffold(designs)
     holes = holes_from_designs(designs, options)
@@ -219,7 +230,7 @@ def export_design(designs: Mapping[str, Design], out_dir, *, options: ExportOpti
     provenance : dict, optional
         Shown on the sheet and stored in the manifest, e.g. ``{"task": ..., "case": ...,
         "commit": ...}``; ``commit`` is filled from git when missing.
-    task : Track or mapping instrument → Track, optional
+    task : Track, mapping instrument → Track, or TaskSpace, optional
         For the tendon length range and peak tension over the task (and their checks).
     title : str, optional
 
@@ -278,7 +289,7 @@ def export_design(designs: Mapping[str, Design], out_dir, *, options: ExportOpti
     from .render import render_png
 
     picture = render_png(mesh_mm(build_scaffold(layout, holes, options, segments=options.render_segments)),
-                         [(h.label, h.centre * 1e3 * 1.04) for h in holes] if len(holes) <= 24 else [],
+                         [(h.label, h.centre * 1e3 * [1.0, 1.06, 1.06]) for h in holes] if len(holes) <= 24 else [],
                          title=f"R_s {layout.radius * 1e3:.1f} mm, L_s {layout.length * 1e3:.1f} mm, "
                                f"wall {layout.wall * 1e3:.1f} mm, {len(holes)} feeding holes (labels: instrument:tendon)")
     files["picture"] = atomic_write_bytes(out / "scaffold.png", picture)

@@ -104,8 +104,11 @@ def plan_svg(design: Design, instrument: str = "instrument", *, scale: float = 5
         parts.append(_arrow_line(X(0), X(aL), y, f"bend at {aL:.2f} mm"))
         y += 14
     straight_end = aL if tool.curved else L
-    parts.append(_arrow_line(X(0), X(straight_end) if not tool.curved else X(aL + (L - aL) * tip_dir[0]), y,
-                             f"tool length {L:.2f} mm" + (" (along the tool)" if tool.curved else "")))
+    if tool.curved:
+        parts.append(_arrow_line(X(aL), X(aL + (L - aL) * tip_dir[0]), y,
+                                 f"bend → tip {L - aL:.2f} mm along the tool (x projection drawn)"))
+    else:
+        parts.append(_arrow_line(X(0), X(L), y, f"tool length {L:.2f} mm"))
     for p in groups:
         parts.append(f'<line x1="{X(p):.2f}" y1="{mt:.2f}" x2="{X(p):.2f}" y2="{side_y + 10:.2f}" stroke="#bbb" '
                      f'stroke-dasharray="2,2" stroke-width="0.6"/>')

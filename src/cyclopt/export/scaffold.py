@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .holes import Hole
-from .options import ExportOptions, WindowSpec
+from .options import ExportError, ExportOptions, WindowSpec
 
 __all__ = ["Layout", "scaffold_layout", "build_scaffold", "mesh_mm", "analytic_volume",
            "S_FROM_BUILD", "BUILD_FROM_S"]
@@ -90,14 +90,16 @@ def scaffold_layout(radius: float, length: float, holes: list[Hole], options: Ex
     n = options.n_struts
     pitch = 2 * math.pi / n
     gap = pitch - options.strut_width / radius
+    if gap <= 0:
+        raise ExportError(f"options: {n} struts of strut_width {options.strut_width * 1e3:.3g} mm fill the "
+                          f"circumference 2π·{radius * 1e3:.3g} mm: no room for windows (use windows='none')")
     windows = []
-    if gap > 0:
-        for (_, a), (b, _) in zip(bands[:-1], bands[1:]):
-            if b - a < options.min_window_length:
-                continue
-            for k in range(n):
-                c = options.strut_phase + (k + 0.5) * pitch
-                windows.append(WindowSpec(x_start=a, x_end=b, theta_start=c - gap / 2, theta_end=c + gap / 2))
+    for (_, a), (b, _) in zip(bands[:-1], bands[1:]):
+        if b - a < options.min_window_length:
+            continue
+        for k in range(n):
+            c = options.strut_phase + (k + 0.5) * pitch
+            windows.append(WindowSpec(x_start=a, x_end=b, theta_start=c - gap / 2, theta_end=c + gap / 2))
     return Layout(radius, length, wall, tuple(windows), tuple(bands))
 
 
