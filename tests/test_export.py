@@ -242,7 +242,6 @@ def test_the_standard_design_passes_every_rule():
 
 def test_edge_distance_rule_matches_the_mesh(tmp_path):
     """The rule's edge distance (axis segments − radii) against the closest hole-wall vertices of the mesh."""
-    from cyclopt.export.checks import check_export
 
     d = standard_design().to_dict()
     d["tendons"][1]["theta"] = d["tendons"][0]["theta"] + 2.4e-3 / 0.035  # edges about 1.4 mm apart
@@ -252,7 +251,6 @@ def test_edge_distance_rule_matches_the_mesh(tmp_path):
     msg = next(v.message for v in res.violations if v.rule == "hole-edge-distance" and "t:1 and t:2" in v.message)
     reported = float(msg.split("edges ")[1].split(" mm")[0])
     mesh = trimesh.load(res.files["stl"], force="mesh")
-    b = design.feeding_points * 1e3
     near = []
     for i in (0, 1):
         h = res.holes[i]

@@ -36,8 +36,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Mapping
 
-import numpy as np
-
 from .._atomic import atomic_path, atomic_write_bytes, atomic_write_text
 from ..design import Design
 from .checks import RULES, check_export
@@ -48,7 +46,7 @@ from .scaffold import Layout, analytic_volume, build_scaffold, mesh_mm, scaffold
 from .tendons import TendonStats, tendon_stats
 
 __all__ = ["ExportOptions", "WindowSpec", "ExportError", "ExportCheckError", "Violation", "ExportResult",
-           "RULES", "export_design", "export_case", "check_designs", "slugify", "STL_HEADER"]
+           "RULES", "TendonStats", "export_design", "export_case", "check_designs", "slugify", "STL_HEADER"]
 
 #: The binary STL's 80-byte header (STL has no unit field: this is where we declare it).
 STL_HEADER = b"cyclopt scaffold; units: mm; frame: scaffold S (x = axis, distal)"
@@ -200,6 +198,29 @@ def _rows(designs, holes, stats):
     return rows
 
 
+def _sheet_numbers(designs, layout, holes, stats, options, vol, ideal) -> list[tuple[str, str]]:
+    """The sheet's (name, value) lines, mm / cm³ / degrees / N."""
+    struts = f" ({options.n_struts} struts of {options.strut_width * 1e3:.1f} mm)" \
+        if options.windows == "auto" and layout.windows else ""
+    numbers = [("scaffold radius R_s (outer)", f"{layout.radius * 1e3:.2f} mm"),
+               ("scaffold length L_s", f"{layout.length * 1e3:.2f} mm"),
+               ("wall thickness", f"{layout.wall * 1e3:.2f} mm"),
+               ("hole diameter", f"{options.hole_diameter * 1e3:.2f} mm ({options.hole_axis} axes)"),
+               ("windows", f"{len(layout.windows)}{struts}"),
+               ("part volume", f"{vol / 1e3:.3f} cm³ (mesh; ideal {ideal / 1e3:.3f} cm³)"),
+               ("feeding holes", f"{len(holes)}")]
+    for n, d in designs.items():
+        t = d.tool
+        numbers.append((f"{n}: tool", f"L_tool {t.length * 1e3:.2f} mm" + (
+            f", bend at {t.bend_at * 1e3:.2f} mm, ξ_y {math.degrees(t.bend_y):.2f}°, ξ_z {math.degrees(t.bend_z):.2f}°"
+            if t.curved else ", straight")))
+        numbers.append((f"{n}: tension limits", f"{d.tension.min:g}–{d.tension.max:g} N"))
+        s = stats[n]
+        if s.n_task:
+            numbers.append((f"{n}: task samples", f"{s.n_samples} of {s.n_task} used, {s.n_feasible} feasible"))
+    return numbers
+
+
 def _stl_bytes(mesh) -> bytes:
     data = bytearray(mesh.export(file_type="stl"))
     data[:80] = STL_HEADER.ljust(80, b" ")[:80]
@@ -290,29 +311,13 @@ def export_design(designs: Mapping[str, Design], out_dir, *, options: ExportOpti
 
     picture = render_png(mesh_mm(build_scaffold(layout, holes, options, segments=options.render_segments)),
                          [(h.label, h.centre * 1e3 * [1.0, 1.06, 1.06]) for h in holes] if len(holes) <= 24 else [],
-                         title=f"R_s {layout.radius * 1e3:.1f} mm, L_s {layout.length * 1e3:.1f} mm, "
-                               f"wall {layout.wall * 1e3:.1f} mm, {len(holes)} feeding holes (labels: instrument:tendon)")
+                         title=f"R_s {layout.radius * 1e3:.1f} mm, L_s {layout.length * 1e3:.1f} mm, wall "
+                               f"{layout.wall * 1e3:.1f} mm, {len(holes)} feeding holes (labels: instrument:tendon)")
     files["picture"] = atomic_write_bytes(out / "scaffold.png", picture)
     timings["picture"] = time.perf_counter() - t0
     vol = float(mesh.volume)
     ideal = analytic_volume(layout, holes) * 1e9
-    numbers = [("scaffold radius R_s (outer)", f"{layout.radius * 1e3:.2f} mm"),
-               ("scaffold length L_s", f"{layout.length * 1e3:.2f} mm"),
-               ("wall thickness", f"{layout.wall * 1e3:.2f} mm"),
-               ("hole diameter", f"{options.hole_diameter * 1e3:.2f} mm ({options.hole_axis} axes)"),
-               ("windows", f"{len(layout.windows)}" + (f" ({options.n_struts} struts of {options.strut_width * 1e3:.1f} mm)"
-                                                       if options.windows == "auto" and layout.windows else "")),
-               ("part volume", f"{vol / 1e3:.3f} cm³ (mesh; ideal {ideal / 1e3:.3f} cm³)"),
-               ("feeding holes", f"{len(holes)}")]
-    for n, d in designs.items():
-        t = d.tool
-        numbers.append((f"{n}: tool", f"L_tool {t.length * 1e3:.2f} mm" + (
-            f", bend at {t.bend_at * 1e3:.2f} mm, ξ_y {math.degrees(t.bend_y):.2f}°, ξ_z {math.degrees(t.bend_z):.2f}°"
-            if t.curved else ", straight")))
-        numbers.append((f"{n}: tension limits", f"{d.tension.min:g}–{d.tension.max:g} N"))
-        s = stats[n]
-        if s.n_task:
-            numbers.append((f"{n}: task samples", f"{s.n_samples} of {s.n_task} used, {s.n_feasible} feasible"))
+    numbers = _sheet_numbers(designs, layout, holes, stats, options, vol, ideal)
     notes = ["Lengths in mm, angles in degrees; frame S of MODEL.md (x along the scaffold axis, distally).",
              "θ from +y toward +z; feed x along the scaffold; attach p along the overtube from the tool origin.",
              "Tendon lengths and peak tensions (L1 distribution) are over the task's samples; '–' without a task.",
