@@ -359,3 +359,11 @@ def test_task_as_a_task_space_per_instrument(tmp_path):
 def test_struts_that_fill_the_circumference_are_refused(tmp_path):
     with pytest.raises(ExportError, match="no room for windows"):
         export_design({"tool": standard_design()}, tmp_path, options=ExportOptions(n_struts=64, strut_width=4e-3))
+
+
+def test_preview_mesh_for_the_report_is_in_metres(exported):
+    designs, _, res = exported["standard"]
+    d = designs["tool"]
+    v, f = res.preview_vertices, res.preview_faces
+    assert v.shape[1] == 3 and f.shape[1] == 3 and f.max() < len(v)
+    assert np.isclose(v[:, 0].max(), d.scaffold.length) and np.isclose(np.abs(v[:, 1:]).max(), d.scaffold.radius)

@@ -36,6 +36,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Mapping
 
+import numpy as np
+
 from .._atomic import atomic_path, atomic_write_bytes, atomic_write_text
 from ..design import Design
 from .checks import RULES, check_export
@@ -71,6 +73,9 @@ class ExportResult:
     stats : dict instrument → TendonStats
     layout : Layout
     timings_s : dict
+    preview_vertices : (V, 3), preview_faces : (F, 3)
+        A coarse mesh of the part (``render_segments`` facets) in S, **in m**, for a 3-D
+        view next to the workspace (e.g. plotly ``Mesh3d(x, y, z, i, j, k)``).
     """
 
     out_dir: Path
@@ -82,6 +87,8 @@ class ExportResult:
     stats: dict
     layout: Layout
     timings_s: dict = field(default_factory=dict)
+    preview_vertices: np.ndarray | None = None
+    preview_faces: np.ndarray | None = None
 
     @property
     def mesh(self) -> Path:
@@ -309,7 +316,8 @@ def export_design(designs: Mapping[str, Design], out_dir, *, options: ExportOpti
     t0 = time.perf_counter()
     from .render import render_png
 
-    picture = render_png(mesh_mm(build_scaffold(layout, holes, options, segments=options.render_segments)),
+    preview = mesh_mm(build_scaffold(layout, holes, options, segments=options.render_segments))
+    picture = render_png(preview,
                          [(h.label, h.centre * 1e3 * [1.0, 1.06, 1.06]) for h in holes] if len(holes) <= 24 else [],
                          title=f"R_s {layout.radius * 1e3:.1f} mm, L_s {layout.length * 1e3:.1f} mm, wall "
                                f"{layout.wall * 1e3:.1f} mm, {len(holes)} feeding holes (labels: instrument:tendon)")
@@ -354,7 +362,8 @@ def export_design(designs: Mapping[str, Design], out_dir, *, options: ExportOpti
     }
     files["manifest"] = atomic_write_text(out / "export.json", json.dumps(manifest, indent=2) + "\n")
     return ExportResult(out_dir=out, files=files, holes=tuple(holes), violations=tuple(violations), volume_mm3=vol,
-                        analytic_volume_mm3=ideal, stats=stats, layout=layout, timings_s=timings)
+                        analytic_volume_mm3=ideal, stats=stats, layout=layout, timings_s=timings,
+                        preview_vertices=preview.vertices * 1e-3, preview_faces=np.asarray(preview.faces))
 
 
 def _print_pdf(html_path: Path, pdf_path: Path) -> Path:
