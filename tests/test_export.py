@@ -48,7 +48,11 @@ def _fit_hole(vertices_mm, b_mm, guess_axis, radius_mm, search_mm):
     """Least-squares cylinder through the mesh vertices near b: (point on axis, unit axis, radius, n points)."""
     from scipy.optimize import least_squares
 
-    pts = vertices_mm[np.linalg.norm(vertices_mm - b_mm, axis=1) < search_mm]
+    # the hole's wall: vertices near b within 0.1 mm of the hole's surface about the intended
+    # axis (a hole displaced by more than that loses its points and fails the count below)
+    v = vertices_mm - b_mm
+    off_axis = np.linalg.norm(v - np.outer(v @ guess_axis, guess_axis), axis=1)
+    pts = vertices_mm[(np.linalg.norm(v, axis=1) < search_mm) & (np.abs(off_axis - radius_mm) < 0.1)]
     c0 = pts.mean(axis=0)
 
     def unpack(q):
@@ -125,9 +129,7 @@ def test_files_declare_millimetres(exported):
     assert manifest["units"]["mesh"] == "mm" and manifest["mesh"]["watertight"]
 
 
-@pytest.mark.parametrize("key", ["standard", "curved", "eight", "radial"])
-def test_every_hole_sits_on_its_feeding_point_along_the_intended_axis(exported, key):
-    designs, options, res = exported[key]
+def _check_holes_in_mesh(designs, options, res):
     (name, d), = designs.items()
     mesh = trimesh.load(res.files["stl"], force="mesh")
     R = d.scaffold.radius * 1e3
@@ -152,6 +154,32 @@ def test_every_hole_sits_on_its_feeding_point_along_the_intended_axis(exported, 
         angle = math.degrees(math.acos(min(1.0, float(a @ intended[i]))))
         assert angle < 0.5, f"hole {i + 1}: axis {angle:.3f}° off"
         assert np.allclose(labels[i]["centre_mm"], b, atol=1e-6)
+    # every hole is a through-hole of its own: genus = 1 + holes + windows
+    assert (2 - mesh.euler_number) // 2 == 1 + d.n_tendons + len(res.layout.windows)
+
+
+@pytest.mark.parametrize("key", ["standard", "curved", "eight", "radial"])
+def test_every_hole_sits_on_its_feeding_point_along_the_intended_axis(exported, key):
+    _check_holes_in_mesh(*exported[key])
+
+
+def _clean_random_designs(count):
+    from cyclopt import random_design
+
+    out, k = [], 0
+    while len(out) < count:
+        d = random_design(k, n_tendons=6 + k % 3, curved=bool(k % 2))
+        if not check_designs({"tool": d})[3]:
+            out.append((k, d))
+        k += 1
+    return out
+
+
+@pytest.mark.parametrize("seed,design", _clean_random_designs(4), ids=lambda v: str(v) if isinstance(v, int) else "")
+def test_holes_of_random_designs(tmp_path, seed, design):
+    options = ExportOptions(**FAST)
+    res = export_design({"tool": design}, tmp_path, options=options)
+    _check_holes_in_mesh({"tool": design}, options, res)
 
 
 def test_holes_remove_their_analytic_volume(tmp_path):
