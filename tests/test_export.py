@@ -395,3 +395,20 @@ def test_preview_mesh_for_the_report_is_in_metres(exported):
     v, f = res.preview_vertices, res.preview_faces
     assert v.shape[1] == 3 and f.shape[1] == 3 and f.max() < len(v)
     assert np.isclose(v[:, 0].max(), d.scaffold.length) and np.isclose(np.abs(v[:, 1:]).max(), d.scaffold.radius)
+
+
+def test_export_case_slug_defaults_to_the_case(tmp_path):
+    res = export_case({"tool": standard_design()}, tmp_path, provenance={"case": "Double curvature, 70 mm"},
+                      options=ExportOptions(**FAST))
+    assert res.out_dir == tmp_path / "export" / "double-curvature-70-mm"
+
+
+@pytest.mark.parametrize("start_deg,fires", [(91.0, True), (92.3, True), (92.9, False), (120.0, False)])
+def test_hole_in_window_near_and_far(start_deg, fires):
+    """Hole tool:1 at θ 90°, x 90 mm, radius 0.5 mm, tilted toward +x only (its θ stays 90°); a window
+    over the hole's x from θ = start_deg. At the bore (33.5 mm) the hole spans 90° ± 0.855° and the
+    1 mm edge distance is 1.710°: the rule fires when the window starts before 92.565°."""
+    w = WindowSpec(x_start=0.085, x_end=0.094, theta_start=math.radians(start_deg),
+                   theta_end=math.radians(start_deg + 20))
+    *_, v = check_designs({"tool": standard_design()}, options=ExportOptions(windows=(w,)))
+    assert ("hole-in-window" in {x.rule for x in v}) is fires

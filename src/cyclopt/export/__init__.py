@@ -381,12 +381,16 @@ def _print_pdf(html_path: Path, pdf_path: Path) -> Path:
     return pdf_path
 
 
-def export_case(designs: Mapping[str, Design], out_dir, *, slug: str, task=None, provenance: dict | None = None,
-                options: ExportOptions = ExportOptions(), title: str | None = None) -> ExportResult:
+def export_case(designs: Mapping[str, Design], out_dir, *, slug: str | None = None, task=None,
+                provenance: dict | None = None, options: ExportOptions = ExportOptions(),
+                title: str | None = None) -> ExportResult:
     """Export into ``out_dir/export/<slug>/`` (for ``make run``: ``out/export/<case>/``).
 
-    Same as :func:`export_design`; ``slug`` is passed through :func:`slugify`.
-    The result's ``mesh``, ``sheet`` and ``picture`` give the paths the report links.
+    Same as :func:`export_design`. ``slug`` (passed through :func:`slugify`) defaults to
+    ``provenance["case"]``, else the instrument names. The result's ``mesh``, ``sheet``
+    and ``picture`` give the paths the report links.
     """
+    if slug is None:
+        slug = (provenance or {}).get("case") or "-".join(map(str, designs))
     return export_design(designs, Path(out_dir) / "export" / slugify(slug), options=options,
                          provenance=provenance, task=task, title=title)
