@@ -361,6 +361,7 @@ def test_cli_export(tmp_path):
     assert bad.returncode == 2 and "[hole-too-oblique]" in bad.stderr
     assert not (tmp_path / "bad").exists()
     step = subprocess.run(cmd[:-1] + [str(tmp_path / "s"), "--step"], capture_output=True, text=True, env=env)
+    assert not (tmp_path / "s").exists()
     try:
         import build123d  # noqa: F401
     except ImportError:

@@ -64,7 +64,7 @@ class ExportResult:
     files : dict name → Path
         ``stl``, ``3mf``, ``holes_json``, ``holes_csv``, ``picture``, ``sheet_html``,
         ``sheet_svg``, ``manifest``, ``plan_svg:<instrument>``, ``plan_csv:<instrument>``,
-        ``plan_json:<instrument>`` (and ``step``, ``sheet_pdf`` when asked for).
+        ``plan_json:<instrument>`` (and ``sheet_pdf`` when asked for; STEP is not implemented).
     holes : tuple of Hole
     violations : tuple of Violation
         Empty unless ``on_violation="report"`` let a violating part be written.
@@ -234,7 +234,7 @@ def _stl_bytes(mesh) -> bytes:
     return bytes(data)
 
 
-def _write_step(designs, layout, holes, options, path):
+def _check_step_available() -> None:
     try:
         import build123d  # noqa: F401
     except ImportError:
@@ -279,6 +279,8 @@ def export_design(designs: Mapping[str, Design], out_dir, *, options: ExportOpti
     timings["checks"] = time.perf_counter() - t_start
     if violations and options.on_violation == "error":
         raise ExportCheckError(violations)
+    if options.step:  # before anything is written
+        _check_step_available()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     prov = dict(provenance or {})
@@ -341,8 +343,6 @@ def export_design(designs: Mapping[str, Design], out_dir, *, options: ExportOpti
 
     files["sheet_html"] = atomic_write_text(out / "sheet.html", sheet_html(content))
     files["sheet_svg"] = atomic_write_text(out / "sheet.svg", sheet_svg(content))
-    if options.step:
-        files["step"] = _write_step(designs, layout, holes, options, out / "scaffold.step")
     if options.pdf:
         files["sheet_pdf"] = _print_pdf(files["sheet_html"], out / "sheet.pdf")
     timings["total"] = time.perf_counter() - t_start
