@@ -81,11 +81,15 @@ def plan_svg(design: Design, instrument: str = "instrument", *, scale: float = 5
         groups.setdefault(round(t.attach * 1e3, 3), []).append(i + 1)
     ml, mt = 40.0, 30.0
     n_dim = len(groups) + (1 if tool.curved else 0) + 1
-    view_h = 70.0
-    top_y = mt + 14 * n_dim + 20
-    side_y = top_y + view_h + 40
-    width = ml + scale * L + 120
-    height = side_y + view_h / 2 + 90
+    # room above/below each view's axis for the bent part (image y grows downward)
+    rise = [(L - aL) * tip_dir[k] * scale if tool.curved else 0.0 for k in (1, 2)]
+    above = [max(0.0, r) for r in rise]
+    below = [max(0.0, -r) for r in rise]
+    top_y = mt + 14 * n_dim + 30 + above[0]
+    side_y = top_y + below[0] + 50 + above[1]
+    notes_y = side_y + below[1] + 40
+    width = ml + scale * max(L, aL + (L - aL) * max(tip_dir[0], 0.0) if tool.curved else L) + 120
+    height = notes_y + 40
     X = lambda mm: ml + mm * scale  # noqa: E731
     parts = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{width:.0f}" height="{height:.0f}" '
              f'viewBox="0 0 {width:.0f} {height:.0f}" font-family="sans-serif">',
@@ -113,7 +117,7 @@ def plan_svg(design: Design, instrument: str = "instrument", *, scale: float = 5
         parts.append(f'<line x1="{X(p):.2f}" y1="{mt:.2f}" x2="{X(p):.2f}" y2="{side_y + 10:.2f}" stroke="#bbb" '
                      f'stroke-dasharray="2,2" stroke-width="0.6"/>')
     for label, yc, k in (("top view (x–y of T)", top_y, 1), ("side view (x–z of T)", side_y, 2)):
-        parts.append(f'<text x="4" y="{yc - 18:.2f}" font-size="10" fill="#555">{label}</text>')
+        parts.append(f'<text x="4" y="{yc - 18 - above[k - 1]:.2f}" font-size="10" fill="#555">{label}</text>')
         parts.append(f'<line x1="{X(0):.2f}" y1="{yc:.2f}" x2="{X(straight_end):.2f}" y2="{yc:.2f}" stroke="#2a6fb0" '
                      f'stroke-width="4" stroke-linecap="round"/>')
         if tool.curved:
@@ -136,6 +140,6 @@ def plan_svg(design: Design, instrument: str = "instrument", *, scale: float = 5
     else:
         notes.append("straight tool (no bend)")
     for j, text in enumerate(notes):
-        parts.append(f'<text x="{ml}" y="{side_y + view_h / 2 + 30 + 14 * j:.2f}" font-size="10">{html.escape(text)}</text>')
+        parts.append(f'<text x="{ml}" y="{notes_y + 14 * j:.2f}" font-size="10">{html.escape(text)}</text>')
     parts.append("</svg>")
     return "\n".join(parts)
