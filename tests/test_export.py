@@ -67,7 +67,7 @@ def _fit_hole(vertices_mm, b_mm, guess_axis, radius_mm, search_mm):
     sol = least_squares(resid, np.r_[c0, guess_axis, radius_mm], x_scale="jac")
     c, a, r = unpack(sol.x)
     c = c + ((c0 - c) @ a) * a  # the point of the axis nearest the points' centroid
-    return c, a, r, len(pts)
+    return c, a, r, pts
 
 
 def _axis_meets_cylinder(c, a, R):
@@ -145,8 +145,11 @@ def _check_holes_in_mesh(designs, options, res):
         b = np.array([t.feed_x, d.scaffold.radius * math.cos(t.theta), d.scaffold.radius * math.sin(t.theta)]) * 1e3
         cos_a = intended[i] @ np.array([0.0, math.cos(t.theta), math.sin(t.theta)])
         depth = options.wall_thickness * 1e3 / cos_a
-        c, a, r, n = _fit_hole(mesh.vertices, b, intended[i], r_mm, depth + r_mm / cos_a + 0.3)
-        assert n >= options.hole_segments  # both loops of the hole were found
+        c, a, r, pts = _fit_hole(mesh.vertices, b, intended[i], r_mm, depth + r_mm / cos_a + 0.3)
+        assert len(pts) >= options.hole_segments  # both loops of the hole were found
+        # the hole's edges in the mesh span the x the checks use
+        lo, hi = res.holes[i].x_extent(d.scaffold.radius - options.wall_thickness)
+        assert abs(pts[:, 0].min() - lo * 1e3) < 0.01 and abs(pts[:, 0].max() - hi * 1e3) < 0.01
         assert abs(r - r_mm) < 0.02 * r_mm
         a = a if a @ intended[i] > 0 else -a
         centre = _axis_meets_cylinder(c, a, R)

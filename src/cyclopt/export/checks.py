@@ -7,7 +7,9 @@ Rules (see ``docs/export.md``):
 - ``hole-too-oblique``: a hole's axis more than ``max_hole_angle`` from the wall's
   normal (or never reaching the inner surface);
 - ``hole-outside-tube``: a hole's edge closer than ``min_edge_distance`` to an end of the tube;
-- ``hole-edge-distance``: two holes' edges closer than ``min_edge_distance`` within the wall;
+- ``hole-edge-distance``: two holes closer than ``min_edge_distance`` within the wall (the
+  distance between the stretches of their axes that their edges span, minus both radii:
+  a lower bound on the gap);
 - ``hole-in-window``: a hole within ``min_edge_distance`` of a window (through a strut's edge or a window);
 - ``tendon-too-long``: a tendon longer than ``max_tendon_length`` (over the task, else at home);
 - ``tension-over-limit``: a peak tension over the task above ``max_peak_tension``.
@@ -52,8 +54,6 @@ def _wrap(a):
     return (a + math.pi) % (2 * math.pi) - math.pi
 
 
-def _segment(h: Hole):
-    return h.centre, (h.inner if h.inner is not None else h.centre)
 
 
 def check_export(layout: Layout, holes: list[Hole], options: ExportOptions,
@@ -99,12 +99,12 @@ def check_export(layout: Layout, holes: list[Hole], options: ExportOptions,
                 f"normal > max_hole_angle {math.degrees(o.max_hole_angle):.1f}°"
                 + ("" if h.inner is not None else " (it never reaches the inner surface)"))
             continue
-        lo, hi = h.x_extent()
+        lo, hi = h.x_extent(layout.inner_radius)
         if lo < e or hi > layout.length - e:
             add("hole-outside-tube", f"hole {h.label}: spans x {lo * 1e3:.2f}..{hi * 1e3:.2f} mm; its edge must stay "
                 f"{_mm(e)} inside the tube x ∈ [0, {layout.length * 1e3:.2f}] mm")
         t0, t1 = h.theta_extent(layout.inner_radius)
-        margin_th = e / layout.inner_radius
+        margin_th = e / layout.inner_radius  # the edge distance as an arc at the bore (the smaller radius)
         for w in layout.windows:
             if lo - e >= w.x_end or hi + e <= w.x_start:
                 continue
@@ -119,9 +119,12 @@ def check_export(layout: Layout, holes: list[Hole], options: ExportOptions,
                 break
     # -- pairs of holes -------------------------------------------------------
     good = [h for h in holes if h.inner is not None]
+    segments = [h.wall_segment(layout.inner_radius) for h in good]
     for i, a in enumerate(good):
-        for b in good[i + 1:]:
-            d = float(segment_distances(*_segment(a), *_segment(b))) - a.radius - b.radius
+        for j in range(i + 1, len(good)):
+            b = good[j]
+            # a lower bound: every point of a hole's wall is within its radius of its segment
+            d = float(segment_distances(*segments[i], *segments[j])) - a.radius - b.radius
             if d < e:
                 add("hole-edge-distance", f"holes {a.label} and {b.label}: edges {_mm(max(d, 0.0))} apart"
                     + (" (they overlap)" if d < 0 else "") + f" < min_edge_distance {_mm(e)}")

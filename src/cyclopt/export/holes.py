@@ -29,7 +29,7 @@ from ..design import Design
 from ..kinematics import home_pose, tendon_vectors, tool_pose_from_tip_pose
 from .options import ExportOptions
 
-__all__ = ["Hole", "holes_from_designs", "hole_axes", "inner_crossing"]
+__all__ = ["Hole", "holes_from_designs", "hole_axes", "inner_crossing", "perpendicular_basis"]
 
 
 @dataclass(frozen=True)
@@ -74,23 +74,60 @@ class Hole:
         """Length of the axis inside the wall, m (inf when it never reaches the inner surface)."""
         return math.inf if self.inner is None else float(np.linalg.norm(self.centre - self.inner))
 
-    def x_extent(self) -> tuple[float, float]:
-        """``(x_min, x_max)`` of the hole's material boundary within the wall, m."""
-        ends = [self.centre] if self.inner is None else [self.centre, self.inner]
-        xs = [float(p[0]) for p in ends]
-        grow = self.radius * math.sqrt(max(0.0, 1.0 - float(self.axis[0]) ** 2))
-        return min(xs) - grow, max(xs) + grow
+    @property
+    def outer_radius(self) -> float:
+        return float(np.hypot(self.centre[1], self.centre[2]))
+
+    def boundary_loops(self, inner_radius: float, n: int = 72) -> np.ndarray:
+        """The hole's edges on the outer and inner surfaces, ``(2, n, 3)`` m: where each of
+        ``n`` lines of the hole's cylinder crosses radius R_s and ``inner_radius``
+        (the exact intersection curves, sampled). NaN where a line misses a surface."""
+        e1, e2 = perpendicular_basis(self.axis)
+        phi = np.linspace(0.0, 2 * math.pi, n, endpoint=False)
+        p0 = self.centre + self.radius * (np.cos(phi)[:, None] * e1 + np.sin(phi)[:, None] * e2)
+        u = self.axis
+        a = float(u[1:] @ u[1:])
+        out = np.full((2, n, 3), np.nan)
+        depth = self.depth if math.isfinite(self.depth) else 0.0
+        for j, (rho, s_ref) in enumerate(((self.outer_radius, 0.0), (inner_radius, -depth))):
+            b = 2 * p0[:, 1:] @ u[1:]
+            c = np.einsum("ij,ij->i", p0[:, 1:], p0[:, 1:]) - rho**2
+            disc = b * b - 4 * a * c
+            ok = (disc >= 0) & (a > 0)
+            sq = np.sqrt(np.where(ok, disc, 0.0))
+            with np.errstate(invalid="ignore", divide="ignore"):
+                roots = np.stack([(-b - sq) / (2 * a), (-b + sq) / (2 * a)], axis=1)
+            pick = np.take_along_axis(roots, np.argmin(np.abs(roots - s_ref), axis=1)[:, None], axis=1)[:, 0]
+            out[j, ok] = p0[ok] + pick[ok, None] * u
+        return out
+
+    def wall_segment(self, inner_radius: float) -> tuple[np.ndarray, np.ndarray]:
+        """The stretch of the axis that the hole's edges span, ``(start (3,), end (3,))``, m:
+        every point of the hole's wall lies within ``radius`` of it."""
+        loops = self.boundary_loops(inner_radius).reshape(-1, 3)
+        s = (loops - self.centre) @ self.axis
+        s = s[np.isfinite(s)]
+        return self.centre + s.min() * self.axis, self.centre + s.max() * self.axis
+
+    def x_extent(self, inner_radius: float) -> tuple[float, float]:
+        """``(x_min, x_max)`` of the hole's edges on both surfaces, m."""
+        x = self.boundary_loops(inner_radius)[..., 0]
+        return float(np.nanmin(x)), float(np.nanmax(x))
 
     def theta_extent(self, inner_radius: float) -> tuple[float, float]:
-        """``(θ_min, θ_max)`` (rad, unwrapped around ``theta``) covered by the hole in the wall."""
-        ends = [self.centre] if self.inner is None else [self.centre, self.inner]
-        th = [self.theta + _wrap(math.atan2(p[2], p[1]) - self.theta) for p in ends]
-        grow = self.radius / inner_radius
-        return min(th) - grow, max(th) + grow
+        """``(θ_min, θ_max)`` (rad, unwrapped around ``theta``) of the hole's edges on both surfaces."""
+        p = self.boundary_loops(inner_radius).reshape(-1, 3)
+        th = self.theta + np.angle(np.exp(1j * (np.arctan2(p[:, 2], p[:, 1]) - self.theta)))
+        return float(np.nanmin(th)), float(np.nanmax(th))
 
 
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2 * math.pi) - math.pi
+def perpendicular_basis(axis) -> tuple[np.ndarray, np.ndarray]:
+    """Unit ``e1, e2`` with ``(e1, e2, axis)`` right-handed and orthonormal."""
+    u = np.asarray(axis, dtype=float)
+    helper = np.array([1.0, 0.0, 0.0]) if abs(u[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    e1 = np.cross(helper, u)
+    e1 /= np.linalg.norm(e1)
+    return e1, np.cross(u, e1)
 
 
 def hole_axes(design: Design, mode: str = "tendon") -> np.ndarray:

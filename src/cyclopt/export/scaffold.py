@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .holes import Hole
+from .holes import Hole, perpendicular_basis
 from .options import ExportError, ExportOptions, WindowSpec
 
 __all__ = ["Layout", "scaffold_layout", "build_scaffold", "mesh_mm", "analytic_volume",
@@ -80,7 +80,7 @@ def scaffold_layout(radius: float, length: float, holes: list[Hole], options: Ex
     rw = options.ring_width
     bands = [(0.0, min(rw, length)), (max(0.0, length - rw), length)]
     for h in holes:
-        lo, hi = h.x_extent()
+        lo, hi = h.x_extent(radius - wall) if h.inner is not None else (h.centre[0], h.centre[0])
         bands.append((max(0.0, lo - options.band_margin), min(length, hi + options.band_margin)))
     bands = _merge(bands)
     if options.windows == "none":
@@ -118,11 +118,7 @@ def _hole_solid(hole: Hole, layout: Layout, options: ExportOptions):
     depth = hole.depth if math.isfinite(hole.depth) else 2 * layout.wall
     start = hole.centre - (depth + extra) * u  # inside the bore
     height = depth + 2 * extra
-    # A right-handed frame with z along u.
-    helper = np.array([1.0, 0.0, 0.0]) if abs(u[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    e1 = np.cross(helper, u)
-    e1 /= np.linalg.norm(e1)
-    e2 = np.cross(u, e1)
+    e1, e2 = perpendicular_basis(u)  # a right-handed frame with z along u
     R_local_to_S = np.stack([e1, e2, u], axis=1)
     cyl = m3d.Manifold.cylinder(height, r, r, options.hole_segments)
     return cyl.transform(_transform(BUILD_FROM_S @ R_local_to_S, BUILD_FROM_S @ start))
