@@ -330,7 +330,8 @@ def export_design(designs: Mapping[str, Design], out_dir, *, options: ExportOpti
     numbers = _sheet_numbers(designs, layout, holes, stats, options, vol, ideal)
     notes = ["Lengths in mm, angles in degrees; frame S of MODEL.md (x along the scaffold axis, distally).",
              "θ from +y toward +z; feed x along the scaffold; attach p along the overtube from the tool origin.",
-             "Tendon lengths and peak tensions (L1 distribution) are over the task's samples; '–' without a task.",
+             "Tendon length ranges are over all the task's samples used, peak tensions (L1 distribution) over "
+             "the feasible ones; '–' without a task.",
              "The hole centre is b_i on the outer surface; its axis follows the tendon at the home pose "
              "(tool on the scaffold axis)." if options.hole_axis == "tendon" else "Hole axes are radial."]
     rel = {k: p.name for k, p in files.items()}
