@@ -416,3 +416,23 @@ def test_hole_in_window_near_and_far(start_deg, fires):
                    theta_end=math.radians(start_deg + 20))
     *_, v = check_designs({"tool": standard_design()}, options=ExportOptions(windows=(w,)))
     assert ("hole-in-window" in {x.rule for x in v}) is fires
+
+
+def test_cli_export_with_a_task(tmp_path):
+    from cyclopt.data.taskspace import TaskSpace
+
+    d = standard_design()
+    design = tmp_path / "d.json"
+    save_design(d, design)
+    TaskSpace(tracks={"right": _track_at_home(d, force=(0.0, 0.0, -2.0))}).save(tmp_path / "task.npz")
+    cmd = [sys.executable, "-m", "cyclopt.cli", "export", str(design), "--task", str(tmp_path / "task.npz"),
+           "--instrument", "right", "--name", "right"]
+    bad = subprocess.run(cmd + ["--out", str(tmp_path / "bad"), "--max-tension-n", "1.5"], capture_output=True,
+                         text=True)
+    assert bad.returncode == 2 and "[tension-over-limit]" in bad.stderr and "right:" in bad.stderr
+    ok = subprocess.run(cmd + ["--out", str(tmp_path / "ok"), "--max-tension-n", "1.5", "--report-violations"],
+                        capture_output=True, text=True)
+    assert ok.returncode == 0, ok.stderr
+    assert "warning: [tension-over-limit]" in ok.stderr
+    manifest = json.loads((tmp_path / "ok" / "export.json").read_text())
+    assert manifest["provenance"]["task"].endswith("task.npz") and manifest["violations"]
