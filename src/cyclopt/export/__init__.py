@@ -163,7 +163,8 @@ def check_designs(designs: Mapping[str, Design], *, options: ExportOptions = Exp
     holes = holes_from_designs(designs, options)
     layout = scaffold_layout(scaffold.radius, scaffold.length, holes, options)
     tracks = _tracks(designs, task)
-    stats = {n: tendon_stats(designs[n], tracks[n], max_samples=options.max_task_samples) for n in designs}
+    stats = {n: tendon_stats(designs[n], tracks[n], max_samples=options.max_task_samples,
+                             max_samples_lp=options.max_task_samples_lp) for n in designs}
     if options.max_peak_tension is not None and all(t is None for t in tracks.values()):
         raise ExportError("options.max_peak_tension: the peak tension over a task needs a task (task=None given)")
     return layout, holes, stats, check_export(layout, holes, options, stats)
@@ -224,7 +225,8 @@ def _sheet_numbers(designs, layout, holes, stats, options, vol, ideal) -> list[t
         numbers.append((f"{n}: tension limits", f"{d.tension.min:g}–{d.tension.max:g} N"))
         s = stats[n]
         if s.n_task:
-            numbers.append((f"{n}: task samples", f"{s.n_samples} of {s.n_task} used, {s.n_feasible} feasible"))
+            numbers.append((f"{n}: task samples", f"{s.n_task} (lengths); {s.n_samples} used for tensions, "
+                                                  f"{s.n_feasible} of them feasible"))
     return numbers
 
 
@@ -330,8 +332,8 @@ def export_design(designs: Mapping[str, Design], out_dir, *, options: ExportOpti
     numbers = _sheet_numbers(designs, layout, holes, stats, options, vol, ideal)
     notes = ["Lengths in mm, angles in degrees; frame S of MODEL.md (x along the scaffold axis, distally).",
              "θ from +y toward +z; feed x along the scaffold; attach p along the overtube from the tool origin.",
-             "Tendon length ranges are over all the task's samples used, peak tensions (L1 distribution) over "
-             "the feasible ones; '–' without a task.",
+             "Tendon length ranges are over all the task's samples, peak tensions (L1 distribution) over the "
+             "feasible samples of those used for tensions; '–' without a task.",
              "The hole centre is b_i on the outer surface; its axis follows the tendon at the home pose "
              "(tool on the scaffold axis)." if options.hole_axis == "tendon" else "Hole axes are radial."]
     rel = {k: p.name for k, p in files.items()}

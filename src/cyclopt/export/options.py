@@ -89,7 +89,10 @@ class ExportOptions(_Frozen):
     tube_segments: Annotated[int, Field(ge=16, le=4096)] = 256
     hole_segments: Annotated[int, Field(ge=8, le=512)] = 64
     render_segments: Annotated[int, Field(ge=16, le=1024)] = 96
-    max_task_samples: Annotated[int, Field(ge=1)] = 2000
+    #: Tensions over an even subsample of the task: at most this many samples for 6 tendons
+    #: (vectorised) and ``max_task_samples_lp`` for more (one LP a sample); lengths use every sample.
+    max_task_samples: Annotated[int, Field(ge=1)] = 20000
+    max_task_samples_lp: Annotated[int, Field(ge=1)] = 300
     step: bool = False
     pdf: bool = False
 

@@ -37,11 +37,11 @@ class TendonStats:
     length_min, length_max : (n,) or None
         Range over the task's samples, m (None without a task).
     peak_tension : (n,) or None
-        Largest tension over the task's feasible samples (L1 distribution,
+        Largest tension over the feasible samples used (L1 distribution,
         :func:`cyclopt.tensions`), N; NaN if no sample is feasible.
     n_samples, n_feasible : int
-        Samples used (the task, subsampled evenly to at most ``max_samples``) and
-        those the tendons can hold.
+        Samples used for the tensions (the task, subsampled evenly) and those the
+        tendons can hold.
     n_task : int
         Samples in the task before subsampling.
     """
@@ -55,12 +55,14 @@ class TendonStats:
     n_task: int = 0
 
 
-def tendon_stats(design: Design, track=None, *, max_samples: int = 2000) -> TendonStats:
+def tendon_stats(design: Design, track=None, *, max_samples: int = 20000, max_samples_lp: int = 300) -> TendonStats:
     """Tendon lengths at the home pose and, given a task ``track``
     (:class:`cyclopt.data.taskspace.Track`), the length range and peak tension over it.
 
-    The task is subsampled evenly to at most ``max_samples`` samples (stated in
-    ``n_samples`` / ``n_task``) to keep the export fast.
+    Lengths are over every sample. Tensions are over an even subsample of at most
+    ``max_samples`` samples for 6 tendons (the vectorised analytic solution, ~15 µs a
+    sample) and ``max_samples_lp`` for more (one linear program a sample, ~5 ms);
+    ``n_samples`` / ``n_task`` say how many were used.
     """
     p, R = home_pose(design)
     home = tendon_lengths(design, p[None], R[None])[0]
@@ -69,10 +71,10 @@ def tendon_stats(design: Design, track=None, *, max_samples: int = 2000) -> Tend
     n_task = len(track)
     if n_task == 0:
         raise ValueError("task: the track has no samples")
-    idx = np.unique(np.linspace(0, n_task - 1, min(n_task, max_samples)).round().astype(int))
-    pos, rot = track.positions[idx], track.rotations[idx]
-    lengths = tendon_lengths(design, pos, rot)
-    t = tensions(design, pos, rot, track.forces[idx], track.torques[idx])
+    lengths = tendon_lengths(design, track.positions, track.rotations)
+    cap = max_samples if design.n_tendons == 6 else max_samples_lp
+    idx = np.unique(np.linspace(0, n_task - 1, min(n_task, cap)).round().astype(int))
+    t = tensions(design, track.positions[idx], track.rotations[idx], track.forces[idx], track.torques[idx])
     ok = np.all(np.isfinite(t), axis=1)
     peak = np.max(t[ok], axis=0) if ok.any() else np.full(design.n_tendons, np.nan)
     return TendonStats(home_length=home, length_min=np.nanmin(lengths, axis=0), length_max=np.nanmax(lengths, axis=0),
