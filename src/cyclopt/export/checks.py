@@ -79,15 +79,15 @@ def check_export(layout: Layout, holes: list[Hole], options: ExportOptions,
         if 0 < o.ring_width < o.material_min_wall:
             add("wall-too-thin", f"ring_width {_mm(o.ring_width)} < material_min_wall {_mm(o.material_min_wall)}")
         ws = sorted(layout.windows, key=lambda w: (w.x_start, w.theta_start))
-        for i, a in enumerate(ws):
-            for b in ws[i + 1:]:
-                if min(a.x_end, b.x_end) <= max(a.x_start, b.x_start):
+        for k, wa in enumerate(ws):
+            for wb in ws[k + 1:]:
+                if min(wa.x_end, wb.x_end) <= max(wa.x_start, wb.x_start):
                     continue
-                gap = _wrap(b.theta_start - a.theta_end) % (2 * math.pi)
-                gap = min(gap, _wrap(a.theta_start - b.theta_end) % (2 * math.pi))
+                gap = _wrap(wb.theta_start - wa.theta_end) % (2 * math.pi)
+                gap = min(gap, _wrap(wa.theta_start - wb.theta_end) % (2 * math.pi))
                 if gap * layout.inner_radius < o.material_min_wall:
-                    add("wall-too-thin", f"the strut between windows at θ {math.degrees(a.theta_end):.1f}° and "
-                        f"{math.degrees(b.theta_start):.1f}° is {_mm(gap * layout.inner_radius)} wide at the bore "
+                    add("wall-too-thin", f"the strut between windows at θ {math.degrees(wa.theta_end):.1f}° and "
+                        f"{math.degrees(wb.theta_start):.1f}° is {_mm(gap * layout.inner_radius)} wide at the bore "
                         f"< material_min_wall {_mm(o.material_min_wall)}")
     if o.hole_diameter < o.min_hole_diameter:
         add("hole-too-small", f"hole_diameter {_mm(o.hole_diameter)} < min_hole_diameter {_mm(o.min_hole_diameter)}")
@@ -133,11 +133,11 @@ def check_export(layout: Layout, holes: list[Hole], options: ExportOptions,
         if o.max_tendon_length is not None:
             longest = s.length_max if s.length_max is not None else s.home_length
             where = "over the task" if s.length_max is not None else "at the home pose"
-            for i in np.flatnonzero(longest > o.max_tendon_length):
-                add("tendon-too-long", f"tendon {name}:{i + 1}: {_mm(float(longest[i]))} {where} > "
+            for t in np.flatnonzero(longest > o.max_tendon_length):
+                add("tendon-too-long", f"tendon {name}:{t + 1}: {_mm(float(longest[t]))} {where} > "
                     f"max_tendon_length {_mm(o.max_tendon_length)}")
         if o.max_peak_tension is not None and s.peak_tension is not None:
-            for i in np.flatnonzero(np.nan_to_num(s.peak_tension, nan=-np.inf) > o.max_peak_tension):
-                add("tension-over-limit", f"tendon {name}:{i + 1}: peak tension {s.peak_tension[i]:.3g} N over the "
+            for t in np.flatnonzero(np.nan_to_num(s.peak_tension, nan=-np.inf) > o.max_peak_tension):
+                add("tension-over-limit", f"tendon {name}:{t + 1}: peak tension {s.peak_tension[t]:.3g} N over the "
                     f"task > max_peak_tension {o.max_peak_tension:.3g} N")
     return out

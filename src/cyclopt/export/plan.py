@@ -51,7 +51,7 @@ def plan_csv(design: Design) -> str:
     """The tendon table as CSV (mm, degrees), with the bend in ``#`` comment lines."""
     tool = design.tool
     lines = [f"# tool_length_mm,{tool.length * 1e3:.6g}"]
-    if tool.curved:
+    if tool.bend_at is not None:
         lines += [f"# bend_at_mm,{tool.bend_at * 1e3:.6g}", f"# bend_y_deg,{math.degrees(tool.bend_y):.6g}",
                   f"# bend_z_deg,{math.degrees(tool.bend_z):.6g}"]
     lines.append("tendon,attach_mm,theta_deg,feed_x_mm")
@@ -74,7 +74,7 @@ def plan_svg(design: Design, instrument: str = "instrument", *, scale: float = 5
     """
     tool = design.tool
     L = tool.length * 1e3
-    aL = tool.bend_at * 1e3 if tool.curved else None
+    aL = tool.bend_at * 1e3 if tool.bend_at is not None else L  # straight: no bend, aL unused
     tip_dir = bend_rotation(tool) @ np.array([1.0, 0.0, 0.0])
     groups: dict[float, list[int]] = {}
     for i, t in enumerate(design.tendons):
