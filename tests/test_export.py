@@ -436,3 +436,26 @@ def test_cli_export_with_a_task(tmp_path):
     assert "warning: [tension-over-limit]" in ok.stderr
     manifest = json.loads((tmp_path / "ok" / "export.json").read_text())
     assert manifest["provenance"]["task"].endswith("task.npz") and manifest["violations"]
+
+
+def _have_chromium():
+    import shutil
+
+    return any(shutil.which(n) for n in ("chromium", "chromium-browser", "google-chrome"))
+
+
+@pytest.mark.browser
+@pytest.mark.skipif(not _have_chromium(), reason="needs chromium on PATH (make browser)")
+def test_pdf_sheet(tmp_path):
+    res = export_design({"tool": standard_design()}, tmp_path, options=ExportOptions(pdf=True, **FAST))
+    pdf = res.files["sheet_pdf"].read_bytes()
+    assert pdf[:5] == b"%PDF-" and len(pdf) > 10_000
+
+
+def test_pdf_without_chromium_is_an_error_before_writing(tmp_path, monkeypatch):
+    import cyclopt.export as ex
+
+    monkeypatch.setattr(ex, "CHROMIUM_CANDIDATES", ("no-such-browser-xyz",))
+    with pytest.raises(ExportError, match="needs chromium"):
+        export_design({"tool": standard_design()}, tmp_path / "o", options=ExportOptions(pdf=True))
+    assert not (tmp_path / "o").exists()

@@ -49,7 +49,7 @@ def register(app: typer.Typer) -> None:
         report_violations: bool = typer.Option(False, "--report-violations",
                                                help="write the part even when a rule is violated (listed on the sheet)"),
         step: bool = typer.Option(False, "--step", help="also write STEP (needs the 'step' extra)"),
-        pdf: bool = typer.Option(False, "--pdf", help="also print the sheet to PDF (needs playwright's chromium)"),
+        pdf: bool = typer.Option(False, "--pdf", help="also print the sheet to PDF (needs chromium: make browser)"),
         case: Optional[str] = typer.Option(None, "--case", help="case name for the sheet's provenance"),
     ) -> None:
         """Export a design as a printable scaffold (3MF, STL in mm), hole labels, the overtube's

@@ -283,6 +283,8 @@ def export_design(designs: Mapping[str, Design], out_dir, *, options: ExportOpti
         raise ExportCheckError(violations)
     if options.step:  # before anything is written
         _check_step_available()
+    if options.pdf:
+        _chromium()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     prov = dict(provenance or {})
@@ -369,18 +371,37 @@ def export_design(designs: Mapping[str, Design], out_dir, *, options: ExportOpti
                         preview_vertices=preview.vertices * 1e-3, preview_faces=np.asarray(preview.faces))
 
 
+#: Where the sheet's PDF printer looks for chromium (Debian's package: ``make browser``).
+CHROMIUM_CANDIDATES = ("chromium", "chromium-browser", "google-chrome")
+
+
+def _chromium() -> str:
+    import shutil
+
+    for name in CHROMIUM_CANDIDATES:
+        path = shutil.which(name)
+        if path:
+            return path
+    raise ExportError(f"the PDF sheet needs chromium ({' or '.join(CHROMIUM_CANDIDATES)} on PATH; "
+                      f"`make browser` installs Debian's); or export without --pdf")
+
+
 def _print_pdf(html_path: Path, pdf_path: Path) -> Path:
-    try:
-        from playwright.sync_api import sync_playwright
-    except ImportError:
-        raise ExportError("PDF sheet needs playwright with chromium (the 'test' extra): "
-                          "pip install playwright && playwright install chromium") from None
-    with atomic_path(pdf_path, suffix=".pdf") as tmp, sync_playwright() as pw:
-        browser = pw.chromium.launch()
-        page = browser.new_page()
-        page.goto(html_path.resolve().as_uri())
-        page.pdf(path=str(tmp), format="A4", print_background=True)
-        browser.close()
+    """Print the sheet with headless chromium (``--print-to-pdf``), atomically."""
+    import subprocess
+
+    exe = _chromium()
+    with atomic_path(pdf_path, suffix=".pdf") as tmp:
+        cmd = [exe, "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", "--disable-background-networking",
+               "--disable-component-update", "--disable-sync", "--no-pdf-header-footer",
+               f"--print-to-pdf={tmp}", html_path.resolve().as_uri()]
+        try:
+            run = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+        except subprocess.TimeoutExpired:
+            raise ExportError(f"{exe}: printing {html_path} to PDF took over 120 s") from None
+        if run.returncode != 0 or not tmp.exists() or tmp.stat().st_size == 0:
+            raise ExportError(f"{exe} could not print {html_path} to PDF (exit {run.returncode}): "
+                              f"{run.stderr.strip()[-400:]}")
     return pdf_path
 
 
