@@ -61,9 +61,11 @@ def plan_csv(design: Design) -> str:
 
 def _arrow_line(x0, x1, y, text):
     e = html.escape(text)
-    return (f'<line x1="{x0:.2f}" y1="{y:.2f}" x2="{x1:.2f}" y2="{y:.2f}" stroke="#333" stroke-width="0.8" '
-            f'marker-start="url(#a0)" marker-end="url(#a1)"/>'
-            f'<text x="{(x0 + x1) / 2:.2f}" y="{y - 3:.2f}" font-size="10" text-anchor="middle">{e}</text>')
+    line = (f'<line x1="{x0:.2f}" y1="{y:.2f}" x2="{x1:.2f}" y2="{y:.2f}" stroke="#333" stroke-width="0.8" '
+            f'marker-start="url(#a0)" marker-end="url(#a1)"/>')
+    if 5.5 * len(text) + 8 > abs(x1 - x0):  # too short to centre its text: start it at the line's start
+        return line + f'<text x="{min(x0, x1) + 2:.2f}" y="{y - 3:.2f}" font-size="10">{e}</text>'
+    return line + f'<text x="{(x0 + x1) / 2:.2f}" y="{y - 3:.2f}" font-size="10" text-anchor="middle">{e}</text>'
 
 
 def plan_svg(design: Design, instrument: str = "instrument", *, scale: float = 5.0) -> str:
@@ -110,7 +112,7 @@ def plan_svg(design: Design, instrument: str = "instrument", *, scale: float = 5
     straight_end = aL if tool.curved else L
     if tool.curved:
         parts.append(_arrow_line(X(aL), X(aL + (L - aL) * tip_dir[0]), y,
-                                 f"bend → tip {L - aL:.2f} mm along the tool (x projection drawn)"))
+                                 f"bend → tip {L - aL:.2f} mm"))
     else:
         parts.append(_arrow_line(X(0), X(L), y, f"tool length {L:.2f} mm"))
     for p in groups:
@@ -137,6 +139,7 @@ def plan_svg(design: Design, instrument: str = "instrument", *, scale: float = 5
     if tool.curved:
         notes.append(f"bend at a_L = {aL:.2f} mm; ξ_y = {math.degrees(tool.bend_y):.2f}°, "
                      f"ξ_z = {math.degrees(tool.bend_z):.2f}° (R_b = R_y(ξ_y) R_z(ξ_z))")
+        notes.append(f"bend → tip {L - aL:.2f} mm along the tool (its dimension line shows the x projection)")
     else:
         notes.append("straight tool (no bend)")
     for j, text in enumerate(notes):
