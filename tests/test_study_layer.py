@@ -376,3 +376,18 @@ def test_a_jigsaws_recording_is_a_task_source_and_must_be_placed(tmp_path):
     for t in ts.tracks.values():
         assert np.allclose(t.positions.mean(axis=0), [0.12, 0.0, 0.0], atol=1e-9)
         assert np.all(t.forces == 0)
+
+
+def test_run_exports_each_optimised_part_and_the_report_links_it(project):
+    toml, elsewhere = project
+    out = elsewhere / "out"
+    r = runner.invoke(app, ["optimise", str(toml), "--preset", "quick", "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    res = json.loads((out / "results.json").read_text())
+    part = res["cases"][0]["optimised"]["export"]
+    for kind in ("stl", "3mf", "sheet_html", "picture"):
+        assert (out / part["files"][kind]).is_file(), kind
+    assert part["files"]["3mf"].startswith("export/left-straight-70-mm/")
+    assert len(part["preview_faces"]) > 100 and part["volume_mm3"] > 0
+    html = (out / "report.html").read_text()
+    assert f'href="{part["files"]["sheet_html"]}"' in html and "printable part" in html

@@ -206,6 +206,13 @@ def _fig_3d(case: CaseResult):
             fig.add_trace(go.Scatter3d(x=W[:, 0], y=W[:, 1], z=W[:, 2], mode="markers", visible=(label == "optimised"),
                                        marker=dict(size=2.5, color=OPT_COLOUR if label == "optimised" else STD_COLOUR,
                                                    opacity=0.35), name=f"workspace ({label})"))
+        part = dr.export
+        if part is not None and part.preview_vertices_m and part.preview_faces:
+            V = np.asarray(part.preview_vertices_m) * mm
+            F = np.asarray(part.preview_faces)
+            fig.add_trace(go.Mesh3d(x=V[:, 0], y=V[:, 1], z=V[:, 2], i=F[:, 0], j=F[:, 1], k=F[:, 2], color="#9aa5b1",
+                                    opacity=0.45, flatshading=True, name=f"printable part ({label})",
+                                    showlegend=True, visible=(label == "optimised")))
         groups.append((label, start, len(fig.data), where))
     n_design = len(fig.data)
     if case.task is not None and case.task.n:
@@ -491,6 +498,7 @@ h4{font-size:14.5px;margin:18px 0 6px;color:var(--muted);font-weight:600;text-tr
 p{margin:6px 0 10px}
 .note{background:var(--warn);border:1px solid #f0dc9a;border-left:5px solid #e0b422;padding:10px 14px;border-radius:6px;margin:16px 0;font-size:14px}
 .muted{color:var(--muted)}
+.warn{color:#b03a2e}
 table.data{border-collapse:collapse;margin:10px 0 18px;font-size:13.5px;min-width:420px}
 table.data caption{caption-side:top;text-align:left;font-weight:600;padding:0 0 6px;font-size:14px}
 table.data th,table.data td{border-bottom:1px solid var(--line);padding:5px 11px;text-align:left}
@@ -564,6 +572,17 @@ def _case_section(i: int, case: CaseResult, figs: _Figures) -> str:
         out.append(_kpi("dexterous volume", case.standard.dexterous_volume_cm3, case.optimised.dexterous_volume_cm3, "cm3",
                         "cm³", f"{f}.standard.dexterous_volume_cm3", f"{f}.optimised.dexterous_volume_cm3"))
     out.append('</div><p class="muted" style="margin-top:0">Each box: standard → optimised.</p>')
+    part = case.optimised.export
+    if part is not None:
+        names = {"3mf": "part (3MF)", "stl": "part (STL)", "sheet_html": "design sheet", "picture": "picture",
+                 "holes_csv": "hole table"}
+        links = " · ".join(f'<a href="{_e(part.files[k])}">{_e(v)}</a>' for k, v in names.items() if k in part.files)
+        plans = " · ".join(f'<a href="{_e(v)}">attachment plan ({_e(k.split(":", 1)[1])})</a>'
+                           for k, v in part.files.items() if k.startswith("plan_svg:"))
+        broken = (f' <span class="warn">Breaks {len(part.violations)} printing rule(s): '
+                  f'{_e("; ".join(part.violations))}</span>') if part.violations else " Passes every printing rule."
+        out.append(f'<p><b>Printable part of the optimised design</b> (cyclopt export, mm): {links}'
+                   f'{" · " + plans if plans else ""}.{broken}</p>')
     out.append('<div class="grid2"><div>')
     out.append('<h4>3-D view at a task pose</h4>')
     out.append(figs.add(_fig_3d(case), f"case{i}-3d", height=520, css="plot3d"))

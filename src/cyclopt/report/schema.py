@@ -256,6 +256,16 @@ class _HasDesign(_Model):
         return Design.from_dict(self.design)
 
 
+class PartExport(_Model):
+    """The printable part of a design (``cyclopt export``): files relative to the results folder."""
+
+    files: dict[str, str] = Field(description="kind (stl, 3mf, sheet_html, picture, ...) → path relative to out/")
+    violations: list[str] = Field(default_factory=list, description="pre-export rules the part breaks (reported, not fatal)")
+    volume_mm3: NonNeg | None = Field(None, description="the part's mesh volume, mm³")
+    preview_vertices_m: list[Vec3] | None = Field(None, description="(V, 3) coarse mesh of the part in S, m, for the 3-D view")
+    preview_faces: list[tuple[int, int, int]] | None = Field(None, description="(F, 3) triangles of the preview mesh")
+
+
 class DesignResult(_HasDesign):
     """One design (standard or optimised) evaluated on one case."""
 
@@ -271,6 +281,7 @@ class DesignResult(_HasDesign):
     history: History | None = None
     grid: StandardGrid | None = Field(None, description="the standard fit's grid search (standard only)")
     wall_time_s: NonNeg | None = None
+    export: PartExport | None = Field(None, description="the printable part (optimised designs of cyclopt run)")
 
     @model_validator(mode="after")
     def _shapes(self):

@@ -343,12 +343,43 @@ def run_case(cfg: StudyConfig, ts_full: TaskSpace, ts_red: TaskSpace, instrument
         "_seed": seed,
         "_optimiser": {"nfev": [int(r.nfev) for _, r in rounds], "stop": [str(r.stop) for _, r in rounds], **info},
     }
+    if cfg.export_parts:
+        result["optimised"]["export"] = export_part(out, slug, {instrument: d_opt}, track,
+                                                    {"task": cfg.task.label, "case": case.name,
+                                                     "instrument": instrument, "design": "optimised"})
     save_design(fit.design, _designs(out) / f"{slug}-standard.json")
     save_design(d_opt, _designs(out) / f"{slug}-optimised.json")
     atomic_write_json(done, result)
     echo(f"{label}: standard {s_std.coverage_pct:.1f} % / {s_std.area_cm2:.2f} cm²  →  "
          f"optimised {s_opt.coverage_pct:.1f} % / {s_opt.area_cm2:.2f} cm²  ({time.perf_counter() - t0:.0f} s)")
     return result
+
+
+def export_part(out: Path, slug: str, designs: dict[str, Design], track: Track | None,
+                provenance: dict[str, Any]) -> dict[str, Any]:
+    """Write the printable part of ``designs`` to ``out/export/<slug>/`` (a rule the part breaks is
+    listed, not fatal, so one unprintable design does not stop the run); the schema's ``PartExport``."""
+    from ..export import ExportOptions, export_case
+    from ..report.schema import array_to_list
+
+    r = export_case(designs, out, slug=slug, task=track, provenance=provenance,
+                    options=ExportOptions(on_violation="report"),
+                    title=f"{provenance.get('instrument', '')} · {provenance.get('case', '')}")
+    return {"files": {k: str(Path(v).relative_to(out)) for k, v in r.files.items()},
+            "violations": [str(v) for v in r.violations], "volume_mm3": float(r.volume_mm3),
+            "preview_vertices_m": array_to_list(np.round(r.preview_vertices, 6)),
+            "preview_faces": np.asarray(r.preview_faces, int).tolist()}
+
+
+def _check_export_extra(cfg: StudyConfig) -> None:
+    import importlib.util
+
+    from .config import ConfigError
+
+    missing = [m for m in ("trimesh", "manifold3d") if importlib.util.find_spec(m) is None]
+    if cfg.export_parts and missing:
+        raise ConfigError(f"export_parts = true needs the 'export' extra ({', '.join(missing)} not installed): "
+                          "pip install 'cyclopt[export]', or set export_parts = false")
 
 
 def _designs(out: Path) -> Path:
@@ -505,6 +536,7 @@ def _run_study(cfg: StudyConfig, out: Path, *, resume: bool, force: bool, execut
     from ..report.schema import Results, collect_meta, save_results
 
     echo = echo or (lambda s: print(s, flush=True))
+    _check_export_extra(cfg)
     out = prepare_out_dir(out, resume=resume, force=force)
     hint = resume_hint or f"cyclopt run --resume --out {out}"
     write_manifest(out, **(manifest or {}), resume=hint, finished=False)

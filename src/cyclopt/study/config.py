@@ -262,6 +262,8 @@ class StudyConfig(StudyBase):
     task: TaskConfig = TaskConfig()
     baseline: bool = Field(True, description="run the seed's §II-C mock-up comparison first")
     baseline_max_evals: int | None = Field(None, gt=0, le=MAX_EVALS)
+    export_parts: bool = Field(True, description="write each optimised design's printable part, attachment plan "
+                                                 "and design sheet to out/export/ (needs the 'export' extra)")
 
 
 def format_validation_error(exc: ValidationError, source: str) -> str:

@@ -56,7 +56,7 @@ def prepare_out_dir(out: str | os.PathLike, *, resume: bool = False, force: bool
     if force:
         for name in (RESULTS_NAME, "report.html", "config.resolved.toml", MANIFEST_NAME):
             (out / name).unlink(missing_ok=True)
-        for name in ("checkpoints", "designs", "figures", "recording"):
+        for name in ("checkpoints", "designs", "figures", "recording", "export"):
             shutil.rmtree(out / name, ignore_errors=True)
     out.mkdir(parents=True, exist_ok=True)
     ckpt.mkdir(exist_ok=True)
