@@ -34,6 +34,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from .._atomic import atomic_write_text
 from ..design import Design, DesignError
+from ..reference import seed_baseline
 
 __all__ = [
     "SCHEMA_VERSION",
@@ -85,8 +86,8 @@ CaseName = Literal["single curvature, 70 mm", "double curvature, 70 mm", "double
 Instrument = Literal["left", "right"]
 
 #: The seed's §II-C baseline: dexterous workspace volumes, cm³.
-SEED_BASELINE_STANDARD_CM3 = 34.23
-SEED_BASELINE_OPTIMISED_CM3 = 48.18
+SEED_BASELINE_STANDARD_CM3 = seed_baseline()["standard"]  # 34.23, cyclopt/reference/seed.json
+SEED_BASELINE_OPTIMISED_CM3 = seed_baseline()["optimised"]  # 48.18
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 NonNeg = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]

@@ -40,15 +40,17 @@ import numpy as np
 
 from ..data.taskspace import TaskSpace, Track
 from ..design import Design, save_design
+from ..reference import seed_cases
 from ..statics import PointLoad
 from .config import CaseConfig, InstrumentConfig, StudyConfig, dump_config
 from .outdir import RESULTS_NAME, atomic_write_json, prepare_out_dir
 
 __all__ = ["run_study", "StudyInterrupted", "case_slug", "format_tables", "SEED_TABLES"]
 
-#: The seed's Tables I and II are not part of the project's materials; only the
-#: baseline volumes (34.23 vs 48.18 cm³) are. Cells stay empty ("—") until filled.
-SEED_TABLES: dict[tuple[str, str], dict[str, float | None]] = {}
+#: The seed's Tables I and II (cyclopt/reference/seed.json, with its citation):
+#: (instrument, case) → standard_pct, standard_cm2, optimised_pct, optimised_cm2,
+#: measured by the seed on its unpublished recording.
+SEED_TABLES: dict[tuple[str, str], dict[str, float | None]] = seed_cases()
 
 
 class StudyInterrupted(RuntimeError):
@@ -564,7 +566,8 @@ def format_tables(results) -> str:
                 f"{cell(getattr(c.standard, seed_key), fmt):>10}{cell(getattr(c.optimised, seed_key), fmt):>10}"
             )
         lines.append("")
-    lines.append("Seed columns: '—' where the seed's value is not in the project's materials.")
+    lines.append("Seed columns: the seed's published values (Tables I-II, arXiv:1712.03720), measured on its "
+                 "unpublished recording; '—' where it publishes none.")
     return "\n".join(lines)
 
 
