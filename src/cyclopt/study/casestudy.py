@@ -379,7 +379,7 @@ def _merge_tracks(a: Track, b: Track) -> Track:
 
 
 def _standard_fit(cfg: StudyConfig, track: Track, icfg: InstrumentConfig, radius: float, *, measure: str,
-                  tool_length: float = 0.10):
+                  tool_length: float = 0.10, curvature: str | None = None):
     from ..workspace.standard import fit_standard
 
     ws = cfg.workspace
@@ -389,7 +389,7 @@ def _standard_fit(cfg: StudyConfig, track: Track, icfg: InstrumentConfig, radius
         l_att=[v / 1000.0 for v in cfg.standard.l_att_mm], l_entry=[v / 1000.0 for v in cfg.standard.l_entry_mm],
         weights=list(_weights(icfg)) or None, loads=icfg.loads,
         dexterous_range=math.radians(ws.yaw_deg), orientation_step=math.radians(ws.orientation_step_deg),
-        workspace_step=ws.step_mm / 1000.0, measure=measure,
+        workspace_step=ws.step_mm / 1000.0, measure=measure, curvature=curvature,
     )
 
 
@@ -422,7 +422,8 @@ def run_case(cfg: StudyConfig, ts_full: TaskSpace, ts_red: TaskSpace, instrument
     icfg = cfg.instruments[instrument]
     radius = case.scaffold_radius_si
     echo(f"{label}: fitting the standard configuration ({len(cfg.standard.l_att_mm)}×{len(cfg.standard.l_entry_mm)} grid)")
-    fit = _standard_fit(cfg, ts_full[instrument], icfg, radius, measure="area")
+    # The seed's §IV-C standard: the case's curvature, bend from the task's mean orientation.
+    fit = _standard_fit(cfg, ts_full[instrument], icfg, radius, measure="area", curvature=case.curvature)
     space = _space(cfg, case.curvature, case.bowel_diameter_mm / 1000.0)
     options = _objective_options(cfg, icfg)
     problem = DesignProblem(space, ts_red[instrument], options)

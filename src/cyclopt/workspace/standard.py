@@ -17,6 +17,20 @@ instrument is in its *balanced* standard geometry, the same rule that
   ``[L_att, attachment limit]`` when the tool cannot reach the balanced value
   (the table records it).
 
+With ``curvature="single"`` or ``"double"`` the standard's instrument has the
+case's curvature, as the seed defines its comparison (§IV-C: "the tip of the
+instrument is placed in the centre point of the task-space, and the mean yaw
+and pitch angles from the dataset are used to set the orientation"): the
+tip is at the task centroid with the task's mean rotation, and the bend
+(:func:`standard_bend`) is chosen so that the overtube keeps the standard
+layout, its axis parallel to the scaffold axis. Double curvature
+(``R_b = R_y(ξ_y) R_z(ξ_z)``) matches both angles exactly; single curvature
+(ξ_z = 0, MODEL.md) bends only about the tool's own y axis, so it matches the
+pitch of the scaffold axis seen from the tip and leaves the overtube tilted by
+the remaining yaw (``info["overtube_tilt"]``). The bend sits 1 mm past the
+front attachment (the rule the case study uses to put a straight design into
+a curved design space), unless ``bend_at`` is given.
+
 :func:`fit_standard` then searches a grid of (L_att, L_entry), keeping
 MODEL.md's constraint ``x_front − x_back ≥ max p − min p`` (``L_entry ≥
 L_att``), and picks the design with the highest task coverage, then the
@@ -54,7 +68,12 @@ from .coverage import CoverageResult, check_task_frame, task_coverage
 from .grids import GridError, check_step
 from .sets import WrenchSet, mean_rotation, orientation_grid
 
-__all__ = ["StandardFit", "place_standard", "fit_standard", "default_standard_grid", "task_track"]
+__all__ = ["StandardFit", "place_standard", "fit_standard", "default_standard_grid", "task_track", "standard_bend"]
+
+#: m. The curved standard's bend lies this far past its front attachment (and
+#: at least this far before the tip).
+BEND_GAP = 1e-3
+CURVATURES = (None, "straight", "single", "double")
 
 
 def task_track(task, instrument: str | None = None) -> Track:
@@ -76,30 +95,108 @@ def _centre_pose(track: Track):
     return c, R
 
 
+def standard_bend(rotation, curvature: str) -> tuple[float, float]:
+    """Bend angles that give the tip ``rotation`` with the overtube's axis along the scaffold axis.
+
+    With the tool rotation ``R_T`` and the bend ``R_b = R_y(ξ_y) R_z(ξ_z)`` the
+    tip has ``R_tip = R_T R_b``, so the overtube axis ``d = R_tip R_bᵀ e_x`` is
+    the scaffold axis ``e_x`` exactly when ``R_bᵀ e_x = (cξ_y cξ_z, −cξ_y sξ_z, sξ_y)``
+    equals ``a = R_tipᵀ e_x``, the scaffold axis seen from the tip. The overtube
+    may roll about its axis freely (every attachment is on the axis).
+
+    Parameters
+    ----------
+    rotation : (3, 3)
+        The tip rotation to match (the task's mean rotation).
+    curvature : {"single", "double"}
+        "double": both angles, exact (``ξ_y = asin a_z``, ``ξ_z = atan2(−a_y, a_x)``).
+        "single": ξ_z = 0 (MODEL.md), ``ξ_y = atan2(a_z, a_x)``: the pitch about the
+        tool's own y axis, the angle that leaves the least overtube tilt,
+        ``asin |a_y|`` (the yaw seen from the tip, which one bend about y cannot undo).
+
+    Returns
+    -------
+    bend_y, bend_z : float
+        rad.
+
+    Examples
+    --------
+    >>> from cyclopt.rotations import matrix_from_yaw_pitch_roll
+    >>> R = matrix_from_yaw_pitch_roll(np.radians([[6.0, -4.0, 0.0]]))[0]
+    >>> [round(float(np.degrees(v)), 3) for v in standard_bend(R, "single")]
+    [-4.0, 0.0]
+    """
+    R = np.asarray(rotation, dtype=float)
+    if R.shape != (3, 3):
+        raise ValueError(f"rotation must have shape (3, 3), got {R.shape}")
+    a = R[0, :]  # R_tipᵀ e_x
+    if curvature == "double":
+        return float(math.asin(np.clip(a[2], -1.0, 1.0))), float(math.atan2(-a[1], a[0]))
+    if curvature == "single":
+        return float(math.atan2(a[2], a[0])), 0.0
+    raise ValueError(f"curvature must be 'single' or 'double', got {curvature!r}")
+
+
 def place_standard(track: Track, l_att: float, l_entry: float, *, scaffold_radius: float = 0.035,
                    scaffold_length: float = 0.10, tool_length: float = 0.10, bend_at: float | None = None,
                    bend_y: float = 0.0, bend_z: float = 0.0, t_min: float = 1.0, t_max: float = 60.0,
-                   x_front: float | None = None) -> tuple[Design, dict]:
+                   x_front: float | None = None, curvature: str | None = None) -> tuple[Design, dict]:
     """The standard design for (L_att, L_entry) placed at the task's centre pose.
 
+    ``curvature=None`` (or "straight") uses the tool as given (``bend_at``,
+    ``bend_y``, ``bend_z``; by default the straight tool, which then points along
+    the task's mean orientation). ``curvature="single"`` / ``"double"`` is the
+    seed's §IV-C standard: the bend angles from :func:`standard_bend`, so the
+    tip has the task's mean rotation at the task centroid while the overtube
+    keeps the standard layout (its axis parallel to the scaffold axis; single
+    curvature up to the tilt it cannot undo), and the bend ``BEND_GAP`` past the
+    front attachment unless ``bend_at`` is given.
+
     Returns ``(design, info)`` with ``info`` holding x_front, p_front, whether
-    p_front had to be clipped (``balanced``), and the centre pose. Raises
+    p_front had to be clipped (``balanced``), the centre pose, the tool's
+    ``bend_at``/``bend_y``/``bend_z`` and ``overtube_tilt`` (rad, angle between
+    the overtube axis at the centre pose and the scaffold axis). Raises
     :class:`cyclopt.DesignError` when the parameters give no valid design
     (e.g. ``x_front − L_entry < 0``).
     """
     c, R = _centre_pose(track)
-    curved = bend_at is not None
+    if curvature not in CURVATURES:
+        raise ValueError(f"curvature must be one of {CURVATURES}, got {curvature!r}")
+    seed_curved = curvature in ("single", "double")
+    if seed_curved:
+        if bend_y != 0.0 or bend_z != 0.0:
+            raise ValueError(f"curvature={curvature!r} sets the bend angles from the task: do not pass bend_y/bend_z")
+        bend_y, bend_z = standard_bend(R, curvature)
+    curved = bend_at is not None or seed_curved
     from ..design import Tool
 
-    tool = Tool(length=tool_length, bend_at=bend_at, bend_y=bend_y if curved else 0.0,
-                bend_z=bend_z if curved else 0.0)
-    o, R_T = tool_pose_from_tip_pose(tool, c[None], R[None])
-    o, d = o[0], R_T[0][:, 0]
     xf = scaffold_length if x_front is None else float(x_front)
-    if d[0] <= 1e-6:
-        raise DesignError("the task's mean orientation does not point distally (d_x ≤ 0): cannot place the "
-                          "standard configuration")
-    p_bal = (xf - l_entry / 2 - o[0]) / d[0] + l_att / 2
+
+    def balanced(a_L):
+        tool = Tool(length=tool_length, bend_at=a_L, bend_y=bend_y if curved else 0.0,
+                    bend_z=bend_z if curved else 0.0)
+        o, R_T = tool_pose_from_tip_pose(tool, c[None], R[None])
+        o, d = o[0], R_T[0][:, 0]
+        if d[0] <= 1e-6:
+            raise DesignError("the task's mean orientation does not point distally (d_x ≤ 0): cannot place the "
+                              "standard configuration")
+        return (xf - l_entry / 2 - o[0]) / d[0] + l_att / 2, d
+
+    if seed_curved and bend_at is None:
+        # The bend just past the front attachment; p_front depends on it only through
+        # the bend's (1 − cos) term, so a few fixed-point steps converge.
+        limit = tool_length - 2 * BEND_GAP
+        if limit < l_att:
+            raise DesignError(f"L_att = {l_att:g} m leaves no room for the bend on a {tool_length:g} m tool")
+        a_L = limit + BEND_GAP
+        for _ in range(50):
+            p_bal, d = balanced(a_L)
+            new = float(np.clip(p_bal, l_att, limit)) + BEND_GAP
+            if abs(new - a_L) < 1e-12:
+                break
+            a_L = new
+        bend_at = a_L
+    p_bal, d = balanced(bend_at)
     limit = bend_at if curved else tool_length
     p_front = float(np.clip(p_bal, l_att, limit))
     design = standard_design(x_front=xf, l_entry=l_entry, p_front=p_front, l_att=l_att, tool_length=tool_length,
@@ -107,8 +204,11 @@ def place_standard(track: Track, l_att: float, l_entry: float, *, scaffold_radiu
                              bend_y=bend_y if curved else 0.0, bend_z=bend_z if curved else 0.0,
                              t_min=t_min, t_max=t_max)
     info = {"x_front": xf, "p_front": p_front, "p_front_balanced": float(p_bal),
-            "balanced": bool(abs(p_front - p_bal) < 1e-12), "centre": c, "centre_rotation": R,
-            "centre_ypr": yaw_pitch_roll_from_matrix(R)}
+            "balanced": bool(abs(p_front - p_bal) < 1e-9), "centre": c, "centre_rotation": R,
+            "centre_ypr": yaw_pitch_roll_from_matrix(R), "curvature": curvature or "straight",
+            "bend_at": bend_at, "bend_y": float(bend_y) if curved else 0.0,
+            "bend_z": float(bend_z) if curved else 0.0,
+            "overtube_tilt": float(math.acos(np.clip(d[0], -1.0, 1.0)))}
     return design, info
 
 
@@ -198,7 +298,7 @@ def fit_standard(task, *, instrument: str | None = None, scaffold_radius: float 
                  weights: PointLoad | list[PointLoad] | None = None, loads: str = "measured",
                  dexterous_range: float = math.radians(15), orientation_step: float = math.radians(5),
                  workspace_step: float = 0.002, measure: str = "area", enforce_x_distance: bool = True,
-                 method: str = "numba", threads: int | None = None) -> StandardFit:
+                 method: str = "numba", threads: int | None = None, curvature: str | None = None) -> StandardFit:
     """Fit the standard configuration to a task by a grid search over L_att and L_entry.
 
     Parameters
@@ -227,6 +327,12 @@ def fit_standard(task, *, instrument: str | None = None, scaffold_radius: float 
     enforce_x_distance : bool
         Skip grid points with L_entry < L_att (MODEL.md: x_front − x_back ≥ max p − min p).
     method : {"numba", "numpy"}
+    curvature : {None, "straight", "single", "double"}
+        None/"straight" (default): the tool as given by ``bend_at``/``bend_y``/``bend_z``
+        (the straight tool by default). "single"/"double": the seed's §IV-C standard
+        for a curved case, the bend set from the task's mean rotation
+        (:func:`standard_bend`, see :func:`place_standard`); ``bend_y``/``bend_z``
+        must then stay 0.
 
     Returns
     -------
@@ -238,7 +344,12 @@ def fit_standard(task, *, instrument: str | None = None, scaffold_radius: float 
         raise GridError("the task-space track has no samples")
     if measure not in ("area", "volume"):
         raise ValueError(f"measure must be 'area' or 'volume', got {measure!r}")
+    if curvature not in CURVATURES:
+        raise ValueError(f"curvature must be one of {CURVATURES}, got {curvature!r}")
+    seed_curved = curvature in ("single", "double")
     attach_limit = bend_at if bend_at is not None else tool_length
+    if seed_curved and bend_at is None:
+        attach_limit = tool_length - 2 * BEND_GAP
     if l_att is None or l_entry is None:
         da, de = default_standard_grid(scaffold_length, attach_limit)
         l_att = da if l_att is None else l_att
@@ -255,8 +366,9 @@ def fit_standard(task, *, instrument: str | None = None, scaffold_radius: float 
     # A temporary design with the scaffold and tool, only to check the task's frame.
     probe = standard_design(x_front=scaffold_length, l_entry=min(0.01, scaffold_length), p_front=attach_limit,
                             l_att=min(0.01, attach_limit), tool_length=tool_length, scaffold_radius=scaffold_radius,
-                            scaffold_length=scaffold_length, bend_at=bend_at, bend_y=bend_y, bend_z=bend_z,
-                            t_min=t_min, t_max=t_max)
+                            scaffold_length=scaffold_length, bend_at=bend_at,
+                            bend_y=bend_y if bend_at is not None else 0.0,
+                            bend_z=bend_z if bend_at is not None else 0.0, t_min=t_min, t_max=t_max)
     check_task_frame(track, probe)
     centre, R_c = _centre_pose(track)
     O = orientation_grid(R_c, dexterous_range, dexterous_range, orientation_step)
@@ -279,7 +391,7 @@ def fit_standard(task, *, instrument: str | None = None, scaffold_radius: float 
                     design, info = place_standard(track, la, le, scaffold_radius=scaffold_radius,
                                                   scaffold_length=scaffold_length, tool_length=tool_length,
                                                   bend_at=bend_at, bend_y=bend_y, bend_z=bend_z, t_min=t_min,
-                                                  t_max=t_max, x_front=x_front)
+                                                  t_max=t_max, x_front=x_front, curvature=curvature)
                 except DesignError as exc:
                     reason = str(exc).splitlines()[-1].strip()
             if design is None:
@@ -321,4 +433,7 @@ def fit_standard(task, *, instrument: str | None = None, scaffold_radius: float 
                        l_entry_grid=l_entry, centre=centre, centre_rotation=R_c,
                        seconds=time.perf_counter() - t0,
                        options={"dexterous_range": dexterous_range, "orientation_step": orientation_step,
-                                "workspace_step": workspace_step, "loads": loads, "method": method})
+                                "workspace_step": workspace_step, "loads": loads, "method": method,
+                                "curvature": curvature or "straight", "bend_at": info["bend_at"],
+                                "bend_y": info["bend_y"], "bend_z": info["bend_z"],
+                                "overtube_tilt": info["overtube_tilt"]})
