@@ -122,3 +122,25 @@ def test_shape_table_without_cases(example):
     data["cases"] = []
     rows = shape_table(data)
     assert all(r["holds"] is None for r in rows if r["id"] in "abcdf")
+
+
+def test_report_has_the_seed_sections(example, problem):
+    from cyclopt.report.html import render_report
+    from cyclopt.study.seedcompare import causes_entry, sensitivity_entry
+
+    prob, d = problem
+    sens = sensitivity_entry(prob, d)
+    assert set(sens) == {"5", "10", "15"}
+    causes = causes_entry(prob, d, ranges_deg=(0, 5), step=0.008, switches=["ours", "pivot at attachments"])
+    data = example.model_dump()
+    for c in data["cases"]:
+        c["standard"]["area_sensitivity_cm2"] = sens
+        c["optimised"]["area_sensitivity_cm2"] = sens
+        c["standard"]["area_causes"] = causes
+    html = render_report(data)
+    assert 'id="shape"' in html and "does not hold" in html and "28.4 → 96.3" in html
+    assert 'id="sensitivity"' in html and "±15°" in html and f"{sens['5']:.2f}" in html
+    assert 'id="causes"' in html and "pivot at attachments" in html
+    # without the optional entries, the shape table is still there and nothing else
+    html2 = render_report(example)
+    assert 'id="shape"' in html2 and 'id="sensitivity"' not in html2 and 'id="causes"' not in html2

@@ -716,6 +716,10 @@ def render_report(results: Results | dict, *, figures: Iterable[os.PathLike] | N
                                    "Table II — workspace area in the task plane (cm²)")
                     + "</div></div>")
         body.append(figs.add(_fig_summary(res), "summary", height=400))
+        from ..study.seedcompare import seed_sections_html  # the seed's claims, area sensitivity (issue 12)
+
+        body.append(seed_sections_html(res))
+        nav.append('<a href="#shape">Seed\'s claims</a>')
     else:
         nav = []
     if res.baseline is not None:

@@ -253,6 +253,14 @@ class _HasDesign(_Model):
         return Design.from_dict(self.design)
 
 
+class AreaCause(_Model):
+    """The dexterous area with one modelling choice switched (cyclopt.study.seedcompare.area_causes)."""
+
+    switch: str
+    detail: str
+    area_cm2: dict[str, NonNeg] = Field(description="± yaw/pitch range in degrees (as text) → cm²")
+
+
 class DesignResult(_HasDesign):
     """One design (standard or optimised) evaluated on one case."""
 
@@ -261,6 +269,9 @@ class DesignResult(_HasDesign):
     dexterous_volume_cm3: NonNeg | None = Field(None, description="dexterous workspace volume, cm³")
     seed_coverage_pct: Pct | None = Field(None, description="the seed's Table I/II value, %")
     seed_area_cm2: NonNeg | None = Field(None, description="the seed's Table I/II value, cm²")
+    area_sensitivity_cm2: dict[str, NonNeg] | None = Field(
+        None, description="dexterous cross-section area per ± yaw/pitch range (key: degrees), cm² (seedcompare.area_sensitivity)")
+    area_causes: list[AreaCause] | None = Field(None, description="the area with one modelling choice switched at a time")
     tensions_n: list[list[MaybeFloat]] | None = Field(None, description="(N, n) tensions along the task, N; null rows where infeasible")
     margin_n: list[MaybeFloat] | None = Field(None, description="(N,) tension margin along the task, N; null = singular")
     cross_section: CrossSection | None = None

@@ -44,6 +44,7 @@ from ..rotations import matrix_from_quaternion, yaw_pitch_roll_from_matrix
 from ..statics import PointLoad
 
 __all__ = ["area_sensitivity", "dexterous_area_variant", "area_causes", "shape_table", "SENSITIVITY_RANGES_DEG",
+           "sensitivity_entry", "causes_entry", "seed_sections_html",
            "CAUSE_SWITCHES"]
 
 #: ± yaw and pitch ranges of the sensitivity table, degrees.
@@ -413,3 +414,76 @@ def shape_table(results) -> list[dict[str, Any]]:
             "applied at every sample (in S): "
             + ("reach drops with " + ", ".join(drop) if drop else "reach does not drop: the design carries them all"))
     return rows
+
+
+# ------------------------------------------------------ results.json entries
+def sensitivity_entry(problem, design: Design, ranges_deg: Iterable[float] = SENSITIVITY_RANGES_DEG) -> dict[str, float]:
+    """:func:`area_sensitivity` as results.json's ``area_sensitivity_cm2`` (keys: degrees as text)."""
+    return {format(k, "g"): v for k, v in area_sensitivity(problem, design, ranges_deg).items()}
+
+
+def causes_entry(problem, design: Design, ranges_deg: Iterable[float] = (0, 5, 10, 15), **kw) -> list[dict]:
+    """:func:`area_causes` as results.json's ``area_causes`` (keys: degrees as text)."""
+    return [dict(r, area_cm2={format(k, "g"): v for k, v in r["area_cm2"].items()})
+            for r in area_causes(problem, design, ranges_deg, **kw)]
+
+
+# ------------------------------------------------------------- the report
+def _esc(text) -> str:
+    import html
+
+    return html.escape(str(text), quote=True)
+
+
+def seed_sections_html(results) -> str:
+    """The report's seed sections: the shape table, the area sensitivity and (when the
+    results hold them) the causes of small areas, as HTML (``""`` without cases)."""
+    from ..report.schema import validate_results
+
+    res = validate_results(results)
+    if not res.cases:
+        return ""
+    word = {True: "holds", False: "does not hold", None: "n/a"}
+    rows = "".join(
+        f"<tr><td>({r['id']})</td><td>{_esc(r['claim'])}</td><td class=seed>{_esc(r['seed'])}</td>"
+        f"<td>{_esc(r['ours'])}</td><td><b>{word[r['holds']]}</b></td><td>{_esc(r['why'])}</td></tr>"
+        for r in shape_table(res))
+    rng = res.meta.config.get("workspace", {}).get("yaw_deg") if isinstance(res.meta.config, dict) else None
+    out = ['<h2 id="shape">The seed\'s claims, checked on ours</h2>'
+           '<p>Each qualitative claim of the seed\'s case study; the seed\'s numbers are its published values, '
+           'measured on its unpublished recording; ours depend on the synthetic task-space '
+           '(<code>cyclopt.study.seedcompare.shape_table</code>).</p>'
+           '<table class="data shape"><thead><tr><th></th><th>Claim</th><th class=seedh>Seed</th><th>Ours</th>'
+           f'<th>Verdict</th><th>Why</th></tr></thead><tbody>{rows}</tbody></table>']
+    sens = [(c, lab, getattr(c, lab).area_sensitivity_cm2) for c in res.cases for lab in ("standard", "optimised")]
+    sens = [s for s in sens if s[2]]
+    if sens:
+        keys = sorted({k for _, _, v in sens for k in v}, key=float)
+        head = "".join(f"<th>±{_esc(k)}°</th>" for k in keys)
+        body = "".join(
+            f"<tr><td>{_esc(c.instrument)}</td><td>{_esc(c.case)}</td><td>{lab}</td>"
+            + "".join(f"<td class=num>{'—' if v.get(k) is None else format(v[k], '.2f')}</td>" for k in keys)
+            + "</tr>" for c, lab, v in sens)
+        out.append('<h3 id="sensitivity">Dexterous area vs the orientation range (cm²)</h3>'
+                   '<p>The dexterous cross-section area of each design for ± yaw and pitch ranges about the task\'s '
+                   'mean orientation; the headline Table II uses '
+                   + (f"±{rng:g}°" if rng is not None else "the study's <code>[workspace] yaw_deg</code>")
+                   + '.</p><table class="data"><thead><tr><th>Instrument</th><th>Case</th><th>Design</th>'
+                   + head + f"</tr></thead><tbody>{body}</tbody></table>")
+    causes = [(c, c.standard.area_causes) for c in res.cases if c.standard.area_causes]
+    if causes:
+        parts = []
+        for c, rows_c in causes:
+            keys = sorted({k for r in rows_c for k in r.area_cm2}, key=float)
+            body = "".join(f"<tr><td>{_esc(r.switch)}</td>"
+                           + "".join(f"<td class=num>{r.area_cm2[k]:.2f}</td>" for k in keys) + "</tr>"
+                           for r in rows_c)
+            parts.append(f'<table class="data"><caption>{_esc(c.instrument)}, {_esc(c.case)}: standard</caption>'
+                         "<thead><tr><th>Switch</th>" + "".join(f"<th>±{_esc(k)}°</th>" for k in keys)
+                         + f"</tr></thead><tbody>{body}</tbody></table>")
+        details = "".join(f"<li><b>{_esc(k)}</b>: {_esc(v)}</li>" for k, v in CAUSE_SWITCHES.items())
+        out.append('<h3 id="causes">Why the areas are smaller than the seed\'s</h3><p>The standard\'s dexterous '
+                   'area with one modelling choice switched at a time (cm²; '
+                   '<code>cyclopt.study.seedcompare.area_causes</code>, also <code>python bench/areas.py</code>):</p>'
+                   f"<ul>{details}</ul>" + "".join(parts))
+    return "".join(out)
