@@ -144,3 +144,13 @@ def test_report_has_the_seed_sections(example, problem):
     # without the optional entries, the shape table is still there and nothing else
     html2 = render_report(example)
     assert 'id="shape"' in html2 and 'id="sensitivity"' not in html2 and 'id="causes"' not in html2
+
+
+def test_markdown_command(example, tmp_path, capsys):
+    from cyclopt.report.schema import save_results
+    from cyclopt.study.seedcompare import main
+
+    p = save_results(example, tmp_path / "results.json")
+    assert main([str(p)]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[0].startswith("| | claim") and len(out) == 2 + 6 and out[2].startswith("| (a)")

@@ -44,7 +44,7 @@ from ..rotations import matrix_from_quaternion, yaw_pitch_roll_from_matrix
 from ..statics import PointLoad
 
 __all__ = ["area_sensitivity", "dexterous_area_variant", "area_causes", "shape_table", "SENSITIVITY_RANGES_DEG",
-           "sensitivity_entry", "causes_entry", "seed_sections_html",
+           "sensitivity_entry", "causes_entry", "seed_sections_html", "shape_table_markdown",
            "CAUSE_SWITCHES"]
 
 #: ± yaw and pitch ranges of the sensitivity table, degrees.
@@ -487,3 +487,30 @@ def seed_sections_html(results) -> str:
                    '<code>cyclopt.study.seedcompare.area_causes</code>, also <code>python bench/areas.py</code>):</p>'
                    f"<ul>{details}</ul>" + "".join(parts))
     return "".join(out)
+
+
+def shape_table_markdown(results) -> str:
+    """:func:`shape_table` as a Markdown table (docs/casestudy.md)."""
+    word = {True: "holds", False: "does not hold", None: "n/a"}
+    lines = ["| | claim | seed | ours | verdict | why |", "|---|---|---|---|---|---|"]
+    for r in shape_table(results):
+        cells = [f"({r['id']})", r["claim"], r["seed"], r["ours"], f"**{word[r['holds']]}**", r["why"]]
+        lines.append("| " + " | ".join(str(c).replace("|", "\\|") for c in cells) + " |")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    """``python -m cyclopt.study.seedcompare OUT/results.json``: print the shape table (Markdown)."""
+    import argparse
+
+    from ..report.schema import load_results
+
+    ap = argparse.ArgumentParser(prog="python -m cyclopt.study.seedcompare", description=main.__doc__)
+    ap.add_argument("results", help="a run's results.json")
+    args = ap.parse_args(argv)
+    print(shape_table_markdown(load_results(args.results)))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
