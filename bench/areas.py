@@ -77,6 +77,10 @@ def main(argv=None):
                 print(f"\n{label}, {kind} (seed's {kind}: {seed[kind + '_cm2']:.2f} cm², "
                       f"{seed[kind + '_pct']:.1f} % of its task)")
                 if kind == "standard":
+                    straight = _standard_fit(cfg, ts[instrument], icfg, case.scaffold_radius_si, measure="area")
+                    print(f"  the straight-tool standard instead (the project's former default): coverage "
+                          f"{straight.coverage.percent:.1f} %, area {straight.workspace:.2f} cm², overtube tilt "
+                          f"{math.degrees(straight.options['overtube_tilt']):.2f}°")
                     tilt = math.degrees(fit.options["overtube_tilt"])
                     print(f"  fit: L_att {fit.l_att * 1e3:g} mm, L_entry {fit.l_entry * 1e3:g} mm, bend "
                           f"ξ_y {math.degrees(fit.options['bend_y']):.2f}°, ξ_z {math.degrees(fit.options['bend_z']):.2f}°, "

@@ -331,9 +331,11 @@ def shape_table(results) -> list[dict[str, Any]]:
         + ", ".join("—" if c.standard.area_cm2 == 0 else f"{c.optimised.area_cm2 / c.standard.area_cm2:.2f}"
                     for _, _, c in have),
         None if len(have) < 6 else len(smaller) == 6,
-        "our objective ranks by coverage first and, once the whole task is reached, maximises the dexterous "
-        "area; the area is not a target below full coverage, so it moves either way. The seed's smaller "
-        "optimised areas mean its optimum trades workspace away from the axis for reach of the task")
+        ("not smaller in " + ", ".join(f"{i}/{k}" for i, k, c in have if (i, k) not in smaller) + "; "
+         if len(smaller) < len(have) else "")
+        + "our objective ranks by coverage first and maximises the dexterous area only once the whole task is "
+          "reached, so below full coverage the area is a by-product of the search for reach, free to move "
+          "either way")
 
     # (c) standard double >> standard single (70 mm)
     parts_s, parts_o, diffs = [], [], []
