@@ -311,7 +311,8 @@ def shape_table(results) -> list[dict[str, Any]]:
     # (a) optimised % >= standard %
     fails = [f"{i}/{k}" for i, k, c in have if c.optimised.task_coverage_pct < c.standard.task_coverage_pct - 1e-9]
     seed_ok = all(tabs[i][k]["optimised_pct"] >= tabs[i][k]["standard_pct"] for i, k in pairs)
-    row("a", "the optimised design reaches at least as much of the task as the standard, in all six cases",
+    order = " (cases in the order right single 70 mm, double 70 mm, double 60 mm, then left the same)"
+    row("a", "the optimised design reaches at least as much of the task as the standard, in all six cases" + order,
         f"{'holds' if seed_ok else 'fails'}: optimised − standard = "
         + ", ".join(f"{tabs[i][k]['optimised_pct'] - tabs[i][k]['standard_pct']:+.1f}" for i, k in pairs) + " pts",
         f"{len(have) - len(fails)}/{len(have)} cases; optimised − standard = "
@@ -324,7 +325,7 @@ def shape_table(results) -> list[dict[str, Any]]:
     # (b) optimised area < standard area
     smaller = [(i, k) for i, k, c in have if c.optimised.area_cm2 < c.standard.area_cm2]
     row("b", "the optimised design's dexterous area is smaller than the standard's in all six cases "
-             "(the optimisation customises the workspace to the task)",
+             "(the optimisation customises the workspace to the task)" + order,
         "holds: optimised / standard area = "
         + ", ".join(f"{tabs[i][k]['optimised_cm2'] / tabs[i][k]['standard_cm2']:.2f}" for i, k in pairs),
         f"{len(smaller)}/{len(have)} cases; optimised / standard area = "
