@@ -450,6 +450,7 @@ def run_case(cfg: StudyConfig, ts_full: TaskSpace, ts_red: TaskSpace, instrument
         "load": _load_label(icfg),
     }
     seedvals = SEED_TABLES.get((instrument, case.name), {})
+    from .seedcompare import seed_extras  # area sensitivity and causes (issue 12)
 
     def entry(s: _Scored, **extra):
         e = {"design": s.design.to_dict(), "task_coverage_pct": s.coverage_pct, "area_cm2": s.area_cm2}
@@ -461,10 +462,10 @@ def run_case(cfg: StudyConfig, ts_full: TaskSpace, ts_red: TaskSpace, instrument
         "instrument": instrument, "case": case.name, "bowel_diameter_m": case.bowel_diameter_mm / 1000.0,
         "task": task, "view_sample": int(len(idx) // 2),
         "standard": entry(s_std, grid=_grid_entry(fit), seed_coverage_pct=seedvals.get("standard_pct"),
-                          seed_area_cm2=seedvals.get("standard_cm2")),
+                          seed_area_cm2=seedvals.get("standard_cm2"), **seed_extras(full, s_std.design, causes=True)),
         "optimised": entry(s_opt, history=_history(rounds, cfg.optimiser.method), wall_time_s=time.perf_counter() - t0,
                            seed_coverage_pct=seedvals.get("optimised_pct"),
-                           seed_area_cm2=seedvals.get("optimised_cm2")),
+                           seed_area_cm2=seedvals.get("optimised_cm2"), **seed_extras(full, s_opt.design)),
         "_seed": seed,
         "_optimiser": {"nfev": [int(r.nfev) for _, r in rounds], "stop": [str(r.stop) for _, r in rounds], **info},
     }

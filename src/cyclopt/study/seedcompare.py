@@ -44,7 +44,7 @@ from ..rotations import matrix_from_quaternion, yaw_pitch_roll_from_matrix
 from ..statics import PointLoad
 
 __all__ = ["area_sensitivity", "dexterous_area_variant", "area_causes", "shape_table", "SENSITIVITY_RANGES_DEG",
-           "sensitivity_entry", "causes_entry", "seed_sections_html", "shape_table_markdown",
+           "sensitivity_entry", "causes_entry", "seed_extras", "seed_sections_html", "shape_table_markdown",
            "CAUSE_SWITCHES"]
 
 #: ± yaw and pitch ranges of the sensitivity table, degrees.
@@ -429,6 +429,15 @@ def causes_entry(problem, design: Design, ranges_deg: Iterable[float] = (0, 5, 1
     """:func:`area_causes` as results.json's ``area_causes`` (keys: degrees as text)."""
     return [dict(r, area_cm2={format(k, "g"): v for k, v in r["area_cm2"].items()})
             for r in area_causes(problem, design, ranges_deg, **kw)]
+
+
+def seed_extras(problem, design: Design, *, causes: bool = False) -> dict[str, Any]:
+    """The optional results.json fields of one design: ``area_sensitivity_cm2`` and,
+    with ``causes``, ``area_causes`` (a few seconds at a 2 mm grid; the standard's)."""
+    out: dict[str, Any] = {"area_sensitivity_cm2": sensitivity_entry(problem, design)}
+    if causes:
+        out["area_causes"] = causes_entry(problem, design)
+    return out
 
 
 # ------------------------------------------------------------- the report
