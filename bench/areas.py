@@ -42,7 +42,12 @@ def main(argv=None):
     from cyclopt.design import load_design
     from cyclopt.problem import DesignProblem
     from cyclopt.reference import seed_case
-    from cyclopt.study.casestudy import _objective_options, _space, _standard_fit, case_slug
+    from cyclopt.study.casestudy import (
+        _objective_options,
+        _space,
+        _standard_fit,
+        case_slug,
+    )
     from cyclopt.study.config import load_preset
     from cyclopt.study.seedcompare import CAUSE_SWITCHES, area_causes
 

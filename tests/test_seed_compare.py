@@ -12,7 +12,12 @@ from cyclopt.data.taskspace import Track
 from cyclopt.feasibility import tension_margin
 from cyclopt.problem import DesignProblem, DesignSpace, ObjectiveOptions
 from cyclopt.rotations import matrix_from_yaw_pitch_roll
-from cyclopt.study.seedcompare import area_causes, area_sensitivity, dexterous_area_variant, shape_table
+from cyclopt.study.seedcompare import (
+    area_causes,
+    area_sensitivity,
+    dexterous_area_variant,
+    shape_table,
+)
 from cyclopt.workspace import inside_scaffold, orientation_grid, plane_grid
 
 DEG = math.pi / 180
@@ -21,7 +26,7 @@ DEG = math.pi / 180
 @pytest.fixture(scope="module")
 def problem():
     d = cyclopt.standard_design(x_front=0.10, l_entry=0.05, p_front=0.055, l_att=0.02)
-    p, R = cyclopt.home_pose(d)
+    p, _R = cyclopt.home_pose(d)
     rng = np.random.default_rng(0)
     n = 20
     P = p + rng.normal(0, 0.002, (n, 3))

@@ -8,7 +8,11 @@ from pathlib import Path
 import pytest
 
 from cyclopt.reference import seed_baseline, seed_case, seed_cases, seed_reference
-from cyclopt.report.schema import CASE_NAMES, SEED_BASELINE_OPTIMISED_CM3, SEED_BASELINE_STANDARD_CM3
+from cyclopt.report.schema import (
+    CASE_NAMES,
+    SEED_BASELINE_OPTIMISED_CM3,
+    SEED_BASELINE_STANDARD_CM3,
+)
 from cyclopt.study.casestudy import SEED_TABLES
 
 SHARED = Path(__file__).resolve().parents[1] / ".." / "shared" / "seed" / "results.json"

@@ -36,8 +36,9 @@ def centre_tool_pose(design, track):
 def test_tip_at_centroid_with_the_mean_yaw_and_pitch(curvature):
     tr = task(np.random.default_rng(0))  # every sample has the same rotation: the mean is known exactly
     d, info = place_standard(tr, 0.02, 0.05, curvature=curvature)
-    assert d.tool.curved and d.tool.bend_z == 0.0 if curvature == "single" else d.tool.bend_z != 0.0
-    c, R, o, R_T = centre_tool_pose(d, tr)
+    assert d.tool.curved
+    assert (d.tool.bend_z == 0.0) if curvature == "single" else (d.tool.bend_z != 0.0)
+    c, _R, o, R_T = centre_tool_pose(d, tr)
     p_tip, R_tip = tip_pose_from_tool_pose(d.tool, o[None], R_T[None])
     np.testing.assert_allclose(p_tip[0], c, atol=1e-12)
     ypr = yaw_pitch_roll_from_matrix(R_tip[0])
@@ -95,8 +96,8 @@ def test_standard_bend_without_roll_is_yaw_and_pitch():
 
 def test_single_and_double_standards_differ_and_straight_is_the_default():
     tr = task(np.random.default_rng(3), spread=2 * DEG)
-    kw = dict(l_att=[0.01, 0.02], l_entry=[0.03, 0.05], dexterous_range=5 * DEG, workspace_step=0.004,
-              method="numpy")
+    kw = {"l_att": [0.01, 0.02], "l_entry": [0.03, 0.05], "dexterous_range": 5 * DEG, "workspace_step": 0.004,
+              "method": "numpy"}
     straight = fit_standard(tr, **kw)
     single = fit_standard(tr, curvature="single", **kw)
     double = fit_standard(tr, curvature="double", **kw)

@@ -24,7 +24,7 @@ import functools
 import json
 from importlib import resources
 
-__all__ = ["SEED_LABEL", "seed_reference", "seed_case", "seed_cases", "seed_baseline"]
+__all__ = ["SEED_LABEL", "seed_baseline", "seed_case", "seed_cases", "seed_reference"]
 
 #: How every seed number is labelled where it is shown.
 SEED_LABEL = "the seed's published value (measured on its unpublished recording)"

@@ -31,7 +31,8 @@ True
 from __future__ import annotations
 
 import math
-from typing import Any, Iterable
+from collections.abc import Iterable
+from typing import Any
 
 import numpy as np
 
@@ -43,9 +44,19 @@ from ..reference import seed_reference
 from ..rotations import matrix_from_quaternion, yaw_pitch_roll_from_matrix
 from ..statics import PointLoad
 
-__all__ = ["area_sensitivity", "dexterous_area_variant", "area_causes", "shape_table", "SENSITIVITY_RANGES_DEG",
-           "sensitivity_entry", "causes_entry", "seed_extras", "seed_sections_html", "shape_table_markdown",
-           "CAUSE_SWITCHES"]
+__all__ = [
+    "CAUSE_SWITCHES",
+    "SENSITIVITY_RANGES_DEG",
+    "area_causes",
+    "area_sensitivity",
+    "causes_entry",
+    "dexterous_area_variant",
+    "seed_extras",
+    "seed_sections_html",
+    "sensitivity_entry",
+    "shape_table",
+    "shape_table_markdown",
+]
 
 #: ± yaw and pitch ranges of the sensitivity table, degrees.
 SENSITIVITY_RANGES_DEG = (5, 10, 15)
@@ -194,9 +205,9 @@ def area_causes(problem, design: Design, ranges_deg: Iterable[float] = (0, 5, 10
     opt = problem.options
     step = opt.grid_step if step is None else float(step)
     weights = list(opt.weights) if opt.workspace_load != "zero" and opt.weights else None
-    base = dict(plane_x=problem.plane_x, radius=problem.grid_radius, step=step, reference=problem.reference,
-                orientation_step=opt.orientation_step, weights=weights, inside=True, pivot="tip",
-                method=opt.method)
+    base = {"plane_x": problem.plane_x, "radius": problem.grid_radius, "step": step, "reference": problem.reference,
+                "orientation_step": opt.orientation_step, "weights": weights, "inside": True, "pivot": "tip",
+                "method": opt.method}
     home = bend_rotation(design.tool)
     names = list(CAUSE_SWITCHES) if switches is None else list(switches)
     rows = []
@@ -461,12 +472,12 @@ def seed_sections_html(results) -> str:
         f"<td>{_esc(r['ours'])}</td><td><b>{word[r['holds']]}</b></td><td>{_esc(r['why'])}</td></tr>"
         for r in shape_table(res))
     rng = res.meta.config.get("workspace", {}).get("yaw_deg") if isinstance(res.meta.config, dict) else None
-    out = ['<h2 id="shape">The seed\'s claims, checked on ours</h2>'
+    out = [('<h2 id="shape">The seed\'s claims, checked on ours</h2>'
            '<p>Each qualitative claim of the seed\'s case study; the seed\'s numbers are its published values, '
            'measured on its unpublished recording; ours depend on the synthetic task-space '
            '(<code>cyclopt.study.seedcompare.shape_table</code>).</p>'
            '<table class="data shape"><thead><tr><th></th><th>Claim</th><th class=seedh>Seed</th><th>Ours</th>'
-           f'<th>Verdict</th><th>Why</th></tr></thead><tbody>{rows}</tbody></table>']
+           f'<th>Verdict</th><th>Why</th></tr></thead><tbody>{rows}</tbody></table>')]
     sens = [(c, lab, getattr(c, lab).area_sensitivity_cm2) for c in res.cases for lab in ("standard", "optimised")]
     sens = [s for s in sens if s[2]]
     if sens:
