@@ -34,6 +34,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from .._atomic import atomic_write_text
 from ..design import Design, DesignError
+from ..reference import seed_baseline
 
 __all__ = [
     "SCHEMA_VERSION",
@@ -86,8 +87,8 @@ CaseName = Annotated[str, Field(min_length=1)]
 Instrument = Literal["left", "right"]
 
 #: The seed's §II-C baseline: dexterous workspace volumes, cm³.
-SEED_BASELINE_STANDARD_CM3 = 34.23
-SEED_BASELINE_OPTIMISED_CM3 = 48.18
+SEED_BASELINE_STANDARD_CM3 = seed_baseline()["standard"]  # 34.23, cyclopt/reference/seed.json
+SEED_BASELINE_OPTIMISED_CM3 = seed_baseline()["optimised"]  # 48.18
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 NonNeg = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
@@ -266,6 +267,14 @@ class PartExport(_Model):
     preview_faces: list[tuple[int, int, int]] | None = Field(None, description="(F, 3) triangles of the preview mesh")
 
 
+class AreaCause(_Model):
+    """The dexterous area with one modelling choice switched (cyclopt.study.seedcompare.area_causes)."""
+
+    switch: str
+    detail: str
+    area_cm2: dict[str, NonNeg] = Field(description="± yaw/pitch range in degrees (as text) → cm²")
+
+
 class DesignResult(_HasDesign):
     """One design (standard or optimised) evaluated on one case."""
 
@@ -274,6 +283,9 @@ class DesignResult(_HasDesign):
     dexterous_volume_cm3: NonNeg | None = Field(None, description="dexterous workspace volume, cm³")
     seed_coverage_pct: Pct | None = Field(None, description="the seed's Table I/II value, %")
     seed_area_cm2: NonNeg | None = Field(None, description="the seed's Table I/II value, cm²")
+    area_sensitivity_cm2: dict[str, NonNeg] | None = Field(
+        None, description="dexterous cross-section area per ± yaw/pitch range (key: degrees), cm² (seedcompare.area_sensitivity)")
+    area_causes: list[AreaCause] | None = Field(None, description="the area with one modelling choice switched at a time")
     tensions_n: list[list[MaybeFloat]] | None = Field(None, description="(N, n) tensions along the task, N; null rows where infeasible")
     margin_n: list[MaybeFloat] | None = Field(None, description="(N,) tension margin along the task, N; null = singular")
     cross_section: CrossSection | None = None

@@ -39,6 +39,7 @@ import numpy as np
 
 from ..data.taskspace import TaskSpace, Track
 from ..design import Design, save_design
+from ..reference import seed_cases
 from ..statics import PointLoad
 from .build import (
     build_problem,
@@ -58,9 +59,10 @@ from .outdir import RESULTS_NAME, atomic_write_json, prepare_out_dir, run_lock, 
 
 __all__ = ["run_study", "StudyInterrupted", "case_slug", "format_tables", "SEED_TABLES"]
 
-#: The seed's Tables I and II are not part of the project's materials; only the
-#: baseline volumes (34.23 vs 48.18 cm³) are. Cells stay empty ("—") until filled.
-SEED_TABLES: dict[tuple[str, str], dict[str, float | None]] = {}
+#: The seed's Tables I and II (cyclopt/reference/seed.json, with its citation):
+#: (instrument, case) → standard_pct, standard_cm2, optimised_pct, optimised_cm2,
+#: measured by the seed on its unpublished recording.
+SEED_TABLES: dict[tuple[str, str], dict[str, float | None]] = seed_cases()
 
 
 class StudyInterrupted(RuntimeError):
@@ -300,7 +302,8 @@ def run_case(cfg: StudyConfig, ts_full: TaskSpace, ts_red: TaskSpace, instrument
     radius = case.scaffold_radius_si
     echo(f"{label}: fitting the standard configuration ({len(cfg.standard.l_att_mm)}×{len(cfg.standard.l_entry_mm)} grid)")
     track = track_of(ts_full, instrument)
-    fit = fit_standard_for(cfg, track, icfg, radius, measure="area")
+    # The seed's §IV-C standard: the case's curvature, bend from the task's mean orientation.
+    fit = fit_standard_for(cfg, track, icfg, radius, measure="area", curvature=case.curvature)
     space = design_space(cfg, case)
     problem = build_problem(cfg, instrument, case, track_of(ts_red, instrument), space=space)
     full_obj = build_problem(cfg, instrument, case, track, space=space)
@@ -325,6 +328,7 @@ def run_case(cfg: StudyConfig, ts_full: TaskSpace, ts_red: TaskSpace, instrument
         "load": load_label(icfg),
     }
     seedvals = SEED_TABLES.get((instrument, case.name), {})
+    from .seedcompare import seed_extras  # area sensitivity and causes (issue 12)
 
     def entry(s: _Scored, **extra):
         e = {"design": s.design.to_dict(), "task_coverage_pct": s.coverage_pct, "area_cm2": s.area_cm2}
@@ -336,10 +340,10 @@ def run_case(cfg: StudyConfig, ts_full: TaskSpace, ts_red: TaskSpace, instrument
         "instrument": instrument, "case": case.name, "bowel_diameter_m": case.bowel_diameter_mm / 1000.0,
         "task": task, "view_sample": int(len(idx) // 2),
         "standard": entry(s_std, grid=_grid_entry(fit), seed_coverage_pct=seedvals.get("standard_pct"),
-                          seed_area_cm2=seedvals.get("standard_cm2")),
+                          seed_area_cm2=seedvals.get("standard_cm2"), **seed_extras(full, s_std.design, causes=True)),
         "optimised": entry(s_opt, history=_history(rounds, cfg.optimiser.method), wall_time_s=time.perf_counter() - t0,
                            seed_coverage_pct=seedvals.get("optimised_pct"),
-                           seed_area_cm2=seedvals.get("optimised_cm2")),
+                           seed_area_cm2=seedvals.get("optimised_cm2"), **seed_extras(full, s_opt.design)),
         "_seed": seed,
         "_optimiser": {"nfev": [int(r.nfev) for _, r in rounds], "stop": [str(r.stop) for _, r in rounds], **info},
     }
@@ -481,7 +485,8 @@ def format_tables(results) -> str:
                 f"{cell(getattr(c.standard, seed_key), fmt):>10}{cell(getattr(c.optimised, seed_key), fmt):>10}"
             )
         lines.append("")
-    lines.append("Seed columns: '—' where the seed's value is not in the project's materials.")
+    lines.append("Seed columns: the seed's published values (Tables I-II, arXiv:1712.03720), measured on its "
+                 "unpublished recording; '—' where it publishes none.")
     return "\n".join(lines)
 
 
