@@ -1,10 +1,11 @@
-"""Global optimisation: the hybrid PSwarm + annealing + particle-filter optimiser.
+"""Global optimisation: the hybrid PSwarm + annealing + particle-filter optimiser, and CMA-ES.
 
-Independent of the CYCLOPS problem. The ask/tell object is
-:class:`Hybrid`; :func:`minimize` is the one-call interface; evaluation
+Independent of the CYCLOPS problem. The ask/tell objects are :class:`Hybrid`
+and :class:`CMAES`, registered by name in :data:`OPTIMISERS`; :func:`minimize`
+is the one driver for both (``method="hybrid"`` or ``"cma-es"``); evaluation
 (serial, any ``.map`` executor, vectorised) lives in :mod:`.evaluate`;
-standard test functions in :mod:`.testfunctions`; CMA-ES behind the same
-interface in :mod:`.cmaes` (:func:`minimize_cma`). See ``docs/optimiser.md``.
+SIGTERM-as-Ctrl-C in :mod:`.interrupt`; standard test functions in
+:mod:`.testfunctions`. See ``docs/optimiser.md``.
 
 Examples
 --------
@@ -15,21 +16,32 @@ Examples
 True
 """
 
-from .checkpoint import CheckpointError, CheckpointMismatch, load_checkpoint, save_checkpoint
+from .checkpoint import CheckpointError, CheckpointMismatch, load_checkpoint, previous_path, save_checkpoint
 from .evaluate import ProcessPool, evaluate_batch
 from .hybrid import ABLATIONS, STAGES, Hybrid, HybridOptions, ObjectiveError, check_bounds
-from .cmaes import minimize_cma
+from .cmaes import CMAES, CMAOptions, minimize_cma
+from .interrupt import Interrupted, interrupt_signals
+from .registry import OPTIMISERS, Optimiser, get_optimiser, make_options
 from .minimize import minimize
 
 __all__ = [
     "ABLATIONS",
+    "CMAES",
+    "CMAOptions",
+    "OPTIMISERS",
     "STAGES",
     "CheckpointError",
     "CheckpointMismatch",
     "Hybrid",
     "HybridOptions",
+    "Interrupted",
     "ObjectiveError",
+    "Optimiser",
     "ProcessPool",
+    "get_optimiser",
+    "interrupt_signals",
+    "make_options",
+    "previous_path",
     "check_bounds",
     "evaluate_batch",
     "load_checkpoint",

@@ -1,19 +1,24 @@
-"""Checkpoints of a :class:`~cyclopt.optim.hybrid.Hybrid` run: atomic, versioned, fingerprinted.
+"""Checkpoints of an ask/tell optimiser run (any method of the registry): atomic, versioned, fingerprinted.
 
 Format (``.npz``, read with ``allow_pickle=False`` so loading never runs code):
 
-* one entry per state array (``x``, ``v``, ``y``, ``fy``, ... — see
-  :meth:`Hybrid.state_dict`), stored bit-exactly;
+* one entry per state array (``x``, ``v``, ``y``, ``fy``, ... for the hybrid —
+  see :meth:`Hybrid.state_dict`; ``told_u``, ``told_f``, ... for CMA-ES, see
+  :meth:`~cyclopt.optim.cmaes.CMAES.state_dict`), stored bit-exactly;
 * ``__meta__``: a JSON string with ``format`` (``"cyclopt.optim.checkpoint"``),
-  ``version`` (:data:`FORMAT_VERSION`), ``fingerprint`` (problem id,
-  dimension, bounds, periodic mask, budgets, options) and ``state`` (the
-  scalars, the bit-generator state — its 128-bit integers survive JSON — and the
-  history).
+  ``version`` (:data:`FORMAT_VERSION`), ``method`` (the registry name; absent
+  in checkpoints written before the registry: ``"hybrid"``), ``fingerprint``
+  (problem id, dimension, bounds, periodic mask, budgets, options) and ``state``
+  (the scalars, the bit-generator state — its 128-bit integers survive JSON —
+  and the history).
 
 A checkpoint is written to a temporary file in the same directory, flushed,
 fsync'ed and moved over the old one with :func:`os.replace`, so a run killed at
 any moment leaves either the previous checkpoint or the new one, never half of
-one.
+one. The checkpoint it replaces is kept as ``<name>.prev`` (a hard link, so no
+copy), the way out when the newest one was damaged afterwards: a file that
+cannot be read (truncated, emptied, bit-flipped) raises :class:`CheckpointError`
+naming the file and the remedies.
 
 Examples
 --------
@@ -32,35 +37,71 @@ import io
 import json
 import os
 import tempfile
+import zipfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .hybrid import Hybrid
-
-__all__ = ["FORMAT", "FORMAT_VERSION", "CheckpointError", "CheckpointMismatch", "save_checkpoint", "load_checkpoint"]
+__all__ = ["FORMAT", "FORMAT_VERSION", "CheckpointError", "CheckpointMismatch", "previous_path", "save_checkpoint",
+           "load_checkpoint", "read_checkpoint"]
 
 FORMAT = "cyclopt.optim.checkpoint"
 FORMAT_VERSION = 1
 
 
 class CheckpointError(ValueError):
-    """A file is not a readable checkpoint of this format/version."""
+    """A file is not a readable checkpoint of this format/version (damaged, or another file).
+
+    The message names the file and the remedies: start afresh (``--force`` for
+    the CLI, ``resume=False`` in Python), or resume from the previous
+    checkpoint, kept as :func:`previous_path`.
+
+    Attributes
+    ----------
+    path : Path or None
+        The file that could not be used.
+    """
+
+    def __init__(self, message: str, path: str | os.PathLike | None = None):
+        super().__init__(message)
+        self.path = None if path is None else Path(path)
+
+
+def previous_path(path: str | os.PathLike) -> Path:
+    """Where the checkpoint before ``path``'s current one is kept: ``<path>.prev``.
+
+    Examples
+    --------
+    >>> previous_path("out/run.ckpt.npz").name
+    'run.ckpt.npz.prev'
+    """
+    path = Path(path)
+    return path.with_name(path.name + ".prev")
+
+
+def _remedy(path: Path) -> str:
+    prev = previous_path(path)
+    keep = (f"resume from the previous checkpoint: move {prev} to {path} and resume again"
+            if prev.exists() and prev.resolve() != path.resolve() else "no previous checkpoint is kept")
+    return f"start afresh with --force (Python: resume=False), or {keep}"
 
 
 class CheckpointMismatch(CheckpointError):
     """The checkpoint belongs to a different problem or different settings; the message says what differs."""
 
 
-def save_checkpoint(path, solver: Hybrid, problem_id: str | None = None) -> None:
+def save_checkpoint(path, solver, problem_id: str | None = None) -> None:
     """Write ``solver``'s whole state to ``path`` atomically (temp file + ``os.replace``).
+
+    The file it replaces is kept as :func:`previous_path` (``<path>.prev``).
 
     Parameters
     ----------
     path : str or Path
         Destination (conventionally ``*.npz``).
-    solver : Hybrid
+    solver : Hybrid or CMAES
+        Any optimiser of :data:`cyclopt.optim.OPTIMISERS`.
     problem_id : str, optional
         User-supplied identity of the problem, checked on resume.
     """
@@ -68,7 +109,8 @@ def save_checkpoint(path, solver: Hybrid, problem_id: str | None = None) -> None
     state = solver.state_dict()
     arrays = {k: v for k, v in state.items() if isinstance(v, np.ndarray)}
     scalars = {k: v for k, v in state.items() if not isinstance(v, np.ndarray)}
-    meta = {"format": FORMAT, "version": FORMAT_VERSION, "fingerprint": solver.fingerprint(problem_id), "state": scalars}
+    meta = {"format": FORMAT, "version": FORMAT_VERSION, "method": solver.method,
+            "fingerprint": solver.fingerprint(problem_id), "state": scalars}
     buf = io.BytesIO()
     np.savez(buf, __meta__=np.array(json.dumps(meta)), **arrays)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -78,6 +120,8 @@ def save_checkpoint(path, solver: Hybrid, problem_id: str | None = None) -> None
             fh.write(buf.getvalue())
             fh.flush()
             os.fsync(fh.fileno())
+        if path.exists():
+            _keep_previous(path)
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
@@ -85,19 +129,60 @@ def save_checkpoint(path, solver: Hybrid, problem_id: str | None = None) -> None
         raise
 
 
+def _keep_previous(path: Path) -> None:
+    """Make ``<path>.prev`` the current ``path`` (a hard link; a copy where links are not supported)."""
+    prev = previous_path(path)
+    fd, tmp = tempfile.mkstemp(prefix=prev.name + ".", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    os.unlink(tmp)
+    try:
+        try:
+            os.link(path, tmp)
+        except OSError:  # a file system without hard links (some network/FUSE mounts): copy instead
+            import shutil
+
+            shutil.copyfile(path, tmp)
+        os.replace(tmp, prev)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
 def read_checkpoint(path) -> tuple[dict[str, Any], dict[str, Any]]:
-    """Read ``(fingerprint, state)`` from a checkpoint file (no code is executed)."""
+    """Read ``(fingerprint, state)`` from a checkpoint file (no code is executed).
+
+    ``state["__method__"]`` is the registry name of the optimiser that wrote it.
+
+    Raises
+    ------
+    CheckpointError
+        The file is damaged (truncated, emptied, bit-flipped) or not a
+        checkpoint of this format and version; the message names the file and
+        the remedies.
+    """
+    path = Path(path)
     try:
         with np.load(path, allow_pickle=False) as z:
             meta = json.loads(str(z["__meta__"]))
             arrays = {k: z[k] for k in z.files if k != "__meta__"}
-    except (OSError, ValueError, KeyError) as exc:
-        raise CheckpointError(f"{path}: not a readable checkpoint ({exc})") from exc
-    if meta.get("format") != FORMAT:
-        raise CheckpointError(f"{path}: format {meta.get('format')!r}, expected {FORMAT!r}")
+    except FileNotFoundError:
+        raise
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, UnicodeDecodeError) as exc:
+        # JSONDecodeError is a ValueError; "Bad CRC-32" and "File is not a zip file" are BadZipFile.
+        raise CheckpointError(f"{path}: not a readable checkpoint, damaged or another file "
+                              f"({type(exc).__name__}: {exc}); {_remedy(path)}", path) from exc
+    if not isinstance(meta, dict) or meta.get("format") != FORMAT:
+        found = meta.get("format") if isinstance(meta, dict) else type(meta).__name__
+        raise CheckpointError(f"{path}: format {found!r}, expected {FORMAT!r}; {_remedy(path)}", path)
     if meta.get("version") != FORMAT_VERSION:
-        raise CheckpointError(f"{path}: checkpoint format version {meta.get('version')}, this cyclopt reads {FORMAT_VERSION}")
-    return meta["fingerprint"], {**meta["state"], **arrays}
+        raise CheckpointError(f"{path}: checkpoint format version {meta.get('version')}, this cyclopt reads "
+                              f"{FORMAT_VERSION}; {_remedy(path)}", path)
+    try:
+        state = {**meta["state"], **arrays, "__method__": meta.get("method", "hybrid")}
+        return meta["fingerprint"], state
+    except (KeyError, TypeError) as exc:
+        raise CheckpointError(f"{path}: checkpoint metadata incomplete ({exc}); {_remedy(path)}", path) from exc
 
 
 def _differences(found: dict, expect: dict, prefix: str = "") -> list[str]:
@@ -111,8 +196,8 @@ def _differences(found: dict, expect: dict, prefix: str = "") -> list[str]:
     return out
 
 
-def load_checkpoint(path, expect: dict[str, Any] | None = None) -> Hybrid:
-    """Load a :class:`Hybrid` from ``path``, refusing one from a different problem.
+def load_checkpoint(path, expect: dict[str, Any] | None = None, method: str | None = None):
+    """Load the optimiser saved in ``path``, refusing one from a different problem.
 
     Parameters
     ----------
@@ -120,6 +205,13 @@ def load_checkpoint(path, expect: dict[str, Any] | None = None) -> Hybrid:
     expect : dict, optional
         The fingerprint of this run (:meth:`Hybrid.fingerprint`); every
         difference is listed in the error.
+    method : str, optional
+        The registry name this run uses; a checkpoint of another method is refused.
+
+    Returns
+    -------
+    Hybrid or CMAES
+        The class the checkpoint's ``method`` names in :data:`cyclopt.optim.OPTIMISERS`.
 
     Raises
     ------
@@ -128,9 +220,21 @@ def load_checkpoint(path, expect: dict[str, Any] | None = None) -> Hybrid:
     CheckpointError
         The file is not a checkpoint of this format and version.
     """
+    from .registry import OPTIMISERS
+
     fingerprint, state = read_checkpoint(path)
+    found = state.pop("__method__")
+    diffs = [] if method is None or found == method else [f"method: checkpoint has {found!r}, this run has {method!r}"]
     if expect is not None:
-        diffs = _differences(fingerprint, json.loads(json.dumps(expect)))
-        if diffs:
-            raise CheckpointMismatch(f"{path} is a checkpoint of a different problem or run:\n  " + "\n  ".join(diffs))
-    return Hybrid.from_state_dict(state)
+        diffs += _differences(fingerprint, json.loads(json.dumps(expect)))
+    if diffs:
+        raise CheckpointMismatch(f"{path} is a checkpoint of a different problem or run:\n  " + "\n  ".join(diffs),
+                                 path)
+    if found not in OPTIMISERS:
+        raise CheckpointError(f"{path}: written by optimiser {found!r}, unknown here (known: "
+                              f"{', '.join(sorted(OPTIMISERS))}); {_remedy(Path(path))}", path)
+    try:
+        return OPTIMISERS[found].solver.from_state_dict(state)
+    except (KeyError, ValueError, TypeError) as exc:
+        raise CheckpointError(f"{path}: the saved state cannot be restored ({type(exc).__name__}: {exc}); "
+                              f"{_remedy(Path(path))}", path) from exc

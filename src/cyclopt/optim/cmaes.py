@@ -1,196 +1,375 @@
-"""CMA-ES (the ``cma`` package) behind the same interface as :func:`cyclopt.optim.minimize`.
+"""CMA-ES (the ``cma`` package) as an ask/tell optimiser for :func:`cyclopt.optim.minimize`.
 
 The benchmark (``bench/optimisers.py``, README) found CMA-ES better than the
 seed's hybrid on the ESD design objective, so studies can choose it
-(``[optimiser] method = "cma-es"``). The search runs in the unit cube (every
-parameter scaled by its range, so one step size suits angles and lengths);
-evaluation goes through the same executors as the hybrid; checkpoints hold the
-whole strategy and numpy's global random state (``cma`` samples from it), so
-a resumed run ends with exactly the uninterrupted result.
+(``minimize(..., method="cma-es")``, ``[optimiser] method = "cma-es"``).
+:class:`CMAES` has the same ask/tell interface as
+:class:`~cyclopt.optim.hybrid.Hybrid`, so the one :func:`~cyclopt.optim.minimize`
+loop runs both, with the same evaluation, checkpoints, callbacks and progress.
+
+* The search runs in the unit cube (every parameter scaled by its range, so one
+  step size suits angles and lengths); ``periodic`` dimensions are searched as
+  bounded ones (their whole period lies in the box).
+* ``initial`` points are evaluated in the first generation (injected into it,
+  at most ``popsize``); the first one is also the start of the search.
+* ``cma`` draws from numpy's global generator. :class:`CMAES` keeps a private
+  ``RandomState`` and swaps it in only around the calls into ``cma``, so the
+  objective may use ``np.random`` without changing the run, and the caller's
+  global state is left as it was.
+* **State without pickles.** ``cma``'s strategy object is not plain data. The
+  state (:meth:`CMAES.state_dict`) is the seed plus the log of every generation
+  told so far (points in the unit cube and their values); loading replays the
+  log through a fresh strategy (``ask`` then ``tell``, no objective calls),
+  which rebuilds it bit-exactly — checked: every replayed ``ask`` must return the
+  logged points, else :class:`~cyclopt.optim.checkpoint.CheckpointError`.
+  The log costs ``8 (D + 1)`` bytes per evaluation (≈ 3 MB for 20 000
+  evaluations of 20 parameters) and replaying it milliseconds per generation.
 
 Examples
 --------
 >>> from cyclopt.optim.testfunctions import ackley
->>> res = minimize_cma(ackley, [(-5, 5)] * 3, rng=1, max_evals=1500, vectorized=True)
->>> bool(res.fun < 1e-3), res.nfev <= 1500
-(True, True)
+>>> opt = CMAES([(-5, 5)] * 3, rng=1, max_evals=1500)
+>>> while opt.stop() is None:
+...     X = opt.ask()
+...     opt.tell(X, ackley(X))
+>>> bool(opt.result.fun < 1e-3), opt.result.nfev <= 1500, opt.stop().startswith("cma: ")
+(True, True, True)
 """
 
 from __future__ import annotations
 
-import json
+import logging
 import math
 import os
-import pickle
-from pathlib import Path
+import warnings
 from typing import Any, Callable
 
 import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
 from scipy.optimize import OptimizeResult
 
-from .._atomic import atomic_write_bytes
-from .checkpoint import CheckpointError, CheckpointMismatch
-from .evaluate import evaluate_batch
-from .hybrid import ObjectiveError, check_bounds
+from .hybrid import HybridOptions, ObjectiveError, check_bounds
 
-__all__ = ["minimize_cma"]
+__all__ = ["CMAES", "CMAOptions", "minimize_cma"]
 
-FORMAT = "cyclopt-cma-checkpoint"
-FORMAT_VERSION = 1
+logger = logging.getLogger("cyclopt.optim")
+
+_HISTORY = ("nit", "nfev", "best_f", "mesh", "stage")
 
 
-def _fingerprint(lower, upper, max_evals, sigma0, popsize, initial, problem_id) -> dict[str, Any]:
-    return {
-        "problem_id": problem_id, "lower": lower.tolist(), "upper": upper.tolist(), "max_evals": max_evals,
-        "sigma0": sigma0, "popsize": popsize, "initial": None if initial is None else np.asarray(initial).tolist(),
-    }
+class CMAOptions(BaseModel):
+    """Options of :class:`CMAES` (frozen; unknown keys are errors).
+
+    Examples
+    --------
+    >>> CMAOptions().sigma0
+    0.3
+    """
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    sigma0: float = Field(0.3, gt=0, le=1, description="initial step size, fraction of every parameter's range")
+    popsize: int | None = Field(None, ge=2, description="points per generation; None: CMA-ES's 4 + 3 ln D")
 
 
-def _save(path: Path, state: dict[str, Any]) -> None:
-    atomic_write_bytes(path, pickle.dumps({"format": FORMAT, "version": FORMAT_VERSION, **state}))
-
-
-def _load(path: Path, expect: dict[str, Any]) -> dict[str, Any]:
-    try:
-        state = pickle.loads(path.read_bytes())
-    except (OSError, pickle.UnpicklingError, EOFError) as exc:
-        raise CheckpointError(f"{path}: not a readable CMA-ES checkpoint ({exc})") from exc
-    if not isinstance(state, dict) or state.get("format") != FORMAT or state.get("version") != FORMAT_VERSION:
-        raise CheckpointError(f"{path}: not a CMA-ES checkpoint of format version {FORMAT_VERSION}")
-    found = state["fingerprint"]
-    diff = [k for k in expect if json.dumps(found.get(k)) != json.dumps(expect[k])]
-    if diff:
-        raise CheckpointMismatch(f"{path}: checkpoint of a different problem or run: {', '.join(diff)} differ")
-    return state
-
-
-def minimize_cma(
-    fun: Callable,
-    bounds,
-    *,
-    rng=None,
-    max_evals: int = 20_000,
-    periodic=None,
-    initial=None,
-    executor=None,
-    vectorized: bool = False,
-    chunksize: int | None = None,
-    checkpoint: str | os.PathLike | None = None,
-    checkpoint_every: int = 10,
-    resume: bool = False,
-    problem_id: str | None = None,
-    sigma0: float = 0.3,
-    popsize: int | None = None,
-    callback: Callable[[OptimizeResult], Any] | None = None,
-    **ignored: Any,
-) -> OptimizeResult:
-    """Minimise ``fun`` over a box with CMA-ES; arguments as :func:`cyclopt.optim.minimize`.
+class CMAES:
+    """Ask/tell CMA-ES on a box (``cma`` package), with plain-data state.
 
     Parameters
     ----------
-    bounds : (D, 2)
-    rng : int or None
-        Seed (CMA-ES draws from numpy's global generator, which is seeded from it
-        and restored after the run).
-    max_evals : int
-        Evaluation budget, met exactly (a last partial generation is evaluated
-        but not told to the strategy).
-    periodic : (D,) bool, optional
-        Accepted for interface compatibility; periodic dimensions are searched
-        as bounded ones (their full period lies in the box).
-    initial : (k, D), optional
-        The first row is the start of the search (else the box's centre).
-    sigma0 : float
-        Initial step size as a fraction of every parameter's range.
-    popsize : int, optional
-        Default: CMA-ES's ``4 + 3 ln D``.
-    **ignored
-        Hybrid-only options (``swarm_size``, ``pfo``, ...), ignored.
+    bounds : (D, 2) array_like or scipy.optimize.Bounds
+    rng : int, numpy.random.Generator or None
+        Seed source; the same seed gives the same run.
+    max_evals, max_iter : int, optional
+        Budgets (``max_evals`` met exactly: a last partial generation is
+        evaluated but not told to the strategy).
+    periodic : (D,) bool array_like, optional
+        Accepted for interface compatibility; searched as bounded dimensions.
+    initial : (k, D) array_like, optional
+        Evaluated in the first generation (k ≤ popsize); row 0 is the start.
+    options : CMAOptions, optional
+    **kwargs
+        :class:`CMAOptions` fields.
 
-    Returns
-    -------
-    OptimizeResult
-        ``x, fun, nfev, nit, n_failed, stop, success, message, history`` with the
-        hybrid's history keys (``nit, nfev, best_f, mesh`` = step size, ``stage`` = 0).
+    Examples
+    --------
+    >>> opt = CMAES([(0, 1)] * 4, rng=0, max_evals=100, popsize=10)
+    >>> opt.ask().shape
+    (10, 4)
     """
-    import cma
 
-    lower, upper = check_bounds(bounds)
-    if int(max_evals) != max_evals or max_evals < 1:
-        raise ValueError(f"max_evals must be a positive integer, got {max_evals!r}")
-    max_evals = int(max_evals)
-    if checkpoint_every < 1:
-        raise ValueError(f"checkpoint_every must be >= 1, got {checkpoint_every}")
-    span = upper - lower
-    d = lower.size
-    seed = int(np.random.default_rng(rng).integers(1, 2**31 - 1))
-    pop = popsize or 4 + int(3 * math.log(d))
-    fp = _fingerprint(lower, upper, max_evals, sigma0, pop, None if initial is None else np.atleast_2d(initial)[0],
-                      problem_id)
-    path = Path(checkpoint) if checkpoint is not None else None
-    if resume and path is None:
-        raise ValueError("resume=True needs a checkpoint path")
-    saved_global = np.random.get_state()
-    try:
-        if resume and path.exists():
-            st = _load(path, fp)
-            es = st["es"]
-            np.random.set_state(st["np_random"])
-            best_x, best_f, nfev, nit, n_failed = st["best_x"], st["best_f"], st["nfev"], st["nit"], st["n_failed"]
-            history = st["history"]
-        else:
-            u0 = 0.5 * np.ones(d) if initial is None else np.clip((np.atleast_2d(initial)[0] - lower) / span, 0, 1)
-            np.random.seed(seed)
-            es = cma.CMAEvolutionStrategy(u0, sigma0, {"bounds": [0.0, 1.0], "popsize": pop, "seed": seed,
-                                                       "verbose": -9, "maxfevals": max_evals})
-            best_x, best_f, nfev, nit, n_failed = lower + u0 * span, math.inf, 0, 0, 0
-            history = {k: [] for k in ("nit", "nfev", "best_f", "mesh", "stage")}
+    #: Name in :data:`cyclopt.optim.OPTIMISERS` and in checkpoints.
+    method = "cma-es"
 
-        def state():
-            return {"fingerprint": fp, "es": es, "np_random": np.random.get_state(), "best_x": best_x,
-                    "best_f": best_f, "nfev": nfev, "nit": nit, "n_failed": n_failed, "history": history}
+    def __init__(self, bounds, *, rng=None, max_evals: int | None = None, max_iter: int | None = None,
+                 periodic=None, initial=None, options: CMAOptions | None = None, **kwargs: Any):
+        if options is None:
+            options = CMAOptions(**kwargs)
+        elif kwargs:
+            options = CMAOptions(**{**options.model_dump(), **kwargs})
+        self.options = options
+        self.lower, self.upper = check_bounds(bounds)
+        d = self.lower.size
+        self.periodic = np.zeros(d, bool) if periodic is None else np.asarray(periodic, dtype=bool).copy()
+        if self.periodic.shape != (d,):
+            raise ValueError(f"periodic must have shape ({d},), got {self.periodic.shape}")
+        for name, value in (("max_evals", max_evals), ("max_iter", max_iter)):
+            if value is not None and (int(value) != value or value < 1):
+                raise ValueError(f"{name} must be a positive integer or None, got {value!r}")
+        self.max_evals = None if max_evals is None else int(max_evals)
+        self.max_iter = None if max_iter is None else int(max_iter)
+        self.popsize = options.popsize or 4 + int(3 * math.log(d))
+        self.initial = None
+        if initial is not None:
+            init = np.atleast_2d(np.asarray(initial, dtype=float))
+            if init.ndim != 2 or init.shape[1] != d:
+                raise ValueError(f"initial must have shape (k, {d}), got {np.shape(initial)}")
+            if init.shape[0] > self.popsize:
+                raise ValueError(f"initial has {init.shape[0]} points, more than the population size {self.popsize}")
+            if not np.all(np.isfinite(init)):
+                raise ValueError("initial points must be finite")
+            self.initial = init
+        self.seed = int(np.random.default_rng(rng).integers(1, 2**31 - 1))
+        self._fresh()
 
-        stop = None
+    # ------------------------------------------------------------------ state
+    @property
+    def dimension(self) -> int:
+        return self.lower.size
+
+    @property
+    def span(self) -> np.ndarray:
+        return self.upper - self.lower
+
+    def _fresh(self) -> None:
+        """A new strategy at generation 0 (no generation told)."""
+        import cma
+
+        d = self.dimension
+        u0 = np.full(d, 0.5) if self.initial is None else self._to_unit(self.initial[0])
+        self._np_state = np.random.RandomState(self.seed).get_state()
+        opts = {"bounds": [0.0, 1.0], "popsize": self.popsize, "seed": self.seed, "verbose": -9,
+                "maxfevals": np.inf, "maxiter": np.inf, "verb_log": 0, "verb_disp": 0}
+        self._es = self._in_own_rng(lambda: cma.CMAEvolutionStrategy(u0, self.options.sigma0, opts))
+        if self.initial is not None:
+            self._es.inject([self._to_unit(x) for x in self.initial], force=True)
+        self._U: np.ndarray | None = None  # the pending generation (unit cube), asked, not told
+        self._told_U: list[np.ndarray] = []
+        self._told_f: list[np.ndarray] = []
+        self.nit = 0
+        self.nfev = 0
+        self.n_failed = 0
+        self.n_finite = 0
+        self.best_x = self.lower + u0 * self.span
+        self.best_f = math.inf
+        self.stop_reason: str | None = None
+        self.history: dict[str, list] = {k: [] for k in _HISTORY}
+
+    def _to_unit(self, x: np.ndarray) -> np.ndarray:
+        return np.clip((np.asarray(x, float) - self.lower) / self.span, 0.0, 1.0)
+
+    def _in_own_rng(self, fn: Callable[[], Any]) -> Any:
+        """Call ``fn`` with this run's random state as numpy's global one, then put the caller's back."""
+        saved = np.random.get_state()
+        np.random.set_state(self._np_state)
         try:
-            while stop is None:
-                U = np.asarray(es.ask())
-                left = max_evals - nfev
-                X = lower + np.clip(U[:left], 0.0, 1.0) * span
-                f, nf = evaluate_batch(fun, X, executor=executor, vectorized=vectorized, chunksize=chunksize)
-                nfev += X.shape[0]
-                n_failed += nf
-                if nfev == X.shape[0] and nf == X.shape[0]:
-                    raise ObjectiveError("the objective failed (raised or returned NaN) on every point of the first batch")
-                k = int(np.argmin(f))
-                if f[k] < best_f:
-                    best_f, best_x = float(f[k]), X[k].copy()
-                nit += 1
-                if X.shape[0] == U.shape[0]:
-                    finite = np.isfinite(f)
-                    worst = float(np.max(f[finite])) + 1.0 if np.any(finite) else 1e300
-                    es.tell(list(U), np.where(finite, f, worst).tolist())
-                history["nit"].append(nit)
-                history["nfev"].append(nfev)
-                history["best_f"].append(best_f)
-                history["mesh"].append(float(es.sigma))
-                history["stage"].append(0)
-                if nfev >= max_evals:
-                    stop = "max_evals"
-                elif es.stop():
-                    stop = "cma: " + ", ".join(sorted(es.stop()))
-                if path is not None and (nit % checkpoint_every == 0 or stop is not None):
-                    _save(path, state())
-                if callback is not None and stop is None:
-                    if callback(OptimizeResult(x=best_x, fun=best_f, nfev=nfev, nit=nit)) is True:
-                        stop = "callback"
-        except KeyboardInterrupt:
-            # The strategy has already drawn this generation: the last periodic
-            # checkpoint (taken after a tell) is the consistent one to resume from.
-            raise
-    finally:
-        np.random.set_state(saved_global)
-    return OptimizeResult(
-        x=np.asarray(best_x), fun=float(best_f), nfev=nfev, nit=nit, n_failed=n_failed, stop=stop,
-        success=stop in ("max_evals", "callback") or stop.startswith("cma"), message=f"stopped: {stop}",
-        stage="cma-es", history={k: np.asarray(v) for k, v in history.items()},
-    )
+            return fn()
+        finally:
+            self._np_state = np.random.get_state()
+            np.random.set_state(saved)
+
+    # --------------------------------------------------------------- ask/tell
+    def ask(self) -> np.ndarray:
+        """The next generation, shape ``(B, D)``; asking again before :meth:`tell` gives the same.
+
+        The last one is cut so that ``nfev`` never exceeds ``max_evals``.
+        """
+        if self.stop_reason is not None:
+            raise RuntimeError(f"the optimiser has stopped ({self.stop_reason}); read .result")
+        if self._U is None:
+            self._U = np.asarray(self._in_own_rng(self._es.ask), dtype=float)
+        U = self._U
+        if self.max_evals is not None:
+            U = U[: self.max_evals - self.nfev]
+        return self.lower + np.clip(U, 0.0, 1.0) * self.span
+
+    def tell(self, X, f, *, n_failed: int = 0) -> None:
+        """Give the values of the batch from :meth:`ask` (NaN and -inf count as failures, +inf)."""
+        expected = self.ask()
+        X = np.asarray(X, dtype=float)
+        if X.shape != expected.shape or not np.array_equal(X, expected):
+            raise ValueError(f"tell() needs exactly the batch from ask() (shape {expected.shape}), got shape {X.shape}")
+        f = np.asarray(f, dtype=float).reshape(-1)
+        if f.shape != (X.shape[0],):
+            raise ValueError(f"f must have shape ({X.shape[0]},), got {f.shape}")
+        bad = np.isnan(f) | (f == -np.inf)
+        f = np.where(bad, np.inf, f)
+        self.n_failed += int(bad.sum()) + int(n_failed)
+        self.nfev += f.size
+        self.n_finite += int(np.isfinite(f).sum())
+        if self.nit == 0 and self.n_finite == 0:
+            raise ObjectiveError(
+                f"no finite objective value among the {f.size} points of the first batch "
+                f"({self.n_failed} raised or returned NaN/-inf, the rest +inf); the objective fails everywhere"
+            )
+        k = int(np.argmin(f))
+        if f[k] < self.best_f:
+            self.best_f, self.best_x = float(f[k]), X[k].copy()
+        U = self._U
+        if f.size == U.shape[0]:
+            self._tell_es(U, f)
+            self._told_U.append(U)
+            self._told_f.append(f.copy())
+        self._U = None
+        self.nit += 1
+        h = self.history
+        h["nit"].append(self.nit)
+        h["nfev"].append(self.nfev)
+        h["best_f"].append(self.best_f)
+        h["mesh"].append(float(self._es.sigma))
+        h["stage"].append(0)
+        if self.max_evals is not None and self.nfev >= self.max_evals:
+            self.stop_reason = "max_evals"
+        elif self.max_iter is not None and self.nit >= self.max_iter:
+            self.stop_reason = "max_iter"
+        else:
+            reasons = self._es.stop()
+            if reasons:
+                self.stop_reason = "cma: " + ", ".join(sorted(reasons))
+
+    def _tell_es(self, U: np.ndarray, f: np.ndarray) -> None:
+        finite = np.isfinite(f)
+        worst = float(np.max(f[finite])) + 1.0 if np.any(finite) else 1e300
+        self._in_own_rng(lambda: self._es.tell(list(U), np.where(finite, f, worst).tolist()))
+
+    def stop(self) -> str | None:
+        """Why it stopped (``"max_evals"``, ``"max_iter"``, ``"callback"``, ``"cma: <criteria>"``) or None."""
+        return self.stop_reason
+
+    def request_stop(self, reason: str = "callback") -> None:
+        """Stop now; the result is the best so far."""
+        if self.stop_reason is None:
+            self.stop_reason = reason
+            self._U = None
+
+    @property
+    def stage(self) -> str:
+        return "cma-es"
+
+    @property
+    def mesh_size(self) -> float:
+        """The step size σ (unit-cube scale)."""
+        return float(self._es.sigma)
+
+    @property
+    def result(self) -> OptimizeResult:
+        """``x, fun, nfev, nit, n_failed, stop, success, message, stage, history``
+        (history keys ``nit, nfev, best_f, mesh`` = σ, ``stage`` = 0)."""
+        reason = self.stop_reason
+        return OptimizeResult(
+            x=self.best_x.copy(), fun=self.best_f, nfev=self.nfev, nit=self.nit, n_failed=self.n_failed, stop=reason,
+            success=reason in ("max_evals", "max_iter") or (reason or "").startswith("cma"),
+            message="running" if reason is None else f"stopped: {reason}", stage="cma-es",
+            history={k: np.asarray(v) for k, v in self.history.items()},
+        )
+
+    # -------------------------------------------------------------- state I/O
+    def fingerprint(self, problem_id: str | None = None) -> dict[str, Any]:
+        """What identifies the problem and run settings (compared on resume)."""
+        return {
+            "problem_id": problem_id, "dimension": self.dimension, "lower": self.lower.tolist(),
+            "upper": self.upper.tolist(), "periodic": self.periodic.tolist(), "max_evals": self.max_evals,
+            "max_iter": self.max_iter, "options": self.options.model_dump(),
+            "initial": None if self.initial is None else self.initial.tolist(),
+        }
+
+    def state_dict(self) -> dict[str, Any]:
+        """Plain data: arrays (``told_u : (n, D)``, ``told_f : (n,)``, ``best_x``, bounds) and JSON-able scalars.
+
+        Between :meth:`ask` and :meth:`tell` it is the state before the ask (the
+        pending generation is drawn again, identically, after loading).
+        """
+        d = self.dimension
+        return {
+            "told_u": np.concatenate(self._told_U) if self._told_U else np.zeros((0, d)),
+            "told_f": np.concatenate(self._told_f) if self._told_f else np.zeros(0),
+            "best_x": self.best_x.copy(), "lower": self.lower.copy(), "upper": self.upper.copy(),
+            "periodic": self.periodic.copy(),
+            "seed": self.seed, "nit": self.nit, "nfev": self.nfev, "n_failed": self.n_failed,
+            "n_finite": self.n_finite, "best_f": self.best_f, "stop_reason": self.stop_reason,
+            "max_evals": self.max_evals, "max_iter": self.max_iter, "options": self.options.model_dump(),
+            "initial": None if self.initial is None else self.initial.tolist(),
+            "history": {k: list(v) for k, v in self.history.items()},
+        }
+
+    @classmethod
+    def from_state_dict(cls, state: dict[str, Any]) -> "CMAES":
+        """Rebuild from :meth:`state_dict` by replaying the told generations (see the module doc).
+
+        Raises
+        ------
+        ValueError
+            The replay does not reproduce the logged points (another ``cma``
+            version, or a damaged log).
+        """
+        self = cls.__new__(cls)
+        self.options = CMAOptions(**state["options"])
+        self.lower = np.asarray(state["lower"], float).copy()
+        self.upper = np.asarray(state["upper"], float).copy()
+        self.periodic = np.asarray(state["periodic"], bool).copy()
+        self.max_evals, self.max_iter = state["max_evals"], state["max_iter"]
+        self.popsize = self.options.popsize or 4 + int(3 * math.log(self.lower.size))
+        init = state.get("initial")
+        self.initial = None if init is None else np.asarray(init, dtype=float)
+        self.seed = int(state["seed"])
+        self._fresh()
+        told_u = np.asarray(state["told_u"], float).reshape(-1, self.lower.size)
+        told_f = np.asarray(state["told_f"], float).reshape(-1)
+        p = self.popsize
+        if told_u.shape[0] % p or told_f.shape[0] != told_u.shape[0]:
+            raise ValueError(f"the CMA-ES log holds {told_u.shape[0]} points and {told_f.shape[0]} values, "
+                             f"not whole generations of {p}")
+        for g in range(told_u.shape[0] // p):
+            U = np.asarray(self._in_own_rng(self._es.ask), dtype=float)
+            if not np.array_equal(U, told_u[g * p:(g + 1) * p]):
+                import cma
+
+                raise ValueError(f"replaying the CMA-ES log diverged at generation {g + 1} (cma {cma.__version__}); "
+                                 "the checkpoint was written by another cma version or is damaged")
+            self._tell_es(U, told_f[g * p:(g + 1) * p])
+            self._told_U.append(U)
+            self._told_f.append(told_f[g * p:(g + 1) * p].copy())
+        self.best_x = np.asarray(state["best_x"], float).copy()
+        for k in ("nit", "nfev", "n_failed", "n_finite", "best_f", "stop_reason"):
+            setattr(self, k, state[k])
+        self.history = {k: list(state["history"][k]) for k in _HISTORY}
+        return self
+
+
+#: Hybrid-only keyword arguments that :func:`minimize_cma` used to accept and ignore.
+_HYBRID_ONLY = frozenset(HybridOptions.model_fields)
+
+
+def minimize_cma(fun: Callable, bounds, *, checkpoint: str | os.PathLike | None = None, **kwargs: Any) -> OptimizeResult:
+    """Deprecated: use ``minimize(fun, bounds, method="cma-es", ...)``.
+
+    Calls :func:`cyclopt.optim.minimize` with ``method="cma-es"``; the
+    hybrid-only options it used to ignore (``swarm_size``, ``pfo``, ...) are
+    dropped. Checkpoints are the common format (no pickles).
+
+    Examples
+    --------
+    >>> from cyclopt.optim.testfunctions import ackley
+    >>> import warnings
+    >>> with warnings.catch_warnings():
+    ...     warnings.simplefilter("ignore", DeprecationWarning)
+    ...     res = minimize_cma(ackley, [(-5, 5)] * 3, rng=1, max_evals=1500, vectorized=True)
+    >>> bool(res.fun < 1e-3), res.nfev <= 1500
+    (True, True)
+    """
+    from .minimize import minimize
+
+    warnings.warn("minimize_cma is deprecated; use minimize(..., method='cma-es')", DeprecationWarning, stacklevel=2)
+    kwargs = {k: v for k, v in kwargs.items() if k not in _HYBRID_ONLY}
+    kwargs.setdefault("progress", False)
+    return minimize(fun, bounds, method="cma-es", checkpoint=checkpoint, **kwargs)

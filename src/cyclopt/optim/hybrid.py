@@ -211,6 +211,9 @@ class Hybrid:
     42
     """
 
+    #: Name in :data:`cyclopt.optim.OPTIMISERS` and in checkpoints.
+    method = "hybrid"
+
     def __init__(self, bounds, *, rng=None, max_evals: int | None = None, max_iter: int | None = None,
                  periodic=None, initial=None, options: HybridOptions | None = None, **kwargs: Any):
         if options is None:

@@ -1,8 +1,9 @@
-"""``minimize``: the hybrid optimiser as one function call (scipy.optimize style).
+"""``minimize``: any optimiser of the registry as one function call (scipy.optimize style).
 
-A thin loop over :class:`~cyclopt.optim.hybrid.Hybrid`'s ask/tell with
-evaluation (:mod:`cyclopt.optim.evaluate`), checkpointing
-(:mod:`cyclopt.optim.checkpoint`), a progress bar and a callback.
+One loop over an ask/tell optimiser (:data:`cyclopt.optim.OPTIMISERS`:
+``"hybrid"``, ``"cma-es"``) with evaluation (:mod:`cyclopt.optim.evaluate`),
+checkpointing (:mod:`cyclopt.optim.checkpoint`), a progress bar, a callback,
+and signal handling (:mod:`cyclopt.optim.interrupt`: SIGTERM like Ctrl-C).
 
 Examples
 --------
@@ -11,6 +12,9 @@ Examples
 >>> res = minimize(rastrigin, [(-5.12, 5.12)] * 2, rng=3, max_evals=3000, vectorized=True)
 >>> bool(res.fun < 1e-6), res.nfev, res.stop
 (True, 3000, 'max_evals')
+>>> res = minimize(rastrigin, [(-5.12, 5.12)] * 2, method="cma-es", rng=3, max_evals=600, vectorized=True)
+>>> res.nfev, res.stage
+(600, 'cma-es')
 """
 
 from __future__ import annotations
@@ -21,15 +25,21 @@ import sys
 from pathlib import Path
 from typing import Any, Callable
 
+from pydantic import BaseModel
 from scipy.optimize import OptimizeResult
 
 from .checkpoint import load_checkpoint, save_checkpoint
 from .evaluate import evaluate_batch
-from .hybrid import Hybrid, HybridOptions, ObjectiveError
+from .hybrid import ObjectiveError
+from .interrupt import interrupt_signals
+from .registry import get_optimiser, make_options
 
-__all__ = ["minimize"]
+__all__ = ["minimize", "FAILURE_LIMIT"]
 
 logger = logging.getLogger("cyclopt.optim")
+
+#: Default share of failed evaluations (raised, NaN, -inf) above which a run is not a success.
+FAILURE_LIMIT = 0.5
 
 
 def _progress_bar(enabled: bool | None, total: int | None, initial: int, desc: str):
@@ -46,6 +56,7 @@ def minimize(
     fun: Callable,
     bounds,
     *,
+    method: str = "hybrid",
     rng=None,
     max_evals: int | None = 20_000,
     max_iter: int | None = None,
@@ -59,12 +70,13 @@ def minimize(
     resume: bool = False,
     problem_id: str | None = None,
     progress: bool | None = None,
-    progress_desc: str = "hybrid",
+    progress_desc: str | None = None,
     callback: Callable[[OptimizeResult], Any] | None = None,
-    options: HybridOptions | None = None,
+    failure_limit: float = FAILURE_LIMIT,
+    options: BaseModel | dict | None = None,
     **kwargs: Any,
 ) -> OptimizeResult:
-    """Minimise ``fun`` over a box with the hybrid optimiser.
+    """Minimise ``fun`` over a box with an optimiser of the registry.
 
     Parameters
     ----------
@@ -73,15 +85,19 @@ def minimize(
         ``fun(X : (B, D)) -> (B,)``. Raising, NaN or -inf for a point counts
         as +inf (logged, counted in ``n_failed``).
     bounds : (D, 2) array_like or scipy.optimize.Bounds
+    method : str
+        A name in :data:`cyclopt.optim.OPTIMISERS`: ``"hybrid"`` (default,
+        the seed's PSwarm + annealing + PFO) or ``"cma-es"``.
     rng : int, Generator or None
         Same seed, same result, whatever ``executor`` and its worker count.
         Ignored when resuming (the checkpoint holds the generator state).
     max_evals, max_iter : int or None
         Budgets; ``max_evals`` is met exactly.
     periodic : (D,) bool array_like, optional
-        Wrap-around dimensions (angles).
+        Wrap-around dimensions (angles); CMA-ES searches them as bounded.
     initial : (k, D) array_like, optional
-        Points placed in the first swarm (e.g. a known good design).
+        Known points evaluated first (hybrid: placed in the first swarm; CMA-ES:
+        injected into the first generation, row 0 is the start).
     executor : object with ``.map(fn, iterable)``, optional
         ``concurrent.futures`` executor, ``multiprocessing.Pool``,
         :class:`~cyclopt.optim.evaluate.ProcessPool`, a Dask adapter...; None
@@ -91,90 +107,127 @@ def minimize(
     chunksize : int, optional
         Rows per executor task (default: one chunk per worker).
     checkpoint : path, optional
-        Checkpoint file; written atomically every ``checkpoint_every``
-        iterations, at the end, and on Ctrl-C (KeyboardInterrupt is re-raised).
+        Checkpoint file (:mod:`cyclopt.optim.checkpoint`, the same format for
+        every method); written atomically every ``checkpoint_every``
+        iterations, at the end, and on interruption; the one it replaces is
+        kept as ``<checkpoint>.prev``.
     resume : bool
         Continue from ``checkpoint`` if it exists (refused if it is of a
-        different problem: bounds, options, budgets or ``problem_id`` differ).
+        different problem: method, bounds, options, budgets or ``problem_id`` differ).
     problem_id : str, optional
         Identity of the problem, stored in and checked against the checkpoint.
     progress : bool or None
-        Progress bar (best value, evaluations, mesh size, stage); None: on
-        only when stderr is a terminal.
+        Progress bar (best value, evaluations, mesh size / step size, stage);
+        None: on only when stderr is a terminal.
+    progress_desc : str, optional
+        Label of the progress bar (default: ``method``).
     callback : callable, optional
         ``callback(intermediate_result)`` after each iteration; returning True
         stops the run (``stop == "callback"``).
-    options : HybridOptions, optional
+    failure_limit : float
+        If more than this share of the evaluations failed (raised, NaN, -inf),
+        the result has ``success=False`` and a message saying so (+inf is a
+        legal value, not a failure).
+    options : pydantic model or dict, optional
+        The method's options (:class:`~cyclopt.optim.hybrid.HybridOptions`,
+        :class:`~cyclopt.optim.cmaes.CMAOptions`).
     **kwargs
-        :class:`HybridOptions` fields, e.g. ``pfo=False``, ``swarm_size=30``.
+        Fields of the method's options, e.g. ``pfo=False``, ``swarm_size=30``
+        (hybrid), ``sigma0=0.2`` (CMA-ES); a field of another method is an error.
 
     Returns
     -------
     OptimizeResult
-        ``x, fun, nfev, nit, n_failed, stop, success, message, stage, history``.
+        ``x, fun, nfev, nit, n_failed, stop, success, message, stage, method, history``.
 
     Raises
     ------
+    Interrupted
+        SIGINT (Ctrl-C) or SIGTERM arrived (main thread only; a
+        ``KeyboardInterrupt``); the checkpoint, if any, was written first. A
+        plain ``KeyboardInterrupt`` (raised by ``fun`` or ``callback``) is
+        handled alike.
     ObjectiveError
         The objective failed on every point of the first batch.
     CheckpointMismatch
         ``resume`` with a checkpoint of another problem.
+    CheckpointError
+        ``resume`` with a damaged checkpoint (the message names the file and
+        the remedies).
     """
     if checkpoint_every < 1:
         raise ValueError(f"checkpoint_every must be >= 1, got {checkpoint_every}")
-    solver = Hybrid(bounds, rng=rng, max_evals=max_evals, max_iter=max_iter, periodic=periodic,
-                    initial=initial, options=options, **kwargs)
+    if not 0.0 <= failure_limit <= 1.0:
+        raise ValueError(f"failure_limit must be in [0, 1], got {failure_limit}")
+    entry = get_optimiser(method)
+    opts = make_options(method, options, **kwargs)
+    solver = entry.solver(bounds, rng=rng, max_evals=max_evals, max_iter=max_iter, periodic=periodic,
+                          initial=initial, options=opts)
     path = Path(checkpoint) if checkpoint is not None else None
     if resume and path is None:
         raise ValueError("resume=True needs a checkpoint path")
     if resume and path.exists():
-        solver = load_checkpoint(path, expect=solver.fingerprint(problem_id))
+        solver = load_checkpoint(path, expect=solver.fingerprint(problem_id), method=method)
         logger.info("resumed %s at iteration %d, %d evaluations", path, solver.nit, solver.nfev)
     elif path is not None and path.exists() and not resume:
         logger.info("overwriting checkpoint %s (resume=False)", path)
 
-    bar = _progress_bar(progress, solver.max_evals, solver.nfev, progress_desc)
+    bar = _progress_bar(progress, solver.max_evals, solver.nfev, progress_desc or method)
     errors: list[str] = []
     last_saved = solver.nit
     try:
-        while solver.stop() is None:
-            X = solver.ask()
-            # ask() is pure, so the state now is consistent: it is what Ctrl-C saves.
-            snapshot = solver.state_dict() if path is not None else None
+        with interrupt_signals() as guard:
             try:
-                f, n_failed = evaluate_batch(fun, X, executor, vectorized, chunksize, errors=errors)
-            except KeyboardInterrupt:
+                while solver.stop() is None:
+                    # ask() leaves state_dict() as it was: an interruption before tell() saves a consistent state.
+                    X = solver.ask()
+                    f, n_failed = evaluate_batch(fun, X, executor, vectorized, chunksize, errors=errors)
+                    nit = solver.nit
+                    with guard.deferred():
+                        try:
+                            solver.tell(X, f, n_failed=n_failed)
+                        except ObjectiveError as exc:
+                            first = f" First failure: {errors[0]}" if errors else ""
+                            raise ObjectiveError(f"{exc}.{first}") from None
+                    if bar is not None:
+                        bar.update(X.shape[0])
+                        bar.set_postfix(best=f"{solver.best_f:.6g}", mesh=f"{solver.mesh_size:.3g}",
+                                        stage=solver.stage, refresh=False)
+                    if solver.nit > nit:
+                        if callback is not None and callback(solver.result) is True:
+                            solver.request_stop("callback")
+                        if path is not None and solver.nit - last_saved >= checkpoint_every:
+                            with guard.deferred():
+                                save_checkpoint(path, solver, problem_id)
+                            last_saved = solver.nit
                 if path is not None:
-                    _save_state(path, snapshot, solver, problem_id)
-                    logger.warning("interrupted: checkpoint written to %s; resume with resume=True", path)
+                    with guard.deferred():
+                        save_checkpoint(path, solver, problem_id)
+            except KeyboardInterrupt as exc:
+                if path is not None:
+                    with guard.deferred():
+                        save_checkpoint(path, solver, problem_id)
+                    logger.warning("%s: checkpoint written to %s at %d evaluations; resume with resume=True",
+                                   exc or "interrupted", path, solver.nfev)
                 raise
-            nit = solver.nit
-            try:
-                solver.tell(X, f, n_failed=n_failed)
-            except ObjectiveError as exc:
-                first = f" First failure: {errors[0]}" if errors else ""
-                raise ObjectiveError(f"{exc}.{first}") from None
-            if bar is not None:
-                bar.update(X.shape[0])
-                bar.set_postfix(best=f"{solver.best_f:.6g}", mesh=f"{solver.mesh_size:.3g}", stage=solver.stage,
-                                refresh=False)
-            if solver.nit > nit:
-                if callback is not None and callback(solver.result) is True:
-                    solver.request_stop("callback")
-                if path is not None and solver.nit - last_saved >= checkpoint_every:
-                    save_checkpoint(path, solver, problem_id)
-                    last_saved = solver.nit
-        if path is not None:
-            save_checkpoint(path, solver, problem_id)
     finally:
         if bar is not None:
             bar.close()
-    res = solver.result
+    return _finish(solver.result, method, failure_limit, errors)
+
+
+def _finish(res: OptimizeResult, method: str, failure_limit: float, errors: list[str]) -> OptimizeResult:
+    """Add ``method``; a run whose evaluations mostly failed is not a success, and says so."""
+    res.method = method
     if res.n_failed:
-        logger.warning("%d of %d evaluations failed and counted as +inf", res.n_failed, res.nfev)
+        share = res.n_failed / max(res.nfev, 1)
+        first = f"; first failure: {errors[0]}" if errors else ""
+        if share > failure_limit:
+            res.success = False
+            res.message = (f"{res.n_failed} of {res.nfev} evaluations failed ({100 * share:.1f} %, more than "
+                           f"{100 * failure_limit:g} %) and counted as +inf{first}; the result is not trustworthy "
+                           f"(was: {res.message})")
+            logger.error("%s", res.message)
+        else:
+            logger.warning("%d of %d evaluations failed and counted as +inf%s", res.n_failed, res.nfev, first)
     return res
-
-
-def _save_state(path: Path, state: dict, solver: Hybrid, problem_id: str | None) -> None:
-    """Save a snapshot taken earlier (the consistent state before the interrupted evaluation)."""
-    save_checkpoint(path, Hybrid.from_state_dict(state), problem_id)

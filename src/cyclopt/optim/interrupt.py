@@ -1,0 +1,107 @@
+"""SIGTERM behaves like Ctrl-C: both raise :class:`Interrupted` (a ``KeyboardInterrupt``).
+
+A scheduler or a container stop sends SIGTERM, whose default action ends the
+process at once: no checkpoint, no resume hint, pool workers left behind. Inside
+:func:`interrupt_signals` SIGINT and SIGTERM both raise :class:`Interrupted`,
+which subclasses ``KeyboardInterrupt``, so every ``except KeyboardInterrupt``
+(the study layer's clean exit with its resume hint, :func:`cyclopt.optim.minimize`'s
+checkpoint on interruption) handles both the same way. Code that must not be
+cut in half (telling the optimiser, writing a checkpoint) runs in
+``guard.deferred()``: a signal arriving there is raised when it ends.
+
+Signals can only be handled in the main thread: elsewhere (a Dask worker's
+thread) :func:`interrupt_signals` changes nothing. A signal that was ignored
+(``SIG_IGN``, e.g. SIGINT of a background job) stays ignored.
+
+Examples
+--------
+>>> import os, signal
+>>> with interrupt_signals():
+...     try:
+...         os.kill(os.getpid(), signal.SIGTERM)
+...     except Interrupted as exc:
+...         print(exc.signal_name, isinstance(exc, KeyboardInterrupt))
+SIGTERM True
+"""
+
+from __future__ import annotations
+
+import signal
+import threading
+from contextlib import contextmanager
+from typing import Iterator
+
+__all__ = ["Interrupted", "InterruptGuard", "interrupt_signals"]
+
+_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+class Interrupted(KeyboardInterrupt):
+    """The run was interrupted by a signal (SIGINT = Ctrl-C, or SIGTERM).
+
+    Attributes
+    ----------
+    signum : int
+    signal_name : str
+        ``"SIGINT"`` or ``"SIGTERM"``.
+    """
+
+    def __init__(self, signum: int):
+        self.signum = int(signum)
+        self.signal_name = signal.Signals(self.signum).name
+        super().__init__(f"interrupted by {self.signal_name}")
+
+
+class InterruptGuard:
+    """What :func:`interrupt_signals` yields: :meth:`deferred` holds signals back for a critical section."""
+
+    def __init__(self, active: bool):
+        self.active = active
+        self._depth = 0
+        self._pending: int | None = None
+
+    def _handler(self, signum, frame) -> None:
+        if self._depth:
+            if self._pending is None:
+                self._pending = signum
+            return
+        raise Interrupted(signum)
+
+    @contextmanager
+    def deferred(self) -> Iterator[None]:
+        """Run the block whole; a SIGINT/SIGTERM arriving meanwhile is raised at its end."""
+        self._depth += 1
+        try:
+            yield
+        finally:
+            self._depth -= 1
+        if self._depth == 0 and self._pending is not None:
+            signum, self._pending = self._pending, None
+            raise Interrupted(signum)
+
+
+@contextmanager
+def interrupt_signals() -> Iterator[InterruptGuard]:
+    """Inside the block, SIGINT and SIGTERM raise :class:`Interrupted`; the previous handlers come back after.
+
+    Nestable. In a thread other than the main one it changes nothing (and
+    ``deferred()`` defers nothing).
+
+    Yields
+    ------
+    InterruptGuard
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield InterruptGuard(active=False)
+        return
+    guard = InterruptGuard(active=True)
+    previous = {}
+    try:
+        for s in _SIGNALS:
+            if signal.getsignal(s) is signal.SIG_IGN:
+                continue
+            previous[s] = signal.signal(s, guard._handler)
+        yield guard
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h if h is not None else signal.SIG_DFL)

@@ -1,0 +1,98 @@
+"""The optimiser registry: every method :func:`cyclopt.optim.minimize` can run, by name.
+
+Each entry is an ask/tell class (``ask() -> X``, ``tell(X, f, n_failed=)``,
+``stop()``, ``request_stop()``, ``result``, ``nit``, ``nfev``, ``best_f``,
+``mesh_size``, ``stage``, ``fingerprint()``, ``state_dict()`` /
+``from_state_dict()``) and its options model (a frozen pydantic model). The one
+driver loop, checkpoint format and progress work for any of them.
+
+============  ==============================================  =================
+name          class                                           options
+============  ==============================================  =================
+``hybrid``    :class:`~cyclopt.optim.hybrid.Hybrid`           :class:`~cyclopt.optim.hybrid.HybridOptions`
+``cma-es``    :class:`~cyclopt.optim.cmaes.CMAES`             :class:`~cyclopt.optim.cmaes.CMAOptions`
+============  ==============================================  =================
+
+Examples
+--------
+>>> sorted(OPTIMISERS)
+['cma-es', 'hybrid']
+>>> get_optimiser("cma-es").options().sigma0
+0.3
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from types import MappingProxyType
+from typing import Any, Mapping
+
+from pydantic import BaseModel
+
+from .cmaes import CMAES, CMAOptions
+from .hybrid import Hybrid, HybridOptions
+
+__all__ = ["OPTIMISERS", "Optimiser", "get_optimiser", "make_options"]
+
+
+@dataclass(frozen=True)
+class Optimiser:
+    """One registry entry.
+
+    Attributes
+    ----------
+    name : str
+        The ``method`` string (also stored in checkpoints).
+    solver : type
+        The ask/tell class; ``solver(bounds, rng=, max_evals=, max_iter=, periodic=, initial=, options=)``.
+    options : type of pydantic.BaseModel
+        Its options model (frozen, ``extra="forbid"``).
+    description : str
+    """
+
+    name: str
+    solver: type
+    options: type[BaseModel]
+    description: str
+
+
+#: name → :class:`Optimiser` (read-only).
+OPTIMISERS: Mapping[str, Optimiser] = MappingProxyType({
+    "hybrid": Optimiser("hybrid", Hybrid, HybridOptions, "PSwarm + annealing resampling + particle filter (the seed's)"),
+    "cma-es": Optimiser("cma-es", CMAES, CMAOptions, "CMA-ES (the cma package), ask/tell in the unit cube"),
+})
+
+
+def get_optimiser(method: str) -> Optimiser:
+    """The registry entry of ``method``; ``ValueError`` naming the known ones otherwise.
+
+    Examples
+    --------
+    >>> get_optimiser("hybrid").solver.__name__
+    'Hybrid'
+    """
+    try:
+        return OPTIMISERS[method]
+    except (KeyError, TypeError):
+        raise ValueError(f"unknown optimiser method {method!r}; known: {', '.join(sorted(OPTIMISERS))}") from None
+
+
+def make_options(method: str, options: BaseModel | Mapping[str, Any] | None = None, **kwargs: Any) -> BaseModel:
+    """``method``'s options from a model or a mapping, updated by ``kwargs``; unknown keys are errors.
+
+    Examples
+    --------
+    >>> make_options("cma-es", popsize=12).popsize
+    12
+    """
+    entry = get_optimiser(method)
+    if options is None:
+        base: dict[str, Any] = {}
+    elif isinstance(options, entry.options):
+        base = options.model_dump()
+    elif isinstance(options, BaseModel):
+        raise TypeError(f"options for method {method!r} must be {entry.options.__name__}, "
+                        f"got {type(options).__name__}")
+    else:
+        base = dict(options)
+    return entry.options(**{**base, **kwargs})
