@@ -1,7 +1,7 @@
 """How the study verbs (run, optimise, study) turn expected failures into messages and exit codes.
 
 - 2: bad input the user can fix (configuration, output folder, ``--dask`` value,
-  an unreachable scheduler);
+  an unreachable scheduler, a damaged or mismatched checkpoint);
 - 3: the Dask scheduler went away during the run (resume later);
 - 130: interrupted (Ctrl-C); checkpoints are kept for ``--resume``.
 """
@@ -21,6 +21,7 @@ def study_errors(resume_command: str) -> Iterator[None]:
     ``resume_command`` is the command line that continues the run, shown after a
     lost scheduler.
     """
+    from ..optim.checkpoint import CheckpointError
     from ..parallel import DaskConnectionError, DaskSpecError, SchedulerLostError
     from ..study.casestudy import StudyInterrupted
     from ..study.config import ConfigError
@@ -31,7 +32,7 @@ def study_errors(resume_command: str) -> Iterator[None]:
     except SchedulerLostError as exc:  # before DaskConnectionError: it is one
         typer.echo(f"error: {exc}\ncontinue later with `{resume_command}`", err=True)
         raise typer.Exit(3)
-    except (OutDirError, ConfigError, DaskSpecError, DaskConnectionError) as exc:
+    except (OutDirError, ConfigError, DaskSpecError, DaskConnectionError, CheckpointError) as exc:
         typer.echo(f"error: {exc}", err=True)
         raise typer.Exit(2)
     except StudyInterrupted as exc:

@@ -169,11 +169,58 @@ def evaluate_batch(
     return f, n_failed
 
 
+def _parent_watch(parent_pid: int, interval: float = 0.5) -> None:
+    """Worker initializer: exit when the parent process dies, and leave Ctrl-C to the parent.
+
+    * Linux: ``prctl(PR_SET_PDEATHSIG, SIGKILL)`` — the kernel kills the worker
+      as soon as its parent goes (even by SIGKILL). (Strictly it fires when the
+      parent *thread* that started the worker ends; :class:`ProcessPool` starts
+      its workers from the thread that first maps, normally the main thread.)
+    * Everywhere: a daemon thread polling ``os.getppid()`` every ``interval`` s
+      (a parent that died re-parents the worker).
+    * SIGINT is ignored: Ctrl-C reaches the whole process group, and the parent
+      decides (it terminates its workers when interrupted).
+    """
+    import signal
+    import sys
+    import threading
+    import time
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        PR_SET_PDEATHSIG = 1
+        libc = ctypes.CDLL(None, use_errno=True)
+        if libc.prctl(PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0) != 0:
+            logger.debug("prctl(PR_SET_PDEATHSIG) failed (errno %d); the watchdog thread remains",
+                         ctypes.get_errno())
+    if os.getppid() != parent_pid:  # the parent died before we got here
+        os._exit(1)
+
+    def watch() -> None:
+        while True:
+            time.sleep(interval)
+            if os.getppid() != parent_pid:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="cyclopt-parent-watch", daemon=True).start()
+
+
 class ProcessPool:
     """A process pool with the ``.map(fn, iterable)`` protocol and a known worker count.
 
     A thin wrapper over :class:`concurrent.futures.ProcessPoolExecutor` that
-    starts workers with ``spawn`` by default (safe next to numba/Dask threads).
+    starts workers with ``spawn`` by default (safe next to numba/Dask threads)
+    and leaves no orphans:
+
+    * workers exit by themselves when this process dies, even by SIGKILL
+      (:func:`_parent_watch`: ``PR_SET_PDEATHSIG`` on Linux, plus a thread
+      polling the parent's pid everywhere);
+    * a ``map`` interrupted by Ctrl-C or SIGTERM (any ``BaseException``, e.g.
+      :class:`~cyclopt.optim.interrupt.Interrupted`) terminates the workers
+      at once, without waiting for their running tasks, and re-raises; the pool
+      is then closed.
 
     Parameters
     ----------
@@ -196,18 +243,48 @@ class ProcessPool:
         if int(n_workers) < 1:
             raise ValueError(f"n_workers must be >= 1, got {n_workers}")
         self.n_workers = int(n_workers)
-        self._pool = ProcessPoolExecutor(self.n_workers, mp_context=multiprocessing.get_context(mp_context))
+        self._pool = ProcessPoolExecutor(self.n_workers, mp_context=multiprocessing.get_context(mp_context),
+                                         initializer=_parent_watch, initargs=(os.getpid(),))
 
     def map(self, fn: Callable, iterable: Iterable) -> list:
-        """Apply ``fn`` to every item, in worker processes; results in order."""
-        return list(self._pool.map(fn, iterable))
+        """Apply ``fn`` to every item, in worker processes; results in order.
+
+        An interruption while waiting terminates the workers (see the class doc).
+        """
+        try:
+            return list(self._pool.map(fn, iterable))
+        except BaseException as exc:
+            if not isinstance(exc, Exception):  # KeyboardInterrupt, Interrupted, SystemExit
+                self.terminate()
+            raise
+
+    def worker_pids(self) -> list[int]:
+        """Process ids of the running workers (empty before the first ``map``)."""
+        procs = getattr(self._pool, "_processes", None) or {}
+        return sorted(p.pid for p in list(procs.values()) if p.pid is not None and p.is_alive())
+
+    def terminate(self) -> None:
+        """Kill the workers now (SIGTERM, then SIGKILL after 2 s) and close the pool; running tasks are lost."""
+        procs = list((getattr(self._pool, "_processes", None) or {}).values())
+        for p in procs:
+            if p.is_alive():
+                p.terminate()
+        for p in procs:
+            p.join(2.0)
+            if p.is_alive():
+                p.kill()
+                p.join(2.0)
+        self._pool.shutdown(wait=False, cancel_futures=True)
 
     def shutdown(self, wait: bool = True) -> None:
-        """Stop the workers."""
+        """Stop the workers (after their running tasks)."""
         self._pool.shutdown(wait=wait, cancel_futures=True)
 
     def __enter__(self) -> "ProcessPool":
         return self
 
-    def __exit__(self, *exc) -> None:
-        self.shutdown()
+    def __exit__(self, et, ev, tb) -> None:
+        if ev is not None and not isinstance(ev, Exception):
+            self.terminate()
+        else:
+            self.shutdown()

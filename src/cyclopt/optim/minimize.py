@@ -208,7 +208,7 @@ def minimize(
                     with guard.deferred():
                         save_checkpoint(path, solver, problem_id)
                     logger.warning("%s: checkpoint written to %s at %d evaluations; resume with resume=True",
-                                   exc or "interrupted", path, solver.nfev)
+                                   str(exc) or "interrupted", path, solver.nfev)
                 raise
     finally:
         if bar is not None:
