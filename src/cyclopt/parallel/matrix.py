@@ -351,11 +351,15 @@ def _run_processes(jobs, ckdir, run_id, resume, n, on_result, resubmits):
     from concurrent.futures import ProcessPoolExecutor, as_completed
     from concurrent.futures.process import BrokenProcessPool
 
+    from cyclopt.optim.evaluate import _parent_watch
+
     results: dict[int, JobResult] = {}
     todo = list(range(len(jobs)))
     for attempt in range(resubmits + 1):
         broken = False
-        with ProcessPoolExecutor(n, mp_context=multiprocessing.get_context("spawn")) as pool:
+        # Workers exit by themselves if this process dies (no orphans writing checkpoints).
+        with ProcessPoolExecutor(n, mp_context=multiprocessing.get_context("spawn"), initializer=_parent_watch,
+                                 initargs=(os.getpid(),)) as pool:
             futs = {pool.submit(run_job, jobs[i], str(ckdir), run_id, resume): i for i in todo}
             for f in as_completed(futs):
                 try:
