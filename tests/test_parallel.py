@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import functools
 import json
+import logging
 import os
 import signal
 import subprocess
@@ -30,6 +31,7 @@ from cyclopt.parallel import (
     run_matrix,
 )
 from cyclopt.parallel import _testing as T
+from cyclopt.parallel.dask_executor import CLIENT_LOGGERS
 
 distributed = pytest.importorskip("distributed")
 
@@ -214,6 +216,27 @@ def _kill_later(pid: int, delay: float) -> threading.Thread:
     return th
 
 
+def _kill_when(pid: int, ready, timeout: float = 120.0) -> threading.Thread:
+    """SIGKILL ``pid`` as soon as ``ready()`` is true (polled every 10 ms): wait for the event, not a guess."""
+
+    def kill():
+        t0 = time.monotonic()
+        while not ready():
+            if time.monotonic() - t0 > timeout:
+                return
+            time.sleep(0.01)
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except ProcessLookupError:
+            return
+        th.killed_at = time.time()
+
+    th = threading.Thread(target=kill, daemon=True)
+    th.killed_at = None
+    th.start()
+    return th
+
+
 def _wait_for_workers(ex, n, old):
     deadline = time.time() + 60
     while time.time() < deadline:
@@ -280,20 +303,46 @@ def cluster(tmp_path):
     c.close()
 
 
-def test_lost_scheduler_stops_with_clear_message_and_resume_continues(cluster, tmp_path, serial_result):
+class _Collect(logging.Handler):
+    def __init__(self):
+        super().__init__(logging.DEBUG)
+        self.records = []
+
+    def emit(self, record):
+        self.records.append(record)
+
+
+@pytest.fixture
+def dask_log():
+    """Every record the ``distributed`` loggers hand to their handlers (what a user would see)."""
+    h = _Collect()
+    lg = logging.getLogger("distributed")
+    lg.addHandler(h)
+    yield h.records
+    lg.removeHandler(h)
+
+
+def test_lost_scheduler_stops_with_clear_message_and_resume_continues(cluster, tmp_path, serial_result, dask_log):
     ck = tmp_path / "run.ckpt.npz"
     slow = T.SlowRastrigin(delay=0.006)
     with connect(cluster.address, timeout=10) as ex:
         ex.client.wait_for_workers(1, timeout=60)
         assert ex.map(abs, [-1, 2]) == [1, 2]
-        _kill_later(cluster.scheduler.pid, 1.5)
+        # Kill the scheduler once the run has written its first checkpoint (not after a fixed
+        # delay: on a loaded machine the first checkpoint landed after 2.6 s).
+        th = _kill_when(cluster.scheduler.pid, ck.exists)
         t0 = time.time()
         with pytest.raises(SchedulerLostError) as e:
             minimize(slow, BOUNDS, rng=7, max_evals=EVALS, executor=ex, checkpoint=ck, checkpoint_every=1,
                      progress=False)
-        assert time.time() - t0 < 20
+        assert th.killed_at is not None and th.killed_at - t0 < 60
+        assert time.time() - th.killed_at < 20
     msg = str(e.value)
     assert cluster.address in msg and "resume with --resume" in msg
+    # One clear message, not pages of tracebacks: the client side's logs (CommClosedError,
+    # reconnect attempts) are demoted to DEBUG while the executor is open.
+    noisy = [f"{r.name} {r.levelname}: {r.getMessage()[:80]}" for r in dask_log if r.name in CLIENT_LOGGERS]
+    assert noisy == []
     assert e.value.address == cluster.address
     assert ck.exists()  # progress up to the last iteration is kept
     # --resume: continue from the checkpoint (here serially) to the uninterrupted result.
@@ -369,9 +418,10 @@ def test_matrix_lost_scheduler_then_resume(cluster, tmp_path):
     jobs = [Job(f"m{s}", _slow_problem, {"max_evals": 420, "checkpoint_every": 1}, seed=s) for s in range(2)]
     with connect(cluster.address, timeout=10) as ex:
         ex.client.wait_for_workers(1, timeout=60)
-        _kill_later(cluster.scheduler.pid, 1.5)
+        th = _kill_when(cluster.scheduler.pid, checkpoint_paths(tmp_path, "m0")["checkpoint"].exists)
         with pytest.raises(SchedulerLostError, match="resume with --resume"):
             run_matrix(jobs, ex, tmp_path)
+        assert th.killed_at is not None
     cluster.close()  # the orphaned worker too: it would go on writing checkpoints
     assert checkpoint_paths(tmp_path, "m0")["checkpoint"].exists()
     # Resume (serially here; same values without the sleep, same fingerprint).

@@ -33,12 +33,13 @@ from __future__ import annotations
 import logging
 import math
 import os
+import time
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any, Callable, Iterable, Protocol
 
 import numpy as np
 
-__all__ = ["Executor", "evaluate_batch", "ProcessPool", "n_workers_of"]
+__all__ = ["Executor", "evaluate_batch", "ProcessPool", "n_workers_of", "terminate_executor"]
 
 logger = logging.getLogger("cyclopt.optim")
 
@@ -207,6 +208,28 @@ def _parent_watch(parent_pid: int, interval: float = 0.5) -> None:
     threading.Thread(target=watch, name="cyclopt-parent-watch", daemon=True).start()
 
 
+def terminate_executor(pool: ProcessPoolExecutor, grace: float = 2.0) -> None:
+    """Terminate a :class:`~concurrent.futures.ProcessPoolExecutor`'s workers now and close it.
+
+    SIGTERM first (a worker running :func:`~cyclopt.optim.minimize` writes its
+    checkpoint), SIGKILL for those still alive after ``grace`` s; then
+    ``shutdown(wait=False, cancel_futures=True)``. Running tasks are lost.
+    (Reads the executor's private ``_processes``, as CPython 3.8-3.13 have it;
+    3.14 adds ``terminate_workers()``.)
+    """
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    for p in procs:
+        if p.is_alive():
+            p.terminate()
+    deadline = time.monotonic() + grace
+    for p in procs:
+        p.join(max(0.0, deadline - time.monotonic()))
+        if p.is_alive():
+            p.kill()
+            p.join(grace)
+    pool.shutdown(wait=False, cancel_futures=True)
+
+
 class ProcessPool:
     """A process pool with the ``.map(fn, iterable)`` protocol and a known worker count.
 
@@ -265,16 +288,7 @@ class ProcessPool:
 
     def terminate(self) -> None:
         """Kill the workers now (SIGTERM, then SIGKILL after 2 s) and close the pool; running tasks are lost."""
-        procs = list((getattr(self._pool, "_processes", None) or {}).values())
-        for p in procs:
-            if p.is_alive():
-                p.terminate()
-        for p in procs:
-            p.join(2.0)
-            if p.is_alive():
-                p.kill()
-                p.join(2.0)
-        self._pool.shutdown(wait=False, cancel_futures=True)
+        terminate_executor(self._pool)
 
     def shutdown(self, wait: bool = True) -> None:
         """Stop the workers (after their running tasks)."""

@@ -67,6 +67,38 @@ class SchedulerLostError(DaskConnectionError):
     """
 
 
+#: Loggers of the client side of ``distributed`` whose messages :class:`DaskExecutor` demotes to DEBUG
+#: while it is open: when the scheduler goes away they print pages of tracebacks (CommClosedError,
+#: reconnect attempts) although the run already stops with one clear :class:`SchedulerLostError`.
+CLIENT_LOGGERS = ("distributed.client", "distributed.batched", "distributed.core", "distributed.comm",
+                  "distributed.comm.core", "distributed.comm.tcp", "distributed.utils")
+
+
+class _ToDebug(logging.Filter):
+    """Treat a record as DEBUG: dropped unless its logger is enabled for DEBUG (then shown as DEBUG)."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        if record.levelno > logging.DEBUG:
+            record.levelno, record.levelname = logging.DEBUG, "DEBUG"
+        return logging.getLogger(record.name).isEnabledFor(logging.DEBUG)
+
+
+_QUIET = _ToDebug()
+_quiet_users = 0
+
+
+def _quiet_client_logs(on: bool) -> None:
+    """Install (``on``) or remove the DEBUG demotion on :data:`CLIENT_LOGGERS`; reference-counted."""
+    global _quiet_users
+    _quiet_users += 1 if on else -1
+    if on and _quiet_users == 1:
+        for name in CLIENT_LOGGERS:
+            logging.getLogger(name).addFilter(_QUIET)
+    elif not on and _quiet_users == 0:
+        for name in CLIENT_LOGGERS:
+            logging.getLogger(name).removeFilter(_QUIET)
+
+
 def _import_distributed():
     try:
         import distributed
@@ -159,6 +191,13 @@ class DaskExecutor:
         self._fn_future = None
         self.stats = dict(maps=0, tasks=0, items=0, scatters=0, resubmitted=0)
         self._closed = False
+        self.quiet = False
+        self._set_quiet(True)
+
+    def _set_quiet(self, on: bool) -> None:
+        if on != self.quiet:
+            self.quiet = on
+            _quiet_client_logs(on)
 
     # -- information -------------------------------------------------------------
     @property
@@ -410,6 +449,13 @@ class DaskExecutor:
                 obj.close(timeout=10)
             except Exception:
                 log.debug("closing %r failed", obj, exc_info=True)
+        self._set_quiet(False)
+
+    def __del__(self):  # an executor dropped without close() must not keep the logs quiet
+        try:
+            self._set_quiet(False)
+        except Exception:  # interpreter shutdown: logging may be gone
+            pass
 
     def __enter__(self) -> "DaskExecutor":
         return self

@@ -351,7 +351,7 @@ def _run_processes(jobs, ckdir, run_id, resume, n, on_result, resubmits):
     from concurrent.futures import ProcessPoolExecutor, as_completed
     from concurrent.futures.process import BrokenProcessPool
 
-    from cyclopt.optim.evaluate import _parent_watch
+    from cyclopt.optim.evaluate import _parent_watch, terminate_executor
 
     results: dict[int, JobResult] = {}
     todo = list(range(len(jobs)))
@@ -360,16 +360,21 @@ def _run_processes(jobs, ckdir, run_id, resume, n, on_result, resubmits):
         # Workers exit by themselves if this process dies (no orphans writing checkpoints).
         with ProcessPoolExecutor(n, mp_context=multiprocessing.get_context("spawn"), initializer=_parent_watch,
                                  initargs=(os.getpid(),)) as pool:
-            futs = {pool.submit(run_job, jobs[i], str(ckdir), run_id, resume): i for i in todo}
-            for f in as_completed(futs):
-                try:
-                    r = f.result()
-                except BrokenProcessPool:
-                    broken = True
-                    continue
-                results[futs[f]] = r
-                if on_result:
-                    on_result(r)
+            try:
+                futs = {pool.submit(run_job, jobs[i], str(ckdir), run_id, resume): i for i in todo}
+                for f in as_completed(futs):
+                    try:
+                        r = f.result()
+                    except BrokenProcessPool:
+                        broken = True
+                        continue
+                    results[futs[f]] = r
+                    if on_result:
+                        on_result(r)
+            except BaseException as exc:
+                if not isinstance(exc, Exception):  # Ctrl-C / SIGTERM: stop the jobs now, not after they finish
+                    terminate_executor(pool)
+                raise
         todo = [i for i in todo if i not in results]
         if not broken or not todo:
             break
