@@ -145,3 +145,94 @@ def test_damaged_checkpoint_exits_2_with_the_file_named(tmp_path):
     assert e.value.exit_code == 2
     with pytest.raises(CheckpointError, match="run.ckpt.npz: not a readable checkpoint"):
         minimize(rastrigin, BOUNDS, rng=1, max_evals=200, checkpoint=ck, resume=True)
+
+
+# ------------------------------------------------------------------ the CLI, end to end
+TINY = """
+baseline = false
+tension_min_N = 1.0
+tension_max_N = 60.0
+[task]
+source = "synthetic-esd"
+seed = 3
+duration_s = 20.0
+max_samples = 60
+[[cases]]
+name = "single curvature, 70 mm"
+curvature = "single"
+bowel_diameter_mm = 70.0
+[instruments.left]
+loads = "measured"
+[workspace]
+step_mm = 5.0
+[standard]
+l_att_mm = [20.0, 40.0]
+l_entry_mm = [40.0, 60.0]
+[optimiser]
+max_evals = 100000
+swarm_size = 12
+workers = 2
+checkpoint_every = 1
+"""
+
+
+def _absolute_pythonpath() -> str:
+    """``PYTHONPATH`` with absolute entries (the tests run with ``PYTHONPATH=src``; the CLI runs elsewhere)."""
+    import cyclopt
+
+    src = os.path.dirname(os.path.dirname(os.path.abspath(cyclopt.__file__)))
+    rest = [os.path.abspath(p) for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]
+    return os.pathsep.join([src, *rest])
+
+
+@pytest.mark.slow
+def test_cli_sigterm_exits_143_with_the_resume_hint_and_leaves_no_worker(tmp_path):
+    cfg = tmp_path / "tiny.toml"
+    cfg.write_text(TINY)
+    out = tmp_path / "out"
+    env = dict(os.environ, PYTHONUNBUFFERED="1", PYTHONPATH=_absolute_pythonpath())  # this checkout's src
+    proc = subprocess.Popen([sys.executable, "-m", "cyclopt.cli", "run", "--quick", "--config", str(cfg), "--out",
+                             str(out), "--no-report"], cwd=tmp_path, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True, env=env)
+    ckpt = out / "checkpoints" / "left-single-curvature-70-mm.ckpt"
+    _wait_for(lambda: ckpt.exists() or proc.poll() is not None, timeout=300, what="the first checkpoint")
+    assert proc.poll() is None, proc.communicate()[0]
+    family = [c.pid for c in psutil.Process(proc.pid).children(recursive=True)]
+    assert len(family) >= 2  # the two pool workers (and the resource tracker)
+    proc.send_signal(signal.SIGTERM)  # what a scheduler or a container stop sends, to the main process only
+    text, _ = proc.communicate(timeout=120)
+    assert proc.returncode == 143, text  # the CLI's code for SIGTERM; before: -15, no hint, workers left running
+    assert "--resume" in text and "Traceback" not in text
+    _wait_for(lambda: all(_gone(p) for p in family), timeout=15, what="the workers to exit")
+    # A damaged checkpoint: exit 2, the file and the way out named, no traceback.
+    ckpt.write_bytes(ckpt.read_bytes()[:64])
+    r = subprocess.run([sys.executable, "-m", "cyclopt.cli", "run", "--quick", "--config", str(cfg), "--out",
+                        str(out), "--no-report", "--resume"], cwd=tmp_path, capture_output=True, text=True,
+                       timeout=300, env=env)
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert str(ckpt) in r.stderr and "--force" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_a_handler_installed_before_decides_first():
+    """The CLI installs its own SIGTERM handler (to exit 143); minimize's guard calls it, deferring still works."""
+    seen = []
+
+    class Mine(KeyboardInterrupt):
+        pass
+
+    def cli_handler(signum, frame):
+        seen.append(signum)
+        raise Mine
+
+    old = signal.signal(signal.SIGTERM, cli_handler)
+    try:
+        with interrupt_signals() as guard:
+            with pytest.raises(Mine):
+                with guard.deferred():
+                    os.kill(os.getpid(), signal.SIGTERM)
+                    time.sleep(0.05)
+                    assert seen == []  # not yet: the block runs to its end
+            assert seen == [signal.SIGTERM]
+        assert signal.getsignal(signal.SIGTERM) is cli_handler
+    finally:
+        signal.signal(signal.SIGTERM, old)

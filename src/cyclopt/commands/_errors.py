@@ -1,17 +1,46 @@
 """How the study verbs (run, optimise, study) turn expected failures into messages and exit codes.
 
 - 2: bad input the user can fix (configuration, output folder, ``--dask`` value,
-  an unreachable scheduler, a damaged or mismatched checkpoint);
+  an unreachable scheduler, a damaged checkpoint);
 - 3: the Dask scheduler went away during the run (resume later);
-- 130: interrupted (Ctrl-C); checkpoints are kept for ``--resume``.
+- 130: interrupted (Ctrl-C); 143: stopped by SIGTERM (a scheduler's or a
+  container's stop) — handled exactly like Ctrl-C: checkpoints are kept and the
+  command that continues the run is printed.
 """
 
 from __future__ import annotations
 
+import signal
 from contextlib import contextmanager
 from typing import Iterator
 
 import typer
+
+
+class _Terminated:
+    """SIGTERM → KeyboardInterrupt, so a stop request takes Ctrl-C's path (checkpoint, clean exit)."""
+
+    def __init__(self):
+        self.received = False
+
+    def __call__(self, signum, frame):
+        self.received = True
+        raise KeyboardInterrupt
+
+
+@contextmanager
+def sigterm_as_interrupt() -> Iterator[_Terminated]:
+    """Within the block, SIGTERM raises KeyboardInterrupt (restored afterwards)."""
+    handler = _Terminated()
+    try:
+        previous = signal.signal(signal.SIGTERM, handler)
+    except ValueError:  # not the main thread: leave signals alone
+        yield handler
+        return
+    try:
+        yield handler
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 @contextmanager
@@ -27,14 +56,15 @@ def study_errors(resume_command: str) -> Iterator[None]:
     from ..study.config import ConfigError
     from ..study.outdir import OutDirError
 
-    try:
-        yield
-    except SchedulerLostError as exc:  # before DaskConnectionError: it is one
-        typer.echo(f"error: {exc}\ncontinue later with `{resume_command}`", err=True)
-        raise typer.Exit(3)
-    except (OutDirError, ConfigError, DaskSpecError, DaskConnectionError, CheckpointError) as exc:
-        typer.echo(f"error: {exc}", err=True)
-        raise typer.Exit(2)
-    except StudyInterrupted as exc:
-        typer.echo(f"\n{exc}", err=True)
-        raise typer.Exit(130)
+    with sigterm_as_interrupt() as term:
+        try:
+            yield
+        except SchedulerLostError as exc:  # before DaskConnectionError: it is one
+            typer.echo(f"error: {exc}\ncontinue later with `{resume_command}`", err=True)
+            raise typer.Exit(3) from None
+        except (OutDirError, ConfigError, DaskSpecError, DaskConnectionError, CheckpointError) as exc:
+            typer.echo(f"error: {exc}", err=True)
+            raise typer.Exit(2) from None
+        except StudyInterrupted as exc:
+            typer.echo(f"\n{'stopped (SIGTERM)' if term.received else 'interrupted'}: {exc}", err=True)
+            raise typer.Exit(143 if term.received else 130) from None

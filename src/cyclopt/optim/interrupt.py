@@ -11,7 +11,11 @@ cut in half (telling the optimiser, writing a checkpoint) runs in
 
 Signals can only be handled in the main thread: elsewhere (a Dask worker's
 thread) :func:`interrupt_signals` changes nothing. A signal that was ignored
-(``SIG_IGN``, e.g. SIGINT of a background job) stays ignored.
+(``SIG_IGN``, e.g. SIGINT of a background job) stays ignored. A Python handler
+installed before (e.g. the CLI's, which records that SIGTERM came to exit 143)
+is called instead of raising :class:`Interrupted` directly — still only
+outside ``deferred()`` blocks — and :class:`Interrupted` is raised if it
+returns.
 
 Examples
 --------
@@ -59,12 +63,19 @@ class InterruptGuard:
         self.active = active
         self._depth = 0
         self._pending: int | None = None
+        self._previous: dict[int, object] = {}
 
     def _handler(self, signum, frame) -> None:
         if self._depth:
             if self._pending is None:
                 self._pending = signum
             return
+        self._raise(signum, frame)
+
+    def _raise(self, signum: int, frame=None) -> None:
+        prev = self._previous.get(signum)
+        if callable(prev) and prev is not signal.default_int_handler:
+            prev(signum, frame)  # the caller's own handler decides first (it may raise its own exception)
         raise Interrupted(signum)
 
     @contextmanager
@@ -77,7 +88,7 @@ class InterruptGuard:
             self._depth -= 1
         if self._depth == 0 and self._pending is not None:
             signum, self._pending = self._pending, None
-            raise Interrupted(signum)
+            self._raise(signum)
 
 
 @contextmanager
@@ -101,6 +112,7 @@ def interrupt_signals() -> Iterator[InterruptGuard]:
             if signal.getsignal(s) is signal.SIG_IGN:
                 continue
             previous[s] = signal.signal(s, guard._handler)
+        guard._previous = dict(previous)
         yield guard
     finally:
         for s, h in previous.items():

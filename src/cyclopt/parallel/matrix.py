@@ -194,6 +194,13 @@ def _minimize(problem: Problem, job: Job, checkpoint: Path, resume: bool, execut
     )
 
 
+def previous_path(path: Path) -> Path:
+    """The optimiser's kept previous checkpoint (:func:`cyclopt.optim.checkpoint.previous_path`)."""
+    from cyclopt.optim.checkpoint import previous_path as prev
+
+    return prev(path)
+
+
 def run_job(job: Job, checkpoint_dir: str, run_id: str, resume: bool, executor: Any = None) -> JobResult:
     """Run one job to the end (in this process); the task a worker runs.
 
@@ -209,7 +216,7 @@ def run_job(job: Job, checkpoint_dir: str, run_id: str, resume: bool, executor: 
         if isinstance(done, JobResult) and done.name == job.name:
             return done
     if not resume and owner != run_id:
-        for p in (paths["checkpoint"], paths["result"]):
+        for p in (paths["checkpoint"], previous_path(paths["checkpoint"]), paths["result"]):
             p.unlink(missing_ok=True)
         _write_atomic(paths["run"], run_id.encode())
     cont = paths["checkpoint"].exists()
