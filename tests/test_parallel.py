@@ -446,3 +446,19 @@ def test_matrix_rejects_bad_input(tmp_path):
         run_matrix([Job("a", T.rastrigin_problem)], "processes:2", tmp_path, inner="processes:2")
     with pytest.raises(TypeError, match="executor must be"):
         run_matrix([Job("a", T.rastrigin_problem)], 3, tmp_path)
+
+
+def test_matrix_damaged_job_result_is_a_checkpoint_error_naming_the_file(tmp_path):
+    from cyclopt.optim.checkpoint import CheckpointError
+
+    jobs = _jobs(1, evals=100)
+    run_matrix(jobs, None, tmp_path)
+    res = checkpoint_paths(tmp_path, jobs[0].name)["result"]
+    res.write_bytes(res.read_bytes()[:40])  # truncated
+    with pytest.raises(CheckpointError, match="damaged result of job 'rast-s0'.*--force") as e:
+        run_matrix(jobs, None, tmp_path, resume=True)
+    assert e.value.path == res
+    res.unlink()  # the way out it names: the job reruns from its checkpoint, to the same result
+    again = run_matrix(jobs, None, tmp_path, resume=True)
+    ref = minimize(T.rastrigin, [(-5.12, 5.12)] * 4, rng=0, max_evals=100, progress=False)
+    _same(again[0].result, ref)

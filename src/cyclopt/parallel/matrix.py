@@ -211,8 +211,15 @@ def run_job(job: Job, checkpoint_dir: str, run_id: str, resume: bool, executor: 
     Path(checkpoint_dir).mkdir(parents=True, exist_ok=True)
     owner = paths["run"].read_text().strip() if paths["run"].exists() else None
     if (resume or owner == run_id) and paths["result"].exists():
-        with open(paths["result"], "rb") as fh:
-            done = pickle.load(fh)
+        try:
+            with open(paths["result"], "rb") as fh:
+                done = pickle.load(fh)
+        except (pickle.UnpicklingError, EOFError, ValueError, AttributeError, ImportError, IndexError) as exc:
+            from cyclopt.optim.checkpoint import CheckpointError
+
+            raise CheckpointError(
+                f"{paths['result']}: damaged result of job {job.name!r} ({type(exc).__name__}: {exc}); start afresh "
+                f"with --force, or delete this file to rerun the job from its checkpoint", paths["result"]) from exc
         if isinstance(done, JobResult) and done.name == job.name:
             return done
     if not resume and owner != run_id:
