@@ -462,3 +462,12 @@ def test_matrix_damaged_job_result_is_a_checkpoint_error_naming_the_file(tmp_pat
     again = run_matrix(jobs, None, tmp_path, resume=True)
     ref = minimize(T.rastrigin, [(-5.12, 5.12)] * 4, rng=0, max_evals=100, progress=False)
     _same(again[0].result, ref)
+
+
+def test_matrix_runs_any_registry_method(tmp_path):
+    jobs = [Job("cma", T.rastrigin_problem, {"max_evals": 150, "method": "cma-es", "popsize": 10}, seed=3)]
+    got = run_matrix(jobs, None, tmp_path)[0]
+    ref = minimize(T.rastrigin, [(-5.12, 5.12)] * 4, method="cma-es", popsize=10, rng=3, max_evals=150,
+                   progress=False)
+    assert got.result.method == "cma-es"
+    _same(got.result, ref)
