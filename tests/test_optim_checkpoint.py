@@ -1,6 +1,5 @@
 """Checkpoint and resume: exact continuation, SIGKILL of a real process, Ctrl-C, refusal."""
 
-import os
 import signal
 import subprocess
 import sys
@@ -67,7 +66,7 @@ def test_sigkill_mid_run_then_resume_gives_the_uninterrupted_result(tmp_path):
     script.write_text(CHILD)
     ckpt = tmp_path / "run.ckpt.npz"
     rng = np.random.default_rng()
-    for attempt in range(2):  # kill, resume in a new process, kill again
+    for _attempt in range(2):  # kill, resume in a new process, kill again
         proc = subprocess.Popen([sys.executable, str(script), str(ckpt)], stdout=subprocess.PIPE,
                                 stderr=subprocess.PIPE)
         start = ckpt.stat().st_mtime_ns if ckpt.exists() else None

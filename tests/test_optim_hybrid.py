@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from cyclopt.optim import ABLATIONS, Hybrid, HybridOptions, ObjectiveError, check_bounds, minimize
+from cyclopt.optim import ABLATIONS, Hybrid, HybridOptions, check_bounds, minimize
 from cyclopt.optim.hybrid import _residual, _systematic
 from cyclopt.optim.testfunctions import rastrigin
 

@@ -95,7 +95,7 @@ def test_sigkill_mid_run_then_resume_gives_the_uninterrupted_result(tmp_path, me
     script = tmp_path / "child.py"
     script.write_text(CHILD)
     ckpt = tmp_path / "run.ckpt.npz"
-    for attempt in range(2):  # kill, resume in a new process, kill again
+    for _attempt in range(2):  # kill, resume in a new process, kill again
         proc = subprocess.Popen([sys.executable, str(script), str(ckpt), method], stdout=subprocess.PIPE,
                                 stderr=subprocess.PIPE)
         start = ckpt.stat().st_mtime_ns if ckpt.exists() else None
@@ -152,7 +152,6 @@ def test_damaged_checkpoint_is_a_named_error_with_the_remedy_and_the_previous_is
 def test_damaged_cma_log_is_a_checkpoint_error(tmp_path):
     ck = tmp_path / "c.npz"
     minimize(rastrigin, BOUNDS, method="cma-es", rng=1, max_evals=200, checkpoint=ck, progress=False)
-    fp, state = __import__("cyclopt.optim.checkpoint", fromlist=["x"]).read_checkpoint(ck)
     with np.load(ck, allow_pickle=False) as z:
         parts = {k: z[k] for k in z.files}
     parts["told_u"] = parts["told_u"].copy()

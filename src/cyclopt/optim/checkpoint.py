@@ -107,7 +107,7 @@ def save_checkpoint(path, solver, problem_id: str | None = None) -> None:
     """
     path = Path(path)
     state = solver.state_dict()
-    arrays = {k: v for k, v in state.items() if isinstance(v, np.ndarray)}
+    arrays: dict[str, Any] = {k: v for k, v in state.items() if isinstance(v, np.ndarray)}
     scalars = {k: v for k, v in state.items() if not isinstance(v, np.ndarray)}
     meta = {"format": FORMAT, "version": FORMAT_VERSION, "method": solver.method,
             "fingerprint": solver.fingerprint(problem_id), "state": scalars}

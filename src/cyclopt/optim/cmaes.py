@@ -216,6 +216,7 @@ class CMAES:
         if f[k] < self.best_f:
             self.best_f, self.best_x = float(f[k]), X[k].copy()
         U = self._U
+        assert U is not None  # set by the ask() above
         if f.size == U.shape[0]:
             self._tell_es(U, f)
             self._told_U.append(U)

@@ -33,7 +33,7 @@ from __future__ import annotations
 import signal
 import threading
 from contextlib import contextmanager
-from typing import Iterator
+from typing import Any, Iterator
 
 __all__ = ["Interrupted", "InterruptGuard", "interrupt_signals"]
 
@@ -63,7 +63,7 @@ class InterruptGuard:
         self.active = active
         self._depth = 0
         self._pending: int | None = None
-        self._previous: dict[int, object] = {}
+        self._previous: dict[int, Any] = {}
 
     def _handler(self, signum, frame) -> None:
         if self._depth:
@@ -106,14 +106,14 @@ def interrupt_signals() -> Iterator[InterruptGuard]:
         yield InterruptGuard(active=False)
         return
     guard = InterruptGuard(active=True)
-    previous = {}
+    previous: dict[int, Any] = {}
     try:
-        for s in _SIGNALS:
-            if signal.getsignal(s) is signal.SIG_IGN:
+        for sig in _SIGNALS:
+            if signal.getsignal(sig) is signal.SIG_IGN:
                 continue
-            previous[s] = signal.signal(s, guard._handler)
+            previous[sig] = signal.signal(sig, guard._handler)
         guard._previous = dict(previous)
         yield guard
     finally:
-        for s, h in previous.items():
-            signal.signal(s, h if h is not None else signal.SIG_DFL)
+        for signum, h in previous.items():
+            signal.signal(signum, h if h is not None else signal.SIG_DFL)

@@ -166,7 +166,7 @@ def minimize(
     path = Path(checkpoint) if checkpoint is not None else None
     if resume and path is None:
         raise ValueError("resume=True needs a checkpoint path")
-    if resume and path.exists():
+    if resume and path is not None and path.exists():
         solver = load_checkpoint(path, expect=solver.fingerprint(problem_id), method=method)
         logger.info("resumed %s at iteration %d, %d evaluations", path, solver.nit, solver.nfev)
     elif path is not None and path.exists() and not resume:

@@ -51,7 +51,7 @@ class Optimiser:
     """
 
     name: str
-    solver: type
+    solver: type[Any]
     options: type[BaseModel]
     description: str
 

@@ -99,7 +99,8 @@ class TestFunction(NamedTuple):
     upper: float
     fmin: float = 0.0
 
-    __test__ = False  # not a pytest test class
+
+TestFunction.__test__ = False  # type: ignore[attr-defined]  # not a pytest test class
 
 
 TEST_FUNCTIONS: dict[str, TestFunction] = {

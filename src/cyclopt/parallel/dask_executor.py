@@ -188,7 +188,7 @@ class DaskExecutor:
         self._address = getattr(client.scheduler, "address", None) or "the Dask scheduler"
         self._fn_key: tuple | None = None
         self._fn_obj: Callable | None = None  # keeps the ids in _fn_key valid
-        self._fn_future = None
+        self._fn_future: Any = None
         self.stats = dict(maps=0, tasks=0, items=0, scatters=0, resubmitted=0)
         self._closed = False
         self.quiet = False
@@ -498,7 +498,7 @@ def connect(spec: str | ExecutorSpec | Any, *, timeout: float = 30.0, dashboard:
         The scheduler at the address did not answer within ``timeout``.
     """
     distributed = _import_distributed()
-    opts = dict(chunks_per_worker=chunks_per_worker, scatter=scatter, resubmits=resubmits,
+    opts: dict[str, Any] = dict(chunks_per_worker=chunks_per_worker, scatter=scatter, resubmits=resubmits,
                 scatter_timeout=scatter_timeout)
     if isinstance(spec, distributed.Client):
         return DaskExecutor(spec, **opts)

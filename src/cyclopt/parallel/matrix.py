@@ -313,6 +313,7 @@ def run_matrix(jobs: Sequence[Job], executor: str | ExecutorSpec | Any = None,
             return _run_dask(ex, jobs, ckdir, run_id, resume, on_result, resubmits)
     if isinstance(executor, DaskExecutor):
         return _run_dask(executor, jobs, ckdir, run_id, resume, on_result, resubmits)
+    distributed: Any
     try:
         import distributed
     except ImportError:  # pragma: no cover
@@ -337,7 +338,7 @@ def _inner_executor(inner: Any):
     if spec.kind == "processes":
         from cyclopt.optim.evaluate import ProcessPool
 
-        pool = ProcessPool(spec.workers)
+        pool = ProcessPool(spec.workers or 1)  # the spec parser always sets a count for "processes"
         return pool, pool.shutdown
     from .dask_executor import connect
 
@@ -369,7 +370,7 @@ def _run_processes(jobs, ckdir, run_id, resume, n, on_result, resubmits):
 
     results: dict[int, JobResult] = {}
     todo = list(range(len(jobs)))
-    for attempt in range(resubmits + 1):
+    for _attempt in range(resubmits + 1):
         broken = False
         # Workers exit by themselves if this process dies (no orphans writing checkpoints).
         with ProcessPoolExecutor(n, mp_context=multiprocessing.get_context("spawn"), initializer=_parent_watch,
