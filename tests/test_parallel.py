@@ -398,9 +398,13 @@ def test_matrix_resume_skips_finished_jobs_and_fresh_run_redoes_them(tmp_path):
 def test_matrix_job_survives_its_worker_being_killed(ex2, tmp_path):
     jobs = [Job(f"slow-s{s}", _slow_problem, {"max_evals": 420, "checkpoint_every": 1}, seed=s) for s in range(2)]
     pids = _worker_pids(ex2)
-    th = _kill_later(pids[0], 1.0)
+    # Kill a worker once both jobs have checkpointed (polled, not a fixed delay), so the
+    # job it was running has something to resume from.
+    ck = [checkpoint_paths(tmp_path / "kill", j.name)["checkpoint"] for j in jobs]
+    th = _kill_when(pids[0], lambda: all(p.exists() for p in ck))
     res = run_matrix(jobs, ex2, tmp_path / "kill")
     th.join()
+    assert th.killed_at is not None
     ref = run_matrix([Job(j.name, T.rastrigin_problem, j.options, seed=j.seed) for j in jobs], "serial",
                      tmp_path / "ref")
     for a, b in zip(res, ref):
