@@ -181,3 +181,25 @@ def test_a_run_whose_evaluations_mostly_failed_is_not_a_success(method, caplog):
     ok = minimize(_mostly_fails, BOUNDS, method=method, rng=1, max_evals=600, vectorized=True, progress=False,
                   failure_limit=1.0, **big)
     assert ok.success and ok.n_failed == res.n_failed
+
+
+def test_checkpoint_written_before_the_registry_loads_as_hybrid(tmp_path):
+    import json
+
+    ck = tmp_path / "old.npz"
+    kw = dict(rng=3, max_evals=200, swarm_size=10, progress=False)
+    ref = minimize(rastrigin, BOUNDS, **kw)
+    def interrupt_at_4(r):
+        if r.nit == 4:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        minimize(rastrigin, BOUNDS, checkpoint=ck, callback=interrupt_at_4, **kw)
+    with np.load(ck, allow_pickle=False) as z:
+        parts = {k: z[k] for k in z.files}
+    meta = json.loads(str(parts["__meta__"]))
+    del meta["method"]  # the format as version 1 wrote it before the registry
+    parts["__meta__"] = np.array(json.dumps(meta))
+    np.savez(ck, **parts)
+    assert load_checkpoint(ck).method == "hybrid"
+    assert_same(minimize(rastrigin, BOUNDS, checkpoint=ck, resume=True, **kw), ref)
