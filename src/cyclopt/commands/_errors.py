@@ -50,6 +50,7 @@ def study_errors(resume_command: str) -> Iterator[None]:
     ``resume_command`` is the command line that continues the run, shown after a
     lost scheduler.
     """
+    from ..optim.checkpoint import CheckpointError
     from ..parallel import DaskConnectionError, DaskSpecError, SchedulerLostError
     from ..study.casestudy import StudyInterrupted
     from ..study.config import ConfigError
@@ -61,7 +62,7 @@ def study_errors(resume_command: str) -> Iterator[None]:
         except SchedulerLostError as exc:  # before DaskConnectionError: it is one
             typer.echo(f"error: {exc}\ncontinue later with `{resume_command}`", err=True)
             raise typer.Exit(3) from None
-        except (OutDirError, ConfigError, DaskSpecError, DaskConnectionError) as exc:
+        except (OutDirError, ConfigError, DaskSpecError, DaskConnectionError, CheckpointError) as exc:
             typer.echo(f"error: {exc}", err=True)
             raise typer.Exit(2) from None
         except StudyInterrupted as exc:

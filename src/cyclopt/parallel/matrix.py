@@ -194,6 +194,13 @@ def _minimize(problem: Problem, job: Job, checkpoint: Path, resume: bool, execut
     )
 
 
+def previous_path(path: Path) -> Path:
+    """The optimiser's kept previous checkpoint (:func:`cyclopt.optim.checkpoint.previous_path`)."""
+    from cyclopt.optim.checkpoint import previous_path as prev
+
+    return prev(path)
+
+
 def run_job(job: Job, checkpoint_dir: str, run_id: str, resume: bool, executor: Any = None) -> JobResult:
     """Run one job to the end (in this process); the task a worker runs.
 
@@ -204,12 +211,19 @@ def run_job(job: Job, checkpoint_dir: str, run_id: str, resume: bool, executor: 
     Path(checkpoint_dir).mkdir(parents=True, exist_ok=True)
     owner = paths["run"].read_text().strip() if paths["run"].exists() else None
     if (resume or owner == run_id) and paths["result"].exists():
-        with open(paths["result"], "rb") as fh:
-            done = pickle.load(fh)
+        try:
+            with open(paths["result"], "rb") as fh:
+                done = pickle.load(fh)
+        except (pickle.UnpicklingError, EOFError, ValueError, AttributeError, ImportError, IndexError) as exc:
+            from cyclopt.optim.checkpoint import CheckpointError
+
+            raise CheckpointError(
+                f"{paths['result']}: damaged result of job {job.name!r} ({type(exc).__name__}: {exc}); start afresh "
+                f"with --force, or delete this file to rerun the job from its checkpoint", paths["result"]) from exc
         if isinstance(done, JobResult) and done.name == job.name:
             return done
     if not resume and owner != run_id:
-        for p in (paths["checkpoint"], paths["result"]):
+        for p in (paths["checkpoint"], previous_path(paths["checkpoint"]), paths["result"]):
             p.unlink(missing_ok=True)
         _write_atomic(paths["run"], run_id.encode())
     cont = paths["checkpoint"].exists()
@@ -299,6 +313,7 @@ def run_matrix(jobs: Sequence[Job], executor: str | ExecutorSpec | Any = None,
             return _run_dask(ex, jobs, ckdir, run_id, resume, on_result, resubmits)
     if isinstance(executor, DaskExecutor):
         return _run_dask(executor, jobs, ckdir, run_id, resume, on_result, resubmits)
+    distributed: Any
     try:
         import distributed
     except ImportError:  # pragma: no cover
@@ -323,7 +338,7 @@ def _inner_executor(inner: Any):
     if spec.kind == "processes":
         from cyclopt.optim.evaluate import ProcessPool
 
-        pool = ProcessPool(spec.workers)
+        pool = ProcessPool(spec.workers or 1)  # the spec parser always sets a count for "processes"
         return pool, pool.shutdown
     from .dask_executor import connect
 
@@ -351,21 +366,30 @@ def _run_processes(jobs, ckdir, run_id, resume, n, on_result, resubmits):
     from concurrent.futures import ProcessPoolExecutor, as_completed
     from concurrent.futures.process import BrokenProcessPool
 
+    from cyclopt.optim.evaluate import _parent_watch, terminate_executor
+
     results: dict[int, JobResult] = {}
     todo = list(range(len(jobs)))
-    for attempt in range(resubmits + 1):
+    for _attempt in range(resubmits + 1):
         broken = False
-        with ProcessPoolExecutor(n, mp_context=multiprocessing.get_context("spawn")) as pool:
-            futs = {pool.submit(run_job, jobs[i], str(ckdir), run_id, resume): i for i in todo}
-            for f in as_completed(futs):
-                try:
-                    r = f.result()
-                except BrokenProcessPool:
-                    broken = True
-                    continue
-                results[futs[f]] = r
-                if on_result:
-                    on_result(r)
+        # Workers exit by themselves if this process dies (no orphans writing checkpoints).
+        with ProcessPoolExecutor(n, mp_context=multiprocessing.get_context("spawn"), initializer=_parent_watch,
+                                 initargs=(os.getpid(),)) as pool:
+            try:
+                futs = {pool.submit(run_job, jobs[i], str(ckdir), run_id, resume): i for i in todo}
+                for f in as_completed(futs):
+                    try:
+                        r = f.result()
+                    except BrokenProcessPool:
+                        broken = True
+                        continue
+                    results[futs[f]] = r
+                    if on_result:
+                        on_result(r)
+            except BaseException as exc:
+                if not isinstance(exc, Exception):  # Ctrl-C / SIGTERM: stop the jobs now, not after they finish
+                    terminate_executor(pool)
+                raise
         todo = [i for i in todo if i not in results]
         if not broken or not todo:
             break

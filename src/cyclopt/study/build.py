@@ -265,27 +265,32 @@ def seed_for(base: int, label: str) -> int:
 
 # -------------------------------------------------------------- optimisation
 def optimiser_options(cfg: StudyBase) -> dict[str, Any]:
-    """The optimiser keywords a configuration sets (method included), for :func:`cyclopt.optim.minimize`."""
+    """The optimiser keywords a configuration sets (the method and its own options), for
+    :func:`cyclopt.optim.minimize` (and :func:`cyclopt.parallel.run_matrix` jobs)."""
     o = cfg.optimiser
-    return {"method": o.method, "swarm_size": o.swarm_size, "pattern_search": o.pattern_search,
-            "annealing": o.annealing, "pfo": o.pfo, "checkpoint_every": o.checkpoint_every}
+    opts: dict[str, Any] = {"method": o.method, "checkpoint_every": o.checkpoint_every}
+    if o.method == "hybrid":
+        opts.update(swarm_size=o.swarm_size, pattern_search=o.pattern_search, annealing=o.annealing, pfo=o.pfo)
+    return opts
 
 
 def optimise(problem, initial, *, cfg: StudyBase, max_evals: int, seed: int, checkpoint: Path, resume: bool,
              executor, label: str, echo, callback=None):
-    """Run the configuration's optimiser on ``problem``: the one optimiser call of every study."""
-    from ..optim import minimize, minimize_cma
+    """Run the configuration's optimiser on ``problem``: the one optimiser call of every study.
+
+    A run whose evaluations mostly failed is not a success (``res.success`` False); it is
+    reported here, and the caller keeps the standard configuration if nothing better was found.
+    """
+    from ..optim import minimize
 
     echo(f"  optimising {label} ({cfg.optimiser.method}): {problem.dim} parameters, {len(problem.track)} task "
          f"samples, {max_evals} evaluations, seed {seed}")
-    opts = optimiser_options(cfg)
-    method = opts.pop("method")
-    run = minimize if method == "hybrid" else minimize_cma
-    if method != "hybrid":
-        opts = {"checkpoint_every": opts["checkpoint_every"]}
-    return run(
+    res = minimize(
         problem, problem.bounds, rng=seed, max_evals=max_evals, periodic=problem.periodic,
         executor=executor, checkpoint=checkpoint, resume=resume,
-        problem_id=f"{cfg.name}/{label}/{method}", progress=None, progress_desc=label,
-        initial=initial, callback=callback, **opts,
+        problem_id=f"{cfg.name}/{label}/{cfg.optimiser.method}", progress=None, progress_desc=label,
+        initial=initial, callback=callback, **optimiser_options(cfg),
     )
+    if not res.success:
+        echo(f"  warning: {label}: the optimiser did not succeed: {res.message}")
+    return res

@@ -600,8 +600,6 @@ def _make_job(cfg, space, options, tracks, method, seed, name, x_std, label, ech
     from .build import optimiser_options
 
     opts = {"max_evals": o.max_evals, **optimiser_options(cfg)}
-    if opts["method"] == "hybrid":  # MERGE: drop once minimize takes method=
-        opts.pop("method")
     if x_std is not None:
         opts["initial"] = np.asarray(x_std, float)[None, :]
     if echo is not None:  # local runs only: a closure does not travel to a Dask worker
