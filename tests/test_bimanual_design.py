@@ -104,3 +104,16 @@ def test_slerp_takes_the_shortest_arc():
     tr = Track(np.array([0.0, 1.0]), np.zeros((2, 3)), matrix_from_quaternion(q), np.zeros((2, 3)))
     mid = resample_track(tr, [0.5]).rotations[0]
     np.testing.assert_allclose(mid, rot_z(np.pi * 0.45), atol=1e-12)
+
+
+def test_synchronise_does_not_bridge_long_gaps():
+    rng = np.random.default_rng(3)
+    a = _track(np.arange(0.0, 2.0, 0.01), rng)
+    t = np.arange(0.0, 2.0, 0.01)
+    b = _track(t[(t < 0.5) | (t > 0.9)], rng)  # 0.4 s occlusion of the right hand
+    s = synchronise({"left": a, "right": b}, max_gap=0.1)
+    kept = s["left"].times
+    assert not np.any((kept > 0.5 + 1e-9) & (kept < 0.9 - 1e-9))
+    assert len(kept) == len(b)
+    s = synchronise({"left": a, "right": b}, max_gap=1.0)
+    assert len(s["left"]) == len(a)

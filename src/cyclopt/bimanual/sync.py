@@ -80,7 +80,19 @@ def resample_track(track: Track, times) -> Track:
     return Track(g, lin(track.positions), R, lin(track.forces), lin(track.torques))
 
 
-def synchronise(tracks: Mapping[str, Track], reference: str | None = None, *, atol: float = 1e-9) -> dict[str, Track]:
+def _bridged_gap(track: Track, g: np.ndarray) -> np.ndarray:
+    """``(M,)`` s: length of the interval between the track's samples around each time of ``g`` (0 at a sample)."""
+    t = np.asarray(track.times, float)
+    if t.size < 2:
+        return np.zeros(g.size)
+    hi = np.clip(np.searchsorted(t, g, side="right"), 1, t.size - 1)
+    gap = t[hi] - t[hi - 1]
+    on = np.isclose(t[hi - 1], g, rtol=0, atol=1e-9) | np.isclose(t[hi], g, rtol=0, atol=1e-9)
+    return np.where(on, 0.0, gap)
+
+
+def synchronise(tracks: Mapping[str, Track], reference: str | None = None, *, atol: float = 1e-9,
+                max_gap: float = 0.1) -> dict[str, Track]:
     """The tracks on one time base.
 
     Parameters
@@ -92,6 +104,9 @@ def synchronise(tracks: Mapping[str, Track], reference: str | None = None, *, at
         the span every track covers are dropped; the others are resampled there.
     atol : float
         s. Times this close count as equal (then nothing is resampled).
+    max_gap : float
+        s. A reference time that falls in a gap longer than this of another track
+        (samples dropped there, e.g. an occlusion) is dropped, not interpolated across.
 
     Returns
     -------
@@ -117,13 +132,19 @@ def synchronise(tracks: Mapping[str, Track], reference: str | None = None, *, at
         raise ValueError(f"synchronise: the tracks' time spans do not overlap ({ {k: (float(t.times[0]), float(t.times[-1])) if len(t) else None for k, t in tracks.items()} } s)")
     g = np.asarray(tracks[ref].times, float)
     g = g[(g >= lo) & (g <= hi)]
+    keep = np.ones(g.size, bool)
+    for k, t in tracks.items():
+        if k != ref:
+            keep &= _bridged_gap(t, g) <= max_gap
+    g = g[keep]
     return {k: resample_track(t, g) for k, t in tracks.items()}
 
 
-def synchronised_taskspace(taskspace: TaskSpace, hands=None, reference: str | None = None) -> TaskSpace:
-    """A TaskSpace whose ``hands`` (default: all instruments) share one time base."""
+def synchronised_taskspace(taskspace: TaskSpace, hands=None, reference: str | None = None, *,
+                           max_gap: float = 0.1) -> TaskSpace:
+    """A TaskSpace whose ``hands`` (default: all instruments) share one time base (see :func:`synchronise`)."""
     hands = list(taskspace.instruments if hands is None else hands)
-    synced = synchronise({h: taskspace[h] for h in hands}, reference)
+    synced = synchronise({h: taskspace[h] for h in hands}, reference, max_gap=max_gap)
     meta = dict(taskspace.meta)
     meta["synchronised"] = {"hands": hands, "reference": reference or hands[0], "n_samples": len(synced[hands[0]])}
     return TaskSpace(synced, meta)

@@ -1,0 +1,298 @@
+"""The bimanual case of the study: compatibility table and joint optimisation, from a StudyConfig.
+
+What ``cyclopt run`` calls (docs/bimanual.md):
+
+- :func:`compatibility_table` — for every case, the separately optimised left +
+  right designs and the two standard configurations put into one scaffold
+  (:func:`~cyclopt.bimanual.compat.compatibility`);
+- :func:`build_bimanual_problem` — the joint problem of one case on the
+  synchronised recording (reduced for optimisation, and the full one);
+- :func:`run_bimanual_case` — optimise it from the standard pair (and the
+  separate pair) and compare joint vs separate in coverage and collisions.
+
+The task-space of the default run is SYNTHETIC (cyclopt.data.synth): every
+number these functions produce depends on it.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from ..data.reduce import reduce_track
+from ..data.taskspace import TaskSpace, Track
+from ..design import Design
+from .compat import compatibility
+from .problem import BimanualOptions, BimanualProblem, BimanualSpace, optimise_bimanual
+from .sync import synchronise
+
+__all__ = ["HANDS", "case_objectives", "reduce_synchronised", "build_bimanual_problem", "compatibility_table",
+           "run_bimanual_case"]
+
+HANDS = ("left", "right")
+
+
+def case_objectives(cfg, hands: Sequence[str] = HANDS) -> dict[str, Any]:
+    """Each hand's :class:`~cyclopt.problem.ObjectiveOptions` as the case study builds them (its loads)."""
+    from ..study.casestudy import _objective_options
+
+    return {h: _objective_options(cfg, cfg.instruments[h]) for h in hands}
+
+
+def reduce_synchronised(tracks: Mapping[str, Track], max_samples: int, *, voxel: float = 0.002,
+                        approach_fraction: float = 0.01) -> np.ndarray:
+    """Indices of a representative subset of synchronised tracks (the same for every hand).
+
+    The union over hands of :func:`cyclopt.data.reduce.reduce_track`'s samples, plus
+    the ``approach_fraction`` of samples where the tips are closest (where the
+    tools are likeliest to collide) and the extremes of the tip-to-tip vector;
+    the voxel is coarsened (×1.25) until at most ``max_samples`` remain.
+
+    Returns
+    -------
+    (K,) int, sorted.
+    """
+    names = list(tracks)
+    P = [tracks[h].positions for h in names]
+    n = P[0].shape[0]
+    extra = set()
+    if len(names) >= 2 and n:
+        rel = P[1] - P[0]
+        dist = np.linalg.norm(rel, axis=1)
+        k = max(1, int(math.ceil(approach_fraction * n)))
+        extra.update(np.argsort(dist, kind="stable")[:k].tolist())
+        extra.update(np.argmin(rel, axis=0).tolist())
+        extra.update(np.argmax(rel, axis=0).tolist())
+    v = voxel
+    for _ in range(40):
+        keep = set(extra)
+        for h in names:
+            idx, _ = reduce_track(tracks[h], voxel=v, angle_bin=math.radians(10.0) * v / 0.002)
+            keep.update(idx.tolist())
+        if len(keep) <= max_samples:
+            break
+        v *= 1.25
+    out = np.array(sorted(keep), dtype=int)
+    if out.size > max_samples:  # the extremes alone exceed the budget: evenly thinned
+        out = out[np.unique(np.linspace(0, out.size - 1, max_samples).round().astype(int))]
+    return out
+
+
+def build_bimanual_problem(cfg, taskspace: TaskSpace, case, *, hands: Sequence[str] = HANDS,
+                           options: BimanualOptions | None = None, max_samples: int | None = None):
+    """The joint problem of one case: ``(reduced, full)`` :class:`BimanualProblem`.
+
+    Parameters
+    ----------
+    cfg : cyclopt.study.config.StudyConfig
+        Design space, loads (``cfg.instruments``), workspace options as in the case study.
+    taskspace : TaskSpace
+        The full recording (a track per hand); synchronised here.
+    case : cyclopt.study.config.CaseConfig
+        Curvature and bowel diameter.
+    hands : sequence of str
+    options : BimanualOptions, optional
+    max_samples : int, optional
+        Synchronised samples kept for optimisation (default ``cfg.task.max_samples``).
+    """
+    from ..problem import DesignProblem
+    from ..study.casestudy import _space
+
+    options = BimanualOptions() if options is None else options
+    synced = synchronise({h: taskspace[h] for h in hands})
+    idx = reduce_synchronised(synced, max_samples or cfg.task.max_samples)
+    space = _space(cfg, case.curvature, case.bowel_diameter_mm / 1000.0)
+    objectives = case_objectives(cfg, hands)
+    bspace = BimanualSpace({h: space for h in hands})
+    reduced = BimanualProblem(bspace, {h: DesignProblem(space, synced[h].subset(idx), objectives[h]) for h in hands},
+                              options)
+    full = BimanualProblem(bspace, {h: DesignProblem(space, synced[h], objectives[h]) for h in hands}, options)
+    return reduced, full
+
+
+def _pair_vector(problem: BimanualProblem, designs: Mapping[str, Design]) -> np.ndarray | None:
+    from ..study.casestudy import _vector_of
+
+    parts = {}
+    for h in problem.hands:
+        v = _vector_of(designs[h], problem.space.spaces[h])
+        if v is None:
+            return None
+        parts[h] = v
+    try:
+        return problem.space.join(parts)
+    except ValueError:
+        return None
+
+
+def _rotated(problem: BimanualProblem, x: np.ndarray, hand: str, angle: float) -> np.ndarray:
+    """``x`` with every feeding angle of ``hand`` turned by ``angle`` (rad)."""
+    y = np.array(x, copy=True)
+    for i, name in enumerate(problem.names):
+        if name.startswith(f"{hand}.theta_"):
+            y[i] = np.mod(y[i] + angle, 2 * np.pi)
+    return y
+
+
+def _summary(rep: dict[str, Any]) -> dict[str, Any]:
+    cov = rep.get("coverage", {})
+    return {"joint_coverage_pct": cov.get("joint_pct"), "hand_coverage_pct": cov.get("hand_pct"),
+            "hole_conflicts": rep["holes"]["n_conflicts"], "collision_samples": rep["collisions"]["n_samples"],
+            "collision_share": rep["collisions"]["share"], "worst_gap_m": rep["worst"].get("gap_m"),
+            "compatible": rep["compatible"]}
+
+
+def compatibility_table(cfg, taskspace: TaskSpace, cases: Sequence[Mapping[str, Any]], *,
+                        options: BimanualOptions | None = None, n_frames: int = 40) -> list[dict[str, Any]]:
+    """Compatibility of the separately optimised and the standard pairs, per case.
+
+    Parameters
+    ----------
+    cfg : StudyConfig
+    taskspace : TaskSpace
+        The full recording.
+    cases : sequence of dict
+        :func:`cyclopt.study.casestudy.run_case` results (``instrument``, ``case``,
+        ``standard.design``, ``optimised.design``); grouped by ``case``.
+    options : BimanualOptions, optional
+    n_frames : int
+        Animation frames per pair.
+
+    Returns
+    -------
+    list of dict
+        Per case with both hands: ``case``, ``bowel_diameter_m``, ``optimised`` and
+        ``standard`` (each a :func:`compatibility` report).
+    """
+    options = BimanualOptions() if options is None else options
+    objectives = case_objectives(cfg)
+    by_case: dict[str, dict[str, Mapping]] = {}
+    for c in cases:
+        by_case.setdefault(c["case"], {})[c["instrument"]] = c
+    rows = []
+    for name, per in by_case.items():
+        if not all(h in per for h in HANDS):
+            continue
+        row = {"case": name, "bowel_diameter_m": per[HANDS[0]].get("bowel_diameter_m")}
+        for kind in ("optimised", "standard"):
+            designs = {h: Design.from_dict(per[h][kind]["design"], f"cases[{name}].{h}.{kind}") for h in HANDS}
+            row[kind] = compatibility(designs, taskspace, options=options.collision_options(),
+                                      overtube_radius=options.overtube_radius, objective=objectives,
+                                      n_frames=n_frames)
+        rows.append(row)
+    return rows
+
+
+def run_bimanual_case(cfg, taskspace: TaskSpace, case, *, separate: Mapping[str, Design],
+                      standard: Mapping[str, Design], options: BimanualOptions | None = None,
+                      max_evals: int | None = None, out: str | Path | None = None, resume: bool = False,
+                      executor=None, echo: Callable[[str], Any] | None = None, n_frames: int = 60,
+                      max_samples: int | None = None) -> dict[str, Any]:
+    """Optimise both hands jointly for one case; compare with the separately optimised pair.
+
+    Parameters
+    ----------
+    cfg : StudyConfig
+    taskspace : TaskSpace
+        The full recording.
+    case : CaseConfig
+        E.g. double curvature, 70 mm.
+    separate, standard : mapping of hand → Design
+        The case study's optimised and standard designs of this case.
+    options : BimanualOptions, optional
+    max_evals : int, optional
+        Budget of the joint optimisation (default ``cfg.optimiser.max_evals // 4``;
+        see docs/bimanual.md for the measured cost per evaluation).
+    out : path, optional
+        Run folder: checkpoint ``checkpoints/bimanual-<case>.ckpt``, the finished
+        result ``checkpoints/bimanual-<case>.case.json`` (kept on ``resume``) and
+        ``designs/bimanual-<case>-joint.json``.
+    resume, executor
+        As the case study.
+
+    Returns
+    -------
+    dict
+        JSON-ready: ``case``, ``bowel_diameter_m``, ``joint``, ``separate``,
+        ``standard`` (:func:`compatibility` reports on the full recording, each
+        with ``summary``), ``joint_design`` (bimanual design JSON),
+        ``optimiser`` {``nfev``, ``best_f``, ``stop``, ``wall_time_s``,
+        ``n_samples``, ``start``}.
+    """
+    from ..study.casestudy import _seed_for, case_slug
+    from .design import save_bimanual
+
+    echo = echo or (lambda s: print(s, flush=True))
+    options = BimanualOptions() if options is None else options
+    slug = case_slug("bimanual", case.name)
+    done = ckpt = None
+    if out is not None:
+        out = Path(out)
+        (out / "checkpoints").mkdir(parents=True, exist_ok=True)
+        done = out / "checkpoints" / f"{slug}.case.json"
+        ckpt = out / "checkpoints" / f"{slug}.ckpt"
+        if resume and done.exists():
+            echo(f"bimanual/{case.name}: finished earlier, kept ({done.name})")
+            return json.loads(done.read_text())
+    t0 = time.perf_counter()
+    reduced, full = build_bimanual_problem(cfg, taskspace, case, options=options, max_samples=max_samples)
+    starts, labels = [], []
+    x_std = _pair_vector(reduced, standard)
+    if x_std is not None:
+        starts += [x_std, _rotated(reduced, x_std, HANDS[1], math.pi / 3)]
+        labels += ["standard pair", "standard pair, right hand turned 60°"]
+    x_sep = _pair_vector(reduced, separate)
+    if x_sep is not None:
+        starts.append(x_sep)
+        labels.append("separately optimised pair")
+    budget = int(max_evals if max_evals is not None else max(200, cfg.optimiser.max_evals // 4))
+    seed = _seed_for(cfg.optimiser.seed, f"bimanual/{case.name}")
+    o = cfg.optimiser
+    echo(f"bimanual/{case.name}: joint optimisation, {reduced.dim} parameters, {reduced.n_samples} synchronised "
+         f"samples, {budget} evaluations, seed {seed}")
+    kw = dict(swarm_size=o.swarm_size, pattern_search=o.pattern_search, annealing=o.annealing, pfo=o.pfo)
+    res = optimise_bimanual(reduced, starts or None, max_evals=budget, rng=seed, executor=executor,
+                            checkpoint=ckpt, resume=resume, problem_id=f"{cfg.name}/bimanual/{case.name}/{o.method}",
+                            method=o.method, checkpoint_every=o.checkpoint_every, progress=None, **kw)
+    # Keep the best of the optimised joint vector and the starts on the full recording.
+    cands = [("joint optimum", np.asarray(res.x))] + list(zip(labels, starts))
+    f_full = [float(full(x)) for _, x in cands]
+    best = int(np.argmin(f_full))
+    joint = full.space.to_bimanual(cands[best][1], options.overtube_radius)
+    copt, ov = options.collision_options(), options.overtube_radius
+    objectives = case_objectives(cfg)
+    reps = {"joint": compatibility(joint, taskspace, options=copt, objective=objectives, n_frames=n_frames),
+            "separate": compatibility(separate, taskspace, options=copt, overtube_radius=ov, objective=objectives,
+                                      n_frames=n_frames),
+            "standard": compatibility(standard, taskspace, options=copt, overtube_radius=ov, objective=objectives,
+                                      n_frames=n_frames)}
+    for r in reps.values():
+        r["summary"] = _summary(r)
+    result = {
+        "case": case.name, "bowel_diameter_m": case.bowel_diameter_mm / 1000.0, **reps,
+        "joint_design": joint.to_dict(),
+        "optimiser": {"nfev": int(res.nfev), "best_f": float(res.fun), "stop": str(res.stop),
+                      "wall_time_s": time.perf_counter() - t0, "n_samples": reduced.n_samples,
+                      "kept": cands[best][0], "full_f": f_full[best], "seed": seed},
+    }
+    from ..data.taskspace import jsonable
+
+    result = jsonable(result)
+    if out is not None:
+        from ..study.outdir import atomic_write_json
+
+        (out / "designs").mkdir(exist_ok=True)
+        save_bimanual(joint, out / "designs" / f"{slug}-joint.json")
+        atomic_write_json(done, result)
+    s_j, s_s = reps["joint"]["summary"], reps["separate"]["summary"]
+    echo(f"bimanual/{case.name}: separate pair {s_s['joint_coverage_pct']:.1f} % covered, "
+         f"{s_s['collision_samples']} colliding samples, {s_s['hole_conflicts']} hole conflicts → joint "
+         f"{s_j['joint_coverage_pct']:.1f} %, {s_j['collision_samples']}, {s_j['hole_conflicts']} "
+         f"({time.perf_counter() - t0:.0f} s)")
+    return result
