@@ -101,7 +101,8 @@ def compatibility(designs: Mapping[str, Design] | BimanualDesign, taskspace: Tas
         JSON-ready: ``hands``, ``n_samples``, ``overtube_radius_m``, ``clearances_m``,
         ``holes`` {``n_conflicts``, ``min_spacing_m``, ``conflicts`` (first
         :data:`MAX_LISTED`)}, ``collisions`` {``n_samples``, ``share``, ``by_kind``
-        {kind: {``n_samples``, ``share``, ``min_gap_m``}}}, ``worst`` {``kind``,
+        {kind: {``n_samples``, ``share``, ``min_gap_m``}}, ``unavoidable_samples`` (the
+        recorded tips closer than two overtube radii: no design avoids these)}, ``worst`` {``kind``,
         ``sample``, ``time_s``, ``gap_m``, ``clearance_m``, ``elements``,
         ``tip_positions_m``}, ``violations_m``, ``coverage`` (with ``objective``:
         ``hand_pct``, ``joint_pct``, ``joint_without_collisions_pct``),
@@ -133,13 +134,21 @@ def compatibility(designs: Mapping[str, Design] | BimanualDesign, taskspace: Tas
         worst["time_s"] = float(tracks[hands[0]].times[s])
         worst["tip_positions_m"] = {h: tracks[h].positions[s].tolist() for h in hands}
     worst.pop("slack_m", None)
+    # Where the recorded tips themselves are closer than two overtube radii, no design
+    # avoids the overtube–overtube collision (the task fixes the tips).
+    tips = [tracks[h].positions for h in hands]
+    close = np.zeros(N, bool)
+    for i in range(len(tips)):
+        for j in range(i + 1, len(tips)):
+            close |= np.linalg.norm(tips[i] - tips[j], axis=1) < 2 * bd.overtube_radius + opt.tube_clearance
     out: dict[str, Any] = {
         "hands": list(hands), "n_samples": N, "overtube_radius_m": bd.overtube_radius,
         "clearances_m": {"tendon_tendon": opt.clearance, "tube": opt.tube_clearance,
                          "min_hole_spacing": opt.min_hole_spacing},
         "holes": {"n_conflicts": len(res.holes["conflicts"]), "min_spacing_m": res.holes["min_spacing_m"],
                   "conflicts": res.holes["conflicts"][:MAX_LISTED]},
-        "collisions": {"n_samples": res.n_colliding, "share": share, "by_kind": by_kind},
+        "collisions": {"n_samples": res.n_colliding, "share": share, "by_kind": by_kind,
+                       "unavoidable_samples": int(close.sum())},
         "worst": worst,
         "violations_m": dict(res.violations),
         "compatible": bool(not res.holes["conflicts"] and res.n_colliding == 0),

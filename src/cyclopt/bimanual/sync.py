@@ -105,8 +105,9 @@ def synchronise(tracks: Mapping[str, Track], reference: str | None = None, *, at
     atol : float
         s. Times this close count as equal (then nothing is resampled).
     max_gap : float
-        s. A reference time that falls in a gap longer than this of another track
-        (samples dropped there, e.g. an occlusion) is dropped, not interpolated across.
+        s. A reference time that falls where another track misses more than this
+        (its samples around it are more than ``max_gap`` + its median interval apart,
+        e.g. an occlusion) is dropped, not interpolated across.
 
     Returns
     -------
@@ -135,7 +136,8 @@ def synchronise(tracks: Mapping[str, Track], reference: str | None = None, *, at
     keep = np.ones(g.size, bool)
     for k, t in tracks.items():
         if k != ref:
-            keep &= _bridged_gap(t, g) <= max_gap
+            dt = float(np.median(np.diff(t.times))) if len(t) > 1 else 0.0
+            keep &= _bridged_gap(t, g) - dt <= max_gap + 1e-9  # time without samples, as data.processing
     g = g[keep]
     return {k: resample_track(t, g) for k, t in tracks.items()}
 

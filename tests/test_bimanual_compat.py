@@ -1,0 +1,98 @@
+"""Compatibility report and the study-level bimanual functions."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from cyclopt.bimanual.case import compatibility_table, reduce_synchronised
+from cyclopt.bimanual.collisions import check_collisions
+from cyclopt.bimanual.compat import compatibility
+from cyclopt.bimanual.problem import sample_margins
+from cyclopt.data.taskspace import TaskSpace, Track
+from cyclopt.design import standard_design
+from cyclopt.kinematics import home_pose
+from cyclopt.problem import ObjectiveOptions
+from cyclopt.rotations import matrix_from_yaw_pitch_roll
+
+OPTS = ObjectiveOptions(method="numpy")
+
+
+def turned(design, angle):
+    return design.replace(tendons=[dict(t.model_dump(), theta=float(np.mod(t.theta + angle, 2 * np.pi)))
+                                   for t in design.tendons])
+
+
+def recording(n=30, seed=0, rate_right=None):
+    rng = np.random.default_rng(seed)
+    d = standard_design()
+    p0, R0 = home_pose(d)
+    out = {}
+    for h, s, rate in (("left", 0.006, 10.0), ("right", -0.006, rate_right or 10.0)):
+        t = np.arange(n) / rate
+        P = p0 + [0, s, 0] + 0.004 * np.column_stack([np.sin(t), np.cos(2 * t), np.sin(3 * t)])
+        R = matrix_from_yaw_pitch_roll(rng.normal(0, 0.1, (n, 3))) @ R0
+        out[h] = Track(t, P, R, rng.normal(0, 0.2, (n, 3)))
+    return TaskSpace(out)
+
+
+def test_report_agrees_with_the_checks_and_is_json():
+    ts = recording()
+    pair = {"left": standard_design(), "right": turned(standard_design(), math.pi / 3)}
+    rep = compatibility(pair, ts, objective={"left": OPTS, "right": OPTS}, n_frames=10)
+    json.dumps(rep)  # JSON-ready
+    col = check_collisions(pair, ts.tracks, overtube_radius=rep["overtube_radius_m"])
+    assert rep["collisions"]["n_samples"] == col.n_colliding
+    assert rep["collisions"]["share"] == pytest.approx(col.n_colliding / len(ts["left"]))
+    assert rep["holes"]["n_conflicts"] == 0
+    assert rep["compatible"] == (col.n_colliding == 0)
+    m = {h: sample_margins(pair[h], ts[h], OPTS) for h in pair}
+    joint = (m["left"] >= 0) & (m["right"] >= 0) & ~col.collides
+    assert rep["coverage"]["joint_pct"] == pytest.approx(100 * joint.mean())
+    w = rep["worst"]
+    assert w["gap_m"] == pytest.approx(col.min_gap[w["kind"]][w["sample"]])
+    assert w["time_s"] == pytest.approx(ts["left"].times[w["sample"]])
+    f = rep["frames"]
+    assert len(f["sample"]) == len(f["collides"]) == len(f["positions_m"]["right"])
+    assert all(col.collides[k] == c for k, c in zip(f["sample"], f["collides"]))
+
+
+def test_report_synchronises_tracks_of_other_rates():
+    ts = recording(n=40, rate_right=12.0)
+    rep = compatibility({"left": standard_design(), "right": turned(standard_design(), 1.0)}, ts, n_frames=0)
+    assert rep["n_samples"] < 40  # left's times within the right's span
+    assert "frames" not in rep
+
+
+def test_standard_pair_reports_its_hole_conflicts():
+    rep = compatibility({"left": standard_design(), "right": standard_design()}, recording(), n_frames=0)
+    assert rep["holes"]["n_conflicts"] == 6 and not rep["compatible"]
+    assert rep["holes"]["min_spacing_m"] == 0.0
+
+
+def test_compatibility_table_groups_case_results():
+    from cyclopt.study.config import load_preset
+
+    cfg = load_preset("full")
+    ts = recording()
+    d = standard_design()
+    cases = [{"instrument": h, "case": "c", "bowel_diameter_m": 0.07,
+              "standard": {"design": d.to_dict()},
+              "optimised": {"design": (d if h == "left" else turned(d, 1.0)).to_dict()}} for h in ("left", "right")]
+    cases.append({"instrument": "left", "case": "lonely", "standard": {"design": d.to_dict()},
+                  "optimised": {"design": d.to_dict()}})
+    rows = compatibility_table(cfg, ts, cases, n_frames=0)
+    assert [r["case"] for r in rows] == ["c"]
+    assert rows[0]["standard"]["holes"]["n_conflicts"] == 6
+    assert rows[0]["optimised"]["holes"]["n_conflicts"] == 0
+    assert set(rows[0]["optimised"]["coverage"]["hand_pct"]) == {"left", "right"}
+
+
+def test_reduce_synchronised_keeps_closest_approach_and_budget():
+    ts = recording(n=400)
+    tr = ts.tracks
+    idx = reduce_synchronised(tr, 60)
+    assert idx.size <= 60 and np.all(np.diff(idx) > 0)
+    closest = int(np.argmin(np.linalg.norm(tr["left"].positions - tr["right"].positions, axis=1)))
+    assert closest in idx
