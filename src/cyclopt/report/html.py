@@ -35,6 +35,7 @@ from .._atomic import atomic_write_text
 from ..design import Design
 from ..kinematics import attachment_points, home_pose, tool_pose_from_tip_pose
 from ..rotations import matrix_from_quaternion
+from .bimanual import bimanual_section
 from .schema import CaseResult, DesignResult, Results, validate_results
 
 __all__ = ["write_report", "render_report", "fmt", "FORMATS"]
@@ -729,6 +730,7 @@ def render_report(results: Results | dict, *, figures: Iterable[os.PathLike] | N
     if res.study is not None:
         nav.append('<a href="#study">Many recordings</a>')
         body.append(_study_section(res, figs))
+    body.append(bimanual_section(getattr(res, "bimanual", None), figs))  # issue 14: needs Results.bimanual
     static = _static_section(figures or [])
     if static:
         nav.append('<a href="#static">Static figures</a>')

@@ -1,0 +1,280 @@
+"""The report's bimanual section: compatibility table, joint-vs-separate table, and a
+3-D view of both instruments with a time slider that plays the recording.
+
+``bimanual_section(results, figs)`` takes the JSON-ready bimanual results::
+
+    {"compatibility": [cyclopt.bimanual.case.compatibility_table rows],
+     "joint": [cyclopt.bimanual.case.run_bimanual_case results]}
+
+and returns HTML. The 3-D view draws, at each frame of the recording (the
+``frames`` of a :func:`~cyclopt.bimanual.compat.compatibility` report), both
+hands' overtubes and tendons; the elements that collide at that frame are drawn
+red and thick. Its animation frames are added to the plotly figure after the
+page's loader has drawn it (a small script in the section).
+
+Examples
+--------
+>>> bimanual_section(None)
+''
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+import numpy as np
+
+__all__ = ["bimanual_section", "fig_bimanual_3d"]
+
+HAND_COLOURS = {"left": "#0072B2", "right": "#D55E00"}
+COLLISION_COLOUR = "#e0002a"
+_OTHER = ["#009E73", "#CC79A7", "#56B4E9", "#E69F00"]
+
+ADD_FRAMES = """
+(function(){
+  function go(){
+    var pending = document.querySelectorAll('div.plot[data-frames]');
+    var left = 0;
+    pending.forEach(function(div){
+      if(div.getAttribute('data-frames-added')) return;
+      if(!div.getAttribute('data-rendered')){ left++; return; }
+      var spec = JSON.parse(document.getElementById(div.id + '-data').textContent);
+      Plotly.addFrames(div, spec.frames || []);
+      div.setAttribute('data-frames-added', '1');
+    });
+    if(left) setTimeout(go, 200);
+  }
+  window.addEventListener('load', function(){ setTimeout(go, 50); });
+})();
+"""
+
+
+def _colour(hand: str, k: int) -> str:
+    return HAND_COLOURS.get(hand, _OTHER[k % len(_OTHER)])
+
+
+def _frame_geometry(designs, positions, quats, radius):
+    """Per hand and frame: tube polyline (k+1, 3), tendon segments (n, 2, 3); per frame the
+    colliding elements. mm."""
+    from ..bimanual.collisions import hand_geometry, pair_gaps
+    from ..rotations import matrix_from_quaternion
+
+    names = list(designs)
+    geo = {}
+    for h in names:
+        P = np.asarray(positions[h], float)
+        R = matrix_from_quaternion(np.asarray(quats[h], float))
+        geo[h] = hand_geometry(designs[h], P, R)
+    F = geo[names[0]].attach.shape[0]
+    hit_tendons = {h: np.zeros((F, designs[h].n_tendons), bool) for h in names}
+    hit_tube = {h: np.zeros(F, bool) for h in names}
+    for i, a in enumerate(names):
+        for b in names[i + 1:]:
+            g = pair_gaps(geo[a], geo[b], radius)
+            clear_tt, clear_tube = 1e-3, 0.0
+            tt = g["tendon_tendon"] < clear_tt
+            hit_tendons[a] |= tt.any(axis=2)
+            hit_tendons[b] |= tt.any(axis=1)
+            to = g["tendon_overtube"][:, :, 0] < clear_tube
+            na = designs[a].n_tendons
+            hit_tendons[a] |= to[:, :na]
+            hit_tube[b] |= to[:, :na].any(axis=1)
+            hit_tendons[b] |= to[:, na:]
+            hit_tube[a] |= to[:, na:].any(axis=1)
+            oo = (g["overtube_overtube"] < clear_tube).reshape(F, -1).any(axis=1)
+            hit_tube[a] |= oo
+            hit_tube[b] |= oo
+    return geo, hit_tendons, hit_tube
+
+
+def _lines(segments):
+    """``(m, 2, 3)`` segments as x, y, z lists with None breaks (mm)."""
+    xs, ys, zs = [], [], []
+    for s in segments:
+        for p in s:
+            xs.append(float(p[0] * 1e3))
+            ys.append(float(p[1] * 1e3))
+            zs.append(float(p[2] * 1e3))
+        xs.append(None)
+        ys.append(None)
+        zs.append(None)
+    return xs, ys, zs
+
+
+def fig_bimanual_3d(report: dict[str, Any], title: str = ""):
+    """A plotly figure of a :func:`~cyclopt.bimanual.compat.compatibility` report with ``frames``:
+    scaffold, feeding holes, both hands' overtubes and tendons at each frame (slider and play
+    button), colliding elements in red."""
+    import plotly.graph_objects as go
+
+    from ..design import Design
+    from .html import _cylinder
+
+    designs = {h: Design.from_dict(d, f"bimanual.designs.{h}") for h, d in report["designs"].items()}
+    fr = report["frames"]
+    names = list(designs)
+    radius = float(report["overtube_radius_m"])
+    geo, hit_t, hit_o = _frame_geometry(designs, fr["positions_m"], fr["quaternions_wxyz"], radius)
+    first = designs[names[0]]
+    mm = 1e3
+    x, y, z, i, j, k = _cylinder(first.scaffold.radius, first.scaffold.length)
+    static = [go.Mesh3d(x=x * mm, y=y * mm, z=z * mm, i=i, j=j, k=k, color="#9aa7b4", opacity=0.10, name="scaffold",
+                        hoverinfo="skip", flatshading=True, lighting=dict(ambient=0.9))]
+    for n_h, h in enumerate(names):
+        b = designs[h].feeding_points * mm
+        static.append(go.Scatter3d(x=b[:, 0], y=b[:, 1], z=b[:, 2], mode="markers",
+                                   marker=dict(size=4, color=_colour(h, n_h), symbol="diamond"),
+                                   name=f"{h} feeding holes"))
+        P = np.asarray(fr["positions_m"][h]) * mm
+        static.append(go.Scatter3d(x=P[:, 0], y=P[:, 1], z=P[:, 2], mode="lines",
+                                   line=dict(color=_colour(h, n_h), width=2, dash="dot"), opacity=0.5,
+                                   name=f"{h} tip path"))
+    n_static = len(static)
+    F = len(fr["sample"])
+
+    def dynamic(f):
+        out = []
+        red = []
+        for n_h, h in enumerate(names):
+            g = geo[h]
+            tube = g.tube[f]
+            tx, ty, tz = _lines(tube)
+            out.append(go.Scatter3d(x=tx, y=ty, z=tz, mode="lines", line=dict(color="#2c3e50", width=10),
+                                    name=f"{h} overtube"))
+            seg = np.stack([g.attach[f], g.feed], axis=1)
+            sx, sy, sz = _lines(seg)
+            out.append(go.Scatter3d(x=sx, y=sy, z=sz, mode="lines", line=dict(color=_colour(h, n_h), width=4),
+                                    name=f"{h} tendons"))
+            red += list(seg[hit_t[h][f]])
+            if hit_o[h][f]:
+                red += list(tube)
+        rx, ry, rz = _lines(red) if red else ([None], [None], [None])
+        out.append(go.Scatter3d(x=rx, y=ry, z=rz, mode="lines", line=dict(color=COLLISION_COLOUR, width=12),
+                                name="colliding"))
+        return out
+
+    fig = go.Figure(data=static + (dynamic(0) if F else []))
+    dyn_idx = list(range(n_static, len(fig.data)))
+    frames, steps = [], []
+    for f in range(F):
+        name = f"{fr['times_s'][f]:.2f} s"
+        label = name + (" ✖" if fr["collides"][f] else "")
+        frames.append(go.Frame(data=dynamic(f), traces=dyn_idx, name=name,
+                               layout=dict(title=dict(text=f"{title} t = {label}"))))
+        steps.append(dict(method="animate", label=label,
+                          args=[[name], dict(mode="immediate", frame=dict(duration=0, redraw=True),
+                                             transition=dict(duration=0))]))
+    fig.frames = frames
+    n_hit = int(sum(fr["collides"]))
+    fig.update_layout(
+        title=dict(text=f"{title} t = {steps[0]['label'] if steps else ''}", x=0.01),
+        scene=dict(aspectmode="data", xaxis_title="x (mm)", yaxis_title="y (mm)", zaxis_title="z (mm)",
+                   camera=dict(eye=dict(x=-1.4, y=-1.6, z=0.9), up=dict(x=0, y=0, z=1))),
+        sliders=[dict(active=0, steps=steps, x=0.08, len=0.9, y=0.02,
+                      currentvalue=dict(prefix=f"frame ({n_hit} of {F} with a collision): "))],
+        updatemenus=[dict(type="buttons", x=0.0, y=0.08, xanchor="left", showactive=False, buttons=[
+            dict(label="▶ play", method="animate",
+                 args=[None, dict(frame=dict(duration=150, redraw=True), fromcurrent=True, transition=dict(duration=0))]),
+            dict(label="❚❚", method="animate",
+                 args=[[None], dict(mode="immediate", frame=dict(duration=0, redraw=False))])])],
+        legend=dict(orientation="h", y=-0.05, font=dict(size=11)),
+        margin=dict(l=0, r=0, t=40, b=0),
+    )
+    return fig
+
+
+def _mm(v):
+    return None if v is None else float(v)
+
+
+def _compat_rows(label: str, rep: dict[str, Any], field: str) -> str:
+    from .html import _e, _num
+
+    cov = rep.get("coverage") or {}
+    hp = cov.get("hand_pct") or {}
+    col = rep["collisions"]
+    w = rep.get("worst") or {}
+    where = ""
+    if w.get("kind"):
+        where = f"{' – '.join(w.get('elements', []))} at {w.get('time_s', 0):.1f} s"
+    return (f"<td>{_e(label)}</td>"
+            + _num(rep["holes"]["n_conflicts"], "int", f"{field}.holes.n_conflicts")
+            + _num(col["n_samples"], "int", f"{field}.collisions.n_samples")
+            + _num(None if col["share"] is None else 100 * col["share"], "pct", None)
+            + "".join(_num(col["by_kind"][k]["n_samples"], "int", f"{field}.collisions.by_kind.{k}.n_samples")
+                      for k in ("tendon_tendon", "tendon_overtube", "overtube_overtube"))
+            + _num(w.get("gap_m"), "mm", f"{field}.worst.gap_m") + f"<td>{_e(where)}</td>"
+            + "".join(_num(hp.get(h), "pct", f"{field}.coverage.hand_pct.{h}") for h in ("left", "right"))
+            + _num(cov.get("joint_pct"), "pct", f"{field}.coverage.joint_pct"))
+
+
+_HEAD = ("<thead><tr><th rowspan=2>Case</th><th rowspan=2>Pair</th><th rowspan=2>hole conflicts</th>"
+         "<th colspan=2>samples with a collision</th><th colspan=3>by kind (samples)</th>"
+         "<th colspan=2>worst clearance</th><th colspan=3>task reached (%)</th></tr>"
+         "<tr><th>n</th><th>%</th><th>tendon–tendon</th><th>tendon–overtube</th><th>overtube–overtube</th>"
+         "<th>gap (mm)</th><th>where</th><th>left</th><th>right</th><th>both, no collision</th></tr></thead>")
+
+
+def bimanual_section(results: dict[str, Any] | None, figs=None) -> str:
+    """HTML of the bimanual section ('' when ``results`` is None or empty).
+
+    Parameters
+    ----------
+    results : dict or None
+        ``{"compatibility": [...], "joint": [...]}`` (see the module docstring).
+    figs : cyclopt.report.html._Figures, optional
+        The page's figure collector (the 3-D views are added to it); without it
+        only the tables are written.
+    """
+    if not results:
+        return ""
+    from .html import _e
+
+    out = ['<h2 id="bimanual">Both instruments in one scaffold</h2>',
+           '<p>The left and right designs put into one scaffold and checked over the synchronised recording: '
+           'feeding holes closer than the spacing rule, samples where a tendon of one hand comes within the '
+           'clearance of a tendon of the other, a tendon touches the other overtube, or the overtubes touch. '
+           '"Both, no collision": samples where both hands are feasible with their loads and nothing collides. '
+           'The overtube is a capsule of the stated radius (an assumption, see docs/bimanual.md).</p>']
+    rows = []
+    for i, row in enumerate(results.get("compatibility") or []):
+        for kind in ("optimised", "standard"):
+            if kind in row:
+                rows.append(f"<tr><td>{_e(row['case'])}</td>"
+                            + _compat_rows(f"{kind} (separately)", row[kind], f"bimanual.compatibility[{i}].{kind}")
+                            + "</tr>")
+    if rows:
+        out.append('<table class="data" data-table="bimanual-compatibility"><caption>Are the separately designed '
+                   f'instruments compatible?</caption>{_HEAD}<tbody>{"".join(rows)}</tbody></table>')
+    joint = results.get("joint") or []
+    for i, jc in enumerate(joint):
+        jrows = []
+        for kind, label in (("standard", "standard pair"), ("separate", "separately optimised pair"),
+                            ("joint", "jointly optimised")):
+            if kind in jc:
+                jrows.append(f"<tr><td>{_e(jc['case'])}</td>"
+                             + _compat_rows(label, jc[kind], f"bimanual.joint[{i}].{kind}") + "</tr>")
+        o = jc.get("optimiser", {})
+        out.append(f'<h3 id="bimanual-joint-{i}">Joint design · {_e(jc["case"])}</h3>'
+                   f'<p class="muted">One design vector for both hands; {_e(o.get("nfev", "?"))} evaluations on '
+                   f'{_e(o.get("n_samples", "?"))} synchronised samples; kept: {_e(o.get("kept", "?"))}.</p>'
+                   f'<table class="data" data-table="bimanual-joint"><caption>Joint vs separate</caption>{_HEAD}'
+                   f'<tbody>{"".join(jrows)}</tbody></table>')
+        if figs is not None:
+            for kind, label in (("joint", "jointly optimised"), ("separate", "separately optimised")):
+                rep = jc.get(kind)
+                if rep and rep.get("frames") and rep["frames"]["sample"]:
+                    div = figs.add(fig_bimanual_3d(rep, label + ":"), f"bimanual{i}-{kind}-3d", height=560,
+                                   css="plot3d")
+                    out.append(f"<h4>{_e(label)}: both instruments over the recording</h4>"
+                               + div.replace('<div class="plot', '<div data-frames="1" class="plot', 1))
+    if figs is None and not rows and not joint:
+        return ""
+    if figs is not None and joint:
+        out.append(f"<script>{ADD_FRAMES}</script>")
+    return "".join(out)
+
+
+def _dumps(obj) -> str:
+    return json.dumps(obj, separators=(",", ":"))

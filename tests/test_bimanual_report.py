@@ -1,0 +1,78 @@
+"""The report's bimanual section: tables match the results, the 3-D view has a frame per
+recorded frame with the colliding elements highlighted."""
+
+import json
+import math
+import re
+
+import numpy as np
+import pytest
+
+from cyclopt.bimanual.compat import compatibility
+from cyclopt.data.taskspace import TaskSpace, Track
+from cyclopt.design import standard_design
+from cyclopt.kinematics import home_pose
+from cyclopt.problem import ObjectiveOptions
+from cyclopt.report.bimanual import COLLISION_COLOUR, bimanual_section, fig_bimanual_3d
+from cyclopt.report.html import _Figures, fmt
+
+
+def turned(design, angle):
+    return design.replace(tendons=[dict(t.model_dump(), theta=float(np.mod(t.theta + angle, 2 * np.pi)))
+                                   for t in design.tendons])
+
+
+@pytest.fixture(scope="module")
+def rep():
+    d = standard_design()
+    p0, R0 = home_pose(d)
+    n = 24
+    t = np.arange(n) / 10.0
+    gap = 0.003 + 0.012 * (1 + np.sin(t * 2)) / 2  # the hands come together and part
+    tr = {h: Track(t, p0 + np.column_stack([np.zeros(n), s * gap, np.zeros(n)]), np.tile(R0, (n, 1, 1)),
+                   np.zeros((n, 3))) for h, s in (("left", 1), ("right", -1))}
+    opts = ObjectiveOptions(method="numpy")
+    return compatibility({"left": d, "right": turned(d, math.pi / 3)}, TaskSpace(tr),
+                         objective={"left": opts, "right": opts}, n_frames=12)
+
+
+def test_animation_frames_and_highlight(rep):
+    fig = fig_bimanual_3d(rep, "t")
+    fr = rep["frames"]
+    assert len(fig.frames) == len(fr["sample"]) == len(fig.layout.sliders[0].steps)
+    assert any(fr["collides"]) and not all(fr["collides"])
+    for f, hit in zip(fig.frames, fr["collides"]):
+        red = [tr for tr in f.data if tr.line.color == COLLISION_COLOUR][0]
+        drawn = [v for v in red.x if v is not None]
+        assert bool(drawn) == hit  # red segments exactly in the frames with a collision
+
+
+def _resolve(data, path):
+    for name, index in re.findall(r"([^.\[\]]+)|\[(\d+)\]", path):
+        data = data[int(index)] if index else data[name]
+    return data
+
+
+def test_section_numbers_match_the_results(rep):
+    results = {"compatibility": [{"case": "c", "optimised": rep, "standard": rep}],
+               "joint": [{"case": "c", "joint": rep, "separate": rep, "standard": rep,
+                          "optimiser": {"nfev": 10, "n_samples": 5, "kept": "joint optimum"}}]}
+    figs = _Figures()
+    html = bimanual_section(results, figs)
+    assert 'data-table="bimanual-compatibility"' in html and 'data-frames="1"' in html
+    cells = re.findall(r'data-kind="(\w+)" data-field="([^"]+)">([^<]*)<', html)
+    assert len(cells) > 20
+    for kind, field, text in cells:
+        assert text == fmt(_resolve({"bimanual": results}, field), kind), field
+    for block in figs.blocks:  # every figure JSON parses and carries its frames
+        spec = json.loads(re.search(r">(.*)</script>", block, re.S).group(1).replace("<\\/", "</"))
+        assert len(spec["frames"]) == len(rep["frames"]["sample"])
+    assert bimanual_section(None) == "" and bimanual_section({}) == ""
+
+
+def test_report_without_bimanual_results_is_unchanged():
+    from cyclopt.report.example import example_results
+    from cyclopt.report.html import render_report
+
+    page = render_report(example_results(0, cases=1, baseline=False, study=False))
+    assert 'id="bimanual"' not in page
