@@ -226,3 +226,19 @@ def test_unsynchronised_poses_are_refused():
     p, R = home_pose(d)
     with pytest.raises(ValueError, match="synchronise"):
         check_collisions(bd, {"left": (p[None], R[None]), "right": (np.stack([p, p]), np.stack([R, R]))})
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_numba_pair_gaps_equal_the_numpy_reference(seed):
+    rng = np.random.default_rng(100 + seed)
+    bd, poses = random_pair(rng, curved_a=bool(seed % 2), curved_b=bool(seed // 2))
+    ga = hand_geometry(bd["left"], *poses["left"])
+    gb = hand_geometry(bd["right"], *poses["right"])
+    ref = pair_gaps(ga, gb, bd.overtube_radius)
+    fast = pair_gaps(ga, gb, bd.overtube_radius, method="numba")
+    for k in ref:
+        np.testing.assert_allclose(fast[k], ref[k], rtol=0, atol=1e-14)
+    a = check_collisions(bd, poses)
+    b = check_collisions(bd, poses, method="numba")
+    np.testing.assert_array_equal(a.collides, b.collides)
+    assert a.violations == pytest.approx(b.violations, abs=1e-15)

@@ -181,8 +181,11 @@ def check_holes(hands: Mapping[str, Any], radius: float, min_spacing: float) -> 
             "min_spacing_m": float(dd.min()) if dd.size else math.inf, "conflicts": conflicts}
 
 
-def pair_gaps(ga: HandGeometry, gb: HandGeometry, radius: float) -> dict[str, np.ndarray]:
+def pair_gaps(ga: HandGeometry, gb: HandGeometry, radius: float, method: str = "numpy") -> dict[str, np.ndarray]:
     """Gaps (m) between the elements of two hands at each of their N synchronised samples.
+
+    ``method``: "numpy" (the reference, vectorised) or "numba" (a compiled loop, the
+    same numbers, several times faster).
 
     Returns
     -------
@@ -194,6 +197,15 @@ def pair_gaps(ga: HandGeometry, gb: HandGeometry, radius: float) -> dict[str, np
     N = ga.attach.shape[0]
     if gb.attach.shape[0] != N:
         raise ValueError(f"pair_gaps: the hands have {N} and {gb.attach.shape[0]} samples; synchronise them first")
+    if method == "numba":
+        from ._numba_collisions import pair_gaps_loop
+
+        c = np.ascontiguousarray
+        tt, to, oo = pair_gaps_loop(c(ga.attach, float), c(ga.feed, float), c(ga.tube, float), c(gb.attach, float),
+                                    c(gb.feed, float), c(gb.tube, float), float(radius))
+        return {"tendon_tendon": tt, "tendon_overtube": to, "overtube_overtube": oo}
+    if method != "numpy":
+        raise ValueError(f"method must be 'numpy' or 'numba', got {method!r}")
     fa = np.broadcast_to(ga.feed[None], ga.attach.shape)
     fb = np.broadcast_to(gb.feed[None], gb.attach.shape)
     tt = segment_distances(ga.attach[:, :, None], fa[:, :, None], gb.attach[:, None, :], fb[:, None, :])
@@ -259,7 +271,7 @@ def _describe(kind: str, index: tuple[int, ...], a: str, b: str, n_a: int) -> di
 
 
 def check_collisions(design: BimanualDesign, poses: Mapping[str, tuple], options: CollisionOptions | None = None, *,
-                     overtube_radius: float | None = None) -> CollisionResult:
+                     overtube_radius: float | None = None, method: str = "numpy") -> CollisionResult:
     """Every collision check of a bimanual design at synchronised tip poses.
 
     Parameters
@@ -271,6 +283,8 @@ def check_collisions(design: BimanualDesign, poses: Mapping[str, tuple], options
     options : CollisionOptions, optional
     overtube_radius : float, optional
         m; default the design's.
+    method : {"numpy", "numba"}
+        :func:`pair_gaps`'s implementation.
 
     Returns
     -------
@@ -307,7 +321,7 @@ def check_collisions(design: BimanualDesign, poses: Mapping[str, tuple], options
     violations = {k: 0.0 for k in KINDS}
     worst = {"kind": None, "sample": None, "gap_m": math.inf, "clearance_m": None, "slack_m": math.inf}
     for a, b in itertools.combinations(names, 2):
-        gaps = pair_gaps(geo[a], geo[b], radius)
+        gaps = pair_gaps(geo[a], geo[b], radius, method)
         for kind, g in gaps.items():
             flat = g.reshape(N, -1)
             if flat.shape[1] == 0 or N == 0:

@@ -98,6 +98,9 @@ class BimanualOptions(BaseModel):
         m, outer radius of every overtube (:data:`~cyclopt.bimanual.design.DEFAULT_OVERTUBE_RADIUS`).
     clearance, tube_clearance, min_hole_spacing : float
         m; see :class:`~cyclopt.bimanual.collisions.CollisionOptions`.
+
+    The collision checks use the hands' kernel choice (``ObjectiveOptions.method``:
+    the compiled loop with "numba", the NumPy reference with "numpy").
     """
 
     model_config = ConfigDict(frozen=True, extra="forbid")
@@ -427,7 +430,9 @@ class BimanualProblem:
         t2 = time.perf_counter()
         times["coverage"] = t2 - t1
         poses = {h: (p.track.positions, p.track.rotations) for h, p in self.problems.items()}
-        col = check_collisions(designs, poses, self._collision, overtube_radius=self.options.overtube_radius)
+        method = next(iter(self.problems.values())).options.method
+        col = check_collisions(designs, poses, self._collision, overtube_radius=self.options.overtube_radius,
+                               method=method)
         t3 = time.perf_counter()
         times["collisions"] = t3 - t2
         M = np.stack([margins[h] for h in self.hands])  # (H, K)

@@ -1,0 +1,97 @@
+"""Benchmark: cost per design of the bimanual objective vs the two single-instrument objectives.
+
+The default ESD case "double curvature, 70 mm" of the full preset on the
+SYNTHETIC ESD recording (cyclopt.data.synth.default_taskspace): the joint
+problem on the synchronised recording reduced to ``max_samples`` synchronised
+samples (cyclopt.bimanual.case.build_bimanual_problem), and the case study's
+two single-instrument problems on their own reduced tracks (the same
+max_samples each, cyclopt.study.casestudy.reduce_for_optimisation). One core
+(numba threads = 1, as the case study's workers).
+
+Designs: 40 perturbations (σ = 0.2 % of each range) of the standard pair (the right hand turned 60° so
+the holes do not coincide; a late-stage swarm, mostly bands 2-3) and 40
+random vectors in the box (mostly band 1). For each, the bimanual objective of
+the joint vector and the two single objectives of its two halves: mean ms
+per design, bands reached, and where the bimanual time goes.
+
+Run: .venv/bin/python bench/bimanual.py [--max-samples 400] [--repeat 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+
+import numpy as np
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--max-samples", type=int, default=None, help="default: the preset's task.max_samples")
+    ap.add_argument("--repeat", type=int, default=2)
+    ap.add_argument("--n", type=int, default=40, help="designs per swarm")
+    args = ap.parse_args()
+
+    from cyclopt.bimanual.case import _pair_vector, _rotated, build_bimanual_problem
+    from cyclopt.data.synth import default_taskspace
+    from cyclopt.kernels.numba_kernel import numba_threads
+    from cyclopt.problem import DesignProblem
+    from cyclopt.study.casestudy import _objective_options, _standard_fit, reduce_for_optimisation
+    from cyclopt.study.config import load_preset
+
+    cfg = load_preset("full")
+    case = next(c for c in cfg.cases if c.curvature == "double" and c.bowel_diameter_mm == 70.0)
+    max_samples = args.max_samples or cfg.task.max_samples
+    t0 = time.perf_counter()
+    ts = default_taskspace(cfg.task.seed)
+    joint, _ = build_bimanual_problem(cfg, ts, case, max_samples=max_samples)
+    red = reduce_for_optimisation(ts, max_samples)
+    single = {h: DesignProblem(joint.space.spaces[h], red[h], _objective_options(cfg, cfg.instruments[h]))
+              for h in joint.hands}
+    std = {h: _standard_fit(cfg, ts[h], cfg.instruments[h], case.bowel_diameter_mm / 2000.0, measure="area").design
+           for h in joint.hands}
+    x_std = _rotated(joint, _pair_vector(joint, std), "right", math.pi / 3)
+    print(f"case {case.name!r} (synthetic ESD recording): joint D = {joint.dim}, "
+          f"{joint.n_samples} synchronised samples; single: "
+          + ", ".join(f"{h} D = {p.dim}, {len(p.track)} samples" for h, p in single.items())
+          + f"; set-up {time.perf_counter() - t0:.1f} s")
+    rng = np.random.default_rng(0)
+    span = joint.space.upper - joint.space.lower
+    swarms = {
+        "perturbed standard pair": np.clip(x_std + rng.normal(0, 0.002, (args.n, joint.dim)) * span,
+                                           joint.space.lower, joint.space.upper),
+        "random in the box": joint.space.random(rng, args.n),
+    }
+    with numba_threads(1):
+        joint(x_std)  # warm up (numba caches)
+        for h, p in single.items():
+            p(joint.space.split(x_std)[h])
+        for label, X in swarms.items():
+            parts = [joint.space.split(x) for x in X]
+            best_j = best_s = math.inf
+            for _ in range(args.repeat):
+                t = time.perf_counter()
+                evs = [joint.evaluate(x) for x in X]
+                best_j = min(best_j, time.perf_counter() - t)
+                t = time.perf_counter()
+                sevs = [[single[h].evaluate(pp[h]) for h in single] for pp in parts]
+                best_s = min(best_s, time.perf_counter() - t)
+            bands = np.bincount([e.band for e in evs], minlength=4)[1:]
+            sb = np.bincount([e.band for row in sevs for e in row], minlength=4)[1:]
+            split = {k: np.mean([e.times.get(k, 0.0) for e in evs]) * 1e3
+                     for k in ("constraints", "coverage", "collisions", "workspace")}
+            n = X.shape[0]
+            print(f"\n{label} ({n} designs)")
+            print(f"  bimanual objective        {best_j / n * 1e3:7.1f} ms/design   bands 1/2/3: {bands.tolist()}")
+            print(f"  two single objectives     {best_s / n * 1e3:7.1f} ms/design   bands 1/2/3 (both hands): {sb.tolist()}")
+            print(f"  ratio                     {best_j / best_s:7.2f}")
+            print("  bimanual time split, ms:  " + ", ".join(f"{k} {v:.1f}" for k, v in split.items()))
+            cov = [e.coverage for e in evs if e.coverage is not None]
+            if cov:
+                print(f"  joint coverage of the admissible: mean {100 * np.mean(cov):.1f} %, "
+                      f"colliding samples mean {np.mean([e.n_colliding for e in evs if e.n_colliding is not None]):.0f}")
+
+
+if __name__ == "__main__":
+    main()
