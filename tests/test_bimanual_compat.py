@@ -96,3 +96,33 @@ def test_reduce_synchronised_keeps_closest_approach_and_budget():
     assert idx.size <= 60 and np.all(np.diff(idx) > 0)
     closest = int(np.argmin(np.linalg.norm(tr["left"].positions - tr["right"].positions, axis=1)))
     assert closest in idx
+
+
+def test_run_bimanual_case_writes_compares_and_resumes(tmp_path):
+    from cyclopt.bimanual.case import run_bimanual_case
+    from cyclopt.bimanual.design import load_bimanual
+    from cyclopt.study.config import CaseConfig, load_preset
+
+    cfg = load_preset("quick")
+    ts = recording(n=40)
+    case = CaseConfig(name="double curvature, 70 mm", curvature="double", bowel_diameter_mm=70.0)
+    d = standard_design()
+    std = {"left": d, "right": d}
+    sep = {"left": d, "right": turned(d, 1.0)}
+    msgs = []
+    res = run_bimanual_case(cfg, ts, case, separate=sep, standard=std, max_evals=40, out=tmp_path,
+                            echo=msgs.append, n_frames=5, max_samples=15)
+    json.dumps(res)
+    assert set(res) >= {"joint", "separate", "standard", "joint_design", "optimiser"}
+    assert res["optimiser"]["nfev"] == 40 and res["optimiser"]["n_samples"] <= 15
+    assert res["standard"]["summary"]["hole_conflicts"] == 6
+    joint = load_bimanual(tmp_path / "designs" / "bimanual-double-curvature-70-mm-joint.json")
+    assert joint.to_dict() == res["joint_design"]
+    # the kept joint design is never worse on the full recording than the separate pair it started from
+    from cyclopt.bimanual.case import _pair_vector, build_bimanual_problem
+
+    _, full = build_bimanual_problem(cfg, ts, case, max_samples=15)
+    assert full(full.space.from_designs(joint)) <= full(_pair_vector(full, sep)) + 1e-12
+    again = run_bimanual_case(cfg, ts, case, separate=sep, standard=std, max_evals=40, out=tmp_path, resume=True,
+                              echo=msgs.append)
+    assert again == res and "finished earlier" in msgs[-1]
