@@ -14,7 +14,14 @@ random vectors in the box (mostly band 1). For each, the bimanual objective of
 the joint vector and the two single objectives of its two halves: mean ms
 per design, bands reached, and where the bimanual time goes.
 
-Run: .venv/bin/python bench/bimanual.py [--max-samples 400] [--repeat 2]
+With ``--compare N``, also the end-to-end comparison of docs/bimanual.md:
+each hand optimised alone with its case-study problem (N evaluations, seed 1,
+the fitted standard in the first swarm), then the joint case
+(:func:`cyclopt.bimanual.case.run_bimanual_case`, N evaluations), and the
+standard / separate / joint pairs' collisions and coverage on the full
+synchronised recording, with the wall times.
+
+Run: .venv/bin/python bench/bimanual.py [--max-samples 400] [--repeat 2] [--compare 3000]
 """
 
 from __future__ import annotations
@@ -31,6 +38,8 @@ def main():
     ap.add_argument("--max-samples", type=int, default=None, help="default: the preset's task.max_samples")
     ap.add_argument("--repeat", type=int, default=2)
     ap.add_argument("--n", type=int, default=40, help="designs per swarm")
+    ap.add_argument("--compare", type=int, default=0, metavar="N",
+                    help="also optimise each hand alone and both jointly with N evaluations each, and compare")
     args = ap.parse_args()
 
     from cyclopt.bimanual.case import _pair_vector, _rotated, build_bimanual_problem
@@ -91,6 +100,43 @@ def main():
             if cov:
                 print(f"  joint coverage of the admissible: mean {100 * np.mean(cov):.1f} %, "
                       f"colliding samples mean {np.mean([e.n_colliding for e in evs if e.n_colliding is not None]):.0f}")
+
+    if args.compare:
+        compare(cfg, ts, case, std, args.compare)
+
+
+def compare(cfg, ts, case, std, budget):
+    from cyclopt.bimanual.case import run_bimanual_case
+    from cyclopt.optim import minimize
+    from cyclopt.problem import DesignProblem
+    from cyclopt.study.casestudy import _objective_options, _space, _vector_of, reduce_for_optimisation
+
+    red = reduce_for_optimisation(ts, cfg.task.max_samples)
+    space = _space(cfg, case.curvature, case.bowel_diameter_mm / 1000.0)
+    sep = {}
+    for h in ("left", "right"):
+        p = DesignProblem(space, red[h], _objective_options(cfg, cfg.instruments[h]))
+        t = time.perf_counter()
+        res = minimize(p, p.bounds, rng=1, max_evals=budget, periodic=p.periodic,
+                       initial=_vector_of(std[h], space)[None], swarm_size=cfg.optimiser.swarm_size)
+        sep[h] = space.to_design(res.x)
+        print(f"\n{h} alone: {budget} evaluations, best {res.fun:.4f}, {time.perf_counter() - t:.0f} s")
+    t = time.perf_counter()
+    out = run_bimanual_case(cfg, ts, case, separate=sep, standard=std, max_evals=budget, n_frames=0)
+    print(f"joint: {budget} evaluations, {time.perf_counter() - t:.0f} s wall (build, optimise, score)")
+    print(f"\n{'pair':22}{'holes':>6}{'colliding':>11}{'%':>6}{'t-t':>7}{'t-o':>7}{'o-o':>7}"
+          f"{'left %':>8}{'right %':>8}{'both %':>8}")
+    for key, label in (("standard", "standard pair"), ("separate", "separately optimised"),
+                       ("joint", "jointly optimised")):
+        r = out[key]
+        c, k = r["collisions"], r["collisions"]["by_kind"]
+        cov = r["coverage"]
+        print(f"{label:22}{r['holes']['n_conflicts']:>6}{c['n_samples']:>11}{100 * c['share']:>6.1f}"
+              f"{k['tendon_tendon']['n_samples']:>7}{k['tendon_overtube']['n_samples']:>7}"
+              f"{k['overtube_overtube']['n_samples']:>7}{cov['hand_pct']['left']:>8.1f}"
+              f"{cov['hand_pct']['right']:>8.1f}{cov['joint_pct']:>8.1f}")
+    print(f"synchronised samples: {out['joint']['n_samples']}; recorded tips closer than 2r: "
+          f"{out['joint']['collisions']['unavoidable_samples']}")
 
 
 if __name__ == "__main__":

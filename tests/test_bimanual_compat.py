@@ -126,3 +126,24 @@ def test_run_bimanual_case_writes_compares_and_resumes(tmp_path):
     again = run_bimanual_case(cfg, ts, case, separate=sep, standard=std, max_evals=40, out=tmp_path, resume=True,
                               echo=msgs.append)
     assert again == res and "finished earlier" in msgs[-1]
+
+
+def test_run_bimanual_assembles_the_report_entry(tmp_path):
+    from cyclopt.bimanual.case import run_bimanual
+    from cyclopt.report.bimanual import bimanual_section
+    from cyclopt.report.html import _Figures
+    from cyclopt.study.config import load_preset
+
+    cfg = load_preset("quick")
+    cfg = cfg.model_copy(update={"task": cfg.task.model_copy(update={"max_samples": 12})})
+    ts = recording(n=30)
+    d = standard_design()
+    name = cfg.cases[0].name
+    cases = [{"instrument": h, "case": name, "bowel_diameter_m": 0.07, "standard": {"design": d.to_dict()},
+              "optimised": {"design": (d if h == "left" else turned(d, 1.0)).to_dict()}} for h in ("left", "right")]
+    res = run_bimanual(cfg, ts, cases, joint_cases=(name, "not a case"), max_evals=30, out=tmp_path,
+                       echo=lambda s: None)
+    json.dumps(res)
+    assert len(res["compatibility"]) == 1 and len(res["joint"]) == 1
+    html = bimanual_section(res, _Figures())
+    assert "Joint design" in html and "Are the separately designed" in html

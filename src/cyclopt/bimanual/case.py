@@ -32,10 +32,14 @@ from .compat import compatibility
 from .problem import BimanualOptions, BimanualProblem, BimanualSpace, optimise_bimanual
 from .sync import synchronise
 
-__all__ = ["HANDS", "case_objectives", "reduce_synchronised", "build_bimanual_problem", "compatibility_table",
+__all__ = ["HANDS", "JOINT_CASES", "run_bimanual", "case_objectives", "reduce_synchronised", "build_bimanual_problem", "compatibility_table",
            "run_bimanual_case"]
 
 HANDS = ("left", "right")
+#: The joint case(s) ``cyclopt run`` adds by default (issue 14).
+JOINT_CASES = ("double curvature, 70 mm",)
+#: Suggested budget of a joint case (docs/bimanual.md: about a minute on one core here).
+JOINT_MAX_EVALS = 3000
 
 
 def case_objectives(cfg, hands: Sequence[str] = HANDS) -> dict[str, Any]:
@@ -149,7 +153,7 @@ def _summary(rep: dict[str, Any]) -> dict[str, Any]:
 
 
 def compatibility_table(cfg, taskspace: TaskSpace, cases: Sequence[Mapping[str, Any]], *,
-                        options: BimanualOptions | None = None, n_frames: int = 40) -> list[dict[str, Any]]:
+                        options: BimanualOptions | None = None, n_frames: int = 0) -> list[dict[str, Any]]:
     """Compatibility of the separately optimised and the standard pairs, per case.
 
     Parameters
@@ -296,3 +300,57 @@ def run_bimanual_case(cfg, taskspace: TaskSpace, case, *, separate: Mapping[str,
          f"{s_j['joint_coverage_pct']:.1f} %, {s_j['collision_samples']}, {s_j['hole_conflicts']} "
          f"({time.perf_counter() - t0:.0f} s)")
     return result
+
+
+def run_bimanual(cfg, taskspace: TaskSpace, cases: Sequence[Mapping[str, Any]], *, joint_cases=JOINT_CASES,
+                 max_evals: int | None = JOINT_MAX_EVALS, options: BimanualOptions | None = None,
+                 out: str | Path | None = None, resume: bool = False, executor=None,
+                 echo: Callable[[str], Any] | None = None) -> dict[str, Any]:
+    """Everything bimanual for ``cyclopt run``, in one call after the cases: the results'
+    ``bimanual`` entry that :func:`cyclopt.report.bimanual.bimanual_section` shows.
+
+    Parameters
+    ----------
+    cfg : StudyConfig
+    taskspace : TaskSpace
+        The full recording.
+    cases : sequence of dict
+        :func:`cyclopt.study.casestudy.run_case` results (both instruments of a case needed).
+    joint_cases : sequence of str
+        Names of the cases (``cfg.cases``) to optimise jointly; those not run are skipped.
+    max_evals : int, optional
+        Budget per joint case (None: :func:`run_bimanual_case`'s default).
+    options, out, resume, executor, echo
+        As :func:`run_bimanual_case`.
+
+    Returns
+    -------
+    dict
+        ``{"compatibility": compatibility_table(...), "joint": [run_bimanual_case(...), ...],
+        "options": BimanualOptions as a dict (SI)}``.
+    """
+    echo = echo or (lambda s: print(s, flush=True))
+    options = BimanualOptions() if options is None else options
+    echo("bimanual: both instruments of each case in one scaffold (compatibility)")
+    table = compatibility_table(cfg, taskspace, cases, options=options)
+    for row in table:
+        o, s = row["optimised"], row["standard"]
+        echo(f"  {row['case']}: optimised pair {o['collisions']['n_samples']} colliding samples "
+             f"({100 * o['collisions']['share']:.1f} %), {o['holes']['n_conflicts']} hole conflicts; "
+             f"standard pair {s['collisions']['n_samples']} ({100 * s['collisions']['share']:.1f} %), "
+             f"{s['holes']['n_conflicts']}")
+    by_case: dict[str, dict[str, Mapping]] = {}
+    for c in cases:
+        by_case.setdefault(c["case"], {})[c["instrument"]] = c
+    joint = []
+    for name in joint_cases:
+        per = by_case.get(name, {})
+        ccfg = next((c for c in cfg.cases if c.name == name), None)
+        if ccfg is None or not all(h in per for h in HANDS):
+            echo(f"bimanual: case {name!r} not run for both instruments; no joint design")
+            continue
+        sep = {h: Design.from_dict(per[h]["optimised"]["design"], f"{name}.{h}.optimised") for h in HANDS}
+        std = {h: Design.from_dict(per[h]["standard"]["design"], f"{name}.{h}.standard") for h in HANDS}
+        joint.append(run_bimanual_case(cfg, taskspace, ccfg, separate=sep, standard=std, options=options,
+                                       max_evals=max_evals, out=out, resume=resume, executor=executor, echo=echo))
+    return {"compatibility": table, "joint": joint, "options": options.model_dump()}
