@@ -54,7 +54,7 @@ def _colour(hand: str, k: int) -> str:
     return HAND_COLOURS.get(hand, _OTHER[k % len(_OTHER)])
 
 
-def _frame_geometry(designs, positions, quats, radius):
+def _frame_geometry(designs, positions, quats, radius, clear_tt=1e-3, clear_tube=0.0):
     """Per hand and frame: tube polyline (k+1, 3), tendon segments (n, 2, 3); per frame the
     colliding elements. mm."""
     from ..bimanual.collisions import hand_geometry, pair_gaps
@@ -72,7 +72,6 @@ def _frame_geometry(designs, positions, quats, radius):
     for i, a in enumerate(names):
         for b in names[i + 1:]:
             g = pair_gaps(geo[a], geo[b], radius)
-            clear_tt, clear_tube = 1e-3, 0.0
             tt = g["tendon_tendon"] < clear_tt
             hit_tendons[a] |= tt.any(axis=2)
             hit_tendons[b] |= tt.any(axis=1)
@@ -115,7 +114,9 @@ def fig_bimanual_3d(report: dict[str, Any], title: str = ""):
     fr = report["frames"]
     names = list(designs)
     radius = float(report["overtube_radius_m"])
-    geo, hit_t, hit_o = _frame_geometry(designs, fr["positions_m"], fr["quaternions_wxyz"], radius)
+    cl = report.get("clearances_m", {})
+    geo, hit_t, hit_o = _frame_geometry(designs, fr["positions_m"], fr["quaternions_wxyz"], radius,
+                                        cl.get("tendon_tendon", 1e-3), cl.get("tube", 0.0))
     first = designs[names[0]]
     mm = 1e3
     x, y, z, i, j, k = _cylinder(first.scaffold.radius, first.scaffold.length)
