@@ -72,12 +72,14 @@ def random_pair(rng, curved_a=False, curved_b=True):
 
 @pytest.mark.parametrize("seed", range(6))
 def test_pair_gaps_match_brute_force_on_random_designs(seed):
+    """Overtube radius r up to the bend, instrument radius r_i = 0.6 r past it."""
     rng = np.random.default_rng(seed)
     bd, poses = random_pair(rng, curved_a=bool(seed % 2), curved_b=True)
     r = bd.overtube_radius
-    ga = hand_geometry(bd["left"], *poses["left"])
-    gb = hand_geometry(bd["right"], *poses["right"])
-    gaps = pair_gaps(ga, gb, r)
+    ga = hand_geometry(bd["left"], *poses["left"], r, 0.6 * r)
+    gb = hand_geometry(bd["right"], *poses["right"], r, 0.6 * r)
+    assert gb.tube_radius.tolist() == [r, 0.6 * r]
+    gaps = pair_gaps(ga, gb)
     N, na, nb = gaps["tendon_tendon"].shape
     for s in range(N):
         for i in range(na):
@@ -85,20 +87,20 @@ def test_pair_gaps_match_brute_force_on_random_designs(seed):
                 d, h = brute_segment(ga.attach[s, i], ga.feed[i], gb.attach[s, j], gb.feed[j])
                 exact = gaps["tendon_tendon"][s, i, j]
                 assert exact <= d + 1e-12 and d - exact <= h + 1e-12
-        # tendon of a (then of b) against the other's tool capsule: min over its segments
+        # tendon of a (then of b) against the other's tool: smallest surface gap over its capsules
         for g_t, g_o, off in ((ga, gb, 0), (gb, ga, na)):
             for i in range(g_t.attach.shape[1]):
                 best, hb = math.inf, 0.0
-                for c0, c1 in g_o.tube[s]:
+                for (c0, c1), rq in zip(g_o.tube[s], g_o.tube_radius):
                     d, h = brute_segment(g_t.attach[s, i], g_t.feed[i], c0, c1)
-                    if d < best:
-                        best, hb = d, h
-                exact = gaps["tendon_overtube"][s, off + i, 0] + r
+                    if d - rq < best:
+                        best, hb = d - rq, h
+                exact = gaps["tendon_overtube"][s, off + i, 0]
                 assert exact <= best + 1e-12 and best - exact <= hb + 1e-12
-        for p, (c0, c1) in enumerate(ga.tube[s]):
-            for q, (e0, e1) in enumerate(gb.tube[s]):
+        for p, ((c0, c1), rp) in enumerate(zip(ga.tube[s], ga.tube_radius)):
+            for q, ((e0, e1), rq) in enumerate(zip(gb.tube[s], gb.tube_radius)):
                 d, h = brute_segment(c0, c1, e0, e1)
-                exact = gaps["overtube_overtube"][s, p, q] + 2 * r
+                exact = gaps["overtube_overtube"][s, p, q] + rp + rq
                 assert exact <= d + 1e-12 and d - exact <= h + 1e-12
 
 
@@ -232,13 +234,36 @@ def test_unsynchronised_poses_are_refused():
 def test_numba_pair_gaps_equal_the_numpy_reference(seed):
     rng = np.random.default_rng(100 + seed)
     bd, poses = random_pair(rng, curved_a=bool(seed % 2), curved_b=bool(seed // 2))
-    ga = hand_geometry(bd["left"], *poses["left"])
-    gb = hand_geometry(bd["right"], *poses["right"])
-    ref = pair_gaps(ga, gb, bd.overtube_radius)
-    fast = pair_gaps(ga, gb, bd.overtube_radius, method="numba")
+    ga = hand_geometry(bd["left"], *poses["left"], bd.overtube_radius, 0.5 * bd.overtube_radius)
+    gb = hand_geometry(bd["right"], *poses["right"], bd.overtube_radius, 0.5 * bd.overtube_radius)
+    ref = pair_gaps(ga, gb)
+    fast = pair_gaps(ga, gb, method="numba")
     for k in ref:
         np.testing.assert_allclose(fast[k], ref[k], rtol=0, atol=1e-14)
     a = check_collisions(bd, poses)
     b = check_collisions(bd, poses, method="numba")
     np.testing.assert_array_equal(a.collides, b.collides)
     assert a.violations == pytest.approx(b.violations, abs=1e-15)
+
+
+def test_instrument_radius_applies_past_the_bend_only():
+    """Two curved tools whose distal parts run 3 mm apart (axes): they collide with
+    4 mm overtubes everywhere, not with 1.4 mm instruments past the bend."""
+    from cyclopt.design import Design
+
+    base = standard_design().to_dict()
+    base["tool"] = {"length": 0.10, "bend_at": 0.07, "bend_y": 0.0, "bend_z": 0.0}
+    d = Design.from_dict(base)
+    p, R = home_pose(d)
+    poses = {"left": (p[None] + [0, 0.0015, 0], R[None]), "right": (p[None] - [0, 0.0015, 0], R[None])}
+    fat = BimanualDesign.from_designs({"left": d, "right": d}, overtube_radius=2 * MM, instrument_radius=2 * MM)
+    thin = BimanualDesign.from_designs({"left": d, "right": d}, overtube_radius=2 * MM, instrument_radius=1.4 * MM)
+    g_fat = check_collisions(fat, poses).min_gap["overtube_overtube"][0]
+    assert g_fat == pytest.approx(3 * MM - 4 * MM)
+    ga = hand_geometry(d, *poses["left"], 2 * MM, 1.4 * MM)
+    gb = hand_geometry(d, *poses["right"], 2 * MM, 1.4 * MM)
+    oo = pair_gaps(ga, gb)["overtube_overtube"][0]
+    assert oo[1, 1] == pytest.approx(3 * MM - 2.8 * MM)  # instrument vs instrument
+    assert oo[0, 0] == pytest.approx(3 * MM - 4 * MM)  # overtube vs overtube (parallel, same offset)
+    assert oo[0, 1] == pytest.approx(3 * MM - 3.4 * MM)
+    assert check_collisions(thin, poses).min_gap["overtube_overtube"][0] == pytest.approx(oo.min())

@@ -5,7 +5,13 @@ import json
 import numpy as np
 import pytest
 
-from cyclopt.bimanual.design import DEFAULT_OVERTUBE_RADIUS, BimanualDesign, load_bimanual, save_bimanual
+from cyclopt.bimanual.design import (
+    DEFAULT_INSTRUMENT_RADIUS,
+    DEFAULT_OVERTUBE_RADIUS,
+    BimanualDesign,
+    load_bimanual,
+    save_bimanual,
+)
 from cyclopt.bimanual.sync import resample_track, synchronise
 from cyclopt.data.taskspace import Track
 from cyclopt.design import DesignError, save_design, standard_design
@@ -23,9 +29,15 @@ def test_json_round_trip(tmp_path):
     assert back == bd
     assert back.designs()["right"] == standard_design(x_front=0.08, l_entry=0.05)
     data = json.loads(path.read_text())
-    assert set(data) == {"scaffold", "overtube_radius", "hands"}
+    assert set(data) == {"scaffold", "overtube_radius", "instrument_radius", "hands"}
     assert "scaffold" not in data["hands"]["left"]  # stored once
     assert data["overtube_radius"] == DEFAULT_OVERTUBE_RADIUS
+    assert data["instrument_radius"] == DEFAULT_INSTRUMENT_RADIUS
+    del data["instrument_radius"]  # optional: the default
+    assert BimanualDesign.from_dict(data) == bd
+    data["instrument_radius"] = "thin"
+    with pytest.raises(DesignError, match="instrument_radius: must be a number"):
+        BimanualDesign.from_dict(data)
 
 
 def test_single_instrument_file_is_accepted_unchanged(tmp_path):

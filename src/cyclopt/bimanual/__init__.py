@@ -18,10 +18,11 @@ Examples
 """
 
 from .collisions import KINDS, CollisionOptions, CollisionResult, check_collisions, check_holes
-from .design import DEFAULT_OVERTUBE_RADIUS, BimanualDesign, load_bimanual, save_bimanual
+from .design import DEFAULT_INSTRUMENT_RADIUS, DEFAULT_OVERTUBE_RADIUS, BimanualDesign, load_bimanual, save_bimanual
 from .sync import resample_track, synchronise, synchronised_taskspace
 
 __all__ = [
+    "DEFAULT_INSTRUMENT_RADIUS",
     "DEFAULT_OVERTUBE_RADIUS",
     "KINDS",
     "BimanualDesign",

@@ -187,7 +187,8 @@ def compatibility_table(cfg, taskspace: TaskSpace, cases: Sequence[Mapping[str, 
         for kind in ("optimised", "standard"):
             designs = {h: Design.from_dict(per[h][kind]["design"], f"cases[{name}].{h}.{kind}") for h in HANDS}
             row[kind] = compatibility(designs, taskspace, options=options.collision_options(),
-                                      overtube_radius=options.overtube_radius, objective=objectives,
+                                      overtube_radius=options.overtube_radius,
+                                      instrument_radius=options.instrument_radius, objective=objectives,
                                       n_frames=n_frames)
         rows.append(row)
     return rows
@@ -268,13 +269,15 @@ def run_bimanual_case(cfg, taskspace: TaskSpace, case, *, separate: Mapping[str,
     cands = [("joint optimum", np.asarray(res.x))] + list(zip(labels, starts))
     f_full = [float(full(x)) for _, x in cands]
     best = int(np.argmin(f_full))
-    joint = full.space.to_bimanual(cands[best][1], options.overtube_radius)
-    copt, ov = options.collision_options(), options.overtube_radius
+    joint = full.space.to_bimanual(cands[best][1], options.overtube_radius, options.instrument_radius)
+    copt, ov, oi = options.collision_options(), options.overtube_radius, options.instrument_radius
     objectives = case_objectives(cfg)
     reps = {"joint": compatibility(joint, taskspace, options=copt, objective=objectives, n_frames=n_frames),
-            "separate": compatibility(separate, taskspace, options=copt, overtube_radius=ov, objective=objectives,
+            "separate": compatibility(separate, taskspace, options=copt, overtube_radius=ov, instrument_radius=oi,
+                                      objective=objectives,
                                       n_frames=n_frames),
-            "standard": compatibility(standard, taskspace, options=copt, overtube_radius=ov, objective=objectives,
+            "standard": compatibility(standard, taskspace, options=copt, overtube_radius=ov, instrument_radius=oi,
+                                      objective=objectives,
                                       n_frames=n_frames)}
     for r in reps.values():
         r["summary"] = _summary(r)

@@ -1,19 +1,22 @@
 """Collisions between the hands of a bimanual design, sample by sample, with violation amounts.
 
 Geometry (docs/bimanual.md): tendon i of a hand is the segment a_i → b_i; the
-tool (overtube with its instrument) is a capsule of radius r (the design's
-``overtube_radius``) around its axis polyline o → a_L (bend, curved tool) →
-p_tip. At each synchronised sample k (both hands at the same time) four checks,
-each a *gap* that must reach a clearance:
+tool is a chain of capsules around its axis polyline: the overtube, radius r
+(the design's ``overtube_radius``), from o to the bend a_L (to the tip for a
+straight tool), and for a curved tool the instrument past the bend, radius
+r_i (``instrument_radius``). At each synchronised sample k (both hands at the
+same time) four checks, each a *gap* that must reach a clearance:
 
 ``tendon_tendon``
     Distance between a tendon of one hand and a tendon of the other;
     must be ≥ ``clearance`` (as for one instrument, default 1 mm).
 ``tendon_overtube``
-    Distance between a tendon of one hand and the axis of the other hand's
-    tool, minus r (the gap to the capsule's surface); must be ≥ ``tube_clearance``.
+    Distance between a tendon of one hand and each capsule of the other hand's
+    tool, minus its radius (the gap to the surface), smallest over the capsules;
+    must be ≥ ``tube_clearance``.
 ``overtube_overtube``
-    Distance between the two tools' axes minus 2r; must be ≥ ``tube_clearance``.
+    Distance between a capsule axis of one tool and one of the other, minus
+    both radii; must be ≥ ``tube_clearance``.
 ``holes``
     Pose-independent: the arc (geodesic) distance on the scaffold cylinder
     between two feeding holes, ``sqrt((R_s Δθ)² + Δx²)`` with Δθ wrapped to
@@ -94,11 +97,14 @@ class HandGeometry:
         Feeding points b_i.
     tube : (N, k, 2, 3)
         The tool axis as k segments (1 straight, 2 curved: o → bend → tip).
+    tube_radius : (k,), optional
+        m, the capsule radius of each segment (None: given to :func:`pair_gaps`).
     """
 
     attach: np.ndarray
     feed: np.ndarray
     tube: np.ndarray
+    tube_radius: np.ndarray | None = None
 
 
 def tool_axis_segments(design, tip_positions, tip_rotations) -> np.ndarray:
@@ -113,15 +119,23 @@ def tool_axis_segments(design, tip_positions, tip_rotations) -> np.ndarray:
     return np.stack([np.stack([o, bend], axis=1), np.stack([bend, P], axis=1)], axis=1)
 
 
-def hand_geometry(design, tip_positions, tip_rotations) -> HandGeometry:
-    """Segments of one hand (``design``: Design or arrays dict) at tip poses ``(N, 3)``, ``(N, 3, 3)``."""
+def hand_geometry(design, tip_positions, tip_rotations, overtube_radius: float | None = None,
+                  instrument_radius: float | None = None) -> HandGeometry:
+    """Segments of one hand (``design``: Design or arrays dict) at tip poses ``(N, 3)``, ``(N, 3, 3)``;
+    with ``overtube_radius`` (m) the capsule radii too: the overtube's, and for a curved tool
+    ``instrument_radius`` past the bend (default: the overtube's)."""
     g = design if isinstance(design, dict) else design_arrays(design)
     P = np.asarray(tip_positions, float)
     o, d = tool_origins(g, P, tip_rotations)
     th = np.asarray(g["theta"], float)
     b = np.stack([np.asarray(g["feed_x"], float), g["R_s"] * np.cos(th), g["R_s"] * np.sin(th)], axis=1)
     a = o[:, None, :] + np.asarray(g["attach"], float)[None, :, None] * d[:, None, :]
-    return HandGeometry(a, b, tool_axis_segments(g, P, tip_rotations))
+    tube = tool_axis_segments(g, P, tip_rotations)
+    radii = None
+    if overtube_radius is not None:
+        r_i = overtube_radius if instrument_radius is None else instrument_radius
+        radii = np.array([overtube_radius, r_i][: tube.shape[1]], dtype=float)
+    return HandGeometry(a, b, tube, radii)
 
 
 def hole_arc_distances(feed_x, theta, radius: float) -> np.ndarray:
@@ -181,8 +195,20 @@ def check_holes(hands: Mapping[str, Any], radius: float, min_spacing: float) -> 
             "min_spacing_m": float(dd.min()) if dd.size else math.inf, "conflicts": conflicts}
 
 
-def pair_gaps(ga: HandGeometry, gb: HandGeometry, radius: float, method: str = "numpy") -> dict[str, np.ndarray]:
+def _radii(g: HandGeometry, radius) -> np.ndarray:
+    if radius is not None:
+        return np.full(g.tube.shape[1], float(radius))
+    if g.tube_radius is None:
+        raise ValueError("pair_gaps: give radius, or geometries with tube_radius (hand_geometry(..., overtube_radius))")
+    return np.asarray(g.tube_radius, float)
+
+
+def pair_gaps(ga: HandGeometry, gb: HandGeometry, radius: float | None = None,
+              method: str = "numpy") -> dict[str, np.ndarray]:
     """Gaps (m) between the elements of two hands at each of their N synchronised samples.
+
+    ``radius`` (m): one capsule radius for every tool segment; None: each geometry's
+    ``tube_radius``.
 
     ``method``: "numpy" (the reference, vectorised) or "numba" (a compiled loop, the
     same numbers, several times faster).
@@ -190,9 +216,9 @@ def pair_gaps(ga: HandGeometry, gb: HandGeometry, radius: float, method: str = "
     Returns
     -------
     dict
-        ``tendon_tendon`` ``(N, n_a, n_b)``; ``tendon_overtube`` ``(N, n_a + n_b, k)``:
-        first the tendons of a against b's tool (k = b's segments, minimum over
-        them), then b's tendons against a's tool; ``overtube_overtube`` ``(N, k_a, k_b)``.
+        ``tendon_tendon`` ``(N, n_a, n_b)``; ``tendon_overtube`` ``(N, n_a + n_b, 1)``:
+        first the tendons of a against b's tool (the smallest gap over b's capsules),
+        then b's tendons against a's tool; ``overtube_overtube`` ``(N, k_a, k_b)``.
     """
     N = ga.attach.shape[0]
     if gb.attach.shape[0] != N:
@@ -202,18 +228,19 @@ def pair_gaps(ga: HandGeometry, gb: HandGeometry, radius: float, method: str = "
 
         c = np.ascontiguousarray
         tt, to, oo = pair_gaps_loop(c(ga.attach, float), c(ga.feed, float), c(ga.tube, float), c(gb.attach, float),
-                                    c(gb.feed, float), c(gb.tube, float), float(radius))
+                                    c(gb.feed, float), c(gb.tube, float), _radii(ga, radius), _radii(gb, radius))
         return {"tendon_tendon": tt, "tendon_overtube": to, "overtube_overtube": oo}
     if method != "numpy":
         raise ValueError(f"method must be 'numpy' or 'numba', got {method!r}")
+    ra, rb = _radii(ga, radius), _radii(gb, radius)
     fa = np.broadcast_to(ga.feed[None], ga.attach.shape)
     fb = np.broadcast_to(gb.feed[None], gb.attach.shape)
     tt = segment_distances(ga.attach[:, :, None], fa[:, :, None], gb.attach[:, None, :], fb[:, None, :])
     a_vs_b = segment_distances(ga.attach[:, :, None], fa[:, :, None], gb.tube[:, None, :, 0], gb.tube[:, None, :, 1])
     b_vs_a = segment_distances(gb.attach[:, :, None], fb[:, :, None], ga.tube[:, None, :, 0], ga.tube[:, None, :, 1])
-    to = np.concatenate([a_vs_b.min(axis=2, keepdims=True), b_vs_a.min(axis=2, keepdims=True)], axis=1) - radius
+    to = np.concatenate([(a_vs_b - rb).min(axis=2, keepdims=True), (b_vs_a - ra).min(axis=2, keepdims=True)], axis=1)
     oo = segment_distances(ga.tube[:, :, None, 0], ga.tube[:, :, None, 1], gb.tube[:, None, :, 0],
-                           gb.tube[:, None, :, 1]) - 2.0 * radius
+                           gb.tube[:, None, :, 1]) - ra[None, :, None] - rb[None, None, :]
     return {"tendon_tendon": tt, "tendon_overtube": to, "overtube_overtube": oo}
 
 
@@ -271,7 +298,8 @@ def _describe(kind: str, index: tuple[int, ...], a: str, b: str, n_a: int) -> di
 
 
 def check_collisions(design: BimanualDesign, poses: Mapping[str, tuple], options: CollisionOptions | None = None, *,
-                     overtube_radius: float | None = None, method: str = "numpy") -> CollisionResult:
+                     overtube_radius: float | None = None, instrument_radius: float | None = None,
+                     method: str = "numpy") -> CollisionResult:
     """Every collision check of a bimanual design at synchronised tip poses.
 
     Parameters
@@ -281,8 +309,8 @@ def check_collisions(design: BimanualDesign, poses: Mapping[str, tuple], options
     poses : mapping of hand → (tip_positions (N, 3), tip_rotations (N, 3, 3)) or Track
         The same N for every hand, sample k of each at the same time.
     options : CollisionOptions, optional
-    overtube_radius : float, optional
-        m; default the design's.
+    overtube_radius, instrument_radius : float, optional
+        m; default the design's (the instrument past the bend: the overtube's when None).
     method : {"numpy", "numba"}
         :func:`pair_gaps`'s implementation.
 
@@ -294,6 +322,8 @@ def check_collisions(design: BimanualDesign, poses: Mapping[str, tuple], options
     if isinstance(design, BimanualDesign):
         hands = design.designs()
         radius = design.overtube_radius if overtube_radius is None else float(overtube_radius)
+        if instrument_radius is None:
+            instrument_radius = design.instrument_radius
         R_s = design.scaffold.radius
     else:
         hands = dict(design)
@@ -310,7 +340,7 @@ def check_collisions(design: BimanualDesign, poses: Mapping[str, tuple], options
     for h in names:
         pr = poses[h]
         P, R = (pr.positions, pr.rotations) if hasattr(pr, "positions") else pr
-        geo[h] = hand_geometry(hands[h], P, R)
+        geo[h] = hand_geometry(hands[h], P, R, radius, instrument_radius)
     Ns = {h: g.attach.shape[0] for h, g in geo.items()}
     if len(set(Ns.values())) != 1:
         raise ValueError(f"check_collisions: the hands have different numbers of samples {Ns}; synchronise them first")
@@ -321,7 +351,7 @@ def check_collisions(design: BimanualDesign, poses: Mapping[str, tuple], options
     violations = {k: 0.0 for k in KINDS}
     worst = {"kind": None, "sample": None, "gap_m": math.inf, "clearance_m": None, "slack_m": math.inf}
     for a, b in itertools.combinations(names, 2):
-        gaps = pair_gaps(geo[a], geo[b], radius, method)
+        gaps = pair_gaps(geo[a], geo[b], None, method)
         for kind, g in gaps.items():
             flat = g.reshape(N, -1)
             if flat.shape[1] == 0 or N == 0:

@@ -35,7 +35,7 @@ from ..data.taskspace import TaskSpace, Track
 from ..design import Design
 from ..rotations import quaternion_from_matrix
 from .collisions import KINDS, CollisionOptions, check_collisions
-from .design import DEFAULT_OVERTUBE_RADIUS, BimanualDesign
+from .design import DEFAULT_INSTRUMENT_RADIUS, DEFAULT_OVERTUBE_RADIUS, BimanualDesign
 from .sync import synchronise
 
 __all__ = ["compatibility", "frames"]
@@ -74,6 +74,7 @@ def frames(designs: Mapping[str, Design], tracks: Mapping[str, Track], collides:
 
 def compatibility(designs: Mapping[str, Design] | BimanualDesign, taskspace: TaskSpace | Mapping[str, Track], *,
                   options: CollisionOptions | None = None, overtube_radius: float = DEFAULT_OVERTUBE_RADIUS,
+                  instrument_radius: float = DEFAULT_INSTRUMENT_RADIUS,
                   objective: Mapping[str, Any] | None = None, n_frames: int = 60,
                   max_gap: float = 0.1) -> dict[str, Any]:
     """Compatibility report of per-hand designs in one scaffold over a recording.
@@ -85,7 +86,7 @@ def compatibility(designs: Mapping[str, Design] | BimanualDesign, taskspace: Tas
     taskspace : TaskSpace or mapping of hand → Track
         Holds a track per hand of ``designs``; synchronised here (:func:`synchronise`).
     options : CollisionOptions, optional
-    overtube_radius : float
+    overtube_radius, instrument_radius : float
         m (ignored for a BimanualDesign, which has its own).
     objective : mapping of hand → ObjectiveOptions, optional
         Each hand's loads (``coverage_load``, ``weights``): then per-hand and
@@ -98,11 +99,11 @@ def compatibility(designs: Mapping[str, Design] | BimanualDesign, taskspace: Tas
     Returns
     -------
     dict
-        JSON-ready: ``hands``, ``n_samples``, ``overtube_radius_m``, ``clearances_m``,
+        JSON-ready: ``hands``, ``n_samples``, ``overtube_radius_m``, ``instrument_radius_m``, ``clearances_m``,
         ``holes`` {``n_conflicts``, ``min_spacing_m``, ``conflicts`` (first
         :data:`MAX_LISTED`)}, ``collisions`` {``n_samples``, ``share``, ``by_kind``
         {kind: {``n_samples``, ``share``, ``min_gap_m``}}, ``unavoidable_samples`` (the
-        recorded tips closer than two overtube radii: no design avoids these)}, ``worst`` {``kind``,
+        recorded tips closer than the sum of the tips' radii: no design avoids these)}, ``worst`` {``kind``,
         ``sample``, ``time_s``, ``gap_m``, ``clearance_m``, ``elements``,
         ``tip_positions_m``}, ``violations_m``, ``coverage`` (with ``objective``:
         ``hand_pct``, ``joint_pct``, ``joint_without_collisions_pct``),
@@ -111,7 +112,10 @@ def compatibility(designs: Mapping[str, Design] | BimanualDesign, taskspace: Tas
     from .problem import sample_margins
 
     opt = CollisionOptions() if options is None else options
-    bd = designs if isinstance(designs, BimanualDesign) else BimanualDesign.from_designs(designs, overtube_radius)
+    if isinstance(designs, BimanualDesign):
+        bd = designs
+    else:
+        bd = BimanualDesign.from_designs(designs, overtube_radius, instrument_radius)
     hands = bd.hands
     src = taskspace.tracks if isinstance(taskspace, TaskSpace) else dict(taskspace)
     missing = [h for h in hands if h not in src]
@@ -134,15 +138,17 @@ def compatibility(designs: Mapping[str, Design] | BimanualDesign, taskspace: Tas
         worst["time_s"] = float(tracks[hands[0]].times[s])
         worst["tip_positions_m"] = {h: tracks[h].positions[s].tolist() for h in hands}
     worst.pop("slack_m", None)
-    # Where the recorded tips themselves are closer than two overtube radii, no design
-    # avoids the overtube–overtube collision (the task fixes the tips).
+    # Where the recorded tips themselves are closer than the sum of the tips' radii, no
+    # design avoids the tool–tool collision (the task fixes the tips).
     tips = [tracks[h].positions for h in hands]
+    r_tip = [bd.instrument_radius if bd[h].tool.curved else bd.overtube_radius for h in hands]
     close = np.zeros(N, bool)
     for i in range(len(tips)):
         for j in range(i + 1, len(tips)):
-            close |= np.linalg.norm(tips[i] - tips[j], axis=1) < 2 * bd.overtube_radius + opt.tube_clearance
+            close |= np.linalg.norm(tips[i] - tips[j], axis=1) < r_tip[i] + r_tip[j] + opt.tube_clearance
     out: dict[str, Any] = {
         "hands": list(hands), "n_samples": N, "overtube_radius_m": bd.overtube_radius,
+        "instrument_radius_m": bd.instrument_radius,
         "clearances_m": {"tendon_tendon": opt.clearance, "tube": opt.tube_clearance,
                          "min_hole_spacing": opt.min_hole_spacing},
         "holes": {"n_conflicts": len(res.holes["conflicts"]), "min_spacing_m": res.holes["min_spacing_m"],

@@ -4,13 +4,14 @@ Both instruments of the CYCLOPS sit in one scaffold; each overtube has its own
 tendons, all feeding through the same cylinder. A :class:`BimanualDesign`
 holds the shared :class:`~cyclopt.design.Scaffold` once and one
 :class:`~cyclopt.design.Design` per hand (each with that scaffold), plus the
-overtube's outer radius, which the collision checks need (the tool is a
-capsule of this radius around its axis polyline o → bend → tip).
+radii the collision checks need: the tool is a capsule of the overtube's outer
+radius around its axis from o to the bend (to the tip when straight), and past
+the bend of a curved tool a capsule of the instrument's radius.
 
 JSON form (SI units, unknown keys are errors)::
 
     {"scaffold": {"radius": 0.035, "length": 0.10},
-     "overtube_radius": 0.002,
+     "overtube_radius": 0.002, "instrument_radius": 0.0014,
      "hands": {"left":  {"tendons": [...], "tool": {...}, "tension": {...}},
                "right": {"tendons": [...], "tool": {...}, "tension": {...}}}}
 
@@ -39,7 +40,7 @@ from typing import Any
 from .._atomic import atomic_write_text
 from ..design import Design, DesignError, Scaffold
 
-__all__ = ["DEFAULT_OVERTUBE_RADIUS", "BimanualDesign", "load_bimanual", "save_bimanual"]
+__all__ = ["DEFAULT_OVERTUBE_RADIUS", "DEFAULT_INSTRUMENT_RADIUS", "BimanualDesign", "load_bimanual", "save_bimanual"]
 
 #: m. Outer radius of an overtube (4 mm outer diameter). An ASSUMPTION, not a
 #: number from the seed: the seed's instruments (a flexible grasper and a
@@ -47,8 +48,11 @@ __all__ = ["DEFAULT_OVERTUBE_RADIUS", "BimanualDesign", "load_bimanual", "save_b
 #: 2.8 mm working channel, so their shafts are under 2.8 mm across; an overtube
 #: around one with a ~0.6 mm wall is about 4 mm across. See docs/bimanual.md.
 DEFAULT_OVERTUBE_RADIUS = 2.0e-3
+#: m. Radius of the instrument past the bend of a curved tool (2.8 mm across:
+#: the largest shaft a 2.8 mm working channel passes; an upper bound, an ASSUMPTION).
+DEFAULT_INSTRUMENT_RADIUS = 1.4e-3
 
-_KEYS = {"scaffold", "overtube_radius", "hands"}
+_KEYS = {"scaffold", "overtube_radius", "instrument_radius", "hands"}
 
 
 class BimanualDesign:
@@ -61,7 +65,10 @@ class BimanualDesign:
     hands : mapping of str to Design
         Hand name → its design; every design has ``scaffold``. Order is kept.
     overtube_radius : float
-        m, outer radius of every overtube (the tool's capsule).
+        m, outer radius of every overtube (the tool's capsule up to the bend).
+    instrument_radius : float
+        m, radius of the instrument past the bend of a curved tool (≤ ``overtube_radius``
+        is typical, not required).
 
     Raises
     ------
@@ -69,9 +76,10 @@ class BimanualDesign:
         A hand with another scaffold, no hands, or a bad radius (names the hand/field).
     """
 
-    __slots__ = ("_scaffold", "_hands", "_radius")
+    __slots__ = ("_scaffold", "_hands", "_radius", "_r_instrument")
 
-    def __init__(self, scaffold: Scaffold, hands: Mapping[str, Design], overtube_radius: float = DEFAULT_OVERTUBE_RADIUS):
+    def __init__(self, scaffold: Scaffold, hands: Mapping[str, Design], overtube_radius: float = DEFAULT_OVERTUBE_RADIUS,
+                 instrument_radius: float = DEFAULT_INSTRUMENT_RADIUS):
         hands = dict(hands)
         if not hands:
             raise DesignError("bimanual design: hands: at least one hand is needed")
@@ -87,6 +95,11 @@ class BimanualDesign:
         if not 0.0 < r < scaffold.radius:
             raise DesignError(f"bimanual design: overtube_radius = {overtube_radius!r} m must be positive and "
                               f"smaller than the scaffold radius {scaffold.radius!r} m")
+        ri = float(instrument_radius)
+        if not 0.0 < ri < scaffold.radius:
+            raise DesignError(f"bimanual design: instrument_radius = {instrument_radius!r} m must be positive and "
+                              f"smaller than the scaffold radius {scaffold.radius!r} m")
+        object.__setattr__(self, "_r_instrument", ri)
         object.__setattr__(self, "_scaffold", scaffold)
         object.__setattr__(self, "_hands", hands)
         object.__setattr__(self, "_radius", r)
@@ -95,12 +108,13 @@ class BimanualDesign:
         raise AttributeError("BimanualDesign is frozen")
 
     @classmethod
-    def from_designs(cls, designs: Mapping[str, Design], overtube_radius: float = DEFAULT_OVERTUBE_RADIUS):
+    def from_designs(cls, designs: Mapping[str, Design], overtube_radius: float = DEFAULT_OVERTUBE_RADIUS,
+                     instrument_radius: float = DEFAULT_INSTRUMENT_RADIUS):
         """From per-hand designs that share one scaffold (the first hand's)."""
         designs = dict(designs)
         if not designs:
             raise DesignError("bimanual design: hands: at least one hand is needed")
-        return cls(next(iter(designs.values())).scaffold, designs, overtube_radius)
+        return cls(next(iter(designs.values())).scaffold, designs, overtube_radius, instrument_radius)
 
     # -- views -------------------------------------------------------------
     @property
@@ -111,6 +125,11 @@ class BimanualDesign:
     def overtube_radius(self) -> float:
         """m."""
         return self._radius
+
+    @property
+    def instrument_radius(self) -> float:
+        """m, past the bend of a curved tool."""
+        return self._r_instrument
 
     @property
     def hands(self) -> tuple[str, ...]:
@@ -130,13 +149,14 @@ class BimanualDesign:
         if not isinstance(other, BimanualDesign):
             return NotImplemented
         return (self._scaffold == other._scaffold and self._radius == other._radius
-                and list(self._hands.items()) == list(other._hands.items()))
+                and self._r_instrument == other._r_instrument and list(self._hands.items()) == list(other._hands.items()))
 
     def __hash__(self):
         return hash((self._scaffold.radius, self._scaffold.length, self._radius, tuple(self._hands)))
 
     def __repr__(self):
-        return f"BimanualDesign(hands={list(self._hands)}, overtube_radius={self._radius!r})"
+        return (f"BimanualDesign(hands={list(self._hands)}, overtube_radius={self._radius!r}, "
+                f"instrument_radius={self._r_instrument!r})")
 
     # -- JSON --------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
@@ -146,20 +166,22 @@ class BimanualDesign:
             h.pop("scaffold")
             hands[name] = h
         return {"scaffold": {"radius": self._scaffold.radius, "length": self._scaffold.length},
-                "overtube_radius": self._radius, "hands": hands}
+                "overtube_radius": self._radius, "instrument_radius": self._r_instrument, "hands": hands}
 
     def to_json(self, indent: int | None = 2) -> str:
         return json.dumps(self.to_dict(), indent=indent)
 
     @classmethod
     def from_dict(cls, data: Any, source: str = "bimanual design", *, hand: str = "left",
-                  overtube_radius: float = DEFAULT_OVERTUBE_RADIUS) -> "BimanualDesign":
+                  overtube_radius: float = DEFAULT_OVERTUBE_RADIUS,
+                  instrument_radius: float = DEFAULT_INSTRUMENT_RADIUS) -> "BimanualDesign":
         """Validate a parsed bimanual design JSON, or a single-instrument design JSON
-        (then one hand named ``hand`` with ``overtube_radius``); errors name ``source`` and the field."""
+        (then one hand named ``hand`` with the radii given); errors name ``source`` and the field.
+        Radii missing from a bimanual JSON take the given defaults."""
         if not isinstance(data, dict):
             raise DesignError(f"{source}: invalid design: (top level): expected an object, got {type(data).__name__}")
         if "hands" not in data:
-            return cls.from_designs({hand: Design.from_dict(data, source)}, overtube_radius)
+            return cls.from_designs({hand: Design.from_dict(data, source)}, overtube_radius, instrument_radius)
         unknown = sorted(set(data) - _KEYS)
         if unknown:
             raise DesignError(f"{source}: invalid bimanual design:\n  {unknown[0]}: unknown key "
@@ -177,12 +199,15 @@ class BimanualDesign:
                 raise DesignError(f"{source}: invalid bimanual design:\n  hands.{name}.scaffold: unknown key "
                                   "(the scaffold is shared: give it once, at the top level)")
             designs[name] = Design.from_dict({**h, "scaffold": data["scaffold"]}, f"{source}: hands.{name}")
-        r = data.get("overtube_radius", overtube_radius)
-        if isinstance(r, bool) or not isinstance(r, (int, float)):
-            raise DesignError(f"{source}: invalid bimanual design:\n  overtube_radius: must be a number (m), got {r!r}")
+        radii = {}
+        for key, default in (("overtube_radius", overtube_radius), ("instrument_radius", instrument_radius)):
+            r = data.get(key, default)
+            if isinstance(r, bool) or not isinstance(r, (int, float)):
+                raise DesignError(f"{source}: invalid bimanual design:\n  {key}: must be a number (m), got {r!r}")
+            radii[key] = float(r)
         scaffold = next(iter(designs.values())).scaffold
         try:
-            return cls(scaffold, designs, float(r))
+            return cls(scaffold, designs, **radii)
         except DesignError as exc:
             raise DesignError(f"{source}: {exc}") from None
 
@@ -195,8 +220,8 @@ class BimanualDesign:
         return cls.from_dict(data, source, **kw)
 
 
-def load_bimanual(path: str | os.PathLike, *, hand: str = "left",
-                  overtube_radius: float = DEFAULT_OVERTUBE_RADIUS) -> BimanualDesign:
+def load_bimanual(path: str | os.PathLike, *, hand: str = "left", overtube_radius: float = DEFAULT_OVERTUBE_RADIUS,
+                  instrument_radius: float = DEFAULT_INSTRUMENT_RADIUS) -> BimanualDesign:
     """Read a bimanual design file, or a single-instrument design file (one hand ``hand``).
 
     Raises
@@ -209,7 +234,8 @@ def load_bimanual(path: str | os.PathLike, *, hand: str = "left",
         text = path.read_text()
     except OSError as exc:
         raise DesignError(f"{path}: cannot read design: {exc.strerror}") from None
-    return BimanualDesign.from_json(text, source=str(path), hand=hand, overtube_radius=overtube_radius)
+    return BimanualDesign.from_json(text, source=str(path), hand=hand, overtube_radius=overtube_radius,
+                                    instrument_radius=instrument_radius)
 
 
 def save_bimanual(design: BimanualDesign, path: str | os.PathLike) -> Path:

@@ -78,7 +78,7 @@ from ..problem.objective import (
 )
 from ..problem.space import DesignSpace
 from .collisions import CollisionOptions, check_collisions, check_holes
-from .design import DEFAULT_OVERTUBE_RADIUS, BimanualDesign
+from .design import DEFAULT_INSTRUMENT_RADIUS, DEFAULT_OVERTUBE_RADIUS, BimanualDesign
 
 __all__ = ["SHARED", "COLLISION_SCALE", "BimanualOptions", "BimanualSpace", "BimanualEvaluation",
            "BimanualProblem", "sample_margins", "optimise_bimanual"]
@@ -96,6 +96,9 @@ class BimanualOptions(BaseModel):
     ----------
     overtube_radius : float
         m, outer radius of every overtube (:data:`~cyclopt.bimanual.design.DEFAULT_OVERTUBE_RADIUS`).
+    instrument_radius : float
+        m, radius of the instrument past a curved tool's bend
+        (:data:`~cyclopt.bimanual.design.DEFAULT_INSTRUMENT_RADIUS`).
     clearance, tube_clearance, min_hole_spacing : float
         m; see :class:`~cyclopt.bimanual.collisions.CollisionOptions`.
 
@@ -106,6 +109,7 @@ class BimanualOptions(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
 
     overtube_radius: Annotated[float, Field(gt=0, lt=0.05, allow_inf_nan=False)] = DEFAULT_OVERTUBE_RADIUS
+    instrument_radius: Annotated[float, Field(gt=0, lt=0.05, allow_inf_nan=False)] = DEFAULT_INSTRUMENT_RADIUS
     clearance: Annotated[float, Field(ge=0, lt=0.1, allow_inf_nan=False)] = 1e-3
     tube_clearance: Annotated[float, Field(ge=0, lt=0.1, allow_inf_nan=False)] = 0.0
     min_hole_spacing: Annotated[float, Field(ge=0, lt=0.1, allow_inf_nan=False)] = 2e-3
@@ -217,8 +221,9 @@ class BimanualSpace:
         """Hand → Design (raises DesignError when a hand is not buildable)."""
         return {h: self.spaces[h].to_design(v) for h, v in self.split(x).items()}
 
-    def to_bimanual(self, x, overtube_radius: float = DEFAULT_OVERTUBE_RADIUS) -> BimanualDesign:
-        return BimanualDesign.from_designs(self.to_designs(x), overtube_radius)
+    def to_bimanual(self, x, overtube_radius: float = DEFAULT_OVERTUBE_RADIUS,
+                    instrument_radius: float = DEFAULT_INSTRUMENT_RADIUS) -> BimanualDesign:
+        return BimanualDesign.from_designs(self.to_designs(x), overtube_radius, instrument_radius)
 
     def from_designs(self, designs: Mapping[str, Design] | BimanualDesign) -> np.ndarray:
         """The joint vector of per-hand designs (each must belong to its hand's space)."""
@@ -432,7 +437,7 @@ class BimanualProblem:
         poses = {h: (p.track.positions, p.track.rotations) for h, p in self.problems.items()}
         method = next(iter(self.problems.values())).options.method
         col = check_collisions(designs, poses, self._collision, overtube_radius=self.options.overtube_radius,
-                               method=method)
+                               instrument_radius=self.options.instrument_radius, method=method)
         t3 = time.perf_counter()
         times["collisions"] = t3 - t2
         M = np.stack([margins[h] for h in self.hands])  # (H, K)

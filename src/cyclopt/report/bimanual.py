@@ -54,7 +54,7 @@ def _colour(hand: str, k: int) -> str:
     return HAND_COLOURS.get(hand, _OTHER[k % len(_OTHER)])
 
 
-def _frame_geometry(designs, positions, quats, radius, clear_tt=1e-3, clear_tube=0.0):
+def _frame_geometry(designs, positions, quats, radius, clear_tt=1e-3, clear_tube=0.0, instrument_radius=None):
     """Per hand and frame: tube polyline (k+1, 3), tendon segments (n, 2, 3); per frame the
     colliding elements. mm."""
     from ..bimanual.collisions import hand_geometry, pair_gaps
@@ -65,13 +65,13 @@ def _frame_geometry(designs, positions, quats, radius, clear_tt=1e-3, clear_tube
     for h in names:
         P = np.asarray(positions[h], float)
         R = matrix_from_quaternion(np.asarray(quats[h], float))
-        geo[h] = hand_geometry(designs[h], P, R)
+        geo[h] = hand_geometry(designs[h], P, R, radius, instrument_radius)
     F = geo[names[0]].attach.shape[0]
     hit_tendons = {h: np.zeros((F, designs[h].n_tendons), bool) for h in names}
     hit_tube = {h: np.zeros(F, bool) for h in names}
     for i, a in enumerate(names):
         for b in names[i + 1:]:
-            g = pair_gaps(geo[a], geo[b], radius)
+            g = pair_gaps(geo[a], geo[b])
             tt = g["tendon_tendon"] < clear_tt
             hit_tendons[a] |= tt.any(axis=2)
             hit_tendons[b] |= tt.any(axis=1)
@@ -116,7 +116,8 @@ def fig_bimanual_3d(report: dict[str, Any], title: str = ""):
     radius = float(report["overtube_radius_m"])
     cl = report.get("clearances_m", {})
     geo, hit_t, hit_o = _frame_geometry(designs, fr["positions_m"], fr["quaternions_wxyz"], radius,
-                                        cl.get("tendon_tendon", 1e-3), cl.get("tube", 0.0))
+                                        cl.get("tendon_tendon", 1e-3), cl.get("tube", 0.0),
+                                        report.get("instrument_radius_m"))
     first = designs[names[0]]
     mm = 1e3
     x, y, z, i, j, k = _cylinder(first.scaffold.radius, first.scaffold.length)
