@@ -135,7 +135,7 @@ def compare(cfg, ts, case, std, budget):
               f"{k['tendon_tendon']['n_samples']:>7}{k['tendon_overtube']['n_samples']:>7}"
               f"{k['overtube_overtube']['n_samples']:>7}{cov['hand_pct']['left']:>8.1f}"
               f"{cov['hand_pct']['right']:>8.1f}{cov['joint_pct']:>8.1f}")
-    print(f"synchronised samples: {out['joint']['n_samples']}; recorded tips closer than 2r: "
+    print(f"synchronised samples: {out['joint']['n_samples']}; recorded tips closer than the sum of their radii: "
           f"{out['joint']['collisions']['unavoidable_samples']}")
 
 
