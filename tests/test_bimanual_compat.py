@@ -114,7 +114,9 @@ def test_run_bimanual_case_writes_compares_and_resumes(tmp_path):
                             echo=msgs.append, n_frames=5, max_samples=15)
     json.dumps(res)
     assert set(res) >= {"joint", "separate", "standard", "joint_design", "optimiser"}
-    assert res["optimiser"]["nfev"] == 40 and res["optimiser"]["n_samples"] <= 15
+    o = res["optimiser"]
+    assert o["n_samples"] <= 15 and o["rounds"] in (1, 2)
+    assert o["nfev"] == (40 if o["rounds"] == 2 else 30) and o["added_samples"] <= 120
     assert res["standard"]["summary"]["hole_conflicts"] == 6
     joint = load_bimanual(tmp_path / "designs" / "bimanual-double-curvature-70-mm-joint.json")
     assert joint.to_dict() == res["joint_design"]

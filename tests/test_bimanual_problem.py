@@ -166,3 +166,16 @@ def test_optimise_bimanual_from_the_standard_pair(tmp_path):
     res3 = optimise_bimanual(bp, [start], max_evals=60, rng=1, checkpoint=ck, resume=True, swarm_size=10,
                              problem_id="t")
     assert res3.fun == res.fun
+
+
+def test_covered_and_subset_agree_with_evaluate():
+    tr = tracks(n=20, gap=0.006)
+    bp = problem(tr)
+    pair = {"left": standard_design(), "right": turned(standard_design(), math.pi / 3)}
+    x = bp.space.from_designs(pair)
+    ok = bp.covered(pair)
+    assert ok.mean() == pytest.approx(bp.evaluate(x).coverage)
+    assert ok.any() and not ok.all()
+    idx = [0, 3, 5, 8, 11, 19]
+    sub = bp.subset(idx)
+    assert sub.n_samples == 6 and sub.evaluate(x).coverage == pytest.approx(ok[idx].mean())

@@ -38,6 +38,9 @@ __all__ = ["HANDS", "JOINT_CASES", "run_bimanual", "case_objectives", "reduce_sy
 HANDS = ("left", "right")
 #: The joint case(s) ``cyclopt run`` adds by default (issue 14).
 JOINT_CASES = ("double curvature, 70 mm",)
+#: Share of a joint case's budget for round 1, and most samples round 2 adds (as the case study).
+FIRST_ROUND = 0.75
+MAX_ADDED = 120
 #: Suggested budget of a joint case (docs/bimanual.md: about a minute on one core here).
 JOINT_MAX_EVALS = 3000
 
@@ -90,7 +93,8 @@ def reduce_synchronised(tracks: Mapping[str, Track], max_samples: int, *, voxel:
 
 def build_bimanual_problem(cfg, taskspace: TaskSpace, case, *, hands: Sequence[str] = HANDS,
                            options: BimanualOptions | None = None, max_samples: int | None = None):
-    """The joint problem of one case: ``(reduced, full)`` :class:`BimanualProblem`.
+    """The joint problem of one case: ``(reduced, full)`` :class:`BimanualProblem`
+    (``reduced.index``: the reduced samples' indices in ``full``).
 
     Parameters
     ----------
@@ -117,6 +121,7 @@ def build_bimanual_problem(cfg, taskspace: TaskSpace, case, *, hands: Sequence[s
     reduced = BimanualProblem(bspace, {h: DesignProblem(space, synced[h].subset(idx), objectives[h]) for h in hands},
                               options)
     full = BimanualProblem(bspace, {h: DesignProblem(space, synced[h], objectives[h]) for h in hands}, options)
+    reduced.index = idx
     return reduced, full
 
 
@@ -198,7 +203,7 @@ def run_bimanual_case(cfg, taskspace: TaskSpace, case, *, separate: Mapping[str,
                       standard: Mapping[str, Design], options: BimanualOptions | None = None,
                       max_evals: int | None = None, out: str | Path | None = None, resume: bool = False,
                       executor=None, echo: Callable[[str], Any] | None = None, n_frames: int = 60,
-                      max_samples: int | None = None) -> dict[str, Any]:
+                      max_samples: int | None = None, verify: bool = True) -> dict[str, Any]:
     """Optimise both hands jointly for one case; compare with the separately optimised pair.
 
     Parameters
@@ -220,6 +225,10 @@ def run_bimanual_case(cfg, taskspace: TaskSpace, case, *, separate: Mapping[str,
         ``designs/bimanual-<case>-joint.json``.
     resume, executor
         As the case study.
+    verify : bool
+        Spend the last quarter of the budget on a second round with up to
+        :data:`MAX_ADDED` full-recording samples the first round's design misses
+        (the case study's ``optimise_verified`` rule).
 
     Returns
     -------
@@ -259,14 +268,33 @@ def run_bimanual_case(cfg, taskspace: TaskSpace, case, *, separate: Mapping[str,
     budget = int(max_evals if max_evals is not None else max(200, cfg.optimiser.max_evals // 4))
     seed = _seed_for(cfg.optimiser.seed, f"bimanual/{case.name}")
     o = cfg.optimiser
+    n1 = max(1, int(round(budget * FIRST_ROUND))) if verify else budget
     echo(f"bimanual/{case.name}: joint optimisation, {reduced.dim} parameters, {reduced.n_samples} synchronised "
          f"samples, {budget} evaluations, seed {seed}")
-    kw = dict(swarm_size=o.swarm_size, pattern_search=o.pattern_search, annealing=o.annealing, pfo=o.pfo)
-    res = optimise_bimanual(reduced, starts or None, max_evals=budget, rng=seed, executor=executor,
-                            checkpoint=ckpt, resume=resume, problem_id=f"{cfg.name}/bimanual/{case.name}/{o.method}",
-                            method=o.method, checkpoint_every=o.checkpoint_every, progress=None, **kw)
-    # Keep the best of the optimised joint vector and the starts on the full recording.
+    kw = dict(swarm_size=o.swarm_size, pattern_search=o.pattern_search, annealing=o.annealing, pfo=o.pfo,
+              method=o.method, checkpoint_every=o.checkpoint_every, progress=None, executor=executor, resume=resume)
+    pid = f"{cfg.name}/bimanual/{case.name}/{o.method}"
+    res = optimise_bimanual(reduced, starts or None, max_evals=n1, rng=seed, checkpoint=ckpt, problem_id=pid, **kw)
     cands = [("joint optimum", np.asarray(res.x))] + list(zip(labels, starts))
+    rounds = [res]
+    added = 0
+    if verify and budget - n1 > 0 and res.fun < 3.0:  # round 1 found an admissible design
+        # Round 2 (as the case study's optimise_verified): the full-recording samples the
+        # round-1 design misses but the reduction dropped join the set; continue from it.
+        missed = np.flatnonzero(~full.covered(full.space.to_designs(res.x)))
+        missed = np.setdiff1d(missed, reduced.index)
+        if missed.size:
+            pick = missed[np.unique(np.linspace(0, missed.size - 1, min(MAX_ADDED, missed.size)).round().astype(int))]
+            second = full.subset(np.union1d(reduced.index, pick))
+            added = int(pick.size)
+            echo(f"bimanual/{case.name}: round 2 adds {added} of the {missed.size} full-recording samples the "
+                 "round-1 design misses")
+            ck2 = None if ckpt is None else ckpt.with_name(ckpt.stem + ".r2" + ckpt.suffix)
+            res2 = optimise_bimanual(second, [res.x] + starts, max_evals=budget - n1, rng=seed + 1, checkpoint=ck2,
+                                     problem_id=pid + "/r2", **kw)
+            rounds.append(res2)
+            cands.insert(1, ("joint optimum (round 2)", np.asarray(res2.x)))
+    # Keep the best of the optimised joint vectors and the starts on the full recording.
     f_full = [float(full(x)) for _, x in cands]
     best = int(np.argmin(f_full))
     joint = full.space.to_bimanual(cands[best][1], options.overtube_radius, options.instrument_radius)
@@ -284,7 +312,8 @@ def run_bimanual_case(cfg, taskspace: TaskSpace, case, *, separate: Mapping[str,
     result = {
         "case": case.name, "bowel_diameter_m": case.bowel_diameter_mm / 1000.0, **reps,
         "joint_design": joint.to_dict(),
-        "optimiser": {"nfev": int(res.nfev), "best_f": float(res.fun), "stop": str(res.stop),
+        "optimiser": {"nfev": int(sum(r.nfev for r in rounds)), "rounds": len(rounds), "added_samples": added,
+                      "best_f": float(res.fun), "stop": str(rounds[-1].stop),
                       "wall_time_s": time.perf_counter() - t0, "n_samples": reduced.n_samples,
                       "kept": cands[best][0], "full_f": f_full[best], "seed": seed},
     }

@@ -348,6 +348,8 @@ class BimanualProblem:
                 raise ValueError(f"BimanualProblem: problems[{h!r}]'s track is not synchronised with the others' "
                                  "(use cyclopt.bimanual.synchronise)")
         self._collision = self.options.collision_options()
+        #: Indices of these samples in the recording they were reduced from (set by the builder), or None.
+        self.index = None
 
     # -- the optimiser's view ------------------------------------------------------
     @property
@@ -413,6 +415,27 @@ class BimanualProblem:
         out["holes"] = check_holes(arrays, R_s, self.options.min_hole_spacing)["violation"]
         return out
 
+    def collisions(self, designs: Mapping[str, Design]):
+        """:func:`~cyclopt.bimanual.collisions.check_collisions` of per-hand designs over this problem's samples."""
+        poses = {h: (p.track.positions, p.track.rotations) for h, p in self.problems.items()}
+        method = next(iter(self.problems.values())).options.method
+        return check_collisions(designs, poses, self._collision, overtube_radius=self.options.overtube_radius,
+                                instrument_radius=self.options.instrument_radius, method=method)
+
+    def covered(self, designs: Mapping[str, Design] | BimanualDesign) -> np.ndarray:
+        """``(K,)`` bool: every hand feasible with its load and nothing colliding, per sample."""
+        if isinstance(designs, BimanualDesign):
+            designs = designs.designs()
+        ok = ~self.collisions(designs).collides
+        for h, p in self.problems.items():
+            ok &= sample_margins(designs[h], p.track, p.options) >= 0.0
+        return ok
+
+    def subset(self, index) -> "BimanualProblem":
+        """The same problem on the samples ``index`` of every hand's track."""
+        return BimanualProblem(self.space, {h: DesignProblem(p.space, p.track.subset(index), p.options)
+                                            for h, p in self.problems.items()}, self.options)
+
     def _evaluate_one(self, x, full) -> BimanualEvaluation:
         t0 = time.perf_counter()
         times = {"constraints": 0.0, "coverage": 0.0, "collisions": 0.0, "workspace": 0.0}
@@ -434,10 +457,7 @@ class BimanualProblem:
         margins = {h: sample_margins(designs[h], p.track, p.options) for h, p in self.problems.items()}
         t2 = time.perf_counter()
         times["coverage"] = t2 - t1
-        poses = {h: (p.track.positions, p.track.rotations) for h, p in self.problems.items()}
-        method = next(iter(self.problems.values())).options.method
-        col = check_collisions(designs, poses, self._collision, overtube_radius=self.options.overtube_radius,
-                               instrument_radius=self.options.instrument_radius, method=method)
+        col = self.collisions(designs)
         t3 = time.perf_counter()
         times["collisions"] = t3 - t2
         M = np.stack([margins[h] for h in self.hands])  # (H, K)
