@@ -143,8 +143,11 @@ def test_run_bimanual_assembles_the_report_entry(tmp_path):
     name = cfg.cases[0].name
     cases = [{"instrument": h, "case": name, "bowel_diameter_m": 0.07, "standard": {"design": d.to_dict()},
               "optimised": {"design": (d if h == "left" else turned(d, 1.0)).to_dict()}} for h in ("left", "right")]
-    res = run_bimanual(cfg, ts, cases, joint_cases=(name, "not a case"), max_evals=30, out=tmp_path,
-                       echo=lambda s: None)
+    from cyclopt.bimanual.config import BimanualConfig
+
+    bcfg = BimanualConfig(joint_cases=[name, "not a case"], max_evals=30, overtube_radius_mm=1.5)
+    res = run_bimanual(cfg, ts, cases, out=tmp_path, echo=lambda s: None, config=bcfg)
+    assert res["options"]["overtube_radius"] == 0.0015
     json.dumps(res)
     assert len(res["compatibility"]) == 1 and len(res["joint"]) == 1
     html = bimanual_section(res, _Figures())

@@ -337,7 +337,7 @@ def run_bimanual_case(cfg, taskspace: TaskSpace, case, *, separate: Mapping[str,
 def run_bimanual(cfg, taskspace: TaskSpace, cases: Sequence[Mapping[str, Any]], *, joint_cases=JOINT_CASES,
                  max_evals: int | None = JOINT_MAX_EVALS, options: BimanualOptions | None = None,
                  out: str | Path | None = None, resume: bool = False, executor=None,
-                 echo: Callable[[str], Any] | None = None) -> dict[str, Any]:
+                 echo: Callable[[str], Any] | None = None, config=None) -> dict[str, Any]:
     """Everything bimanual for ``cyclopt run``, in one call after the cases: the results'
     ``bimanual`` entry that :func:`cyclopt.report.bimanual.bimanual_section` shows.
 
@@ -354,6 +354,8 @@ def run_bimanual(cfg, taskspace: TaskSpace, cases: Sequence[Mapping[str, Any]], 
         Budget per joint case (None: :func:`run_bimanual_case`'s default).
     options, out, resume, executor, echo
         As :func:`run_bimanual_case`.
+    config : cyclopt.bimanual.config.BimanualConfig, optional
+        When given, its ``joint_cases``, ``max_evals`` and options replace the arguments.
 
     Returns
     -------
@@ -362,6 +364,8 @@ def run_bimanual(cfg, taskspace: TaskSpace, cases: Sequence[Mapping[str, Any]], 
         "options": BimanualOptions as a dict (SI)}``.
     """
     echo = echo or (lambda s: print(s, flush=True))
+    if config is not None:
+        joint_cases, max_evals, options = config.joint_cases, config.max_evals, config.options()
     options = BimanualOptions() if options is None else options
     echo("bimanual: both instruments of each case in one scaffold (compatibility)")
     table = compatibility_table(cfg, taskspace, cases, options=options)
