@@ -111,7 +111,7 @@ def test_run_bimanual_case_writes_compares_and_resumes(tmp_path):
     sep = {"left": d, "right": turned(d, 1.0)}
     msgs = []
     res = run_bimanual_case(cfg, ts, case, separate=sep, standard=std, max_evals=40, out=tmp_path,
-                            echo=msgs.append, n_frames=5, max_samples=15)
+                            echo=msgs.append, n_frames=5, max_samples=15, verify=True)
     json.dumps(res)
     assert set(res) >= {"joint", "separate", "standard", "joint_design", "optimiser"}
     o = res["optimiser"]

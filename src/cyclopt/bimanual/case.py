@@ -203,7 +203,7 @@ def run_bimanual_case(cfg, taskspace: TaskSpace, case, *, separate: Mapping[str,
                       standard: Mapping[str, Design], options: BimanualOptions | None = None,
                       max_evals: int | None = None, out: str | Path | None = None, resume: bool = False,
                       executor=None, echo: Callable[[str], Any] | None = None, n_frames: int = 60,
-                      max_samples: int | None = None, verify: bool = True) -> dict[str, Any]:
+                      max_samples: int | None = None, verify: bool = False) -> dict[str, Any]:
     """Optimise both hands jointly for one case; compare with the separately optimised pair.
 
     Parameters
@@ -228,7 +228,8 @@ def run_bimanual_case(cfg, taskspace: TaskSpace, case, *, separate: Mapping[str,
     verify : bool
         Spend the last quarter of the budget on a second round with up to
         :data:`MAX_ADDED` full-recording samples the first round's design misses
-        (the case study's ``optimise_verified`` rule).
+        (the case study's ``optimise_verified`` rule). Off by default: in the one
+        comparison made (docs/bimanual.md) it did not pay at 3000 evaluations.
 
     Returns
     -------
