@@ -21,7 +21,7 @@ the fitted standard in the first swarm), then the joint case
 standard / separate / joint pairs' collisions and coverage on the full
 synchronised recording, with the wall times.
 
-Run: .venv/bin/python bench/bimanual.py [--max-samples 400] [--repeat 2] [--compare 3000]
+Run: .venv/bin/python bench/bimanual.py [--max-samples 400] [--repeat 2] [--compare 3000 [--verify]]
 """
 
 from __future__ import annotations
@@ -40,6 +40,7 @@ def main():
     ap.add_argument("--n", type=int, default=40, help="designs per swarm")
     ap.add_argument("--compare", type=int, default=0, metavar="N",
                     help="also optimise each hand alone and both jointly with N evaluations each, and compare")
+    ap.add_argument("--verify", action="store_true", help="--compare with round 2 (run_bimanual_case(verify=True))")
     args = ap.parse_args()
 
     from cyclopt.bimanual.case import _pair_vector, _rotated, build_bimanual_problem
@@ -102,10 +103,10 @@ def main():
                       f"colliding samples mean {np.mean([e.n_colliding for e in evs if e.n_colliding is not None]):.0f}")
 
     if args.compare:
-        compare(cfg, ts, case, std, args.compare)
+        compare(cfg, ts, case, std, args.compare, args.verify)
 
 
-def compare(cfg, ts, case, std, budget):
+def compare(cfg, ts, case, std, budget, verify=False):
     from cyclopt.bimanual.case import run_bimanual_case
     from cyclopt.optim import minimize
     from cyclopt.problem import DesignProblem
@@ -122,7 +123,7 @@ def compare(cfg, ts, case, std, budget):
         sep[h] = space.to_design(res.x)
         print(f"\n{h} alone: {budget} evaluations, best {res.fun:.4f}, {time.perf_counter() - t:.0f} s")
     t = time.perf_counter()
-    out = run_bimanual_case(cfg, ts, case, separate=sep, standard=std, max_evals=budget, n_frames=0)
+    out = run_bimanual_case(cfg, ts, case, separate=sep, standard=std, max_evals=budget, n_frames=0, verify=verify)
     print(f"joint: {budget} evaluations, {time.perf_counter() - t:.0f} s wall (build, optimise, score)")
     print(f"\n{'pair':22}{'holes':>6}{'colliding':>11}{'%':>6}{'t-t':>7}{'t-o':>7}{'o-o':>7}"
           f"{'left %':>8}{'right %':>8}{'both %':>8}")
