@@ -76,3 +76,46 @@ def test_report_without_bimanual_results_is_unchanged():
 
     page = render_report(example_results(0, cases=1, baseline=False, study=False))
     assert 'id="bimanual"' not in page
+
+
+CHROMIUM = __import__("pathlib").Path("/usr/bin/chromium")
+
+
+@pytest.mark.browser
+@pytest.mark.skipif(not CHROMIUM.exists(), reason="needs Debian's chromium at /usr/bin/chromium (make browser)")
+def test_time_slider_plays_in_chromium(rep, tmp_path):
+    """The page with the bimanual section renders, gets its animation frames, and a slider
+    step moves the instruments, with no console error."""
+    sync_api = pytest.importorskip("playwright.sync_api")
+    from cyclopt.report import html as H
+    from cyclopt.report.example import example_results
+
+    results = {"compatibility": [{"case": "c", "optimised": rep, "standard": rep}],
+               "joint": [{"case": "c", "joint": rep, "separate": rep, "standard": rep, "optimiser": {}}]}
+    res = H.validate_results(example_results(0, cases=1, baseline=False, study=False))
+    object.__setattr__(res, "bimanual", results)  # what Results.bimanual will hold
+    path = tmp_path / "report.html"
+    path.write_text(H.render_report(res))
+    errors = []
+    with sync_api.sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=str(CHROMIUM),
+                                     args=["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run"])
+        try:
+            page = browser.new_page(viewport={"width": 1300, "height": 900})
+            page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+            page.on("pageerror", lambda e: errors.append(str(e)))
+            page.goto(path.as_uri())
+            page.wait_for_selector("body[data-rendered='1']", timeout=60_000)
+            page.wait_for_selector("div.plot[data-frames-added='1']", timeout=30_000)
+            div = page.eval_on_selector("div.plot[data-frames-added='1']", "d => d.id")
+            before = page.evaluate("id => document.getElementById(id)._fullData.find(t => t.name === 'right overtube').y", div)
+            names = page.evaluate("id => document.getElementById(id)._transitionData._frames.map(f => f.name)", div)
+            assert len(names) == len(rep["frames"]["sample"])
+            page.evaluate("([id, n]) => Plotly.animate(id, [n], {mode: 'immediate', frame: {duration: 0, redraw: true},"
+                          " transition: {duration: 0}})", [div, names[-1]])
+            page.wait_for_timeout(500)
+            after = page.evaluate("id => document.getElementById(id)._fullData.find(t => t.name === 'right overtube').y", div)
+            assert after != before
+        finally:
+            browser.close()
+    assert not errors, errors
