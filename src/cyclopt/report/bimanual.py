@@ -180,8 +180,8 @@ def fig_bimanual_3d(report: dict[str, Any], title: str = ""):
                  args=[None, dict(frame=dict(duration=150, redraw=True), fromcurrent=True, transition=dict(duration=0))]),
             dict(label="❚❚", method="animate",
                  args=[[None], dict(mode="immediate", frame=dict(duration=0, redraw=False))])])],
-        legend=dict(orientation="h", y=-0.05, font=dict(size=11)),
-        margin=dict(l=0, r=0, t=40, b=0),
+        legend=dict(x=1.0, xanchor="right", y=0.95, font=dict(size=11), bgcolor="rgba(255,255,255,0.7)"),
+        margin=dict(l=0, r=0, t=40, b=10),
     )
     return fig
 
@@ -267,7 +267,7 @@ def bimanual_section(results: dict[str, Any] | None, figs=None) -> str:
             for kind, label in (("joint", "jointly optimised"), ("separate", "separately optimised")):
                 rep = jc.get(kind)
                 if rep and rep.get("frames") and rep["frames"]["sample"]:
-                    div = figs.add(fig_bimanual_3d(rep, label + ":"), f"bimanual{i}-{kind}-3d", height=560,
+                    div = figs.add(fig_bimanual_3d(rep, label + ":"), f"bimanual{i}-{kind}-3d", height=640,
                                    css="plot3d")
                     out.append(f"<h4>{_e(label)}: both instruments over the recording</h4>"
                                + div.replace('<div class="plot', '<div data-frames="1" class="plot', 1))
