@@ -34,12 +34,12 @@ def main(argv=None):
     from cyclopt.data.taskspace import TaskSpace, Track
     from cyclopt.optim import minimize, minimize_cma
     from cyclopt.problem import DesignProblem
-    from cyclopt.study.casestudy import (
-        _objective_options,
-        _space,
-        _standard_fit,
-        _vector_of,
+    from cyclopt.study.build import (
+        design_space,
+        fit_standard_for,
+        objective_options,
         reduce_for_optimisation,
+        vector_of,
     )
     from cyclopt.study.config import InstrumentConfig, load_preset
     from cyclopt.workspace.standard import place_standard
@@ -51,12 +51,12 @@ def main(argv=None):
     track = Track(raw.times, raw.positions + shift, raw.rotations, raw.forces, raw.torques)
     red = reduce_for_optimisation(TaskSpace({"left": track}, dict(mock.meta)), cfg.task.max_samples)["left"]
     icfg = InstrumentConfig(loads="zero")
-    fit = _standard_fit(cfg, track, icfg, 0.035, measure="volume", tool_length=0.10)
-    space = _space(cfg, "straight", 0.07, fixed={"L_tool": 0.10})
-    opt = _objective_options(cfg, icfg, measure="volume", threads=None).model_copy(update={"position_weight": 0.0})
+    fit = fit_standard_for(cfg, track, icfg, 0.035, measure="volume", tool_length=0.10)
+    space = design_space(cfg, curvature="straight", bowel_diameter=0.07, fixed={"L_tool": 0.10})
+    opt = objective_options(cfg, icfg, measure="volume", threads=None).model_copy(update={"position_weight": 0.0})
     problem = DesignProblem(space, red, opt)
     full = DesignProblem(space, track, opt)
-    x_std = _vector_of(fit.design, space)
+    x_std = vector_of(fit.design, space)
     V_std = full.evaluate(x_std).workspace_volume * 1e6
     print(f"standard (fitted): {V_std:.2f} cm³ on the full mock-up task ({len(track)} samples; "
           f"{len(red)} in the reduced set)")

@@ -47,7 +47,7 @@ def main():
     from cyclopt.data.synth import default_taskspace
     from cyclopt.kernels.numba_kernel import numba_threads
     from cyclopt.problem import DesignProblem
-    from cyclopt.study.casestudy import _objective_options, _standard_fit, reduce_for_optimisation
+    from cyclopt.study.build import fit_standard_for, objective_options, reduce_for_optimisation
     from cyclopt.study.config import load_preset
 
     cfg = load_preset("full")
@@ -57,9 +57,9 @@ def main():
     ts = default_taskspace(cfg.task.seed)
     joint, _ = build_bimanual_problem(cfg, ts, case, max_samples=max_samples)
     red = reduce_for_optimisation(ts, max_samples)
-    single = {h: DesignProblem(joint.space.spaces[h], red[h], _objective_options(cfg, cfg.instruments[h]))
+    single = {h: DesignProblem(joint.space.spaces[h], red[h], objective_options(cfg, cfg.instruments[h]))
               for h in joint.hands}
-    std = {h: _standard_fit(cfg, ts[h], cfg.instruments[h], case.bowel_diameter_mm / 2000.0, measure="area").design
+    std = {h: fit_standard_for(cfg, ts[h], cfg.instruments[h], case.bowel_diameter_mm / 2000.0, measure="area").design
            for h in joint.hands}
     x_std = _rotated(joint, _pair_vector(joint, std), "right", math.pi / 3)
     print(f"case {case.name!r} (synthetic ESD recording): joint D = {joint.dim}, "
@@ -110,16 +110,16 @@ def compare(cfg, ts, case, std, budget, verify=False):
     from cyclopt.bimanual.case import run_bimanual_case
     from cyclopt.optim import minimize
     from cyclopt.problem import DesignProblem
-    from cyclopt.study.casestudy import _objective_options, _space, _vector_of, reduce_for_optimisation
+    from cyclopt.study.build import design_space, reduce_for_optimisation, vector_of
 
     red = reduce_for_optimisation(ts, cfg.task.max_samples)
-    space = _space(cfg, case.curvature, case.bowel_diameter_mm / 1000.0)
+    space = design_space(cfg, case)
     sep = {}
     for h in ("left", "right"):
-        p = DesignProblem(space, red[h], _objective_options(cfg, cfg.instruments[h]))
+        p = DesignProblem(space, red[h], objective_options(cfg, cfg.instruments[h]))
         t = time.perf_counter()
         res = minimize(p, p.bounds, rng=1, max_evals=budget, periodic=p.periodic,
-                       initial=_vector_of(std[h], space)[None], swarm_size=cfg.optimiser.swarm_size)
+                       initial=vector_of(std[h], space)[None], swarm_size=cfg.optimiser.swarm_size)
         sep[h] = space.to_design(res.x)
         print(f"\n{h} alone: {budget} evaluations, best {res.fun:.4f}, {time.perf_counter() - t:.0f} s")
     t = time.perf_counter()

@@ -391,3 +391,43 @@ def test_run_exports_each_optimised_part_and_the_report_links_it(project):
     assert len(part["preview_faces"]) > 100 and part["volume_mm3"] > 0
     html = (out / "report.html").read_text()
     assert f'href="{part["files"]["sheet_html"]}"' in html and "printable part" in html
+
+
+def test_cohort_study_runs_the_method_the_configuration_names(tmp_path):
+    """`[optimiser] method = "cma-es"` in cyclopt study runs CMA-ES (it silently ran the hybrid before)."""
+    data = tmp_path / "data"
+    for k in range(2):
+        _write_task(data, f"rec{k + 1}.csv", seed=k)
+    (data / "s.toml").write_text("""
+[[recordings]]
+source = "file"
+path = "rec1.csv"
+[[recordings]]
+source = "file"
+path = "rec2.csv"
+[cohort]
+aggregations = ["pooled"]
+max_samples = 30
+leave_one_out = false
+[[cases]]
+name = "straight, 70 mm"
+curvature = "straight"
+bowel_diameter_mm = 70.0
+[instruments.left]
+loads = "zero"
+[workspace]
+step_mm = 6.0
+[standard]
+l_att_mm = [20.0, 40.0]
+l_entry_mm = [40.0, 60.0]
+[optimiser]
+method = "cma-es"
+max_evals = 60
+workers = 1
+""")
+    from cyclopt.study.cohort import load_study_config, load_study_preset, run_cohort_study
+
+    cfg = load_study_config(data / "s.toml", base=load_study_preset("study-quick"))
+    run_cohort_study(cfg, tmp_path / "out", echo=lambda s: None, report=False)
+    rec = json.loads((tmp_path / "out" / "checkpoints" / "left-straight-70-mm" / "pooled.all.json").read_text())
+    assert rec["optimiser"] == "cma-es" and rec["nfev"] <= 70

@@ -47,9 +47,9 @@ JOINT_MAX_EVALS = 3000
 
 def case_objectives(cfg, hands: Sequence[str] = HANDS) -> dict[str, Any]:
     """Each hand's :class:`~cyclopt.problem.ObjectiveOptions` as the case study builds them (its loads)."""
-    from ..study.casestudy import _objective_options
+    from ..study.build import objective_options
 
-    return {h: _objective_options(cfg, cfg.instruments[h]) for h in hands}
+    return {h: objective_options(cfg, cfg.instruments[h]) for h in hands}
 
 
 def reduce_synchronised(tracks: Mapping[str, Track], max_samples: int, *, voxel: float = 0.002,
@@ -110,12 +110,12 @@ def build_bimanual_problem(cfg, taskspace: TaskSpace, case, *, hands: Sequence[s
         Synchronised samples kept for optimisation (default ``cfg.task.max_samples``).
     """
     from ..problem import DesignProblem
-    from ..study.casestudy import _space
+    from ..study.build import design_space
 
     options = BimanualOptions() if options is None else options
     synced = synchronise({h: taskspace[h] for h in hands})
     idx = reduce_synchronised(synced, max_samples or cfg.task.max_samples)
-    space = _space(cfg, case.curvature, case.bowel_diameter_mm / 1000.0)
+    space = design_space(cfg, case)
     objectives = case_objectives(cfg, hands)
     bspace = BimanualSpace({h: space for h in hands})
     reduced = BimanualProblem(bspace, {h: DesignProblem(space, synced[h].subset(idx), objectives[h]) for h in hands},
@@ -126,11 +126,11 @@ def build_bimanual_problem(cfg, taskspace: TaskSpace, case, *, hands: Sequence[s
 
 
 def _pair_vector(problem: BimanualProblem, designs: Mapping[str, Design]) -> np.ndarray | None:
-    from ..study.casestudy import _vector_of
+    from ..study.build import vector_of
 
     parts = {}
     for h in problem.hands:
-        v = _vector_of(designs[h], problem.space.spaces[h])
+        v = vector_of(designs[h], problem.space.spaces[h])
         if v is None:
             return None
         parts[h] = v
@@ -240,7 +240,8 @@ def run_bimanual_case(cfg, taskspace: TaskSpace, case, *, separate: Mapping[str,
         ``optimiser`` {``nfev``, ``best_f``, ``stop``, ``wall_time_s``,
         ``n_samples``, ``start``}.
     """
-    from ..study.casestudy import _seed_for, case_slug
+    from ..study.build import seed_for
+    from ..study.casestudy import case_slug
     from .design import save_bimanual
 
     echo = echo or (lambda s: print(s, flush=True))
@@ -267,7 +268,7 @@ def run_bimanual_case(cfg, taskspace: TaskSpace, case, *, separate: Mapping[str,
         starts.append(x_sep)
         labels.append("separately optimised pair")
     budget = int(max_evals if max_evals is not None else max(200, cfg.optimiser.max_evals // 4))
-    seed = _seed_for(cfg.optimiser.seed, f"bimanual/{case.name}")
+    seed = seed_for(cfg.optimiser.seed, f"bimanual/{case.name}")
     o = cfg.optimiser
     n1 = max(1, int(round(budget * FIRST_ROUND))) if verify else budget
     echo(f"bimanual/{case.name}: joint optimisation, {reduced.dim} parameters, {reduced.n_samples} synchronised "

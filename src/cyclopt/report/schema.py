@@ -419,6 +419,8 @@ class Results(_Model):
     baseline: Baseline | None = None
     cases: list[CaseResult] = Field(default_factory=list)
     study: Study | None = None
+    bimanual: dict[str, Any] | None = Field(
+        None, description="both instruments in one scaffold: compatibility table and joint cases (docs/bimanual.md)")
 
     @field_validator("units")
     @classmethod

@@ -568,6 +568,14 @@ def _run_study(cfg: StudyConfig, out: Path, *, resume: bool, force: bool, execut
                 cases.append(run_case(cfg, ts, red, instrument, case, out=out, resume=resume, executor=executor,
                                       echo=echo))
                 timings[f"{instrument}/{case.name}"] = time.perf_counter() - t
+        bimanual = None
+        if cfg.bimanual.enabled and all(h in cfg.instruments for h in ("left", "right")):
+            from ..bimanual.case import run_bimanual
+
+            t = time.perf_counter()
+            bimanual = run_bimanual(cfg, ts, cases, out=out, resume=resume, executor=executor, echo=echo,
+                                    config=cfg.bimanual)
+            timings["bimanual"] = time.perf_counter() - t
     except KeyboardInterrupt:
         raise StudyInterrupted(f"checkpoints kept in {out / 'checkpoints'}: "
                                f"continue with `{hint}`") from None
@@ -591,7 +599,7 @@ def _run_study(cfg: StudyConfig, out: Path, *, resume: bool, force: bool, execut
         task_files=[Path(p).name for p in (cfg.task.path, cfg.task.motive, cfg.task.ft) if p],
         # The report states that the task-space is synthetic from ``synthetic`` itself.
     )
-    results = Results(meta=meta, baseline=baseline, cases=cases)
+    results = Results(meta=meta, baseline=baseline, cases=cases, bimanual=bimanual)
     save_results(results, out / RESULTS_NAME)
     if report:
         from ..report import write_figures, write_report

@@ -617,6 +617,7 @@ def _run_jobs(cfg, jobs, job_info, out, resume, dask, echo, scorers, names, key,
         scorer = scorers[(inst, case)]
         design = scorer.space.to_design(r.x)
         store(_record(fold, method, design, scorer(design), names, key, seed=seed, nfev=r.nfev, nit=r.nit,
+                      optimiser=r.result.method, success=bool(r.result.success),
                       objective=r.fun, stop=r.stop, wall_time_s=r.wall_s), path, inst, case)
 
     ckdir = out / "checkpoints" / "jobs"

@@ -256,12 +256,54 @@ class StudyBase(FrozenModel):
         return self
 
 
+class BimanualConfig(FrozenModel):
+    """The ``[bimanual]`` table: both instruments in one scaffold (docs/bimanual.md).
+
+    Parameters
+    ----------
+    enabled : bool
+        Run the compatibility table and the joint cases.
+    joint_cases : list of str
+        Case names (``[[cases]] name``) optimised jointly.
+    max_evals : int
+        Budget per joint case.
+    overtube_radius_mm, instrument_radius_mm : float
+        Capsule radii of the overtube and of the instrument past a curved tool's bend (assumptions).
+    clearance_mm, tube_clearance_mm, min_hole_spacing_mm : float
+        Tendon–tendon clearance, least gap to a tool's surface, least feeding-hole arc distance.
+
+    Examples
+    --------
+    >>> BimanualConfig(overtube_radius_mm=2.5).options().overtube_radius
+    0.0025
+    """
+
+    enabled: bool = True
+    joint_cases: list[str] = Field(default_factory=lambda: ["double curvature, 70 mm"])
+    max_evals: int = Field(3000, ge=1, le=MAX_EVALS)
+    overtube_radius_mm: float = Field(2.0, gt=0, lt=50)
+    instrument_radius_mm: float = Field(1.4, gt=0, lt=50)
+    clearance_mm: float = Field(1.0, ge=0, lt=100)
+    tube_clearance_mm: float = Field(0.0, ge=0, lt=100)
+    min_hole_spacing_mm: float = Field(2.0, ge=0, lt=100)
+
+    def options(self):
+        """The SI :class:`cyclopt.bimanual.problem.BimanualOptions`."""
+        from ..bimanual.problem import BimanualOptions
+
+        return BimanualOptions(overtube_radius=self.overtube_radius_mm / 1000.0,
+                               instrument_radius=self.instrument_radius_mm / 1000.0,
+                               clearance=self.clearance_mm / 1000.0, tube_clearance=self.tube_clearance_mm / 1000.0,
+                               min_hole_spacing=self.min_hole_spacing_mm / 1000.0)
+
+
 class StudyConfig(StudyBase):
     """A case study: one task-space, its cases and instruments, and optionally the seed's baseline."""
 
     task: TaskConfig = TaskConfig()
     baseline: bool = Field(True, description="run the seed's §II-C mock-up comparison first")
     baseline_max_evals: int | None = Field(None, gt=0, le=MAX_EVALS)
+    bimanual: BimanualConfig = BimanualConfig()
     export_parts: bool = Field(True, description="write each optimised design's printable part, attachment plan "
                                                  "and design sheet to out/export/ (needs the 'export' extra)")
 
