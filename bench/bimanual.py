@@ -110,7 +110,7 @@ def compare(cfg, ts, case, std, budget, verify=False):
     from cyclopt.bimanual.case import run_bimanual_case
     from cyclopt.optim import minimize
     from cyclopt.problem import DesignProblem
-    from cyclopt.study.build import design_space, reduce_for_optimisation, vector_of
+    from cyclopt.study.build import design_space, objective_options, reduce_for_optimisation, vector_of
 
     red = reduce_for_optimisation(ts, cfg.task.max_samples)
     space = design_space(cfg, case)

@@ -27,7 +27,6 @@ unreduced task-space.
 from __future__ import annotations
 
 import json
-import math
 import re
 import sys
 import time
@@ -40,7 +39,6 @@ import numpy as np
 from ..data.taskspace import TaskSpace, Track
 from ..design import Design, save_design
 from ..reference import seed_cases
-from ..statics import PointLoad
 from .build import (
     build_problem,
     design_space,
@@ -288,7 +286,6 @@ def _grid_entry(fit) -> dict[str, Any]:
 
 def run_case(cfg: StudyConfig, ts_full: TaskSpace, ts_red: TaskSpace, instrument: str, case: CaseConfig, *,
              out: Path, resume: bool, executor, echo) -> dict[str, Any]:
-    from ..problem import DesignProblem
     from ..rotations import quaternion_from_matrix
 
     label = f"{instrument}/{case.name}"
