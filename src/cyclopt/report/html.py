@@ -754,7 +754,9 @@ def render_report(results: Results | dict, *, figures: Iterable[os.PathLike] | N
     if res.study is not None:
         nav.append('<a href="#study">Many recordings</a>')
         body.append(_study_section(res, figs))
-    body.append(bimanual_section(getattr(res, "bimanual", None), figs))  # issue 14: needs Results.bimanual
+    if res.bimanual is not None:
+        nav.append('<a href="#bimanual">Both instruments</a>')
+        body.append(bimanual_section(res.bimanual, figs))
     static = _static_section(figures or [])
     if static:
         nav.append('<a href="#static">Static figures</a>')
