@@ -46,16 +46,20 @@ def main(argv=None):
     rows = []
     for label, mode in (("feasible", False), ("margin", True)):
         fn = cyclopt.tension_margin if mode else cyclopt.feasible
-        rows.append((f"numba {label}, 1 thread", _rate(lambda: fn(d6, P, R, F, T, threads=1), a.n_poses, a.repeats)))
-        rows.append((f"numba {label}, {nt} threads", _rate(lambda: fn(d6, P, R, F, T, threads=nt), a.n_poses, a.repeats)))
+        rows.append((f"numba {label}, 1 thread",
+                     _rate(lambda fn=fn: fn(d6, P, R, F, T, threads=1), a.n_poses, a.repeats)))
+        rows.append((f"numba {label}, {nt} threads",
+                     _rate(lambda fn=fn: fn(d6, P, R, F, T, threads=nt), a.n_poses, a.repeats)))
     k = min(a.n_poses, 200_000)
-    rows.append(("numpy reference feasible", _rate(lambda: cyclopt.feasible(d6, P[:k], R[:k], F[:k], T[:k], method="numpy"), k, a.repeats)))
+    rows.append(("numpy reference feasible",
+                 _rate(lambda: cyclopt.feasible(d6, P[:k], R[:k], F[:k], T[:k], method="numpy"), k, a.repeats)))
     m = a.lp_poses
     rows.append(("HiGHS LP per pose", _rate(lambda: cyclopt.feasible(d6, P[:m], R[:m], F[:m], T[:m], method="lp"), m, 1)))
     d7 = jittered_design(1, 7, False)
     P7, R7, F7, T7 = sample_poses(rng, d7, 200_000)
     rows.append((f"numba n=7 feasible, {nt} threads", _rate(lambda: cyclopt.feasible(d7, P7, R7, F7, T7), 200_000, a.repeats)))
-    rows.append((f"numba n=7 margin, {nt} threads", _rate(lambda: cyclopt.tension_margin(d7, P7, R7, F7, T7), 200_000, a.repeats)))
+    rows.append((f"numba n=7 margin, {nt} threads",
+                 _rate(lambda: cyclopt.tension_margin(d7, P7, R7, F7, T7), 200_000, a.repeats)))
     lp = dict(rows)["HiGHS LP per pose"]
     feas = cyclopt.feasible(d6, P[:100_000], R[:100_000], F[:100_000], T[:100_000]).mean()
     print(f"n = 6 straight (standard design), {a.n_poses:,} poses, {100 * feas:.0f}% feasible; {nt} numba threads")

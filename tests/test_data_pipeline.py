@@ -78,7 +78,7 @@ def test_same_seed_same_files(tmp_path):
 
 def test_esd_geometry_and_loads(tmp_path):
     rec = esd_recording(0, tmp_path, preset="esd", duration=60.0)
-    for k, side in (("left", 1), ("right", -1)):
+    for k in ("left", "right"):
         p = rec.truth[k].positions
         assert 0.095 < p[:, 0].min() and p[:, 0].max() < 0.145
         assert np.abs(p[:, 1]).max() < 0.025 and np.abs(p[:, 2]).max() < 0.025

@@ -183,7 +183,8 @@ def test_fuzz_ati_log_through_ingest(data):
     _assert_finite(ts)
     _assert_accounted(ts)
     lc0, lc = clean.meta["ingest"]["load_cell"], ts.meta["ingest"]["load_cell"]
-    if len(ops) == 1 and ops[0][0] == "cell" and ops[0][1] >= 1 and ops[0][2] < 6 and ops[0][3] in ("nan", "NaN", "inf", "-inf", "1e400"):
+    if (len(ops) == 1 and ops[0][0] == "cell" and ops[0][1] >= 1 and ops[0][2] < 6
+            and ops[0][3] in ("nan", "NaN", "inf", "-inf", "1e400")):
         # the row is dropped, counted, and its gap filled or cut
         assert lc["nonfinite"] == 1 and lc["samples"] == lc0["samples"] - 1
         if 1 < ops[0][1] < n - 1:

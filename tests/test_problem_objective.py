@@ -7,6 +7,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 import pytest
+from pydantic import ValidationError
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -252,10 +253,10 @@ def test_other_spaces_evaluate(n, curvature, standard):
 def test_options_are_frozen_and_strict():
     with pytest.raises(Exception, match="Extra inputs"):
         ObjectiveOptions(grid=0.002)
-    with pytest.raises(Exception):
+    with pytest.raises(ValidationError):
         ObjectiveOptions(position_weight=2)
     o = ObjectiveOptions()
-    with pytest.raises(Exception):
+    with pytest.raises(ValidationError, match="frozen"):
         o.grid_step = 0.1
 
 

@@ -165,7 +165,10 @@ def test_figures_png_and_svg(results, tmp_path):
         assert {f"{stem}.png", f"{stem}.svg"} <= names
     for p in paths:
         head = p.read_bytes()[:8]
-        assert head == b"\x89PNG\r\n\x1a\n" if p.suffix == ".png" else b"<svg" in p.read_bytes()[:400] or head.startswith(b"<?xml")
+        if p.suffix == ".png":
+            assert head == b"\x89PNG\r\n\x1a\n"
+        else:
+            assert b"<svg" in p.read_bytes()[:400] or head.startswith(b"<?xml")
         assert p.stat().st_size > 5_000
     assert not list(tmp_path.glob(".*tmp*"))
 

@@ -103,7 +103,7 @@ def test_report_in_chromium(report):
             for field, kind, text in cells:
                 assert text == fmt(_resolve(data, field), kind), field
             shown = {f for f, _, _ in cells}
-            for i, case in enumerate(data["cases"]):
+            for i in range(len(data["cases"])):
                 for d in ("standard", "optimised"):
                     assert {f"cases[{i}].{d}.task_coverage_pct", f"cases[{i}].{d}.area_cm2"} <= shown
 

@@ -66,7 +66,7 @@ def tool_pose_from_tip_pose(tool: Tool, tip_positions, tip_rotations):
     """
     p = np.asarray(tip_positions, dtype=float)
     R_tip = np.asarray(tip_rotations, dtype=float)
-    if not tool.curved:
+    if tool.bend_at is None:  # straight (not tool.curved)
         return p - tool.length * R_tip[..., :, 0], R_tip
     R_b = bend_rotation(tool)
     R_T = R_tip @ R_b.T
@@ -78,7 +78,7 @@ def tip_pose_from_tool_pose(tool: Tool, origins, tool_rotations):
     """Forward tool geometry: ``(origins (N,3), R_T (N,3,3))`` → ``(tip_positions (N,3), tip_rotations (N,3,3))``."""
     o = np.asarray(origins, dtype=float)
     R_T = np.asarray(tool_rotations, dtype=float)
-    if not tool.curved:
+    if tool.bend_at is None:  # straight (not tool.curved)
         return o + tool.length * R_T[..., :, 0], R_T
     R_tip = R_T @ bend_rotation(tool)
     p = o + tool.bend_at * R_T[..., :, 0] + (tool.length - tool.bend_at) * R_tip[..., :, 0]

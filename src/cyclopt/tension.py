@@ -309,7 +309,7 @@ def _distribute_general(A, w, t_min, t_max, objective, ok):
             jac=lambda t: 2 * t,
             method="SLSQP",
             bounds=[(t_min, t_max)] * n,
-            constraints=[{"type": "eq", "fun": lambda t: Ak @ t + wk, "jac": lambda t: Ak}],
+            constraints=[{"type": "eq", "fun": lambda t, Ak=Ak, wk=wk: Ak @ t + wk, "jac": lambda t, Ak=Ak: Ak}],
             options={"ftol": 1e-14, "maxiter": 200},
         )
         out[k] = np.clip(qp.x if qp.success else res.x, t_min, t_max)

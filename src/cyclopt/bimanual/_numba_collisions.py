@@ -44,5 +44,6 @@ def pair_gaps_loop(attach_a, feed_a, tube_a, attach_b, feed_b, tube_b, radius_a,
             to[s, na + j, 0] = best
         for p in range(ka):
             for q in range(kb):
-                oo[s, p, q] = _dist(tube_a[s, p, 0], tube_a[s, p, 1], tube_b[s, q, 0], tube_b[s, q, 1]) - radius_a[p] - radius_b[q]
+                oo[s, p, q] = (_dist(tube_a[s, p, 0], tube_a[s, p, 1], tube_b[s, q, 0], tube_b[s, q, 1])
+                               - radius_a[p] - radius_b[q])
     return tt, to, oo

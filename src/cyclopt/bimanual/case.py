@@ -32,8 +32,8 @@ from .compat import compatibility
 from .problem import BimanualOptions, BimanualProblem, BimanualSpace, optimise_bimanual
 from .sync import synchronise
 
-__all__ = ["HANDS", "JOINT_CASES", "run_bimanual", "case_objectives", "reduce_synchronised", "build_bimanual_problem", "compatibility_table",
-           "run_bimanual_case"]
+__all__ = ["HANDS", "JOINT_CASES", "run_bimanual", "case_objectives", "reduce_synchronised", "build_bimanual_problem",
+           "compatibility_table", "run_bimanual_case"]
 
 HANDS = ("left", "right")
 #: The joint case(s) ``cyclopt run`` adds by default (issue 14).
@@ -247,7 +247,8 @@ def run_bimanual_case(cfg, taskspace: TaskSpace, case, *, separate: Mapping[str,
     echo = echo or (lambda s: print(s, flush=True))
     options = BimanualOptions() if options is None else options
     slug = case_slug("bimanual", case.name)
-    done = ckpt = None
+    done: Path | None = None
+    ckpt: Path | None = None
     if out is not None:
         out = Path(out)
         (out / "checkpoints").mkdir(parents=True, exist_ok=True)
@@ -327,6 +328,7 @@ def run_bimanual_case(cfg, taskspace: TaskSpace, case, *, separate: Mapping[str,
 
         (out / "designs").mkdir(exist_ok=True)
         save_bimanual(joint, out / "designs" / f"{slug}-joint.json")
+        assert done is not None  # set above whenever out is
         atomic_write_json(done, result)
     s_j, s_s = reps["joint"]["summary"], reps["separate"]["summary"]
     echo(f"bimanual/{case.name}: separate pair {s_s['joint_coverage_pct']:.1f} % covered, "

@@ -186,11 +186,11 @@ def check_holes(hands: Mapping[str, Any], radius: float, min_spacing: float) -> 
             xs.append(x)
             ths.append(t)
     dist = hole_arc_distances(xs, ths, radius)
-    i, j = np.triu_indices(len(labels), 1)
-    dd = dist[i, j]
+    ia, ib = np.triu_indices(len(labels), 1)
+    dd = dist[ia, ib]
     bad = np.flatnonzero(dd < min_spacing)
     bad = bad[np.argsort(dd[bad], kind="stable")]
-    conflicts = [{"a": list(labels[i[k]]), "b": list(labels[j[k]]), "distance_m": float(dd[k])} for k in bad]
+    conflicts = [{"a": list(labels[ia[k]]), "b": list(labels[ib[k]]), "distance_m": float(dd[k])} for k in bad]
     return {"violation": float(np.sum(np.maximum(0.0, min_spacing - dd))),
             "min_spacing_m": float(dd.min()) if dd.size else math.inf, "conflicts": conflicts}
 
@@ -297,7 +297,7 @@ def _describe(kind: str, index: tuple[int, ...], a: str, b: str, n_a: int) -> di
     return {"hands": [a, b], "elements": [f"{a} overtube", f"{b} overtube"]}
 
 
-def check_collisions(design: BimanualDesign, poses: Mapping[str, tuple], options: CollisionOptions | None = None, *,
+def check_collisions(design: BimanualDesign | Mapping[str, Any], poses: Mapping[str, Any], options: CollisionOptions | None = None, *,
                      overtube_radius: float | None = None, instrument_radius: float | None = None,
                      method: str = "numpy") -> CollisionResult:
     """Every collision check of a bimanual design at synchronised tip poses.
@@ -349,7 +349,7 @@ def check_collisions(design: BimanualDesign, poses: Mapping[str, tuple], options
     min_gap = {k: np.full(N, np.inf) for k in KINDS}
     deficit = np.zeros(N)
     violations = {k: 0.0 for k in KINDS}
-    worst = {"kind": None, "sample": None, "gap_m": math.inf, "clearance_m": None, "slack_m": math.inf}
+    worst: dict[str, Any] = {"kind": None, "sample": None, "gap_m": math.inf, "clearance_m": None, "slack_m": math.inf}
     for a, b in itertools.combinations(names, 2):
         gaps = pair_gaps(geo[a], geo[b], None, method)
         for kind, g in gaps.items():

@@ -77,6 +77,11 @@ class BimanualDesign:
     """
 
     __slots__ = ("_scaffold", "_hands", "_radius", "_r_instrument")
+    # Declared for the type checker only (annotations without values do not clash with __slots__).
+    _scaffold: Scaffold
+    _hands: dict[str, Design]
+    _radius: float
+    _r_instrument: float
 
     def __init__(self, scaffold: Scaffold, hands: Mapping[str, Design], overtube_radius: float = DEFAULT_OVERTUBE_RADIUS,
                  instrument_radius: float = DEFAULT_INSTRUMENT_RADIUS):

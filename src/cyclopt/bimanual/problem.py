@@ -147,7 +147,8 @@ class BimanualSpace:
                 if params[name] != ref[name]:
                     raise ValueError(f"BimanualSpace: {h}'s {name} ({params[name]}) differs from {first_hand}'s "
                                      f"({ref[name]}): the hands share one scaffold")
-        names, lower, upper, periodic = [], [], [], []
+        names: list[str] = []
+        lower, upper, periodic = [], [], []
         index: dict[str, np.ndarray] = {}
         shared_at: dict[str, int] = {}
         for h, sp in self.spaces.items():
@@ -349,7 +350,7 @@ class BimanualProblem:
                                  "(use cyclopt.bimanual.synchronise)")
         self._collision = self.options.collision_options()
         #: Indices of these samples in the recording they were reduced from (set by the builder), or None.
-        self.index = None
+        self.index: np.ndarray | None = None
 
     # -- the optimiser's view ------------------------------------------------------
     @property

@@ -130,7 +130,8 @@ def synchronise(tracks: Mapping[str, Track], reference: str | None = None, *, at
     lo = max(float(t.times[0]) for t in tracks.values() if len(t))
     hi = min(float(t.times[-1]) for t in tracks.values() if len(t))
     if any(len(t) == 0 for t in tracks.values()) or lo > hi:
-        raise ValueError(f"synchronise: the tracks' time spans do not overlap ({ {k: (float(t.times[0]), float(t.times[-1])) if len(t) else None for k, t in tracks.items()} } s)")
+        spans = {k: (float(t.times[0]), float(t.times[-1])) if len(t) else None for k, t in tracks.items()}
+        raise ValueError(f"synchronise: the tracks' time spans do not overlap ({spans} s)")
     g = np.asarray(tracks[ref].times, float)
     g = g[(g >= lo) & (g <= hi)]
     keep = np.ones(g.size, bool)

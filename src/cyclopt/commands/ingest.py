@@ -26,19 +26,29 @@ def register(app: typer.Typer) -> None:
     def ingest_cmd(
         motive: Path = typer.Option(None, "--motive", help="Motive CSV export (format 1.2x) with the instruments' rigid bodies."),
         ft: Path = typer.Option(None, "--ft", help="ATI DAQ F/T or Net F/T log of the load cell (format detected)."),
-        from_csv: Path = typer.Option(None, "--from-csv", help="Instead of --motive/--ft: a task-space file, .csv (cyclopt's plain format) or .npz."),
-        options: Path = typer.Option(None, "--options", help="Ingest options JSON (e.g. ingest.json from cyclopt synth); flags override it."),
+        from_csv: Path = typer.Option(None, "--from-csv",
+            help="Instead of --motive/--ft: a task-space file, .csv (cyclopt's plain format) or .npz."),
+        options: Path = typer.Option(None, "--options",
+            help="Ingest options JSON (e.g. ingest.json from cyclopt synth); flags override it."),
         rigid_body_left: str = typer.Option(None, "--rigid-body-left", help="Motive rigid-body name of the left instrument."),
         rigid_body_right: str = typer.Option(None, "--rigid-body-right", help="Motive rigid-body name of the right instrument."),
-        tip_offset_left: str = typer.Option(None, "--tip-offset-left", help="Tip offset in the left body's frame, 'x,y,z' in mm."),
-        tip_offset_right: str = typer.Option(None, "--tip-offset-right", help="Tip offset in the right body's frame, 'x,y,z' in mm."),
+        tip_offset_left: str = typer.Option(None, "--tip-offset-left",
+            help="Tip offset in the left body's frame, 'x,y,z' in mm."),
+        tip_offset_right: str = typer.Option(None, "--tip-offset-right",
+            help="Tip offset in the right body's frame, 'x,y,z' in mm."),
         pivot_left: Path = typer.Option(None, "--pivot-left", help="Motive pivot-calibration take for the left instrument."),
         pivot_right: Path = typer.Option(None, "--pivot-right", help="Motive pivot-calibration take for the right instrument."),
-        time_offset: float = typer.Option(None, "--time-offset", help="t_tracker = t_loadcell + OFFSET, s (default: estimated from the tap)."),
-        view_axis: str = typer.Option(None, "--view-axis", help="Registration: tracker axis the endoscope looks along (+x, -z, ...)."),
-        up_axis: str = typer.Option(None, "--up-axis", help="Registration: tracker axis pointing up (default +y, Motive); with --place alone: the task's axis turned toward S's +z."),
-        centroid: str = typer.Option(None, "--centroid", help="Registration: where the tips' centroid goes in S, 'x,y,z' in mm (default 120,0,0)."),
-        max_gap: float = typer.Option(None, "--max-gap", help="Occlusions up to this long are interpolated, longer ones cut, s (default 0.2)."),
+        time_offset: float = typer.Option(None, "--time-offset",
+            help="t_tracker = t_loadcell + OFFSET, s (default: estimated from the tap)."),
+        view_axis: str = typer.Option(None, "--view-axis",
+            help="Registration: tracker axis the endoscope looks along (+x, -z, ...)."),
+        up_axis: str = typer.Option(None, "--up-axis",
+            help="Registration: tracker axis pointing up (default +y, Motive); "
+                 "with --place alone: the task's axis turned toward S's +z."),
+        centroid: str = typer.Option(None, "--centroid",
+            help="Registration: where the tips' centroid goes in S, 'x,y,z' in mm (default 120,0,0)."),
+        max_gap: float = typer.Option(None, "--max-gap",
+            help="Occlusions up to this long are interpolated, longer ones cut, s (default 0.2)."),
         cutoff: float = typer.Option(None, "--cutoff", help="Load-cell low-pass cut-off, Hz (default 20)."),
         trim_start: float = typer.Option(None, "--trim-start", help="Drop samples before this tracker time, s (e.g. the tap)."),
         out: Path = typer.Option(..., "--out", help="Task-space file to write: .npz (lossless) or .csv (plain)."),
@@ -169,10 +179,10 @@ def register(app: typer.Typer) -> None:
             ts = ingest(motive, ft, opts, base_dir=base_dir)
         except DataFormatError as exc:
             print(f"error: {exc}", file=sys.stderr)
-            raise typer.Exit(2)
+            raise typer.Exit(2) from exc
         except (ValueError, FileNotFoundError) as exc:
             print(f"error: {exc}", file=sys.stderr)
-            raise typer.Exit(2)
+            raise typer.Exit(2) from exc
         print(format_report(ts))
         if place:
             from .place import place_and_print

@@ -12,13 +12,14 @@ from __future__ import annotations
 import math
 import sys
 from pathlib import Path
+from typing import NoReturn
 
 import typer
 
 __all__ = ["parse_mm3", "register"]
 
 
-def _fail(msg: str) -> None:
+def _fail(msg: str) -> NoReturn:
     print(f"error: {msg}", file=sys.stderr)
     raise typer.Exit(2)
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
+from typing import Literal, cast
 
 import typer
 
@@ -12,7 +13,8 @@ def register(app: typer.Typer) -> None:
     @app.command("synth")
     def synth(
         preset: str = typer.Argument("esd", help="esd (about 150 s: tap, marking, incision, dissection) or mockup (about 30 s)."),
-        out: Path = typer.Option(Path("recording"), "--out", help="Folder for take.csv, ft.csv, pivot_*.csv, ingest.json, truth.npz."),
+        out: Path = typer.Option(Path("recording"), "--out",
+            help="Folder for take.csv, ft.csv, pivot_*.csv, ingest.json, truth.npz."),
         seed: int = typer.Option(0, "--seed", help="Random seed (same seed, same files)."),
         duration: float = typer.Option(None, "--duration", help="Target length of the recording, s."),
     ) -> None:
@@ -26,7 +28,7 @@ def register(app: typer.Typer) -> None:
         if duration is not None and duration <= 5:
             print(f"error: --duration must be more than 5 s, got {duration}", file=sys.stderr)
             raise typer.Exit(2)
-        rec = esd_recording(seed, out, preset=preset, duration=duration)
+        rec = esd_recording(seed, out, preset=cast(Literal["esd", "mockup"], preset), duration=duration)  # checked above
         n = len(rec.truth["left"])
         print(f"wrote {rec.motive}, {rec.ft}, {', '.join(str(p) for p in rec.pivots.values())}, "
               f"{out / 'ingest.json'}, {out / 'truth.npz'}")

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Optional
+from typing import Any, NoReturn, Optional
 
 import numpy as np
 import typer
@@ -25,7 +25,7 @@ LOADS = ("zero", "constant", "box", "task")
 REGIONS = ("reach", "scaffold", "front", "plane")
 
 
-def _fail(msg: str) -> None:
+def _fail(msg: str) -> NoReturn:
     typer.echo(f"error: {msg}", err=True)
     raise typer.Exit(2)
 
@@ -103,7 +103,7 @@ def build_wrenches(load: str, force_n: Optional[str], torque_nmm: Optional[str],
     from ..statics import PointLoad
     from ..workspace import WrenchSet
 
-    weights = ()
+    weights: tuple[PointLoad, ...] = ()
     if weight_n:
         at = design.tool.length / 2 if weight_at_mm is None else weight_at_mm * 1e-3
         weights = (PointLoad(force=(0.0, 0.0, -abs(weight_n)), at=at),)
@@ -208,7 +208,7 @@ def register(app: typer.Typer) -> None:
                 grid = W.front_grid(design, step)
             else:
                 grid = W.reach_region(design, O, step, kind=reach_kind, x_c=x_c)
-            kw = dict(margins=margins, adaptive=adaptive, method=method)
+            kw: dict[str, Any] = dict(margins=margins, adaptive=adaptive, method=method)
             ws = W.workspace(design, grid, O, wrenches, kind="constant-orientation" if kind == "constant" else kind,
                              **kw)
             typer.echo(ws.summary())

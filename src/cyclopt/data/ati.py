@@ -3,7 +3,8 @@
 DAQ F/T demo (e.g. a Nano17 on a DAQ card), as ATI's demo program writes it::
 
     Skipped 50 samples before saving data - first sample ...      (optional first line)
-    "Force X (N)","Force Y (N)","Force Z (N)","Torque X (N-mm)",...,"Frequency = 1000","Averaging Level = 1","F/T Serial Number = FT12345","Time Started = ..."
+    "Force X (N)","Force Y (N)","Force Z (N)","Torque X (N-mm)",...,"Frequency = 1000","Averaging Level = 1",
+        ...,"F/T Serial Number = FT12345","Time Started = ..."     (one line, wrapped here)
     "0.012","-0.003",...
 
 Every field is double-quoted; the separator is the Windows list separator
@@ -235,7 +236,8 @@ def read_ati_daq(path, *, frequency: float | None = None) -> ForceLog:
             info["paused_ms"] = float(m2.group(1))
         k += 1
     if k >= len(lines):
-        raise DataFormatError(path, k + 1, "no column header: expected \"Force X (N)\",\"Force Y (N)\",... (empty or truncated file)")
+        raise DataFormatError(path, k + 1,
+                              "no column header: expected \"Force X (N)\",\"Force Y (N)\",... (empty or truncated file)")
     hline = lines[k]
     sep = ";" if hline.count(";") > hline.count(",") else ","
     cols = _split_csv(hline, sep)
@@ -393,7 +395,8 @@ def read_ati_netft(path, *, values: str = "auto") -> ForceLog:
                               f"(over a minute of lost packets at {rate:g} Hz): a corrupt sequence cell?")
     lost = int(np.sum(d - 1))
     if values == "auto":
-        values = "counts" if all("." not in r[j] and "e" not in r[j].lower() for r in rows[:200] for j in range(1, 7)) else "units"
+        integral = all("." not in r[j] and "e" not in r[j].lower() for r in rows[:200] for j in range(1, 7))
+        values = "counts" if integral else "units"
     if values not in ("counts", "units"):
         raise ValueError(f"values must be 'auto', 'counts' or 'units', got {values!r}")
     scale = np.array([ff / cpf] * 3 + [tf / cpt] * 3) if values == "counts" else np.array([ff] * 3 + [tf] * 3)

@@ -185,6 +185,8 @@ def read_motive(path) -> MotiveTake:
                               + ", ".join(_EULER_ORDERS) + ")")
     rate_text = header.get("Export Frame Rate") or header.get("Capture Frame Rate")
     try:
+        if rate_text is None:
+            raise TypeError("no frame rate in the header")
         rate = float(rate_text)
     except (TypeError, ValueError):
         raise DataFormatError(path, 1, f"Export Frame Rate {rate_text!r} is not a number") from None
@@ -227,8 +229,7 @@ def read_motive(path) -> MotiveTake:
         typ, name = cell(types, j), cell(names, j)
         if not typ and not name:
             continue
-        key = (typ, name)
-        a = assets.setdefault(key, {"id": cell(ids, j), "cols": {}})
+        a = assets.setdefault((typ, name), {"id": cell(ids, j), "cols": {}})
         a["cols"][(cell(quants, j), cell(axes, j))] = j
 
     first_data = rows["axis"] + 1  # 0-based index of first data line
@@ -269,13 +270,15 @@ def read_motive(path) -> MotiveTake:
             bad = np.flatnonzero(~np.isfinite(arr_) | (np.abs(arr_) > lim))
         if bad.size:
             v = table[bad[0]][j_]
-            what = "empty" if v == "" else f"{v!r} is not a finite" if not np.isfinite(arr_[bad[0]]) else f"{v!r} is an implausible"
+            what = ("empty" if v == "" else f"{v!r} is not a finite" if not np.isfinite(arr_[bad[0]])
+                    else f"{v!r} is an implausible")
             raise DataFormatError(path, first_data + bad[0] + 1, f"{what} {label} cell" +
                                   ("" if v == "" or not np.isfinite(arr_[bad[0]]) else f" (|value| > {lim:g})"))
     d = np.diff(frames_f)
     if np.any(d <= 0):
         k = int(np.flatnonzero(d <= 0)[0]) + 1
-        raise DataFormatError(path, first_data + k + 1, f"frame number does not increase ({int(frames_f[k - 1])} → {int(frames_f[k])})")
+        raise DataFormatError(path, first_data + k + 1,
+                              f"frame number does not increase ({int(frames_f[k - 1])} → {int(frames_f[k])})")
     d = np.diff(times)
     if np.any(d <= 0):
         k = int(np.flatnonzero(d <= 0)[0]) + 1

@@ -329,7 +329,7 @@ def fill_uniform(times, values, rate: float, max_gap: float):
     return grid, out, status
 
 
-def lowpass(x, rate: float, cutoff: float, order: int = 4):
+def lowpass(x, rate: float, cutoff: float | None, order: int = 4):
     """Zero-phase Butterworth low-pass (``scipy.signal.sosfiltfilt``) along axis 0.
 
     ``cutoff`` in Hz; ``None`` or ≥ Nyquist returns ``x`` unchanged.
@@ -352,7 +352,8 @@ def estimate_time_offset(tracker_times, tip_positions, ft_times, ft_forces, *, w
     deceleration (−d|v|/dt, clipped at 0) and the rate of rise of the force
     magnitude (d|f|/dt, clipped at 0) peak together. Their cross-correlation
     over lags in [−max_lag, max_lag], each lag normalised by the energy of the
-    force signal it overlaps (with a parabolic refinement of the peak), gives δ. Both signals are first low-passed alike (``smooth_hz``,
+    force signal it overlaps (with a parabolic refinement of the peak), gives δ.
+    Both signals are first low-passed alike (``smooth_hz``,
     zero-phase) so tracker noise does not dominate the derivative. Only tracker samples within ``window`` (tracker clock, s)
     and load-cell samples within ``window − δ`` for any admissible δ are used.
 

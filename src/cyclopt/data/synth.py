@@ -301,7 +301,7 @@ def _esd_keys(rng, prof: SurgeonProfile, scale: float):
         # knife stroke: lateral sweep under the flap, advancing distally
         depth = -r_cut * np.cos(np.radians(30)) + (2 * r_cut * 0.8) * prog
         y0, y1 = (-0.012, 0.012) if k % 2 == 0 else (0.012, -0.012)
-        for j, yy in enumerate((y0, 0.5 * (y0 + y1), y1)):
+        for yy in (y0, 0.5 * (y0 + y1), y1):
             pt = c + depth * v + (yy + jit(0.001)) * u + (0.002 + 0.002 * prog) * n
             t += 0.8 * scale
             R.add(t, pt, dyaw=np.radians(12) * np.sign(yy), dpitch=pb - np.radians(15) - np.radians(10) * prog,
@@ -459,7 +459,8 @@ def esd_recording(rng=None, out_dir=".", *, preset: Literal["esd", "mockup"] = "
             force = force * (1 + np.column_stack([np.interp(t, master, fluct[:, i]) for i in range(3)]))
         return pos, Rt, force
 
-    truth_tracks, bodies, pivots = {}, [], {}
+    truth_tracks, pivots = {}, {}
+    bodies: list[MotiveBody] = []
     names = {"left": "LeftGrasper", "right": "RightKnife"}
     offsets = {}
     for name, keys, trem in (("left", L, tremor_l), ("right", R, tremor_r)):
@@ -490,7 +491,8 @@ def esd_recording(rng=None, out_dir=".", *, preset: Literal["esd", "mockup"] = "
         bodies.append(MotiveBody(names[name], p_noisy, q, err, asset_id=str(len(bodies) + 1)))
         # Pivot calibration take: tip held in a divot, the body swung ±25° about it for 8 s.
         tp = np.arange(0, 8.0, dt)
-        ang = np.radians(25) * np.column_stack([np.sin(2 * np.pi * 0.3 * tp), np.sin(2 * np.pi * 0.23 * tp + 1), 0.3 * np.sin(tp)])
+        ang = np.radians(25) * np.column_stack([np.sin(2 * np.pi * 0.3 * tp), np.sin(2 * np.pi * 0.23 * tp + 1),
+                                                0.3 * np.sin(tp)])
         from scipy.spatial.transform import Rotation
 
         Rp = R_reg.T @ Rotation.from_rotvec(ang).as_matrix() @ R_bt.T

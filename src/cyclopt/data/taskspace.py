@@ -101,7 +101,8 @@ class Track:
     positions: np.ndarray
     rotations: np.ndarray
     forces: np.ndarray
-    torques: np.ndarray | None = None
+    # None (the default) becomes zeros in __post_init__, so after construction it is always an array.
+    torques: np.ndarray = None  # type: ignore[assignment]
 
     def __post_init__(self):
         times = _as("times", np.asarray(self.times, dtype=float)[:, None], (1,))[:, 0]
@@ -215,7 +216,8 @@ def save_taskspace(taskspace: TaskSpace, path) -> Path:
     """
     header = {"format": FORMAT_NAME, "version": FORMAT_VERSION, "units": UNITS,
               "instruments": list(taskspace.tracks), "meta": jsonable(taskspace.meta)}
-    arrays = {"header": np.array(json.dumps(header))}
+    # Any: numpy's stub for savez has a typed allow_pickle keyword that **arrays would otherwise clash with.
+    arrays: dict[str, Any] = {"header": np.array(json.dumps(header))}
     for name, track in taskspace.tracks.items():
         if "." in name or not name:
             raise ValueError(f"instrument name {name!r} must be non-empty and contain no '.'")

@@ -18,6 +18,7 @@ True
 from __future__ import annotations
 
 import time
+from typing import Any
 
 import numpy as np
 
@@ -95,7 +96,7 @@ class _Problem:
         R = np.tile(self.R_set, (len(pts), 1, 1))
         load = self.forces.mean(axis=0)
         ok = feasibility.feasible(d, P, R, load, weights=self.weights, method=_METHOD)
-        return ok.reshape(len(pts), m).all(axis=1)
+        return np.asarray(ok.reshape(len(pts), m).all(axis=1))
 
     def cross_section(self, d: Design):
         Z, Y = np.meshgrid(self.z, self.y, indexing="ij")
@@ -118,7 +119,7 @@ class _Problem:
 def _standard_fit(prob: _Problem, n: int):
     l_att = np.linspace(0.01, 0.05, n)
     l_entry = np.linspace(0.02, 0.08, n)
-    cov = [[None] * n for _ in range(n)]
+    cov: list[list[float | None]] = [[None] * n for _ in range(n)]
     best, best_design, best_cov = None, None, -1.0
     for i, la in enumerate(l_att):
         for j, le in enumerate(l_entry):
@@ -151,7 +152,7 @@ def _perturb(d: Design, rng: np.random.Generator, scale: float) -> Design | None
 
 def _random_search(prob: _Problem, start: Design, start_cov: float, rng, iterations: int, pop: int):
     best, best_f = start, 1.0 - start_cov / 100.0
-    hist = {"iteration": [0], "nfev": [1], "best_f": [best_f], "stage": ["start"]}
+    hist: dict[str, list[Any]] = {"iteration": [0], "nfev": [1], "best_f": [best_f], "stage": ["start"]}
     nfev = 1
     for it in range(1, iterations + 1):
         stage = "global" if it <= iterations // 2 else "local"
@@ -268,7 +269,7 @@ def example_results(rng=None, *, cases: int | None = None, n_samples: int = 60, 
             "optimised": _design_result(prob, opt, history=hist),
         })
         timings[f"{inst}/{case}"] = time.perf_counter() - t0
-    data = {"cases": out_cases}
+    data: dict[str, Any] = {"cases": out_cases}
     if baseline:
         t0 = time.perf_counter()
         data["baseline"] = _baseline(rng, grid, iterations)

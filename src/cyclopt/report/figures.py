@@ -87,6 +87,7 @@ def _fig_tables(plt, res: Results):
 
 def _fig_baseline(plt, res: Results):
     b = res.baseline
+    assert b is not None  # drawn only when the results have a baseline (see write_figures)
     fig, ax = plt.subplots(figsize=(4.2, 3.2), constrained_layout=True)
     x = np.arange(2)
     ours = [b.standard.dexterous_volume_cm3, b.optimised.dexterous_volume_cm3]
@@ -138,7 +139,9 @@ def _fig_tensions(plt, res: Results):
     fig, axes = plt.subplots(len(cases), 2, figsize=(9, 1.9 * len(cases) + 0.5), squeeze=False, sharex="row",
                              constrained_layout=True)
     for i, c in enumerate(cases):
-        t = np.asarray(c.task.times_s) if c.task.times_s is not None else np.arange(c.task.n)
+        task = c.task
+        assert task is not None  # filtered above
+        t = np.asarray(task.times_s) if task.times_s is not None else np.arange(task.n)
         for j, (lab, dr) in enumerate((("standard", c.standard), ("optimised", c.optimised))):
             ax = axes[i, j]
             d = dr.to_design()
@@ -153,7 +156,7 @@ def _fig_tensions(plt, res: Results):
             if j == 0:
                 ax.set_ylabel("tension (N)")
             if i == len(cases) - 1:
-                ax.set_xlabel("time (s)" if c.task.times_s is not None else "task sample")
+                ax.set_xlabel("time (s)" if task.times_s is not None else "task sample")
     axes[0, 1].legend(frameon=False, fontsize=7, ncols=3, loc="upper right")
     return fig
 
@@ -165,10 +168,13 @@ def _fig_convergence(plt, res: Results):
     fig, ax = plt.subplots(figsize=(6, 3.4), constrained_layout=True)
     for k, c in enumerate(cases):
         h = c.optimised.history
+        assert h is not None  # filtered above
         ax.step(h.nfev, h.best_f, where="post", lw=1.4, label=f"{c.instrument}, {c.case}",
                 color=TENDON_COLOURS[k % len(TENDON_COLOURS)])
     ax.set_xlabel("evaluations")
-    ax.set_ylabel(cases[0].optimised.history.objective)
+    first = cases[0].optimised.history
+    assert first is not None
+    ax.set_ylabel(first.objective)
     ax.grid(alpha=0.3)
     ax.legend(frameon=False, fontsize=7)
     return fig

@@ -490,14 +490,16 @@ header{background:linear-gradient(135deg,#16324f,#1f6fb2);color:#fff;padding:28p
 header h1{margin:0 0 4px;font-size:26px;font-weight:650;letter-spacing:.2px}
 header .sub{opacity:.85;font-size:13.5px}
 .wrap{max-width:1240px;margin:0 auto;padding:0 28px}
-nav{position:sticky;top:0;z-index:5;background:rgba(255,255,255,.96);border-bottom:1px solid var(--line);backdrop-filter:blur(4px)}
+nav{position:sticky;top:0;z-index:5;background:rgba(255,255,255,.96);border-bottom:1px solid var(--line);
+  backdrop-filter:blur(4px)}
 nav .wrap{display:flex;flex-wrap:wrap;gap:4px 18px;padding-top:9px;padding-bottom:9px;font-size:13.5px}
 nav a{color:var(--accent);text-decoration:none}nav a:hover{text-decoration:underline}
 h2{font-size:21px;margin:38px 0 10px;padding-bottom:6px;border-bottom:2px solid var(--line)}
 h3{font-size:17px;margin:26px 0 8px}
 h4{font-size:14.5px;margin:18px 0 6px;color:var(--muted);font-weight:600;text-transform:uppercase;letter-spacing:.5px}
 p{margin:6px 0 10px}
-.note{background:var(--warn);border:1px solid #f0dc9a;border-left:5px solid #e0b422;padding:10px 14px;border-radius:6px;margin:16px 0;font-size:14px}
+.note{background:var(--warn);border:1px solid #f0dc9a;border-left:5px solid #e0b422;padding:10px 14px;border-radius:6px;
+  margin:16px 0;font-size:14px}
 .muted{color:var(--muted)}
 .warn{color:#b03a2e}
 table.data{border-collapse:collapse;margin:10px 0 18px;font-size:13.5px;min-width:420px}
@@ -523,8 +525,10 @@ table.data tr.first th,table.data tr.first td{border-top:1px solid #c5ced8}
 .kpi .v{font-size:18px;font-weight:600;font-variant-numeric:tabular-nums}
 .kpi .v .arrow{color:var(--muted);font-weight:400;padding:0 4px}
 section.case{border-top:1px solid var(--line);margin-top:34px}
-pre{background:var(--bg);border:1px solid var(--line);border-radius:6px;padding:10px 12px;font-size:12px;overflow:auto;max-height:360px}
-img.static{display:block;max-width:100%%;max-height:560px;width:auto;height:auto;border:1px solid var(--line);border-radius:6px;background:#fff}
+pre{background:var(--bg);border:1px solid var(--line);border-radius:6px;padding:10px 12px;font-size:12px;overflow:auto;
+  max-height:360px}
+img.static{display:block;max-width:100%%;max-height:560px;width:auto;height:auto;border:1px solid var(--line);
+  border-radius:6px;background:#fff}
 figure{margin:10px 0 22px}figcaption{font-size:13px;color:var(--muted)}
 footer{margin:50px 0 30px;font-size:12.5px;color:var(--muted)}
 """ % {"font": FONT}
@@ -648,7 +652,8 @@ def _study_section(res: Results, figs: _Figures) -> str:
     for (inst, case), items in groups.items():
         out.append(f"<h3>{_e(inst.capitalize())} instrument · {_e(case)}</h3>")
         head = "<tr><th>Recording</th>" + "".join(
-            f"<th>{_e(e.method)}<br><span class=unit>in-sample</span></th><th>{_e(e.method)}<br><span class=unit>held out</span></th>"
+            f"<th>{_e(e.method)}<br><span class=unit>in-sample</span></th>"
+            f"<th>{_e(e.method)}<br><span class=unit>held out</span></th>"
             for _, e in items) + "</tr>"
         rows = []
         for r_i, rec in enumerate(st.recordings):
@@ -666,7 +671,8 @@ def _study_section(res: Results, figs: _Figures) -> str:
             rows.append(f'<tr class="first"><th class=param>{label}</th>{cells}</tr>')
         out.append(f'<div class="grid2"><div><table class="data" data-table="study"><caption>Task-space reached (%)</caption>'
                    f'<thead>{head}</thead><tbody>{"".join(rows)}</tbody></table></div>')
-        out.append("<div>" + figs.add(_fig_study([e for _, e in items], st.recordings), f"study-{inst}-{case}", 360) + "</div></div>")
+        fig = figs.add(_fig_study([e for _, e in items], st.recordings), f"study-{inst}-{case}", 360)
+        out.append("<div>" + fig + "</div></div>")
         out.append("<h4>Designs side by side</h4>")
         out.append(_design_rows([(e.method, e.to_design()) for _, e in items], [f"study.entries[{k}]" for k, _ in items]))
     return "".join(out)

@@ -28,7 +28,7 @@ import json
 import math
 import os
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Final, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
@@ -63,7 +63,7 @@ __all__ = [
     "save_results",
 ]
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION: Final = 1
 
 #: The unit convention of results.json (the value of its ``units`` key).
 UNITS: dict[str, str] = {
@@ -286,7 +286,8 @@ class DesignResult(_HasDesign):
     area_sensitivity_cm2: dict[str, NonNeg] | None = Field(
         None, description="dexterous cross-section area per ± yaw/pitch range (key: degrees), cm² (seedcompare.area_sensitivity)")
     area_causes: list[AreaCause] | None = Field(None, description="the area with one modelling choice switched at a time")
-    tensions_n: list[list[MaybeFloat]] | None = Field(None, description="(N, n) tensions along the task, N; null rows where infeasible")
+    tensions_n: list[list[MaybeFloat]] | None = Field(
+        None, description="(N, n) tensions along the task, N; null rows where infeasible")
     margin_n: list[MaybeFloat] | None = Field(None, description="(N,) tension margin along the task, N; null = singular")
     cross_section: CrossSection | None = None
     workspace_points_m: list[Vec3] | None = Field(None, description="(M, 3) tip positions in the workspace, for the 3-D view")

@@ -184,7 +184,8 @@ class OptimiserConfig(FrozenModel):
     max_evals: int = Field(gt=0, le=MAX_EVALS)
     seed: int = Field(0, ge=0)
     swarm_size: int = Field(42, ge=4, le=10_000)
-    starts: int = Field(1, ge=1, le=20, description="independent optimiser runs per case (different seeds); the best on the full task-space is kept")
+    starts: int = Field(1, ge=1, le=20, description="independent optimiser runs per case (different seeds); "
+                                                    "the best on the full task-space is kept")
     pattern_search: bool = True
     annealing: bool = True
     pfo: bool = True
