@@ -7,7 +7,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 PYTEST_ARGS ?=
 
-.PHONY: setup browser run quick test test-slow bench clean
+.PHONY: setup browser run quick test test-slow lint bench clean
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
@@ -36,6 +36,11 @@ test: setup browser
 
 test-slow: setup browser
 	$(BIN)/python -m pytest -q -m slow $(PYTEST_ARGS)
+
+# Static checks (ruff, mypy; configured in pyproject.toml). Not yet a prerequisite of `test`.
+lint: setup
+	$(BIN)/ruff check src tests bench
+	MYPYPATH=src $(BIN)/mypy
 
 bench: setup
 	$(BIN)/python bench/kernel.py

@@ -297,7 +297,8 @@ def _describe(kind: str, index: tuple[int, ...], a: str, b: str, n_a: int) -> di
     return {"hands": [a, b], "elements": [f"{a} overtube", f"{b} overtube"]}
 
 
-def check_collisions(design: BimanualDesign | Mapping[str, Any], poses: Mapping[str, Any], options: CollisionOptions | None = None, *,
+def check_collisions(design: BimanualDesign | Mapping[str, Any], poses: Mapping[str, Any],
+                     options: CollisionOptions | None = None, *,
                      overtube_radius: float | None = None, instrument_radius: float | None = None,
                      method: str = "numpy") -> CollisionResult:
     """Every collision check of a bimanual design at synchronised tip poses.

@@ -361,7 +361,7 @@ def _run_serial(jobs, ckdir, run_id, resume, inner, on_result):
             close()
 
 
-def _run_processes(jobs, ckdir, run_id, resume, n, on_result, resubmits):
+def _run_processes(jobs, ckdir, run_id, resume, n, on_result, resubmits) -> list[JobResult]:
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor, as_completed
     from concurrent.futures.process import BrokenProcessPool
@@ -402,7 +402,7 @@ def _run_processes(jobs, ckdir, run_id, resume, n, on_result, resubmits):
     return [results[i] for i in range(len(jobs))]
 
 
-def _run_dask(ex, jobs, ckdir, run_id, resume, on_result, resubmits):
+def _run_dask(ex, jobs, ckdir, run_id, resume, on_result, resubmits) -> list[JobResult]:
     from distributed import KilledWorker, as_completed
 
     client = ex.client

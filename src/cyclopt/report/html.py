@@ -86,7 +86,7 @@ def _num(value, kind: str, field: str | None = None, cls: str = "") -> str:
 class _Figures:
     """Collects plotly figures as JSON blocks with one shared template."""
 
-    def __init__(self):
+    def __init__(self) -> None:
         import plotly.graph_objects as go
 
         self.template = json.loads(go.Figure(layout=dict(template="plotly_white")).to_json())["layout"]["template"]
@@ -166,7 +166,7 @@ def _robot_traces(design: Design, p_tip, R_tip, label: str, visible: bool):
     a = attachment_points(design, o, R_T)[0]
     b = design.feeding_points
     d = R_T[0][:, 0]
-    tool_pts = [o[0]]
+    tool_pts: Any = [o[0]]  # a list of points, then an (k, 3) array in mm
     if design.tool.curved:
         tool_pts.append(o[0] + design.tool.bend_at * d)
     tool_pts.append(p_tip)
@@ -246,11 +246,11 @@ def _fig_cross_sections(case: CaseResult):
     from plotly.subplots import make_subplots
 
     mm = 1e3
-    pairs = [(lab, dr) for lab, dr in (("standard", case.standard), ("optimised", case.optimised)) if dr.cross_section]
-    titles = [f"{lab}: {fmt(dr.area_cm2, 'cm2')} cm² ({_e(dr.cross_section.kind)})" for lab, dr in pairs]
+    pairs = [(lab, dr, dr.cross_section) for lab, dr in (("standard", case.standard), ("optimised", case.optimised))
+             if dr.cross_section]
+    titles = [f"{lab}: {fmt(dr.area_cm2, 'cm2')} cm² ({_e(cs.kind)})" for lab, dr, cs in pairs]
     fig = make_subplots(rows=1, cols=len(pairs), subplot_titles=titles, horizontal_spacing=0.08)
-    for c, (lab, dr) in enumerate(pairs, start=1):
-        cs = dr.cross_section
+    for c, (lab, dr, cs) in enumerate(pairs, start=1):
         colour = OPT_COLOUR if lab == "optimised" else STD_COLOUR
         fig.add_trace(go.Heatmap(x=np.asarray(cs.y_m) * mm, y=np.asarray(cs.z_m) * mm,
                                  z=np.asarray(cs.mask, dtype=float), zmin=0, zmax=1, showscale=False,
@@ -266,7 +266,7 @@ def _fig_cross_sections(case: CaseResult):
                                      name="task samples (projected)", showlegend=(c == 1), legendgroup="task"), 1, c)
         fig.update_xaxes(title_text="y (mm)", row=1, col=c, constrain="domain")
         fig.update_yaxes(title_text="z (mm)", row=1, col=c, scaleanchor=f"x{'' if c == 1 else c}", scaleratio=1)
-    x_c = pairs[0][1].cross_section.x_m * mm if pairs else 0.0
+    x_c = pairs[0][2].x_m * mm if pairs else 0.0
     fig.update_layout(title=dict(text=f"Cross-sections in the task plane x = {x_c:.1f} mm", x=0.01),
                       legend=dict(orientation="h", y=-0.18))
     return fig
@@ -313,6 +313,7 @@ def _fig_loads(case: CaseResult):
     import plotly.graph_objects as go
 
     t_axis, t_label = _sample_axis(case)
+    assert case.task is not None  # drawn only for a case with a task (see _case_section)
     F = np.asarray(case.task.forces_n, dtype=float)
     fig = go.Figure()
     for i, (c, col) in enumerate(zip("xyz", ["#0072B2", "#009E73", "#D55E00"])):
@@ -329,6 +330,7 @@ def _fig_convergence(dr: DesignResult):
     import plotly.graph_objects as go
 
     h = dr.history
+    assert h is not None  # drawn only with a history (see _case_section)
     fig = go.Figure(go.Scatter(x=h.nfev, y=h.best_f, mode="lines", line=dict(shape="hv", color="#9aa7b4", width=1.5),
                                showlegend=False, hoverinfo="skip"))
     palette = ["#1f6fb2", "#E69F00", "#009E73", "#CC79A7", "#D55E00"]
@@ -346,6 +348,7 @@ def _fig_grid(dr: DesignResult):
     import plotly.graph_objects as go
 
     g = dr.grid
+    assert g is not None  # drawn only with a grid (see _case_section)
     mm = 1e3
     C = _arr(g.coverage_pct)
     fig = go.Figure(go.Heatmap(x=np.asarray(g.l_entry_m) * mm, y=np.asarray(g.l_att_m) * mm, z=C, colorscale="Blues",
@@ -384,6 +387,7 @@ def _fig_baseline(res: Results):
     import plotly.graph_objects as go
 
     b = res.baseline
+    assert b is not None  # drawn only with a baseline (see render)
     fig = go.Figure()
     fig.add_trace(go.Bar(x=["standard", "optimised"], y=[b.standard.dexterous_volume_cm3, b.optimised.dexterous_volume_cm3],
                          name="ours", marker_color=[STD_COLOUR, OPT_COLOUR], text=[fmt(b.standard.dexterous_volume_cm3, "cm3"),
@@ -614,6 +618,7 @@ def _case_section(i: int, case: CaseResult, figs: _Figures) -> str:
 
 def _baseline_section(res: Results, figs: _Figures) -> str:
     b = res.baseline
+    assert b is not None  # written only with a baseline (see render)
     rng = f" (every orientation within ±{b.orientation_range_deg:g}° yaw and pitch)" \
         if b.orientation_range_deg is not None else ""
     rows = (
@@ -643,6 +648,7 @@ def _baseline_section(res: Results, figs: _Figures) -> str:
 
 def _study_section(res: Results, figs: _Figures) -> str:
     st = res.study
+    assert st is not None  # written only with a study (see render)
     out = ['<h2 id="study">Many recordings: generalisation across surgeons and repeats</h2>',
            '<p>In-sample coverage per recording and leave-one-recording-out coverage (fold k: the design fitted to all '
            'recordings but k, scored on k). The held-out numbers say whether a design will work for the next patient.</p>']
@@ -680,7 +686,7 @@ def _study_section(res: Results, figs: _Figures) -> str:
 
 def _provenance(res: Results) -> str:
     m = res.meta
-    rows = [("cyclopt", m.cyclopt_version), ("Python", m.python_version), ("NumPy", m.numpy_version),
+    rows: list[tuple[str, Any]] = [("cyclopt", m.cyclopt_version), ("Python", m.python_version), ("NumPy", m.numpy_version),
             ("git commit", m.git_commit or MISSING), ("date", m.date), ("command", m.command or MISSING),
             ("task-space", (m.task_label or "") + (" (synthetic)" if m.synthetic else " (recorded)"))]
     rows += [("task file", f) for f in m.task_files]

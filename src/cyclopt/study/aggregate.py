@@ -82,8 +82,8 @@ from ..problem.objective import (
 
 __all__ = ["AGGREGATIONS", "TIE_WEIGHT", "AggregateEvaluation", "AggregateProblem", "Aggregation", "pool_tracks"]
 
-AGGREGATIONS = ("pooled", "worst", "mean-floor")
 Aggregation = Literal["pooled", "worst", "mean-floor"]
+AGGREGATIONS: tuple[Aggregation, ...] = ("pooled", "worst", "mean-floor")
 #: ε: weight of the mean in the "worst" tie-break.
 TIE_WEIGHT = 1e-3
 

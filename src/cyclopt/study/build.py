@@ -30,7 +30,7 @@ from __future__ import annotations
 import hashlib
 import math
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Literal
 
 import numpy as np
 
@@ -95,13 +95,13 @@ def load_recording(rc: RecordingConfig, *, out_dir: Path | None = None,
         from ..data.jigsaws import read_jigsaws
 
         echo(f"task-space: JIGSAWS kinematics {rc.path} (no loads recorded: zero loads)")
-        kw = {k: v for k, v in (("manipulators", rc.manipulators), ("axis_column", rc.axis_column),
+        kw: dict[str, Any] = {k: v for k, v in (("manipulators", rc.manipulators), ("axis_column", rc.axis_column),
                                 ("subsample", rc.subsample)) if v is not None}
         ts = read_jigsaws(rc.path, **kw)
     else:
         from ..data.synth import default_taskspace
 
-        preset = "esd" if rc.source == "synthetic-esd" else "mockup"
+        preset: Literal["esd", "mockup"] = "esd" if rc.source == "synthetic-esd" else "mockup"
         echo(f"task-space: synthetic {preset} recording (seed {rc.seed}) → Motive + ATI files → ingest")
         ts = default_taskspace(rc.seed, preset=preset, duration=rc.duration_s, out_dir=out_dir)
     if rc.place != "none":
@@ -182,11 +182,16 @@ def design_space(cfg: StudyBase, case: CaseConfig | None = None, *, curvature: s
     """The :class:`~cyclopt.problem.DesignSpace` of a case (or of ``curvature`` and ``bowel_diameter``, m)."""
     from ..problem import DesignSpace
 
+    if case is not None:
+        curvature = case.curvature if curvature is None else curvature
+        bowel_diameter = case.bowel_diameter_mm / 1000.0 if bowel_diameter is None else bowel_diameter
+    if curvature is None or bowel_diameter is None:
+        raise ValueError("design_space: give a case, or both curvature and bowel_diameter")
     d = cfg.design
     return DesignSpace(
         n_tendons=d.n_tendons,
-        curvature=curvature if curvature is not None else case.curvature,
-        bowel_diameter=bowel_diameter if bowel_diameter is not None else case.bowel_diameter_mm / 1000.0,
+        curvature=curvature,
+        bowel_diameter=bowel_diameter,
         scaffold_length=d.scaffold_length_mm / 1000.0,
         tool_length=(d.tool_length_min_mm / 1000.0, d.tool_length_max_mm / 1000.0),
         tension=(cfg.tension_min_N, cfg.tension_max_N),

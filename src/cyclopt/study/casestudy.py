@@ -60,7 +60,7 @@ __all__ = ["run_study", "StudyInterrupted", "case_slug", "format_tables", "SEED_
 #: The seed's Tables I and II (cyclopt/reference/seed.json, with its citation):
 #: (instrument, case) → standard_pct, standard_cm2, optimised_pct, optimised_cm2,
 #: measured by the seed on its unpublished recording.
-SEED_TABLES: dict[tuple[str, str], dict[str, float | None]] = seed_cases()
+SEED_TABLES: dict[tuple[str, str], dict[str, float]] = seed_cases()
 
 
 class StudyInterrupted(RuntimeError):
@@ -155,7 +155,7 @@ def _stage_name(code, method: str = "hybrid") -> str:
 def _history(rounds, method: str = "hybrid") -> dict[str, Any]:
     """Convergence of all starts and rounds, one after the other (iterations and
     evaluations accumulate; a later start's or round's stage is suffixed with its tag)."""
-    out = {"objective": "tiered objective (lower is better; see docs/objective.md)",
+    out: dict[str, Any] = {"objective": "tiered objective (lower is better; see docs/objective.md)",
            "iteration": [], "nfev": [], "best_f": [], "stage": []}
     it0 = nf0 = 0
     for tag, res in rounds:
@@ -209,7 +209,7 @@ def optimise_verified(reduced, full, x_std, *, cfg: StudyConfig, max_evals: int,
     f_red = float(res1.fun)
     f_full = f_fulls[best]
     best_x, best_f = np.asarray(res1.x), f_full
-    info = {"rounds": 1, "starts": len(rounds), "best_start": best, "reduced_f": f_red, "full_f": f_full,
+    info: dict[str, Any] = {"rounds": 1, "starts": len(rounds), "best_start": best, "reduced_f": f_red, "full_f": f_full,
             "added_samples": 0}
     if f_full > f_red + 1e-12 and max_evals - n1 > 0:
         design = reduced.space.to_design(res1.x)
@@ -274,7 +274,7 @@ def _grid_entry(fit) -> dict[str, Any]:
     t = fit.table
     l_att = sorted(set(t["l_att"]))
     l_entry = sorted(set(t["l_entry"]))
-    cov = [[None] * len(l_entry) for _ in l_att]
+    cov: list[list[float | None]] = [[None] * len(l_entry) for _ in l_att]
     for la, le, c in zip(t["l_att"], t["l_entry"], t["coverage"]):
         cov[l_att.index(la)][l_entry.index(le)] = None if not np.isfinite(c) else float(c)
     best = None
@@ -366,6 +366,7 @@ def export_part(out: Path, slug: str, designs: dict[str, Design], track: Track |
     r = export_case(designs, out, slug=slug, task=track, provenance=provenance,
                     options=ExportOptions(on_violation="report"),
                     title=f"{provenance.get('instrument', '')} · {provenance.get('case', '')}")
+    assert r.preview_vertices is not None and r.preview_faces is not None  # export_case always sets the preview
     return {"files": {k: str(Path(v).relative_to(out)) for k, v in r.files.items()},
             "violations": [str(v) for v in r.violations], "volume_mm3": float(r.volume_mm3),
             "preview_vertices_m": array_to_list(np.round(r.preview_vertices, 6)),

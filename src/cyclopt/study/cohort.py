@@ -59,7 +59,7 @@ import numpy as np
 from pydantic import Field, ValidationError, model_validator
 
 from ..data.taskspace import TaskSpace
-from .aggregate import AGGREGATIONS, AggregateProblem, pool_tracks
+from .aggregate import AGGREGATIONS, AggregateProblem, Aggregation, pool_tracks
 from .config import (
     CaseConfig,
     ConfigError,
@@ -293,14 +293,14 @@ def loo_folds(recordings: Sequence[Any], *, leave_one_out: bool = True) -> list[
 
 
 # ==================================================================== problems
-def aggregate_problem(space, options, tracks, aggregation: str, floor: float) -> AggregateProblem:
+def aggregate_problem(space, options, tracks, aggregation: Aggregation, floor: float) -> AggregateProblem:
     """An :class:`AggregateProblem` over ``tracks`` (one DesignProblem per track)."""
     from ..problem import DesignProblem
 
     return AggregateProblem([DesignProblem(space, t, options) for t in tracks], aggregation, floor)
 
 
-def _job_problem(space, options, tracks, aggregation: str, floor: float):
+def _job_problem(space, options, tracks, aggregation: Aggregation, floor: float):
     """Job factory (module level, so a Dask worker can unpickle it): builds the problem where it runs."""
     from ..parallel import Problem
 
@@ -369,7 +369,7 @@ class _Progress:
 
     def __init__(self, echo, label: str, max_evals: int, every: float = 10.0):
         self.echo, self.label, self.max_evals, self.every = echo, label, max_evals, every
-        self.first = None
+        self.first: tuple[float, int] | None = None  # (time, nfev) of the first iteration
         self.last = time.perf_counter()
 
     def __call__(self, res) -> None:

@@ -161,8 +161,8 @@ def dexterous_area_variant(design: Design, *, plane_x: float, radius: float, ste
     ok = m >= 0.0
     if inside:
         ok &= inside_scaffold(design, P, R)
-    ok = ok.reshape(M, K).all(axis=1)
-    return float(ok.sum()) * step * step * 1e4
+    covered = np.asarray(ok.reshape(M, K).all(axis=1))
+    return float(covered.sum()) * step * step * 1e4
 
 
 #: The switches of :func:`area_causes`, in order: name → what changes.
@@ -214,7 +214,8 @@ def area_causes(problem, design: Design, ranges_deg: Iterable[float] = (0, 5, 10
     for name in names:
         if name not in CAUSE_SWITCHES:
             raise ValueError(f"unknown switch {name!r}; one of {list(CAUSE_SWITCHES)}")
-        d, kw, planes = design, dict(base), [0.0]
+        d, kw = design, dict(base)
+        planes: Any = [0.0]  # a list or an array of plane offsets, m
         every = name == "all switched"
         if name == "t_min = 0 N" or every:
             d = d.replace(tension={"min": 0.0, "max": d.tension.max})
