@@ -431,3 +431,12 @@ workers = 1
     run_cohort_study(cfg, tmp_path / "out", echo=lambda s: None, report=False)
     rec = json.loads((tmp_path / "out" / "checkpoints" / "left-straight-70-mm" / "pooled.all.json").read_text())
     assert rec["optimiser"] == "cma-es" and rec["nfev"] <= 70
+
+
+def test_design_space_without_a_case_names_what_is_missing():
+    cfg = load_preset("full")
+    case = cfg.cases[1]
+    explicit = design_space(cfg, curvature=case.curvature, bowel_diameter=case.bowel_diameter_mm / 1000.0)
+    assert explicit.model_dump() == design_space(cfg, case).model_dump()
+    with pytest.raises(ValueError, match="design_space: give a case, or both curvature and bowel_diameter"):
+        design_space(cfg, curvature="single")
