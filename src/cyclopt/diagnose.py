@@ -1,0 +1,434 @@
+"""Why a design misses task samples, and which of its constraints bind.
+
+:func:`miss_causes` gives every task sample of a track one cause code, in the
+order the coverage test (:meth:`cyclopt.problem.DesignProblem.coverage`)
+decides it, so the uncovered samples add up to exactly the uncovered count:
+
+==================  ====  =====================================================
+cause               code  meaning
+==================  ====  =====================================================
+covered             0     feasible with the sample's load (margin ≥ 0)
+origin_radial       1     tool origin o radially on or outside the scaffold
+                          (``o_y² + o_z² ≥ R_s²``)
+origin_axial        2     o inside radially but axially outside ``[0, L_s]``
+attachment_outside  3     o inside, but an attachment point ``o + p_i d`` lies
+                          on or outside the scaffold wall (docs/model.md: the
+                          overtube between its attachments would pass through
+                          the wall; infeasible in every method)
+rank_deficient      4     the tool is inside, the structure matrix A is
+                          rank-deficient (σ5/σ1 ≤ 1e-9 after row scaling) or a
+                          tendon has zero length: the kernel's margin is −inf
+tension_min         5     A has full rank, no tension distribution within the
+                          limits; in the distribution closest to feasible (the
+                          margin LP's optimum) only t_min limits bind: some
+                          tendon would have to push (go slack)
+tension_max         6     … only t_max limits bind: some tendon would exceed
+                          t_max
+tension_min_max     7     … both kinds bind
+==================  ====  =====================================================
+
+"Closest to feasible" is the tension margin's LP (MODEL.md): ``max s`` subject
+to ``A t = −w``, ``t_min + s ≤ t_i ≤ t_max − s``. For a missed sample s < 0 and
+the optimal t sits ``|s|`` below t_min for the tendons reported at t_min and
+``|s|`` above t_max for those at t_max (the LP's active constraints, solved with
+HiGHS on the same row-scaled system as :func:`cyclopt.tension.margin_lp`)
+with a positive dual multiplier: the limits whose relaxation would raise the
+margin (the multipliers sum to one; degenerate active limits with a zero
+multiplier are not named).
+The cause itself is decided by the production kernel's margin (the same call as
+the coverage), the LP only says which limits; the two margins agree to
+round-off (a test checks it).
+
+:func:`binding_constraints` lists, for every tendon pair, the smallest
+distance between the two tendon segments over the task poses (the crossing
+constraint of :mod:`cyclopt.problem.constraints`), at which pose, and its slack
+to the clearance, plus the slack of the feeding/attachment spacing rule.
+
+Examples
+--------
+>>> import numpy as np, cyclopt
+>>> from cyclopt.data.taskspace import Track
+>>> d = cyclopt.standard_design()
+>>> p, R = cyclopt.home_pose(d)
+>>> far = p + [0.0, 0.2, 0.0]              # tool origin far outside the scaffold
+>>> tr = Track(np.arange(2.0), np.stack([p, far]), np.stack([R, R]), np.zeros((2, 3)))
+>>> rep = miss_causes(d, tr)
+>>> rep.names
+['covered', 'origin_radial']
+>>> rep.counts["origin_radial"], rep.n_uncovered
+(1, 1)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from . import tension as _tension
+from .design import Design
+from .feasibility import tension_margin
+from .kinematics import attachment_points, tool_pose_from_tip_pose
+from .statics import equilibrium_system
+
+__all__ = [
+    "CAUSES",
+    "COVERED",
+    "ORIGIN_RADIAL",
+    "ORIGIN_AXIAL",
+    "ATTACHMENT_OUTSIDE",
+    "RANK_DEFICIENT",
+    "TENSION_MIN",
+    "TENSION_MAX",
+    "TENSION_MIN_MAX",
+    "MissReport",
+    "miss_causes",
+    "closest_tensions",
+    "binding_constraints",
+    "coverage_loads",
+]
+
+#: Cause names; a sample's code is its index here.
+CAUSES = ("covered", "origin_radial", "origin_axial", "attachment_outside", "rank_deficient",
+          "tension_min", "tension_max", "tension_min_max")
+(COVERED, ORIGIN_RADIAL, ORIGIN_AXIAL, ATTACHMENT_OUTSIDE, RANK_DEFICIENT,
+ TENSION_MIN, TENSION_MAX, TENSION_MIN_MAX) = range(len(CAUSES))
+#: Human-readable labels of the causes (report, CLI).
+CAUSE_LABELS = {
+    "covered": "covered",
+    "origin_radial": "tool origin outside the scaffold (radially)",
+    "origin_axial": "tool origin outside the scaffold (axially)",
+    "attachment_outside": "an attachment point outside the scaffold wall",
+    "rank_deficient": "structure matrix rank-deficient",
+    "tension_min": "tension infeasible: tendons at t_min (would have to push)",
+    "tension_max": "tension infeasible: tendons at t_max",
+    "tension_min_max": "tension infeasible: tendons at t_min and at t_max",
+}
+#: A tension limit binds when its dual multiplier exceeds this (the multipliers sum to 1).
+DUAL_ATOL = 1e-9
+
+
+def coverage_loads(track, options=None):
+    """The load of each sample as the coverage test applies it.
+
+    ``(forces (N, 3), torques (N, 3), weights list or None)`` following
+    ``options.coverage_load`` ("measured": the track's loads plus ``weights``;
+    "weight": only ``weights``; "zero": nothing), exactly as
+    :meth:`cyclopt.problem.DesignProblem.coverage` does.
+    """
+    from .problem import ObjectiveOptions
+
+    opt = ObjectiveOptions() if options is None else options
+    if opt.coverage_load == "measured":
+        F, T = np.asarray(track.forces, float), np.asarray(track.torques, float)
+    else:
+        F = np.zeros_like(np.asarray(track.positions, float))
+        T = np.zeros_like(F)
+    weights = list(opt.weights) if opt.coverage_load != "zero" and opt.weights else None
+    return F, T, weights
+
+
+def closest_tensions(design: Design, positions, rotations, forces, torques=None, *, weights=None):
+    """The tension distribution closest to feasible at each pose, by the margin LP.
+
+    Parameters
+    ----------
+    design : Design
+    positions : (N, 3)
+    rotations : (N, 3, 3)
+    forces, torques : (N, 3)
+        Tip loads in S (N, N·m).
+    weights : list of PointLoad, optional
+
+    Returns
+    -------
+    margin : (N,)
+        N, the LP's optimum s (−inf where A is rank-deficient or not finite).
+    tensions : (N, n)
+        N, the optimal t (NaN where singular).
+    at_min, at_max : (N, n) bool
+        Tendons whose lower (``t_i = t_min + s``) or upper (``t_i = t_max − s``)
+        limit binds: a positive multiplier in the LP's dual (so the limit is
+        active, and relaxing it would raise the margin).
+
+    Examples
+    --------
+    >>> import numpy as np, cyclopt
+    >>> d = cyclopt.standard_design()
+    >>> p, R = cyclopt.home_pose(d)
+    >>> m, t, lo, hi = closest_tensions(d, p[None], R[None], np.zeros((1, 3)))
+    >>> bool(m[0] > 0), t.shape
+    (True, (1, 6))
+    """
+    P = np.atleast_2d(np.asarray(positions, float))
+    N = P.shape[0]
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+        A, w = equilibrium_system(design, P, rotations, forces, torques, weights)
+        A, w = _tension.scale_system(A, w, design.tool.length)
+    n = design.n_tendons
+    t_min, t_max = design.tension.min, design.tension.max
+    margin = np.full(N, -np.inf)
+    t_out = np.full((N, n), np.nan)
+    at_min = np.zeros((N, n), bool)
+    at_max = np.zeros((N, n), bool)
+    ok = _tension.rank_ok(A) & np.all(np.isfinite(w), axis=-1)
+    c = np.zeros(n + 1)
+    c[-1] = -1.0
+    eye = np.eye(n)
+    A_ub = np.block([[-eye, np.ones((n, 1))], [eye, np.ones((n, 1))]])
+    b_ub = np.concatenate([np.full(n, -t_min), np.full(n, t_max)])
+    bounds = [(None, None)] * n + [(None, (t_max - t_min) / 2)]
+    for k in np.flatnonzero(ok):
+        res = _tension._linprog(c, np.hstack([A[k], np.zeros((5, 1))]), -w[k], A_ub, b_ub, bounds)
+        if res.status != 0:
+            continue
+        t, s = res.x[:n], res.x[n]
+        margin[k] = s
+        t_out[k] = t
+        # The limits that bind are those with a positive multiplier in the LP's dual:
+        # they sum to 1 (s's column), and relaxing any of them raises the margin.
+        lam = -np.asarray(res.ineqlin.marginals)
+        at_min[k] = lam[:n] > DUAL_ATOL
+        at_max[k] = lam[n:] > DUAL_ATOL
+    return margin, t_out, at_min, at_max
+
+
+@dataclass
+class MissReport:
+    """Why each task sample is missed (see the module docstring for the codes).
+
+    Attributes
+    ----------
+    codes : (K,) int
+        Cause code of each sample, an index into :data:`CAUSES`.
+    margin : (K,)
+        N, the kernel's tension margin (−inf when the tool is outside or A singular).
+    times : (K,)
+        s, the samples' recording times.
+    positions : (K, 3)
+        m, tip positions (for the 3-D view).
+    at_min, at_max : (K, n) bool
+        For tension-infeasible samples, the tendons whose t_min / t_max limit
+        binds in the distribution closest to feasible; False elsewhere.
+    tensions : (K, n)
+        N, that distribution (NaN where not computed).
+    binding : dict
+        :func:`binding_constraints` of the design on the track (or empty).
+    """
+
+    codes: np.ndarray
+    margin: np.ndarray
+    times: np.ndarray
+    positions: np.ndarray
+    at_min: np.ndarray
+    at_max: np.ndarray
+    tensions: np.ndarray
+    binding: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def n_samples(self) -> int:
+        return int(self.codes.size)
+
+    @property
+    def n_uncovered(self) -> int:
+        return int(np.count_nonzero(self.codes != COVERED))
+
+    @property
+    def names(self) -> list[str]:
+        """The cause name of each sample, ``(K,)`` list of str."""
+        return [CAUSES[c] for c in self.codes.tolist()]
+
+    @property
+    def counts(self) -> dict[str, int]:
+        """Samples per cause (every cause listed, zeros included)."""
+        bc = np.bincount(self.codes, minlength=len(CAUSES))
+        return {name: int(bc[i]) for i, name in enumerate(CAUSES)}
+
+    @property
+    def percent(self) -> dict[str, float]:
+        """% of the task's samples per cause."""
+        K = max(self.n_samples, 1)
+        return {k: 100.0 * v / K for k, v in self.counts.items()}
+
+    def tendon_limits(self) -> dict[str, list[int]]:
+        """Per tendon (1-based order), how many tension-infeasible samples bind it at t_min / at t_max."""
+        return {"t_min": self.at_min.sum(axis=0).astype(int).tolist(),
+                "t_max": self.at_max.sum(axis=0).astype(int).tolist()}
+
+    def to_dict(self, *, per_sample: bool = True) -> dict[str, Any]:
+        """JSON-ready dict (SI units): ``counts``, ``percent``, the code legend and,
+        with ``per_sample``, ``codes`` (one int per sample) and per-sample tendon limits."""
+        out: dict[str, Any] = {
+            "n_samples": self.n_samples,
+            "n_uncovered": self.n_uncovered,
+            "counts": self.counts,
+            "percent": self.percent,
+            "cause_names": list(CAUSES),
+            "tendon_limits": self.tendon_limits(),
+            "binding": self.binding,
+        }
+        if per_sample:
+            out["codes"] = self.codes.tolist()
+            miss = np.flatnonzero(self.codes >= TENSION_MIN)
+            out["tension_samples"] = {
+                "index": miss.tolist(),
+                "deficit_n": [float(-self.margin[k]) for k in miss],
+                "at_min": [np.flatnonzero(self.at_min[k]).tolist() for k in miss],
+                "at_max": [np.flatnonzero(self.at_max[k]).tolist() for k in miss],
+            }
+        return out
+
+    def format(self) -> str:
+        """The table of causes as terminal text."""
+        K = self.n_samples
+        lines = [f"miss causes ({self.n_uncovered} of {K} samples uncovered):"]
+        for name, cnt in self.counts.items():
+            if name == "covered" or cnt:
+                lines.append(f"  {CAUSE_LABELS[name]:<58} {cnt:>7}  {100.0 * cnt / max(K, 1):6.2f} %")
+        lim = self.tendon_limits()
+        if any(lim["t_min"]) or any(lim["t_max"]):
+            lines.append("  tendons binding in tension misses (tendon: at t_min / at t_max): "
+                         + ", ".join(f"{i + 1}: {a}/{b}" for i, (a, b) in enumerate(zip(lim["t_min"], lim["t_max"]))))
+        b = self.binding
+        if b:
+            lines.append(f"binding constraints (clearance {b['clearance_m'] * 1e3:g} mm; closest tendon pairs over "
+                         f"the task):")
+            for e in b["pairs"][: b.get("show", 5)]:
+                lines.append(f"  tendons {e['pair'][0]}-{e['pair'][1]}{' (shared attachment)' if e['shared'] else ''}:"
+                             f" {e['distance_m'] * 1e3:.3f} mm at sample {e['sample']} (t = {e['time_s']:.2f} s),"
+                             f" slack {e['slack_m'] * 1e3:+.3f} mm" + ("  ← at the clearance" if e["binding"] else ""))
+            lines.append(f"  spacing rule x_front − x_back ≥ max p − min p: slack {b['x_distance_slack_m'] * 1e3:+.3f} mm")
+        return "\n".join(lines)
+
+
+def binding_constraints(design: Design, track, options=None, *, tolerance: float = 1e-4) -> dict[str, Any]:
+    """Which geometric constraints of ``design`` bind over the track's poses.
+
+    Parameters
+    ----------
+    design : Design
+    track : cyclopt.data.taskspace.Track
+    options : ObjectiveOptions, optional
+        ``clearance`` and ``near`` of the crossing rule.
+    tolerance : float
+        m. A pair whose smallest distance is within this of the clearance (or
+        below it) is reported as binding.
+
+    Returns
+    -------
+    dict
+        ``pairs``: one entry per tendon pair, closest first: ``pair`` (1-based
+        tendon numbers), ``distance_m`` (smallest over the poses), ``sample``
+        (its index) and ``time_s``, ``slack_m`` (distance − clearance; negative
+        = violated on this track), ``shared`` (a shared attachment, whose first
+        ``near`` is ignored), ``binding``; ``clearance_m``, ``near_m``,
+        ``x_distance_slack_m`` and ``n_binding``.
+
+    Examples
+    --------
+    >>> import numpy as np, cyclopt
+    >>> from cyclopt.data.taskspace import Track
+    >>> d = cyclopt.standard_design()
+    >>> p, R = cyclopt.home_pose(d)
+    >>> b = binding_constraints(d, Track(np.zeros(1), p[None], R[None], np.zeros((1, 3))))
+    >>> len(b["pairs"])
+    15
+    """
+    from .problem import ObjectiveOptions
+    from .problem.constraints import tendon_distances
+
+    opt = ObjectiveOptions() if options is None else options
+    P, R = np.asarray(track.positions, float), np.asarray(track.rotations, float)
+    dist, pairs = tendon_distances(design, P, R, clearance=opt.clearance, near=opt.near)
+    p = design.attach
+    times = np.asarray(track.times, float)
+    entries = []
+    for q, (i, j) in enumerate(pairs.tolist()):
+        col = dist[:, q]
+        k = int(np.argmin(col))
+        dmin = float(col[k])
+        slack = dmin - opt.clearance
+        entries.append({"pair": [i + 1, j + 1], "distance_m": dmin, "sample": k, "time_s": float(times[k]),
+                        "slack_m": slack, "shared": bool(abs(p[i] - p[j]) < opt.clearance),
+                        "binding": bool(slack <= tolerance)})
+    entries.sort(key=lambda e: e["distance_m"])
+    fx = design.feed_x
+    x_slack = float(np.min(fx[0:3]) - np.max(fx[3:6]) - (p.max() - p.min()))
+    return {"clearance_m": opt.clearance, "near_m": opt.near, "tolerance_m": tolerance, "pairs": entries,
+            "n_binding": sum(e["binding"] for e in entries), "x_distance_slack_m": x_slack}
+
+
+def miss_causes(design: Design, track, options=None, *, binding: bool = True) -> MissReport:
+    """The cause of every task sample's miss (or ``covered``).
+
+    Parameters
+    ----------
+    design : Design
+    track : cyclopt.data.taskspace.Track
+        The task samples (tip poses in S with their measured loads).
+    options : ObjectiveOptions, optional
+        Load rules (``coverage_load``, ``weights``), kernel (``method``,
+        ``threads``) and crossing rule (``clearance``, ``near``), as given to
+        the :class:`~cyclopt.problem.DesignProblem` whose coverage this explains.
+    binding : bool
+        Also compute :func:`binding_constraints`.
+
+    Returns
+    -------
+    MissReport
+        ``n_uncovered`` equals ``K − n_covered`` of
+        :meth:`DesignProblem.coverage` with the same options.
+
+    Examples
+    --------
+    >>> import numpy as np, cyclopt
+    >>> from cyclopt.data.taskspace import Track
+    >>> d = cyclopt.standard_design()
+    >>> p, R = cyclopt.home_pose(d)
+    >>> miss_causes(d, Track(np.zeros(1), p[None], R[None], np.zeros((1, 3)))).counts["covered"]
+    1
+    """
+    from .problem import ObjectiveOptions
+
+    opt = ObjectiveOptions() if options is None else options
+    P = np.ascontiguousarray(track.positions, dtype=float)
+    R = np.ascontiguousarray(track.rotations, dtype=float)
+    K, n = P.shape[0], design.n_tendons
+    F, T, weights = coverage_loads(track, opt)
+    o, R_T = tool_pose_from_tip_pose(design.tool, P, R)
+    a = attachment_points(design, o, R_T)
+    r2 = design.scaffold.radius ** 2
+    with np.errstate(invalid="ignore"):
+        radial_out = ~(o[:, 1] ** 2 + o[:, 2] ** 2 < r2)
+        axial_out = ~((o[:, 0] >= 0.0) & (o[:, 0] <= design.scaffold.length))
+        attach_out = ~np.all(a[..., 1] ** 2 + a[..., 2] ** 2 < r2, axis=1)
+    codes = np.full(K, COVERED, dtype=np.int64)
+    codes[attach_out] = ATTACHMENT_OUTSIDE
+    codes[axial_out] = ORIGIN_AXIAL
+    codes[radial_out] = ORIGIN_RADIAL
+    inside = codes == COVERED
+    m = np.full(K, -np.inf)
+    if np.any(inside):
+        m[inside] = tension_margin(design, P[inside], R[inside], F[inside], T[inside], weights=weights,
+                                   method=opt.method, threads=opt.threads)
+    codes[inside & ~np.isfinite(m)] = RANK_DEFICIENT
+    tense = np.flatnonzero(inside & np.isfinite(m) & (m < 0.0))
+    at_min = np.zeros((K, n), bool)
+    at_max = np.zeros((K, n), bool)
+    tens = np.full((K, n), np.nan)
+    if tense.size:
+        _, t, lo, hi = closest_tensions(design, P[tense], R[tense], F[tense], T[tense], weights=weights)
+        at_min[tense], at_max[tense], tens[tense] = lo, hi, t
+        any_lo, any_hi = lo.any(axis=1), hi.any(axis=1)
+        bad = ~(any_lo | any_hi)
+        if np.any(bad):
+            k = int(tense[np.flatnonzero(bad)[0]])
+            raise RuntimeError(f"margin LP found no active tension limit at task sample {k} "
+                               f"(kernel margin {m[k]:.6g} N): cannot name the binding tendons")
+        codes[tense] = np.where(any_lo & any_hi, TENSION_MIN_MAX, np.where(any_hi, TENSION_MAX, TENSION_MIN))
+    rep = MissReport(codes=codes, margin=m, times=np.asarray(track.times, float).copy(), positions=P.copy(),
+                     at_min=at_min, at_max=at_max, tensions=tens)
+    if binding:
+        rep.binding = binding_constraints(design, track, opt)
+    return rep
