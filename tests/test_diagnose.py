@@ -150,3 +150,29 @@ def test_binding_constraints_finds_the_closest_pair():
     # a huge clearance makes every pair bind
     b2 = binding_constraints(d, _track(p, R), ObjectiveOptions(clearance=0.05, near=5e-3))
     assert b2["n_binding"] == 15 and all(e["slack_m"] < 0 for e in b2["pairs"])
+
+
+def test_evaluate_cli_prints_and_carries_misses(tmp_path):
+    import json
+
+    from typer.testing import CliRunner
+
+    from cyclopt.cli import app
+    from cyclopt.data.taskspace import TaskSpace
+
+    d = cyclopt.standard_design()
+    p, R = cyclopt.home_pose(d)
+    P = np.stack([p, p + [0, 0.04, 0], p - [0.2, 0, 0], p])
+    F = np.array([[0, 0, 0], [0, 0, 0], [0, 0, 0], [-500.0, 0, 0]])
+    TaskSpace({"left": Track(np.arange(4.0), P, np.broadcast_to(R, (4, 3, 3)), F)}).save(tmp_path / "t.npz")
+    cyclopt.save_design(d, tmp_path / "d.json")
+    args = ["evaluate", str(tmp_path / "d.json"), str(tmp_path / "t.npz"), "--method", "numpy", "--step-mm", "8",
+            "--yaw-deg", "0", "--pitch-deg", "0", "--clearance-mm", "0.5"]
+    r = CliRunner().invoke(app, [*args, "--json"])
+    assert r.exit_code == 0, r.output
+    out = json.loads(r.output)
+    m = out["misses"]
+    assert m["codes"][:3] == [COVERED, ORIGIN_RADIAL, ORIGIN_AXIAL] and m["codes"][3] in (TENSION_MAX, TENSION_MIN_MAX)
+    assert m["n_uncovered"] == 3 and m["binding"]["clearance_m"] == pytest.approx(5e-4)
+    r = CliRunner().invoke(app, args)
+    assert r.exit_code == 0 and "miss causes (3 of 4 samples uncovered)" in r.output and "tendons 1-2" in r.output

@@ -2,7 +2,9 @@
 
 Units at this boundary: lengths in mm, angles in degrees, forces in N on the
 command line; the design and task files are SI (MODEL.md). The output gives
-areas in cm², volumes in cm³, violations in mm.
+areas in cm², volumes in cm³, violations in mm. With ``--misses`` (the
+default) it also gives the cause of every uncovered sample and the binding
+tendon pairs (:mod:`cyclopt.diagnose`; ``--json`` key ``misses``).
 """
 
 from __future__ import annotations
@@ -82,6 +84,8 @@ def register(app: typer.Typer) -> None:
                                                  "(default: max(70, scaffold diameter))"),
         method: str = typer.Option("numba", help="kernel: numba or numpy"),
         as_json: bool = typer.Option(False, "--json", help="print the diagnostics as JSON (SI units)"),
+        misses: bool = typer.Option(True, "--misses/--no-misses",
+                                    help="why each uncovered sample is missed, and the binding tendon pairs"),
     ) -> None:
         """Score a design against a task-space with the tiered objective: band,
         value, coverage, dexterous workspace, constraint violations and timings."""
@@ -129,8 +133,18 @@ def register(app: typer.Typer) -> None:
             ev = problem.evaluate_design(design, full=True)
         except ValueError as exc:
             _fail(str(exc))
+        report = None
+        if misses:
+            from ..diagnose import miss_causes
+
+            report = miss_causes(design, track, options)
         if as_json:
-            typer.echo(json.dumps(ev.to_dict(), indent=2))
+            out = ev.to_dict()
+            if report is not None:
+                out["misses"] = report.to_dict()
+            typer.echo(json.dumps(out, indent=2))
         else:
             typer.echo(f"{design_file} on {task}" + (f" ({instrument})" if instrument else ""))
             typer.echo(format_evaluation(ev, problem))
+            if report is not None:
+                typer.echo(report.format())
