@@ -176,3 +176,26 @@ def test_evaluate_cli_prints_and_carries_misses(tmp_path):
     assert m["n_uncovered"] == 3 and m["binding"]["clearance_m"] == pytest.approx(5e-4)
     r = CliRunner().invoke(app, args)
     assert r.exit_code == 0 and "miss causes (3 of 4 samples uncovered)" in r.output and "tendons 1-2" in r.output
+
+
+def test_misses_report_section(tmp_path):
+    from types import SimpleNamespace
+
+    from cyclopt.report.html import _Figures
+    from cyclopt.report.misses import case_misses, render_misses_page
+
+    d = cyclopt.standard_design()
+    p, R = cyclopt.home_pose(d)
+    P = np.stack([p, p + [0, 0.04, 0], p - [0.2, 0, 0], p, p])
+    F = np.array([[0, 0, 0], [0, 0, 0], [0, 0, 0], [-500.0, 0, 0], [0, 0, 0]])
+    rep = miss_causes(d, Track(np.arange(5.0), P, np.broadcast_to(R, (5, 3, 3)), F)).to_dict()
+    assert rep["times_s"] == [0.0, 1.0, 2.0, 3.0, 4.0] and rep["view"]["index"] == [0, 1, 2, 3, 4]
+    case = SimpleNamespace(standard=SimpleNamespace(misses=rep), optimised=SimpleNamespace(misses=rep))
+    figs = _Figures()
+    html = case_misses(0, case, figs)
+    assert 'data-cause="origin_radial">1<' in html and "uncovered, all causes" in html
+    assert len(figs.blocks) == 2 and "case0-miss-strip" in html and "case0-miss-3d" in html
+    # a case without miss data adds nothing (results written before issue 11)
+    assert case_misses(0, SimpleNamespace(standard=SimpleNamespace(), optimised=SimpleNamespace()), figs) == ""
+    page = render_misses_page({"optimised": rep}, title="t")
+    assert page.startswith("<!DOCTYPE html>") and "Closest tendon pairs" in page

@@ -256,9 +256,12 @@ class MissReport:
         return {"t_min": self.at_min.sum(axis=0).astype(int).tolist(),
                 "t_max": self.at_max.sum(axis=0).astype(int).tolist()}
 
-    def to_dict(self, *, per_sample: bool = True) -> dict[str, Any]:
+    def to_dict(self, *, per_sample: bool = True, view: int = 800) -> dict[str, Any]:
         """JSON-ready dict (SI units): ``counts``, ``percent``, the code legend and,
-        with ``per_sample``, ``codes`` (one int per sample) and per-sample tendon limits."""
+        with ``per_sample``, ``codes`` (one int per sample), ``times_s`` (every
+        sample's time), the tension misses' binding tendons (0-based) and
+        ``view``: ``index``, ``positions_m`` of at most ``view`` evenly spaced
+        samples plus every missed one up to ``view`` more (for a 3-D figure)."""
         out: dict[str, Any] = {
             "n_samples": self.n_samples,
             "n_uncovered": self.n_uncovered,
@@ -277,6 +280,15 @@ class MissReport:
                 "at_min": [np.flatnonzero(self.at_min[k]).tolist() for k in miss],
                 "at_max": [np.flatnonzero(self.at_max[k]).tolist() for k in miss],
             }
+            out["times_s"] = [round(float(t), 6) for t in self.times]
+            K = self.n_samples
+            even = np.unique(np.linspace(0, K - 1, min(K, view)).round().astype(int)) if K else np.zeros(0, int)
+            missed = np.flatnonzero(self.codes != COVERED)
+            if missed.size > view:
+                missed = missed[np.unique(np.linspace(0, missed.size - 1, view).round().astype(int))]
+            idx = np.union1d(even, missed)
+            out["view"] = {"index": idx.tolist(),
+                           "positions_m": np.round(self.positions[idx], 7).tolist()}
         return out
 
     def format(self) -> str:

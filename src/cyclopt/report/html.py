@@ -35,6 +35,7 @@ from .._atomic import atomic_write_text
 from ..design import Design
 from ..kinematics import attachment_points, home_pose, tool_pose_from_tip_pose
 from ..rotations import matrix_from_quaternion
+from .misses import case_misses
 from .schema import CaseResult, DesignResult, Results, validate_results
 
 __all__ = ["write_report", "render_report", "fmt", "FORMATS"]
@@ -584,7 +585,7 @@ def _case_section(i: int, case: CaseResult, figs: _Figures) -> str:
         out.append("<div>" + figs.add(_fig_convergence(case.optimised), f"case{i}-convergence", height=340) + "</div>")
     if case.standard.grid is not None:
         out.append("<div>" + figs.add(_fig_grid(case.standard), f"case{i}-standard-grid", height=340) + "</div>")
-    out.append("</div></section>")
+    out.append("</div>" + case_misses(i, case, figs) + "</section>")  # miss causes, when the results carry them
     return "".join(out)
 
 
