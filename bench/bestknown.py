@@ -1,0 +1,286 @@
+"""Best-known references for every case of the case study (issue 11).
+
+For the baseline and each instrument × case of a study configuration (default:
+the ``full`` preset, the one ``make run`` uses), several optimisers with several
+seeds search the case's design problem; the design with the best objective
+on the full task-space is kept and stored:
+
+- ``bench/bestknown/<slug>.json``: case key, coverage (%), dexterous area
+  (cm²; the baseline: volume, cm³), objective value on the full task-space,
+  the method and seed that found it, every run tried (method, seed,
+  evaluations, its full-task value), the budget actually used, wall time,
+  the command that reproduces it, and the design (SI, MODEL.md);
+- ``bench/bestknown/<slug>.design.json``: that design as a design JSON file;
+- ``bench/bestknown/index.json``: one line per case (what
+  :func:`cyclopt.study.bestknown.load_bestknown` reads).
+
+Methods: the project's default pipeline (:func:`optimise_verified`: optimise on
+the reduced task-space from the fitted standard, verify on the full one,
+round 2 with the missed samples) run with the hybrid optimiser
+(``cyclopt.optim.minimize``) and with CMA-ES (``minimize_cma``) at several seeds
+each (a CMA-ES "restart" is a new seed from the standard's vector). A case
+that already has a stored entry is only replaced by a better one, so runs
+accumulate (``--keep`` is the default; ``--fresh`` starts over).
+
+With ``--results out/results.json`` the bench prints, per case, the run's
+optimised coverage (area / volume) next to the best known and the gap in
+percentage points.
+
+The task-space is SYNTHETIC (the generated ESD recording of the preset's
+seed): every number here holds for that task only.
+
+Run::
+
+    nice -n 10 python bench/bestknown.py --evals 12000 --hybrid-seeds 2 --cma-seeds 1
+    python bench/bestknown.py --results out/results.json --report-only
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shlex
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from cyclopt._atomic import atomic_write_text
+from cyclopt.design import save_design
+
+HERE = Path(__file__).resolve().parent
+OUT = HERE / "bestknown"
+#: The default run's budget per case (preset "full": max_evals × starts), for the shortfall.
+DEFAULT_NOTE = "preset 'full': optimiser.max_evals per start × optimiser.starts"
+
+
+@dataclass
+class CaseProblem:
+    key: str          # "baseline" or "instrument/case name"
+    slug: str
+    reduced: object   # DesignProblem on the reduced task-space (optimised on)
+    full_obj: object  # DesignProblem on the full task-space (selection: the run's objective)
+    full: object      # the same, position weight 0 (scoring: coverage and dexterous area/volume)
+    x_std: np.ndarray | None
+    measure: str      # "area" or "volume"
+    seed: int         # the case's base seed (the default run's)
+
+
+def build_case_problems(cfg, keys=None):
+    """Every case's problems, built as ``study/casestudy.py::run_case`` / ``run_baseline`` build them.
+
+    The one place this bench constructs problems: when the study layer's
+    ``build_problem`` is merged, replace the body by its calls (``build_problem(cfg,
+    instrument, case, track, space=space)`` for ``reduced``/``full_obj`` and with
+    ``position_weight=0.0`` for ``full``).
+    """
+    from cyclopt.data.synth import default_taskspace
+    from cyclopt.data.taskspace import TaskSpace, Track
+    from cyclopt.problem import DesignProblem
+    from cyclopt.study import casestudy as cs
+    from cyclopt.study.config import InstrumentConfig
+
+    out = []
+    want = None if not keys else set(keys)
+    if cfg.baseline and (want is None or "baseline" in want):
+        mock = default_taskspace(cfg.task.seed, preset="mockup", duration=cfg.task.duration_s)
+        raw = mock["left"]
+        shift = np.array([0.0, -raw.positions[:, 1].mean(), -raw.positions[:, 2].mean()])
+        track = Track(raw.times, raw.positions + shift, raw.rotations, raw.forces, raw.torques)
+        mock = TaskSpace({"left": track}, dict(mock.meta))
+        icfg = InstrumentConfig(loads="zero")
+        red = cs.reduce_for_optimisation(mock, cfg.task.max_samples)
+        fit = cs._standard_fit(cfg, track, icfg, 0.035, measure="volume", tool_length=0.10)
+        space = cs._space(cfg, "straight", 0.07, fixed={"L_tool": 0.10})
+        options = cs._objective_options(cfg, icfg, measure="volume").model_copy(update={"position_weight": 0.0})
+        full = DesignProblem(space, track, options)
+        out.append(CaseProblem("baseline", "baseline", DesignProblem(space, red["left"], options), full, full,
+                               cs._vector_of(fit.design, space), "volume", cs._seed_for(cfg.optimiser.seed, "baseline")))
+    ts = None
+    for instrument in cfg.instruments:
+        for case in cfg.cases:
+            key = f"{instrument}/{case.name}"
+            if want is not None and key not in want:
+                continue
+            if ts is None:
+                ts = cs.load_task(cfg, Path(tempfile.mkdtemp(prefix="bestknown-")), lambda s: None)
+                red = cs.reduce_for_optimisation(ts, cfg.task.max_samples)
+            icfg = cfg.instruments[instrument]
+            fit = cs._standard_fit(cfg, ts[instrument], icfg, case.scaffold_radius_si, measure="area")
+            space = cs._space(cfg, case.curvature, case.bowel_diameter_mm / 1000.0)
+            options = cs._objective_options(cfg, icfg)
+            out.append(CaseProblem(
+                key, cs.case_slug(instrument, case.name), DesignProblem(space, red[instrument], options),
+                DesignProblem(space, ts[instrument], options),
+                DesignProblem(space, ts[instrument], options.model_copy(update={"position_weight": 0.0})),
+                cs._vector_of(fit.design, space) if fit.design is not None else None, "area",
+                cs._seed_for(cfg.optimiser.seed, key)))
+    return out
+
+
+def score(cp: CaseProblem, x) -> dict:
+    """Coverage (%), area (cm²) or volume (cm³) and the full-task objective of vector ``x``."""
+    design = cp.full.space.to_design(x)
+    cov = cp.full.coverage(design)[0]
+    size = cp.full.workspace(design, cp.measure)[0]
+    out = {"coverage_pct": 100.0 * float(cov), "full_f": float(cp.full_obj(x))}
+    out["area_cm2" if cp.measure == "area" else "volume_cm3"] = float(size) * (1e4 if cp.measure == "area" else 1e6)
+    return out
+
+
+def search(cp: CaseProblem, cfg, *, evals: int, runs: list[tuple[str, int]], echo) -> dict:
+    """Run every (method, seed) of ``runs`` through the default pipeline; the best on the full task."""
+    from cyclopt.study.casestudy import optimise_verified
+
+    tried = []
+    best = None
+    t0 = time.perf_counter()
+    for method, k in runs:
+        ocfg = cfg.model_copy(update={"optimiser": cfg.optimiser.model_copy(update={"method": method, "starts": 1,
+                                                                                      "workers": 1})})
+        seed = cp.seed + 7919 * (k + 1)  # not the default run's seeds
+        with tempfile.TemporaryDirectory(prefix="bestknown-ckpt-") as d:
+            t = time.perf_counter()
+            x, rounds, info = optimise_verified(cp.reduced, cp.full_obj, cp.x_std, cfg=ocfg, max_evals=evals,
+                                                seed=seed, ckpt=Path(d) / "run.ckpt", resume=False, executor=None,
+                                                label=f"{cp.key} [{method} #{k}]", echo=echo)
+        s = score(cp, x)
+        entry = {"method": method, "seed": seed, "max_evals": evals, "nfev": int(sum(r.nfev for _, r in rounds)),
+                 "wall_s": time.perf_counter() - t, "kept_standard": info.get("kept") == "standard", **s}
+        tried.append(entry)
+        echo(f"  {cp.key} [{method} #{k}]: {s['coverage_pct']:.2f} % , f = {s['full_f']:.6f} "
+             f"({entry['nfev']} evaluations, {entry['wall_s']:.0f} s)")
+        if best is None or s["full_f"] < best[1]["full_f"]:
+            best = (np.asarray(x, float), entry)
+    x, e = best
+    return {"x": x, "best": e, "tried": tried, "wall_s": time.perf_counter() - t0}
+
+
+def _git_commit() -> str | None:
+    r = subprocess.run(["git", "-C", str(HERE), "rev-parse", "HEAD"], capture_output=True, text=True)
+    return r.stdout.strip() if r.returncode == 0 else None
+
+
+def store(cp: CaseProblem, res: dict, cfg, *, command: str, out_dir: Path, keep: bool, echo) -> dict:
+    """Write ``<slug>.json`` and ``<slug>.design.json`` unless a stored entry is at least as good."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    path = out_dir / f"{cp.slug}.json"
+    old = json.loads(path.read_text()) if keep and path.exists() else None
+    e = res["best"]
+    if old is not None and old["full_f"] <= e["full_f"]:
+        echo(f"  {cp.key}: the stored best ({old['coverage_pct']:.2f} %, f = {old['full_f']:.6f}) is kept")
+        old.setdefault("later_runs", []).append({"command": command, "tried": res["tried"]})
+        atomic_write_text(path, json.dumps(old, indent=1) + "\n")
+        return old
+    design = cp.full.space.to_design(res["x"])
+    n_default = cfg.optimiser.max_evals * cfg.optimiser.starts if cp.key != "baseline" else \
+        (cfg.baseline_max_evals or cfg.optimiser.max_evals) * cfg.optimiser.starts
+    used = sum(t["nfev"] for t in res["tried"])
+    entry = {
+        "case": cp.key, "slug": cp.slug, "synthetic": cfg.task.source != "file",
+        "task": {"source": cfg.task.source, "seed": cfg.task.seed, "max_samples": cfg.task.max_samples,
+                 "full_samples": len(cp.full.track), "reduced_samples": len(cp.reduced.track)},
+        "coverage_pct": e["coverage_pct"], "full_f": e["full_f"],
+        **({"area_cm2": e["area_cm2"]} if cp.measure == "area" else {"volume_cm3": e["volume_cm3"]}),
+        "method": e["method"], "seed": e["seed"],
+        "budget": {"evaluations_used": used, "per_run_max_evals": e["max_evals"], "runs": len(res["tried"]),
+                   "default_run_evaluations": n_default, "ratio_to_default": used / n_default,
+                   "issue_target_ratio": 20.0, "note": DEFAULT_NOTE},
+        "wall_s": res["wall_s"], "tried": res["tried"], "command": command, "git_commit": _git_commit(),
+        "design_file": f"{cp.slug}.design.json", "design": design.to_dict(),
+    }
+    save_design(design, out_dir / f"{cp.slug}.design.json")
+    atomic_write_text(path, json.dumps(entry, indent=1) + "\n")
+    return entry
+
+
+def write_index(out_dir: Path) -> dict:
+    index = {}
+    for p in sorted(out_dir.glob("*.json")):
+        if p.name == "index.json" or p.name.endswith(".design.json"):
+            continue
+        e = json.loads(p.read_text())
+        index[e["case"]] = {k: e.get(k) for k in ("coverage_pct", "area_cm2", "volume_cm3", "full_f", "method",
+                                                   "seed", "synthetic", "command", "design_file")}
+        index[e["case"]]["file"] = p.name
+        index[e["case"]]["evaluations_used"] = e["budget"]["evaluations_used"]
+        index[e["case"]]["ratio_to_default"] = e["budget"]["ratio_to_default"]
+    atomic_write_text(out_dir / "index.json", json.dumps(index, indent=1) + "\n")
+    return index
+
+
+def gap_table(index: dict, results_path: Path | None) -> str:
+    """Per case: best known vs the run's optimised design (coverage %, area cm² / volume cm³) and the gap (pp)."""
+    run = {}
+    if results_path is not None:
+        r = json.loads(Path(results_path).read_text())
+        if "tables" in r:  # the seed's published numbers (/work/shared/seed/results.json layout)
+            for inst, cases in r["tables"].items():
+                for name, v in cases.items():
+                    if isinstance(v, dict):
+                        run[f"{inst}/{name}"] = (v.get("optimised_pct"), v.get("optimised_cm2"))
+            if "baseline_dexterous_volume_cm3" in r:
+                run["baseline"] = (None, r["baseline_dexterous_volume_cm3"].get("optimised"))
+        elif r.get("baseline"):
+            b = r["baseline"]["optimised"]
+            run["baseline"] = (b.get("task_coverage_pct"), b.get("dexterous_volume_cm3"))
+        for c in r.get("cases", []):
+            run[f"{c['instrument']}/{c['case']}"] = (c["optimised"]["task_coverage_pct"], c["optimised"]["area_cm2"])
+    lines = [f"{'case':34}{'best known %':>13}{'size':>9}{'this run %':>12}{'size':>9}{'gap (pp)':>10}  method"]
+    for key, e in index.items():
+        size = e.get("area_cm2") if e.get("area_cm2") is not None else e.get("volume_cm3")
+        unit = "cm²" if e.get("area_cm2") is not None else "cm³"
+        rc, rs = run.get(key, (None, None))
+        gap = "" if rc is None else f"{e['coverage_pct'] - rc:+.2f}"
+        lines.append(f"{key:34}{e['coverage_pct']:>13.2f}{size:>6.2f} {unit}"
+                     f"{'' if rc is None else format(rc, '.2f'):>12}{'' if rs is None else format(rs, '.2f'):>9}"
+                     f"{gap:>10}  {e['method']} (seed {e['seed']}, {e['evaluations_used']} evals, "
+                     f"{e['ratio_to_default']:.2f}× default)")
+    lines.append("gap = best known − this run (percentage points of the task); task-space: synthetic")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--preset", default="full", help="study preset or TOML file (default: full, as make run)")
+    ap.add_argument("--cases", nargs="*", help="case keys ('baseline', 'left/single curvature, 70 mm', ...)")
+    ap.add_argument("--evals", type=int, default=4000, help="evaluation budget per run (default 4000)")
+    ap.add_argument("--hybrid-seeds", type=int, default=2, help="hybrid runs per case")
+    ap.add_argument("--cma-seeds", type=int, default=1, help="CMA-ES runs (restarts) per case")
+    ap.add_argument("--seed-offset", type=int, default=0, help="first run index (new seeds for a later session)")
+    ap.add_argument("--out", type=Path, default=OUT)
+    ap.add_argument("--fresh", action="store_true", help="replace stored entries even if better")
+    ap.add_argument("--results", type=Path, help="a results.json (cyclopt run's, or the seed's "
+                    "/work/shared/seed/results.json layout) to print the gap against")
+    ap.add_argument("--report-only", action="store_true", help="only print the table of stored entries")
+    args = ap.parse_args(argv)
+    from cyclopt.study.config import PRESETS, load_config, load_preset
+
+    echo = lambda s: print(s, flush=True)  # noqa: E731
+    if not args.report_only:
+        cfg = load_preset(args.preset) if args.preset in PRESETS else load_config(args.preset)
+        command = "python bench/bestknown.py " + " ".join(shlex.quote(a) for a in (argv if argv is not None
+                                                                                   else sys.argv[1:]))
+        runs = [("hybrid", args.seed_offset + k) for k in range(args.hybrid_seeds)]
+        runs += [("cma-es", args.seed_offset + k) for k in range(args.cma_seeds)]
+        t0 = time.perf_counter()
+        for cp in build_case_problems(cfg, args.cases):
+            echo(f"{cp.key}: {cp.reduced.dim} parameters, {len(cp.reduced.track)} / {len(cp.full.track)} samples; "
+                 f"runs {runs}, {args.evals} evaluations each")
+            if cp.x_std is not None:
+                s = score(cp, cp.x_std)
+                echo(f"  standard: {s['coverage_pct']:.2f} %, f = {s['full_f']:.6f}")
+            res = search(cp, cfg, evals=args.evals, runs=runs, echo=echo)
+            store(cp, res, cfg, command=command, out_dir=args.out, keep=not args.fresh, echo=echo)
+            write_index(args.out)
+        echo(f"total wall time {time.perf_counter() - t0:.0f} s")
+    print(gap_table(write_index(args.out), args.results))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,82 @@
+"""The best-known designs of the case study (``bench/bestknown/``, issue 11).
+
+``bench/bestknown.py`` searches each case long, with several methods and
+seeds, and stores the best design it found with its coverage, area (or the
+baseline's volume), method, seeds, budget and the command that reproduces it.
+:func:`load_bestknown` reads its ``index.json`` for the report's and
+``results.json``'s "best known" column.
+
+Examples
+--------
+>>> import json, tempfile, pathlib
+>>> d = pathlib.Path(tempfile.mkdtemp())
+>>> _ = (d / "index.json").write_text(json.dumps({"left/single curvature, 70 mm":
+...     {"coverage_pct": 80.0, "area_cm2": 3.1, "method": "hybrid", "file": "left.json"}}))
+>>> load_bestknown(d)["left/single curvature, 70 mm"]["coverage_pct"]
+80.0
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+__all__ = ["load_bestknown", "bestknown_dir", "case_key"]
+
+#: Keys every index entry carries.
+REQUIRED = ("coverage_pct", "method")
+
+
+def case_key(instrument: str | None, case: str | None) -> str:
+    """The key of a case in the index: ``"instrument/case name"``, or ``"baseline"`` (both None)."""
+    return "baseline" if instrument is None and case is None else f"{instrument}/{case}"
+
+
+def bestknown_dir() -> Path:
+    """``bench/bestknown`` of the source checkout this package was imported from."""
+    return Path(__file__).resolve().parents[3] / "bench" / "bestknown"
+
+
+def load_bestknown(path: str | os.PathLike | None = None, *, missing_ok: bool = False) -> dict[str, dict[str, Any]]:
+    """The best-known entry of every case: ``{case_key: entry}``.
+
+    Parameters
+    ----------
+    path : path, optional
+        The folder holding ``index.json`` (or the file itself); default
+        :func:`bestknown_dir`.
+    missing_ok : bool
+        Return ``{}`` when there is no index (a checkout without the bench results)
+        instead of raising ``FileNotFoundError``.
+
+    Returns
+    -------
+    dict
+        Case key (:func:`case_key`) → entry with ``coverage_pct``, ``area_cm2``
+        (cases) or ``volume_cm3`` (baseline), ``full_f``, ``method``, ``seed``,
+        ``evaluations_used``, ``ratio_to_default``, ``command``, ``file`` and
+        ``design_file`` (relative to the folder), ``synthetic``.
+
+    Raises
+    ------
+    FileNotFoundError
+        No index (unless ``missing_ok``).
+    ValueError
+        An entry lacks a required key; the message names the file and the case.
+    """
+    p = Path(path) if path is not None else bestknown_dir()
+    index = p if p.suffix == ".json" else p / "index.json"
+    if not index.exists():
+        if missing_ok:
+            return {}
+        raise FileNotFoundError(f"{index}: no best-known index (run `python bench/bestknown.py`)")
+    data = json.loads(index.read_text())
+    if not isinstance(data, dict):
+        raise ValueError(f"{index}: expected an object of case key → entry")
+    for key, e in data.items():
+        missing = [k for k in REQUIRED if not isinstance(e, dict) or k not in e]
+        if missing:
+            raise ValueError(f"{index}: case {key!r} lacks {', '.join(missing)}")
+    return data
