@@ -1,0 +1,81 @@
+"""Why the case study's designs miss task samples (issue 11): a table per case.
+
+For each instrument × case of a study configuration (default: preset
+``full``), the fitted standard configuration and, where ``bench/bestknown/``
+holds one, the best-known design: the cause of every missed sample
+(:func:`cyclopt.diagnose.miss_causes`) on the full task-space, counts and %,
+and the closest tendon pairs. The task-space is SYNTHETIC.
+
+Run: ``nice -n 10 python bench/misses.py [--cases KEY ...] [--html out/misses.html]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+
+
+def _bench_bestknown():
+    spec = importlib.util.spec_from_file_location("bestknown_bench", HERE / "bestknown.py")
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules["bestknown_bench"] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--preset", default="full")
+    ap.add_argument("--cases", nargs="*")
+    ap.add_argument("--html", type=Path, help="write a page with every case's miss section")
+    args = ap.parse_args(argv)
+    from cyclopt._atomic import atomic_write_text
+    from cyclopt.design import load_design
+    from cyclopt.diagnose import CAUSES, miss_causes
+    from cyclopt.study.bestknown import bestknown_dir, load_bestknown
+    from cyclopt.study.config import PRESETS, load_config, load_preset
+
+    cfg = load_preset(args.preset) if args.preset in PRESETS else load_config(args.preset)
+    cfg = cfg.model_copy(update={"baseline": False})
+    bk = load_bestknown(missing_ok=True)
+    bench = _bench_bestknown()
+    sections = []
+    for cp in bench.build_case_problems(cfg, args.cases):
+        designs = {"standard": cp.full.space.to_design(cp.x_std)} if cp.x_std is not None else {}
+        if cp.key in bk:
+            designs["best known"] = load_design(bestknown_dir() / bk[cp.key]["design_file"])
+        reps = {lab: miss_causes(d, cp.full.track, cp.full.options) for lab, d in designs.items()}
+        print(f"\n== {cp.key} ({len(cp.full.track)} samples, synthetic task-space)")
+        head = f"  {'cause':20}" + "".join(f"{lab:>22}" for lab in reps)
+        print(head)
+        for c in CAUSES:
+            if any(r.counts[c] for r in reps.values()):
+                print(f"  {c:20}" + "".join(f"{r.counts[c]:>12} {r.percent[c]:6.2f} % " for r in reps.values()))
+        for lab, r in reps.items():
+            top = r.binding["pairs"][0]
+            print(f"  {lab}: closest pair {top['pair']} {1e3 * top['distance_m']:.3f} mm at t = {top['time_s']:.2f} s"
+                  f" (slack {1e3 * top['slack_m']:+.3f} mm); tendons at t_min / t_max in tension misses: "
+                  f"{r.tendon_limits()}")
+        sections.append((cp.key, {lab: r.to_dict() for lab, r in reps.items()}))
+    if args.html:
+        from cyclopt.report.html import CSS, LOADER, _Figures
+        from cyclopt.report.misses import misses_section
+
+        import plotly.offline
+
+        figs = _Figures()
+        body = "".join(f"<h2>{k}</h2>" + misses_section(m, figs, f"c{i}") for i, (k, m) in enumerate(sections))
+        atomic_write_text(args.html, f"<!DOCTYPE html><html><head><meta charset='utf-8'><style>{CSS}</style>"
+                          f"<script>{plotly.offline.get_plotlyjs()}</script></head><body><main class='wrap'>"
+                          f"<h1>Miss causes (synthetic task-space)</h1>{body}</main>{figs.template_block()}"
+                          f"{''.join(figs.blocks)}<script>{LOADER}</script></body></html>\n")
+        print(f"wrote {args.html}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
