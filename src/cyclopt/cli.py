@@ -31,7 +31,8 @@ def _root(
 
 
 # Order is the order shown in --help.
-VERBS = ["run", "synth", "ingest", "standard", "optimise", "evaluate", "workspace", "report", "study", "bench"]
+VERBS = ["run", "synth", "ingest", "standard", "optimise", "evaluate", "workspace", "report", "study", "bench",
+         "explore"]
 
 
 def _register_all() -> None:
