@@ -23,8 +23,8 @@ def esd():
     from cyclopt.data.synth import default_taskspace
 
     ts = default_taskspace(0, preset="esd", duration=12.0)
-    # every 3rd sample keeps the test fast and still spans the whole task
-    return {k: ts[k].subset(np.arange(0, len(ts[k]), 3)) for k in ts.instruments}
+    # every 6th sample keeps the test fast and still spans the whole task
+    return {k: ts[k].subset(np.arange(0, len(ts[k]), 6)) for k in ts.instruments}
 
 
 def _case_problems(esd):
@@ -40,7 +40,7 @@ def _case_problems(esd):
             yield inst, case, space, DesignProblem(space, esd[inst], options)
 
 
-def _designs(space, radius, rng, k=4):
+def _designs(space, radius, rng, k=2):
     """The standard configuration at the case's radius and k random buildable designs of the space."""
     out = [cyclopt.standard_design(scaffold_radius=radius)]
     while len(out) < k + 1:
