@@ -174,6 +174,10 @@ def store(cp: CaseProblem, res: dict, cfg, *, command: str, out_dir: Path, keep:
     if old is not None and old["full_f"] <= e["full_f"]:
         echo(f"  {cp.key}: the stored best ({old['coverage_pct']:.2f} %, f = {old['full_f']:.6f}) is kept")
         old.setdefault("later_runs", []).append({"command": command, "tried": res["tried"]})
+        old["budget"]["evaluations_all_sessions"] = old["budget"]["evaluations_used"] + sum(
+            t["nfev"] for run in old["later_runs"] for t in run["tried"])
+        old["budget"]["ratio_all_sessions_to_default"] = (old["budget"]["evaluations_all_sessions"]
+                                                          / old["budget"]["default_run_evaluations"])
         atomic_write_text(path, json.dumps(old, indent=1) + "\n")
         return old
     design = cp.full.space.to_design(res["x"])
@@ -186,7 +190,7 @@ def store(cp: CaseProblem, res: dict, cfg, *, command: str, out_dir: Path, keep:
                  "full_samples": len(cp.full.track), "reduced_samples": len(cp.reduced.track)},
         "coverage_pct": e["coverage_pct"], "full_f": e["full_f"],
         **({"area_cm2": e["area_cm2"]} if cp.measure == "area" else {"volume_cm3": e["volume_cm3"]}),
-        "method": e["method"], "seed": e["seed"],
+        "method": e["method"], "seed": e["seed"], "initial": res.get("initial", "fitted standard"),
         "budget": {"evaluations_used": used, "per_run_max_evals": e["max_evals"], "runs": len(res["tried"]),
                    "default_run_evaluations": n_default, "ratio_to_default": used / n_default,
                    "issue_target_ratio": 20.0, "note": DEFAULT_NOTE},
@@ -209,6 +213,8 @@ def write_index(out_dir: Path) -> dict:
         index[e["case"]]["file"] = p.name
         index[e["case"]]["evaluations_used"] = e["budget"]["evaluations_used"]
         index[e["case"]]["ratio_to_default"] = e["budget"]["ratio_to_default"]
+        index[e["case"]]["evaluations_all_sessions"] = e["budget"].get("evaluations_all_sessions",
+                                                                       e["budget"]["evaluations_used"])
     atomic_write_text(out_dir / "index.json", json.dumps(index, indent=1) + "\n")
     return index
 
@@ -238,8 +244,9 @@ def gap_table(index: dict, results_path: Path | None) -> str:
         gap = "" if rc is None else f"{e['coverage_pct'] - rc:+.2f}"
         lines.append(f"{key:34}{e['coverage_pct']:>13.2f}{size:>6.2f} {unit}"
                      f"{'' if rc is None else format(rc, '.2f'):>12}{'' if rs is None else format(rs, '.2f'):>9}"
-                     f"{gap:>10}  {e['method']} (seed {e['seed']}, {e['evaluations_used']} evals, "
-                     f"{e['ratio_to_default']:.2f}× default)")
+                     f"{gap:>10}  {e['method']} (seed {e['seed']}; {e['evaluations_all_sessions']} evaluations searched, "
+                     f"{e['evaluations_all_sessions'] / max(e['evaluations_used'] / e['ratio_to_default'], 1):.2f}× "
+                     "the default run's)")
     lines.append("gap = best known − this run (percentage points of the task); task-space: synthetic")
     return "\n".join(lines)
 
@@ -252,6 +259,8 @@ def main(argv=None) -> int:
     ap.add_argument("--hybrid-seeds", type=int, default=2, help="hybrid runs per case")
     ap.add_argument("--cma-seeds", type=int, default=1, help="CMA-ES runs (restarts) per case")
     ap.add_argument("--seed-offset", type=int, default=0, help="first run index (new seeds for a later session)")
+    ap.add_argument("--initial", type=Path, help="a design JSON to start from instead of the fitted standard "
+                    "(in the case's space: same n, curvature and tension limits)")
     ap.add_argument("--out", type=Path, default=OUT)
     ap.add_argument("--fresh", action="store_true", help="replace stored entries even if better")
     ap.add_argument("--results", type=Path, help="a results.json (cyclopt run's, or the seed's "
@@ -271,10 +280,19 @@ def main(argv=None) -> int:
         for cp in build_case_problems(cfg, args.cases):
             echo(f"{cp.key}: {cp.reduced.dim} parameters, {len(cp.reduced.track)} / {len(cp.full.track)} samples; "
                  f"runs {runs}, {args.evals} evaluations each")
+            if args.initial is not None:
+                from cyclopt.design import load_design
+                from cyclopt.study.casestudy import _vector_of
+
+                cp.x_std = _vector_of(load_design(args.initial), cp.full.space)
+                if cp.x_std is None:
+                    raise SystemExit(f"{args.initial}: not a design of {cp.key}'s space")
+                echo(f"  starting from {args.initial} instead of the fitted standard")
             if cp.x_std is not None:
                 s = score(cp, cp.x_std)
                 echo(f"  standard: {s['coverage_pct']:.2f} %, f = {s['full_f']:.6f}")
             res = search(cp, cfg, evals=args.evals, runs=runs, echo=echo)
+            res["initial"] = str(args.initial) if args.initial is not None else "fitted standard"
             store(cp, res, cfg, command=command, out_dir=args.out, keep=not args.fresh, echo=echo)
             write_index(args.out)
         echo(f"total wall time {time.perf_counter() - t0:.0f} s")

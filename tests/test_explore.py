@@ -62,10 +62,11 @@ near_mm = 3.0
 
 
 def test_what_it_takes_picks_the_first_lever_reaching_the_target():
-    rows = [{"lever": "none", "coverage_pct": 99.5}, {"lever": "a", "coverage_pct": 90.0},
+    rows = [{"lever": "none", "coverage_pct": 98.5}, {"lever": "a", "coverage_pct": 90.0},
             {"lever": "b", "coverage_pct": 99.4}, {"lever": "c", "coverage_pct": 100.0}]
     assert what_it_takes(rows, 99.0) == "b: 99.4 %"
-    assert what_it_takes(rows[:2], 99.9) == "none found within the limits: best 99.5 % (none)"
+    assert what_it_takes(rows[:2], 99.9) == "none found within the limits: best 98.5 % (none)"
+    assert what_it_takes(rows, 98.0) == "no change needed: 98.5 %"
 
 
 def test_config_errors_name_the_file(tmp_path):

@@ -142,7 +142,11 @@ def _lever_problems(cfg, lever: Lever, case, instrument, full_track, red_track):
 
 
 def what_it_takes(rows: list[dict], target_pct: float) -> str:
-    """The answer line: the first lever (config order) reaching the target, else the best found."""
+    """The answer line: no change needed (the unchanged problem reaches the target), else the first
+    lever (config order) reaching it, else the best found."""
+    base = [r for r in rows if r["lever"] == "none"]
+    if base and base[0]["coverage_pct"] >= target_pct:
+        return f"no change needed: {base[0]['coverage_pct']:.1f} %"
     for r in rows:
         if r["lever"] != "none" and r["coverage_pct"] >= target_pct:
             return f"{r['lever']}: {r['coverage_pct']:.1f} %"
