@@ -175,7 +175,7 @@ def store(cp: CaseProblem, res: dict, cfg, *, command: str, out_dir: Path, keep:
         echo(f"  {cp.key}: the stored best ({old['coverage_pct']:.2f} %, f = {old['full_f']:.6f}) is kept")
         old.setdefault("later_runs", []).append({"command": command, "tried": res["tried"]})
         old["budget"]["evaluations_all_sessions"] = old["budget"]["evaluations_used"] + sum(
-            t["nfev"] for run in old["later_runs"] for t in run["tried"])
+            t["nfev"] for run in old.get("earlier_runs", []) + old["later_runs"] for t in run["tried"])
         old["budget"]["ratio_all_sessions_to_default"] = (old["budget"]["evaluations_all_sessions"]
                                                           / old["budget"]["default_run_evaluations"])
         atomic_write_text(path, json.dumps(old, indent=1) + "\n")
@@ -197,6 +197,12 @@ def store(cp: CaseProblem, res: dict, cfg, *, command: str, out_dir: Path, keep:
         "wall_s": res["wall_s"], "tried": res["tried"], "command": command, "git_commit": _git_commit(),
         "design_file": f"{cp.slug}.design.json", "design": design.to_dict(),
     }
+    if old is not None:  # an earlier, worse entry: keep the record of what it searched
+        entry["earlier_runs"] = (old.get("earlier_runs", []) + [{"command": old["command"], "tried": old["tried"]}]
+                                 + old.get("later_runs", []))
+        entry["budget"]["evaluations_all_sessions"] = used + sum(t["nfev"] for run in entry["earlier_runs"]
+                                                                 for t in run["tried"])
+        entry["budget"]["ratio_all_sessions_to_default"] = entry["budget"]["evaluations_all_sessions"] / n_default
     save_design(design, out_dir / f"{cp.slug}.design.json")
     atomic_write_text(path, json.dumps(entry, indent=1) + "\n")
     return entry
