@@ -27,11 +27,40 @@ def _bench_bestknown():
     return mod
 
 
+def origin_scan(track, radius: float, length: float, curvature: str, *, a_min: float = 0.03, every: int = 4):
+    """Best share of samples whose tool origin lies inside the scaffold, over a grid of tools.
+
+    L_tool 40…140 mm (5 mm), bend a_L ≥ ``a_min`` (5 mm steps, ≤ L_tool − 1 mm),
+    ξ_y in ±60° (5°), ξ_z in ±60° (10°) for double curvature. Depends on the tool
+    only (not the tendons): an upper bound on what the origin rule allows.
+    Returns ``(share, (L_mm, a_L_mm, xi_y_deg, xi_z_deg))``.
+    """
+    import numpy as np
+
+    from cyclopt.rotations import rot_y, rot_z
+
+    P, R = track.positions[::every], track.rotations[::every]
+    best = (0.0, None)
+    for L in np.arange(0.04, 0.14 + 1e-9, 0.005):
+        for aL in np.arange(a_min, L - 0.001 + 1e-9, 0.005):
+            for xy in np.radians(np.arange(-60, 61, 5)):
+                for xz in (np.radians(np.arange(-60, 61, 10)) if curvature == "double" else [0.0]):
+                    RT = R @ (rot_y(xy) @ rot_z(xz)).T
+                    o = P - aL * RT[:, :, 0] - (L - aL) * R[:, :, 0]
+                    ok = (o[:, 1] ** 2 + o[:, 2] ** 2 < radius ** 2) & (o[:, 0] >= 0) & (o[:, 0] <= length)
+                    if ok.mean() > best[0]:
+                        best = (float(ok.mean()), (round(L * 1e3), round(aL * 1e3), round(float(np.degrees(xy))),
+                                                   round(float(np.degrees(xz)))))
+    return best
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--preset", default="full")
     ap.add_argument("--cases", nargs="*")
     ap.add_argument("--html", type=Path, help="write a page with every case's miss section")
+    ap.add_argument("--origin-scan", action="store_true",
+                    help="also scan tools for the best share of samples with the origin inside (bend ≥ 30 mm)")
     args = ap.parse_args(argv)
     from cyclopt._atomic import atomic_write_text
     from cyclopt.design import load_design
@@ -61,6 +90,12 @@ def main(argv=None) -> int:
                   f" (slack {1e3 * top['slack_m']:+.3f} mm); tendons at t_min / t_max in tension misses: "
                   f"{r.tendon_limits()}")
         sections.append((cp.key, {lab: r.to_dict() for lab, r in reps.items()}))
+        if args.origin_scan:
+            sp = cp.full.space
+            share, tool = origin_scan(cp.full.track, sp.scaffold_radius or sp.bowel_diameter / 2, sp.scaffold_length,
+                                      sp.curvature)
+            print(f"  origin scan (tool only, bend ≥ 30 mm, every 4th sample): {100 * share:.2f} % with the origin "
+                  f"inside, e.g. L_tool, a_L (mm), ξ_y, ξ_z (°) = {tool}")
     if args.html:
         from cyclopt.report.html import CSS, LOADER, _Figures
         from cyclopt.report.misses import misses_section
