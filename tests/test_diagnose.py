@@ -15,7 +15,6 @@ from cyclopt.diagnose import (ATTACHMENT_OUTSIDE, CAUSES, COVERED, ORIGIN_AXIAL,
                               miss_causes)
 from cyclopt.problem import DesignProblem, ObjectiveOptions
 from cyclopt.statics import equilibrium_system
-from cyclopt.statics import equilibrium_system
 
 
 @pytest.fixture(scope="module")
