@@ -28,7 +28,7 @@ def esd():
 
 def _case_problems(esd):
     """The case study's full-task problems, built as study/casestudy.py::run_case builds them."""
-    from cyclopt.study.casestudy import _objective_options, _space
+    from cyclopt.study.casebuild import case_options as _objective_options, case_space as _space
     from cyclopt.study.config import load_preset
 
     cfg = load_preset("full")
@@ -69,7 +69,7 @@ def test_counts_add_up_to_the_uncovered_count_on_every_case_problem(esd):
 
 
 def test_lp_margin_of_tension_misses_matches_the_kernel(esd):
-    from cyclopt.study.casestudy import _objective_options
+    from cyclopt.study.casebuild import case_options as _objective_options
     from cyclopt.study.config import load_preset
 
     cfg = load_preset("full")

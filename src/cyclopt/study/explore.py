@@ -114,7 +114,7 @@ def _extend(design, n: int):
 
 def _lever_problems(cfg, lever: Lever, case, instrument, full_track, red_track):
     from ..problem import DesignProblem
-    from . import casestudy as cs
+    from . import casebuild as cb
 
     design = cfg.design
     upd: dict[str, Any] = {}
@@ -128,8 +128,8 @@ def _lever_problems(cfg, lever: Lever, case, instrument, full_track, red_track):
         extra["free"] = ("R_s",)
     if lever.feed is not None:
         extra["feed"] = lever.feed
-    space = cs._space(lcfg, case.curvature, case.bowel_diameter_mm / 1000.0, **extra)
-    options = cs._objective_options(lcfg, cfg.instruments[instrument])
+    space = cb.case_space(lcfg, case.curvature, case.bowel_diameter_mm / 1000.0, **extra)
+    options = cb.case_options(lcfg, cfg.instruments[instrument])
     rule = {}
     if lever.clearance_mm is not None:
         rule["clearance"] = lever.clearance_mm / 1000.0
@@ -156,12 +156,13 @@ def what_it_takes(rows: list[dict], target_pct: float) -> str:
 
 def run_explore(ecfg: ExploreConfig, *, echo: Callable[[str], Any] | None = None) -> dict[str, Any]:
     """Optimise every lever of every case; ``{"cases": [{"case", "rows", "answer"}], ...}`` (JSON-ready)."""
+    from . import casebuild as cb
     from . import casestudy as cs
 
     echo = echo or (lambda s: print(s, flush=True))
     cfg = _study_config(ecfg.study)
     t_all = time.perf_counter()
-    ts = cs.load_task(cfg, Path(tempfile.mkdtemp(prefix="explore-")), echo)
+    ts = cb.load_task_space(cfg, Path(tempfile.mkdtemp(prefix="explore-")), echo)
     red = cs.reduce_for_optimisation(ts, cfg.task.max_samples)
     keys = [f"{i}/{c.name}" for i in cfg.instruments for c in cfg.cases]
     want = keys if ecfg.cases is None else ecfg.cases
@@ -175,21 +176,21 @@ def run_explore(ecfg: ExploreConfig, *, echo: Callable[[str], Any] | None = None
             key = f"{instrument}/{case.name}"
             if key not in want:
                 continue
-            fit = cs._standard_fit(cfg, ts[instrument], cfg.instruments[instrument], case.scaffold_radius_si,
+            fit = cb.fit_standard(cfg, ts[instrument], cfg.instruments[instrument], case.scaffold_radius_si,
                                    measure="area")
             rows = []
             for lever in levers:
                 lcfg, reduced, full_obj, full = _lever_problems(cfg, lever, case, instrument, ts[instrument],
                                                                 red[instrument])
                 std = _extend(fit.design, reduced.space.n_tendons) if fit.design is not None else None
-                x0 = cs._vector_of(std, reduced.space) if std is not None else None
+                x0 = cb.vector_of(std, reduced.space) if std is not None else None
                 ocfg = lcfg.model_copy(update={"optimiser": lcfg.optimiser.model_copy(
                     update={"method": ecfg.method, "starts": ecfg.seeds, "workers": 1})})
                 t = time.perf_counter()
                 with tempfile.TemporaryDirectory(prefix="explore-ckpt-") as d:
                     x, rounds, info = cs.optimise_verified(
                         reduced, full_obj, x0, cfg=ocfg, max_evals=ecfg.evals,
-                        seed=cs._seed_for(cfg.optimiser.seed, f"explore/{key}/{lever.name}"),
+                        seed=cb.seed_for(cfg.optimiser.seed, f"explore/{key}/{lever.name}"),
                         ckpt=Path(d) / "l.ckpt", resume=False, executor=None, label=f"{key} [{lever.name}]",
                         echo=lambda s: None)
                 design = full.space.to_design(x)
