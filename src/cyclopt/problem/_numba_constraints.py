@@ -101,3 +101,93 @@ def crossing_deficits(o, d, b, attach, clearance, near):
                     out[q] = deficit
                 q += 1
     return out
+
+
+# -- the whole constraint check in one call (the objective's fast path) -------------------
+#: Longest array :func:`pairwise_sum` takes (NumPy's block: no recursion below it).
+PAIRWISE_BLOCK = 128
+
+
+@njit(cache=True)
+def pairwise_sum(a, lo, n):
+    """``numpy.sum`` of ``a[lo:lo+n]``, ``n ≤ 128``, in NumPy's own summation order
+    (eight accumulators), so that results are bitwise NumPy's (tested). Not recursive:
+    numba's cache of recursive functions is unreliable."""
+    if n > PAIRWISE_BLOCK:
+        raise ValueError("pairwise_sum: at most 128 elements")
+    if n < 8:
+        res = 0.0
+        for i in range(lo, lo + n):
+            res += a[i]
+        return res
+    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
+    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
+    i = 8
+    m = n - (n % 8)
+    while i < m:
+        r0 += a[lo + i]
+        r1 += a[lo + i + 1]
+        r2 += a[lo + i + 2]
+        r3 += a[lo + i + 3]
+        r4 += a[lo + i + 4]
+        r5 += a[lo + i + 5]
+        r6 += a[lo + i + 6]
+        r7 += a[lo + i + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        res += a[lo + i]
+        i += 1
+    return res
+
+
+@njit(cache=True, inline="always")
+def _pos(v):
+    # np.maximum(0.0, v) and max(0.0, v) for finite v (+0.0 for v = -0.0)
+    return v if v > 0.0 else 0.0
+
+
+@njit(cache=True)
+def constraint_amounts(attach, feed_x, b, L_tool, L_s, R_s, bend_at, curved, min_distal, o, d,
+                       clearance, near, with_origin, out):
+    """The amounts of :func:`cyclopt.problem.constraints.check_constraints` in one call,
+    with the same floating-point operations in the same order (bitwise equal; tested).
+
+    attach, feed_x : (n,); b : (n, 3) feeding points; o, d : (N, 3) tool origins and axes
+    (from :func:`~cyclopt.problem.constraints.tool_origins`); ``out (6,)`` receives
+    attachments, bend, feeding, x_distance, origin (0 unless ``with_origin``), crossing.
+    """
+    n = attach.shape[0]
+    tmp = np.empty(max(n, n * (n - 1) // 2))
+    limit = bend_at if curved else L_tool
+    for i in range(n):
+        tmp[i] = _pos(-attach[i]) + _pos(attach[i] - limit)
+    out[0] = pairwise_sum(tmp, 0, n)
+    if curved:
+        out[1] = _pos(-bend_at) + _pos(bend_at - (L_tool - min_distal))
+    else:
+        out[1] = 0.0
+    for i in range(n):
+        tmp[i] = _pos(-feed_x[i]) + _pos(feed_x[i] - L_s)
+    out[2] = pairwise_sum(tmp, 0, n)
+    x_front = min(feed_x[0], min(feed_x[1], feed_x[2]))
+    x_back = max(feed_x[3], max(feed_x[4], feed_x[5]))
+    p_max = attach[0]
+    p_min = attach[0]
+    for i in range(1, n):
+        if attach[i] > p_max:
+            p_max = attach[i]
+        if attach[i] < p_min:
+            p_min = attach[i]
+    out[3] = _pos((p_max - p_min) - (x_front - x_back))
+    out[4] = 0.0
+    if with_origin:
+        worst = -np.inf
+        for k in range(o.shape[0]):
+            radial = math.hypot(o[k, 1], o[k, 2])
+            v = _pos(radial - R_s) + _pos(-o[k, 0]) + _pos(o[k, 0] - L_s)
+            if v > worst:
+                worst = v
+        out[4] = worst
+    deficits = crossing_deficits(o, d, b, attach, clearance, near)
+    out[5] = pairwise_sum(deficits, 0, deficits.shape[0])

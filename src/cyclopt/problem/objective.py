@@ -292,6 +292,56 @@ class DesignProblem(SpaceView):
         self.grid_radius = self.space.bowel_diameter / 2.0
         self._plane = np.ascontiguousarray(np.asarray(_ws.plane_grid(self.plane_x, self.grid_radius, opt.grid_step)))
         self._volume = None  # built on first use (it can be large)
+        self._prepare_fast()
+        self.reset_times()
+
+    def _prepare_fast(self):
+        # What the fast path (see _evaluate_one) needs and that does not depend on the
+        # design: bounds, the vector → arrays map, contiguous task arrays, load terms.
+        from ..statics import weight_terms
+        from ..workspace.evaluate import _wrenches, writable
+        from ..workspace.sets import check_orientations
+
+        sp, opt = self.space, self.options
+        self._lo, self._hi, self._per = sp.lower, sp.upper, sp.periodic
+        table = sp.parameters
+        free = [i for i, q in enumerate(table) if q.free]
+        self._full0 = np.array([0.0 if q.free else float(q.value) for q in table])
+        self._free_pos = np.array(free, dtype=int)
+        self._wrap_pos = np.array([i for i in free if table[i].periodic], dtype=int)
+        idx = {q.name: i for i, q in enumerate(table)}
+        n = sp.n_tendons
+        feed6 = ([idx["x_front"]] * 3 + [idx["x_back"]] * 3) if sp.feed == "shared" else [idx[f"x_{i}"] for i in range(1, 7)]
+        self._ix_theta = np.array([idx[f"theta_{i}"] for i in range(1, n + 1)], dtype=int)
+        self._ix_attach = np.array([idx[f"p_{i}"] for i in range(1, n + 1)], dtype=int)
+        self._ix_feed = np.array(feed6 + [idx[f"x_{i}"] for i in range(7, n + 1)], dtype=int)
+        self._ix_scalar = {k: idx[k] for k in ("R_s", "L_s", "L_tool", "a_L", "xi_y", "xi_z") if k in idx}
+        self._Pw, self._Rw = writable(self._P), writable(self._R)
+        self._Fw, self._Tw = writable(self._F), writable(self._T)
+        wf, wm = weight_terms(self._cov_weights)
+        self._cov_wf, self._cov_wm = writable(wf), writable(wm)
+        self._O = writable(check_orientations(self.orientations))
+        W = _wrenches(self._ws_F, self._ws_T, self._ws_weights)
+        wf, wm = weight_terms(list(W.weights) or None)
+        self._ws_arrays = (writable(W.forces), writable(W.torques), writable(wf), writable(wm))
+
+    # -- time spent, per term (see cyclopt.problem.timing) -------------------------------
+    def reset_times(self) -> None:
+        """Zero the accumulated evaluation times (:attr:`times`)."""
+        self._times = {"evaluations": 0, "constraints": 0.0, "coverage": 0.0, "workspace": 0.0, "total": 0.0}
+
+    @property
+    def times(self) -> dict:
+        """Accumulated over this object's evaluations: ``evaluations`` (count) and seconds
+        in ``constraints``, ``coverage``, ``workspace`` and ``total``. A process pool
+        evaluates copies: :class:`cyclopt.problem.timing.TimedExecutor` brings theirs back."""
+        return dict(self._times)
+
+    def _account(self, times: dict) -> None:
+        acc = self._times
+        acc["evaluations"] += 1
+        for k in ("constraints", "coverage", "workspace", "total"):
+            acc[k] += times.get(k, 0.0)
 
     def _volume_grid(self) -> np.ndarray:
         if self._volume is None:
@@ -313,7 +363,7 @@ class DesignProblem(SpaceView):
             return self.evaluate(x).value
         return np.array([e.value for e in self.evaluate(x)])
 
-    def evaluate(self, x, *, full: bool = False):
+    def evaluate(self, x, *, full: bool = False, reference: bool = False):
         """Value and diagnostics.
 
         Parameters
@@ -322,6 +372,10 @@ class DesignProblem(SpaceView):
         full : bool
             Also measure the other workspace measure (area and volume both), and
             the workspace of designs outside band 3 when they are admissible.
+        reference : bool
+            Compute the terms with the public methods (:meth:`violations`,
+            :meth:`coverage`, :meth:`workspace`) instead of the fast path; the
+            results are the same to the bit (tests check it); for tests and timing.
 
         Returns
         -------
@@ -331,25 +385,29 @@ class DesignProblem(SpaceView):
         if x.ndim == 2:
             if x.shape[1] != self.dim:
                 raise ValueError(f"swarm must have shape (S, {self.dim}), got {x.shape}")
-            return [self._evaluate_one(row, full) for row in x]
+            return [self._evaluate_one(row, full, reference) for row in x]
         if x.shape != (self.dim,):
             raise ValueError(f"design vector must have shape ({self.dim},) for {self.names}, got {x.shape}")
-        return self._evaluate_one(x, full)
+        return self._evaluate_one(x, full, reference)
 
     def evaluate_design(self, design: Design, *, full: bool = True) -> Evaluation:
         """Evaluate a :class:`Design` of this space."""
         return self._evaluate_one(self.space.from_design(design), full)
 
     # -- the flowchart -----------------------------------------------------------------
-    def _evaluate_one(self, x, full) -> Evaluation:
+    def _evaluate_one(self, x, full, reference=False) -> Evaluation:
         t0 = time.perf_counter()
         times = {"constraints": 0.0, "coverage": 0.0, "workspace": 0.0}
         if not np.all(np.isfinite(x)):
             v = {name: 0.0 for name in CONSTRAINTS}
             v["bounds"] = math.inf
             times["total"] = time.perf_counter() - t0
+            self._account(times)
             return Evaluation(4.0, BAND_VIOLATED, v, math.inf, times=times)
-        violations = self.violations(x)
+        if reference:
+            violations, frame = self.violations(x), None
+        else:
+            violations, frame = self._fast_violations(x)
         total = float(sum(violations.values()))
         design = None
         if total == 0.0:
@@ -365,9 +423,13 @@ class DesignProblem(SpaceView):
         times["constraints"] = t1 - t0
         if design is None:
             times["total"] = t1 - t0
+            self._account(times)
             return Evaluation(value_violated(total), BAND_VIOLATED, violations, total, times=times)
 
-        coverage, min_margin, miss, n_cov = self.coverage(design)
+        if reference:
+            coverage, min_margin, miss, n_cov = self.coverage(design)
+        else:
+            coverage, min_margin, miss, n_cov = self._fast_coverage(design, *frame)
         t2 = time.perf_counter()
         times["coverage"] = t2 - t1
         K = len(self._P)
@@ -379,7 +441,7 @@ class DesignProblem(SpaceView):
         if ev.band == BAND_COVERED or full:
             measures = ("area", "volume") if full else (self.options.measure,)
             for m in measures:
-                size, norm = self.workspace(design, m)
+                size, norm = self.workspace(design, m) if reference else self._fast_workspace(design, m)
                 if m == "area":
                     ev.workspace_area = size
                 else:
@@ -391,7 +453,109 @@ class DesignProblem(SpaceView):
             times["workspace"] = time.perf_counter() - t2
         times["total"] = time.perf_counter() - t0
         ev.times = times
+        self._account(times)
         return ev
+
+    # -- the fast path: the same numbers as the public terms, less Python per design ------
+    def _arrays(self, x) -> dict:
+        """:meth:`DesignSpace.arrays` of ``x`` from index tables built once (same floats)."""
+        full = self._full0.copy()
+        full[self._free_pos] = x
+        if self._wrap_pos.size:
+            full[self._wrap_pos] = np.mod(full[self._wrap_pos], 2.0 * math.pi)
+        ix = self._ix_scalar
+        curved = self.space.curved
+        return {
+            "theta": full[self._ix_theta], "feed_x": full[self._ix_feed], "attach": full[self._ix_attach],
+            "R_s": float(full[ix["R_s"]]), "L_s": float(full[ix["L_s"]]), "L_tool": float(full[ix["L_tool"]]),
+            "bend_at": float(full[ix["a_L"]]) if curved else None,
+            "xi_y": float(full[ix["xi_y"]]) if curved else 0.0,
+            "xi_z": float(full[ix["xi_z"]]) if curved else 0.0,
+        }
+
+    def _fast_violations(self, x):
+        """``(violations, (o, d))``: :meth:`violations` of ``x`` and the tool frames at the task poses."""
+        from ._numba_constraints import constraint_amounts
+
+        lo, hi = self._lo, self._hi
+        out = {"bounds": float(np.sum(np.where(self._per, 0.0, np.maximum(0.0, lo - x) + np.maximum(0.0, x - hi))))}
+        g = self._arrays(x)
+        o, d = tool_origins(g, self._P, self._R)
+        o, d = np.ascontiguousarray(o), np.ascontiguousarray(d)
+        th, fx, R_s = g["theta"], g["feed_x"], g["R_s"]
+        b = np.ascontiguousarray(np.stack([fx, R_s * np.cos(th), R_s * np.sin(th)], axis=1))
+        amounts = np.empty(6)
+        curved = g["bend_at"] is not None
+        constraint_amounts(g["attach"], fx, b, g["L_tool"], g["L_s"], R_s, g["bend_at"] if curved else 0.0, curved,
+                           float(self.space.min_distal_length), o, d, float(self.options.clearance),
+                           float(self.options.near), self.options.origin != "coverage", amounts)
+        for name, v in zip(CONSTRAINTS[1:], amounts.tolist()):
+            out[name] = v
+        return out, (o, d)
+
+    def _fast_coverage(self, design: Design, o, d):
+        """:meth:`coverage` with the tool frames ``o, d (K, 3)`` of the violations step."""
+        from ..kernels.numba_kernel import design_arrays, margins_serial
+
+        P, R = self._Pw, self._Rw
+        r2 = design.scaffold.radius**2
+        a_far = o + float(np.max(design.attach)) * d
+        ok = ((o[:, 0] >= 0.0) & (o[:, 0] <= design.scaffold.length) & (o[:, 1] ** 2 + o[:, 2] ** 2 < r2)
+              & (a_far[:, 1] ** 2 + a_far[:, 2] ** 2 < r2))
+        a = o[:, None, 1:] + design.attach[None, :, None] * d[:, None, 1:]
+        ok &= np.all(np.einsum("nik,nik->ni", a, a) < r2, axis=1)
+        m = np.full(P.shape[0], -np.inf)
+        if np.any(ok):
+            every = bool(ok.all())
+            sub = (lambda A: A) if every else (lambda A: np.ascontiguousarray(A[ok]))
+            out = np.empty(int(ok.sum()))
+            with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+                margins_serial(*design_arrays(design), sub(P), sub(R), sub(self._Fw), sub(self._Tw),
+                               self._cov_wf, self._cov_wm, True, out)
+            if every:
+                m = out
+            else:
+                m[ok] = out
+        covered = m >= 0.0
+        n_cov = int(covered.sum())
+        K = m.size
+        miss = 0.0
+        if n_cov < K:
+            r = 0.5 * (design.tension.max - design.tension.min)
+            deficit = -m[~covered]
+            with np.errstate(invalid="ignore"):
+                q = np.where(np.isfinite(deficit), deficit / (deficit + r), 1.0)
+            miss = float(np.mean(q))
+        return n_cov / K, float(m.min()), miss, n_cov
+
+    def _fast_workspace(self, design: Design, measure: str):
+        """:meth:`workspace` calling the compiled loop directly with the prepared arrays."""
+        from ..kernels.numba_kernel import design_arrays, numba_threads
+        from ..workspace._numba_loops import positions_loop
+        from ..workspace.evaluate import _NUMBA_CHUNK
+
+        opt = self.options
+        if opt.method != "numba":
+            return self.workspace(design, measure)
+        grid = self._plane if measure == "area" else self._volume_grid()
+        WF, WT, wf, wm = self._ws_arrays
+        args = design_arrays(design)
+        tail = (float(design.scaffold.radius), float(design.scaffold.length), float(np.max(design.attach)), _NUMBA_CHUNK)
+        a = opt.position_weight
+        count = 0.0
+        with numba_threads(opt.threads):
+            if a < 1.0:
+                v, _ = positions_loop(*args, grid, self._O, WF, WT, wf, wm, False, False, True, *tail)
+                count += (1.0 - a) * float((v >= 0.0).sum())
+            if a > 0.0:
+                v, _ = positions_loop(*args, grid, self._O, WF, WT, wf, wm, True, False, True, *tail)
+                count += a * float((v >= 0.0).sum())
+        R_s, L_s = design.scaffold.radius, design.scaffold.length
+        if measure == "area":
+            size = count * opt.grid_step**2
+            return size, size / (math.pi * R_s**2)
+        size = count * opt.grid_step**3
+        return size, size / (math.pi * R_s**2 * L_s)
 
     # -- the terms (public: a report or a test can call each) ------------------------------
     def violations(self, x) -> dict[str, float]:
