@@ -1,121 +1,159 @@
-"""Benchmark: the tiered objective for the default ESD case, and where its time goes.
+"""Benchmark: the objective the case study really evaluates, per case, and its executors.
 
-The default ESD case: the reduced synthetic task-space
-(cyclopt.data.synth.default_taskspace → reduce_taskspace), 6 tendons, curved
-tool with double curvature, ±15° yaw/pitch dexterous set in 5° steps, 2 mm
-grid on the cross-section disc, one core (threads=1).
+Every problem is built by the case study's own code path (``run_case`` /
+``run_baseline`` in cyclopt.study.casestudy: ``_space``, ``_objective_options``,
+``DesignProblem`` on the reduced task-space of the preset; the baseline's mock-up
+task, straight tool and volume measure). The designs evaluated are the swarms of
+a short optimisation from the fitted standard configuration's vector (the run's
+seed and first swarm), recorded once, so every column times the same vectors.
+The task-space is SYNTHETIC (the embedded ESD recording); times depend on it.
 
-Prints, in one run:
-1. each term for one design (the fitted standard configuration with the
-   bend, measured with each term called directly so all three are timed even
-   though that design stops in band 1): numba vs the NumPy reference, ratio;
-2. the full objective for one design whose terms all run (worst case = sum);
-3. a swarm of 40: random vectors in the box, and 40 perturbations of the
-   standard design (a late-stage swarm), per-design time and bands reached.
+Printed side by side, in one run (compare ratios: the machine may be shared):
 
-Target (issue 5): under 20 ms per design on one core.
+- ``ref 1T``: the reference path (``evaluate(reference=True)``: the public term
+  methods, the code before issue 17), serial, one thread, ms per design;
+- ``fast 1T``: the fast path (what a run uses), serial, one thread;
+- ``pool2``: the fast path in a process pool of 2 (the run's executor,
+  ``cyclopt.optim.evaluate.ProcessPool``), wall ms per design;
+- ``timed``: the fast path serial through ``TimedExecutor`` (the timing API's overhead);
+- ratios ref/fast and fast/pool2, and the fast path's split per term.
 
-Run: .venv/bin/python bench/objective.py [--instrument left|right] [--repeat 5]
+The fast path's values are checked equal to the reference's on every vector.
+
+Run: .venv/bin/python bench/objective.py [--preset quick|full] [--evals 600] [--only "baseline;left/single curvature, 70 mm"]
 """
 
 from __future__ import annotations
 
 import argparse
+import math
+import os
 import time
 
 import numpy as np
 
-from cyclopt.problem import DesignProblem, default_esd_problem
-from cyclopt.workspace.standard import fit_standard
+
+def _problems(cfg, ts, red, only):
+    """``(label, reduced problem, standard vector)`` per case, as run_case / run_baseline build them."""
+    from cyclopt.data.synth import default_taskspace
+    from cyclopt.data.taskspace import TaskSpace, Track
+    from cyclopt.problem import DesignProblem
+    from cyclopt.study import casestudy as cs
+    from cyclopt.study.config import InstrumentConfig
+
+    if cfg.baseline and (not only or "baseline" in only):
+        mock = default_taskspace(cfg.task.seed, preset="mockup", duration=cfg.task.duration_s)
+        raw = mock["left"]
+        shift = np.array([0.0, -raw.positions[:, 1].mean(), -raw.positions[:, 2].mean()])
+        track = Track(raw.times, raw.positions + shift, raw.rotations, raw.forces, raw.torques)
+        mock = TaskSpace({"left": track}, dict(mock.meta))
+        icfg = InstrumentConfig(loads="zero")
+        mred = cs.reduce_for_optimisation(mock, cfg.task.max_samples)
+        fit = cs._standard_fit(cfg, track, icfg, 0.035, measure="volume", tool_length=0.10)
+        space = cs._space(cfg, "straight", 0.07, fixed={"L_tool": 0.10})
+        options = cs._objective_options(cfg, icfg, measure="volume").model_copy(update={"position_weight": 0.0})
+        yield "baseline", DesignProblem(space, mred["left"], options), cs._vector_of(fit.design, space), \
+            cs._seed_for(cfg.optimiser.seed, "baseline")
+    for instrument, icfg in cfg.instruments.items():
+        for case in cfg.cases:
+            label = f"{instrument}/{case.name}"
+            if only and label not in only:
+                continue
+            fit = cs._standard_fit(cfg, ts[instrument], icfg, case.scaffold_radius_si, measure="area")
+            space = cs._space(cfg, case.curvature, case.bowel_diameter_mm / 1000.0)
+            problem = DesignProblem(space, red[instrument], cs._objective_options(cfg, icfg))
+            x_std = cs._vector_of(fit.design, space) if fit.design is not None else None
+            yield label, problem, x_std, cs._seed_for(cfg.optimiser.seed, label)
 
 
-def best_of(f, repeat):
-    best = np.inf
-    for _ in range(repeat):
-        t = time.perf_counter()
-        f()
-        best = min(best, time.perf_counter() - t)
-    return best
+def _record(problem, x_std, seed, cfg, n_evals):
+    """The swarms ``[(S, D), ...]`` a short optimisation (the run's options) asks for."""
+    from cyclopt.optim import minimize
+
+    batches = []
+
+    class Recorder:
+        n_workers = 1
+
+        def map(self, fn, chunks):
+            chunks = list(chunks)
+            batches.append(np.vstack(chunks))
+            return [fn(c) for c in chunks]
+
+    o = cfg.optimiser
+    minimize(problem, problem.bounds, rng=seed, max_evals=n_evals, periodic=problem.periodic, executor=Recorder(),
+             initial=None if x_std is None else x_std[None], swarm_size=o.swarm_size, pattern_search=o.pattern_search,
+             annealing=o.annealing, pfo=o.pfo, progress=False)
+    return batches
+
+
+def _serial(problem, batches, reference):
+    values = []
+    t = time.perf_counter()
+    for X in batches:
+        values.append(np.array([problem.evaluate(x, reference=reference).value for x in X]))
+    return time.perf_counter() - t, values
+
+
+def _through(problem, batches, executor):
+    from cyclopt.optim.evaluate import evaluate_batch
+
+    values = []
+    t = time.perf_counter()
+    for X in batches:
+        values.append(evaluate_batch(problem, X, executor)[0])
+    return time.perf_counter() - t, values
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--instrument", default="left", choices=["left", "right"])
-    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--preset", default="full", choices=["full", "quick"])
+    ap.add_argument("--evals", type=int, default=600, help="evaluations of the recorded optimisation per case")
+    ap.add_argument("--only", default="", help="';'-separated labels (baseline;left/single curvature, 70 mm;...)")
+    ap.add_argument("--workers", type=int, default=2)
     args = ap.parse_args()
-    rep = args.repeat
 
+    from cyclopt.optim.evaluate import ProcessPool
+    from cyclopt.problem.timing import TimedExecutor
+    from cyclopt.study import casestudy as cs
+    from cyclopt.study.config import load_preset
+
+    cfg = load_preset(args.preset)
+    only = [s.strip() for s in args.only.split(";") if s.strip()] if args.only else []
     t0 = time.perf_counter()
-    problems = {m: default_esd_problem(args.instrument, "double", method=m, threads=1) for m in ("numba", "numpy")}
-    pr = problems["numba"]
-    print(f"default ESD case, {args.instrument} instrument: {len(pr.track)} task samples (reduced), "
-          f"D = {pr.dim}, {len(pr.orientations)} orientations, {len(pr._plane)} grid positions "
-          f"(disc r = {pr.grid_radius * 1e3:.0f} mm, 2 mm, x = {pr.plane_x * 1e3:.1f} mm); "
-          f"set-up {time.perf_counter() - t0:.1f} s")
-    weights = list(pr.options.weights) or None
-    fit = fit_standard(pr.track, bend_at=0.07, weights=weights, threads=1)
-    design = fit.design
-    x = pr.space.from_design(design)
-    # warm up (compile / load the numba caches)
-    for p in problems.values():
-        p.violations(x)
-        p.coverage(design)
-        p.workspace(design, "area")
+    from cyclopt.data.synth import default_taskspace
 
-    print("\n1. terms for one design (best of %d), ms" % rep)
-    print(f"{'term':<28}{'numba':>10}{'numpy':>12}{'ratio':>9}")
-    rows = [("constraints", lambda p: p.violations(x)),
-            ("coverage", lambda p: p.coverage(design)),
-            ("workspace (area, ±15°)", lambda p: p.workspace(design, "area"))]
-    totals = {"numba": 0.0, "numpy": 0.0}
-    for name, f in rows:
-        t = {m: best_of(lambda: f(p), rep if m == "numba" else max(1, rep // 2)) for m, p in problems.items()}
-        totals["numba"] += t["numba"]
-        totals["numpy"] += t["numpy"]
-        print(f"{name:<28}{t['numba'] * 1e3:>10.2f}{t['numpy'] * 1e3:>12.2f}{t['numpy'] / t['numba']:>8.1f}×")
-    print(f"{'all three (a band-3 design)':<28}{totals['numba'] * 1e3:>10.2f}{totals['numpy'] * 1e3:>12.2f}"
-          f"{totals['numpy'] / totals['numba']:>8.1f}×")
-    area, _ = pr.workspace(design, "area")
-    cov = pr.coverage(design)[0]
-    viol = pr.violations(x)
-    print(f"   (standard fit: coverage {100 * cov:.1f} %, dexterous area {area * 1e4:.3f} cm², "
-          f"violations {', '.join(f'{k} {v * 1e3:.2f} mm' for k, v in viol.items() if v)})")
-    # Upper bound of the workspace term: every position × orientation evaluated (no
-    # early exit), the cost for a design whose whole disc is dexterous.
-    from cyclopt.workspace import dexterous_margin
-
-    t_ub = best_of(lambda: dexterous_margin(design, pr._plane, pr.orientations, None, None, weights=weights,
-                                            method="numba", threads=1), rep)
-    n_poses = len(pr._plane) * len(pr.orientations)
-    print(f"   workspace term without early exit (upper bound, numba): {t_ub * 1e3:.2f} ms "
-          f"for {n_poses} poses ({n_poses / t_ub / 1e6:.1f} M poses/s)")
-    t_vol = best_of(lambda: pr.workspace(design, "volume"), max(1, rep // 2))
-    print(f"   volume measure instead of area (numba): {t_vol * 1e3:.1f} ms "
-          f"({len(pr._volume_grid())} grid positions)")
-
-    print("\n2. full objective with full=True (area AND volume), origin='coverage' so the fit is admissible")
-    loose = DesignProblem(pr.space, pr.track, pr.options.model_copy(update={"origin": "coverage"}))
-    loose.evaluate(x, full=True)
-    ev = min((loose.evaluate(x, full=True) for _ in range(rep)), key=lambda e: e.times["total"])
-    print("   band %d, value %.4f; " % (ev.band, ev.value)
-          + ", ".join(f"{k} {v * 1e3:.2f} ms" for k, v in ev.times.items()))
-
-    print("\n3. swarm of 40 (numba, one core), ms per design")
-    rng = np.random.default_rng(0)
-    span = pr.space.upper - pr.space.lower
-    swarms = {
-        "random in the box": pr.space.random(rng, 40),
-        "around the standard fit": x + rng.normal(0, 1, (40, pr.dim)) * span * 0.01,
-    }
-    for label, problem in (("strict origin", pr), ("origin='coverage'", loose)):
-        for name, X in swarms.items():
-            problem(X)
-            t = best_of(lambda: problem(X), max(1, rep // 2))
-            evs = problem.evaluate(X)
-            bands = np.bincount([e.band for e in evs], minlength=4)[1:]
-            parts = {k: np.mean([e.times[k] for e in evs]) * 1e3 for k in ("constraints", "coverage", "workspace")}
-            print(f"   {label:<18} {name:<24} {t / 40 * 1e3:7.2f} ms/design   bands 1/2/3: "
-                  f"{bands[0]}/{bands[1]}/{bands[2]}   (" + ", ".join(f"{k} {v:.2f}" for k, v in parts.items()) + ")")
+    ts = default_taskspace(cfg.task.seed, preset="esd", duration=cfg.task.duration_s)
+    red = cs.reduce_for_optimisation(ts, cfg.task.max_samples)
+    print(f"preset {args.preset!r}: task-space (synthetic) {time.perf_counter() - t0:.1f} s; "
+          f"load average {' '.join(f'{v:.2f}' for v in os.getloadavg())} on {os.cpu_count()} CPUs")
+    print(f"{'case':<32}{'designs':>8}{'bands 1/2/3':>14}{'ref 1T':>9}{'fast 1T':>9}{'pool2':>8}{'timed':>8}"
+          f"{'ref/fast':>9}{'fast/pool2':>11}   fast path per term (ms/design): constraints, coverage, workspace")
+    pool = ProcessPool(args.workers)
+    try:
+        for label, problem, x_std, seed in _problems(cfg, ts, red, only):
+            batches = _record(problem, x_std, seed, cfg, args.evals)
+            n = sum(len(X) for X in batches)
+            _through(problem, batches[:1], pool)  # warm the workers (imports, numba caches)
+            t_ref, v_ref = _serial(problem, batches, True)
+            problem.reset_times()
+            t_fast, v_fast = _serial(problem, batches, False)
+            terms = problem.times
+            t_pool, v_pool = _through(problem, batches, pool)
+            t_timed, v_timed = _through(problem, batches, TimedExecutor())
+            for vs in (v_fast, v_pool, v_timed):
+                if not all(np.array_equal(a, b) for a, b in zip(v_ref, vs)):
+                    raise SystemExit(f"{label}: the fast path's values differ from the reference path's")
+            bands = np.bincount([3 if v <= 0 else (2 if v < 3 else 1) for V in v_ref for v in V], minlength=4)[1:]
+            ms = lambda t: 1e3 * t / n  # noqa: E731
+            print(f"{label:<32}{n:>8}{'/'.join(map(str, bands)):>14}{ms(t_ref):>9.3f}{ms(t_fast):>9.3f}"
+                  f"{ms(t_pool):>8.3f}{ms(t_timed):>8.3f}{t_ref / t_fast:>8.2f}×{t_fast / t_pool:>10.2f}×   "
+                  + ", ".join(f"{1e3 * terms[k] / max(1, terms['evaluations']):.3f}"
+                              for k in ("constraints", "coverage", "workspace")), flush=True)
+    finally:
+        pool.shutdown()
+    print(f"load average at the end {' '.join(f'{v:.2f}' for v in os.getloadavg())}; "
+          f"wall {time.perf_counter() - t0:.0f} s")
 
 
 if __name__ == "__main__":

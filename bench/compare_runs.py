@@ -1,0 +1,71 @@
+"""Compare two runs' results: every number and design except wall times and meta.
+
+Used to check that a speed-up changed no result (issue 17): run the quick preset
+before and after, then
+
+    .venv/bin/python bench/compare_runs.py before/ after/
+
+Exit status 0 when Tables I and II, the baseline and every design are identical
+(bitwise: floats compared with ==), 1 with the differences listed otherwise.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+#: Keys that hold wall-clock times (they differ run to run by nature).
+TIME_KEYS = {"wall_time_s", "_wall_time_s", "timings_s", "times", "breakdown", "stages"}
+
+
+def _walk(a, b, path, out):
+    if isinstance(a, dict) and isinstance(b, dict):
+        for k in sorted(set(a) | set(b)):
+            if k in TIME_KEYS:
+                continue
+            if k not in a or k not in b:
+                out.append(f"{path}/{k}: only in {'the first' if k in a else 'the second'}")
+            else:
+                _walk(a[k], b[k], f"{path}/{k}", out)
+    elif isinstance(a, list) and isinstance(b, list):
+        if len(a) != len(b):
+            out.append(f"{path}: length {len(a)} vs {len(b)}")
+        for i, (u, v) in enumerate(zip(a, b)):
+            _walk(u, v, f"{path}[{i}]", out)
+    elif a != b and not (a != a and b != b):  # NaN equals NaN here
+        out.append(f"{path}: {str(a)[:60]} vs {str(b)[:60]}")
+
+
+def compare(first: Path, second: Path) -> list[str]:
+    """Differences between two ``out/`` folders (results.json without ``meta``, designs/*.json)."""
+    out: list[str] = []
+    ra = json.loads((first / "results.json").read_text())
+    rb = json.loads((second / "results.json").read_text())
+    ra.pop("meta", None)
+    rb.pop("meta", None)
+    _walk(ra, rb, "results.json", out)
+    da = {p.name for p in (first / "designs").glob("*.json")}
+    db = {p.name for p in (second / "designs").glob("*.json")}
+    for name in sorted(da ^ db):
+        out.append(f"designs/{name}: only in one run")
+    for name in sorted(da & db):
+        if (first / "designs" / name).read_bytes() != (second / "designs" / name).read_bytes():
+            out.append(f"designs/{name}: differs")
+    return out
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if len(argv) != 2:
+        print(__doc__)
+        return 2
+    diffs = compare(Path(argv[0]), Path(argv[1]))
+    for d in diffs[:50]:
+        print(d)
+    print("identical results" if not diffs else f"{len(diffs)} differences")
+    return 1 if diffs else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,89 @@
+"""The timing API (issue 17): per-term times that survive a process pool; stage dicts."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+import cyclopt
+from cyclopt.data.taskspace import Track
+from cyclopt.optim import minimize
+from cyclopt.optim.evaluate import ProcessPool, evaluate_batch
+from cyclopt.problem import DesignProblem, DesignSpace, ObjectiveOptions
+from cyclopt.problem.timing import StageTimer, TimedExecutor, format_breakdown, optimisation_breakdown
+
+
+@pytest.fixture(scope="module")
+def problem():
+    d = cyclopt.standard_design()
+    p, R = cyclopt.home_pose(d)
+    rng = np.random.default_rng(0)
+    P = p + rng.normal(0, 0.003, (20, 3))
+    track = Track(np.arange(20) * 0.01, P, np.repeat(R[None], 20, axis=0), np.zeros((20, 3)))
+    return DesignProblem(DesignSpace.for_design(d), track, ObjectiveOptions(grid_step=0.006, dexterous_yaw=0.0,
+                                                                            dexterous_pitch=0.0))
+
+
+def _swarm(problem, n=12):
+    x0 = problem.space.from_design(cyclopt.standard_design())
+    rng = np.random.default_rng(1)
+    return np.vstack([x0 + rng.normal(0, 1e-3, (n // 2, problem.dim)), problem.space.random(rng, n - n // 2)])
+
+
+def test_problem_accumulates_per_term_times(problem):
+    problem.reset_times()
+    X = _swarm(problem)
+    evs = problem.evaluate(X)
+    t = problem.times
+    assert t["evaluations"] == len(X)
+    for k in ("constraints", "coverage", "workspace", "total"):
+        assert t[k] == pytest.approx(sum(e.times[k] for e in evs))
+    assert t["total"] >= t["constraints"] + t["coverage"] + t["workspace"] - 1e-9
+    assert {e.band for e in evs} >= {1, 3}  # the swarm reaches the terms
+
+
+def test_timed_executor_serial_keeps_values_and_counts(problem):
+    X = _swarm(problem)
+    ex = TimedExecutor()
+    f, _ = evaluate_batch(problem, X, ex)
+    assert np.array_equal(f, problem(X))
+    s = ex.take()
+    assert s["evaluations"] == len(X) and s["maps"] == 1 and s["coverage"] > 0
+    assert ex.take()["evaluations"] == 0  # take() resets
+
+
+def test_timed_executor_brings_times_back_from_a_process_pool(problem):
+    X = _swarm(problem, 16)
+    problem.reset_times()
+    with TimedExecutor(ProcessPool(2)) as ex:
+        assert ex.n_workers == 2
+        f, _ = evaluate_batch(problem, X, ex)
+        s = ex.take()
+    assert np.array_equal(f, problem(X))
+    assert s["evaluations"] == len(X) and s["maps"] == 1
+    assert s["total"] > 0 and s["task_time"] >= s["total"] * 0.5
+    assert s["evaluate_wall"] > 0
+
+
+def test_breakdown_of_an_optimisation_and_stage_dict(problem):
+    ex = TimedExecutor()
+    timer = StageTimer()
+    with timer.stage("case/optimisation") as st:
+        res = minimize(problem, problem.bounds, rng=0, max_evals=84, periodic=problem.periodic, executor=ex,
+                       progress=False)
+    b = optimisation_breakdown(ex.take(), st.elapsed)
+    assert b["evaluations"] == res.nfev == 84
+    assert b["wall_s"] >= b["evaluate_wall_s"] > 0
+    parts = b["constraints_s"] + b["coverage_s"] + b["workspace_s"] + b["objective_other_s"]
+    assert parts <= b["evaluate_wall_s"] * 1.01 + 1e-6
+    timer.record("case/optimisation", b)
+    with timer.stage("case/verification"):
+        problem(res.x)
+    d = timer.as_dict()
+    assert list(d) == ["case/optimisation", "case/verification"]
+    assert d["case/optimisation"]["wall_s"] == pytest.approx(st.elapsed)
+    json.dumps(d)  # storable in results.json
+    text = format_breakdown(d)
+    assert "case/optimisation" in text and "84 evaluations" in text
