@@ -56,6 +56,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from .. import workspace as _ws
 from ..design import Design, DesignError
 from ..feasibility import tension_margin
+from ..rotations import rot_y, rot_z
 from ..statics import PointLoad
 from .constraints import CONSTRAINTS, check_constraints, tool_origins
 from .space import DesignSpace
@@ -412,7 +413,7 @@ class DesignProblem(SpaceView):
         design = None
         if total == 0.0:
             try:
-                design = self.space.to_design(x)
+                design = self.space.to_design(x) if reference else self._design_of(frame[0])
             except DesignError:
                 # Cannot happen when all amounts are zero; kept as a guard so a
                 # gap between the constraints and Design's validation shows up
@@ -429,7 +430,7 @@ class DesignProblem(SpaceView):
         if reference:
             coverage, min_margin, miss, n_cov = self.coverage(design)
         else:
-            coverage, min_margin, miss, n_cov = self._fast_coverage(design, *frame)
+            coverage, min_margin, miss, n_cov = self._fast_coverage(design, frame)
         t2 = time.perf_counter()
         times["coverage"] = t2 - t1
         K = len(self._P)
@@ -441,7 +442,7 @@ class DesignProblem(SpaceView):
         if ev.band == BAND_COVERED or full:
             measures = ("area", "volume") if full else (self.options.measure,)
             for m in measures:
-                size, norm = self.workspace(design, m) if reference else self._fast_workspace(design, m)
+                size, norm = self.workspace(design, m) if reference else self._fast_workspace(design, m, frame)
                 if m == "area":
                     ev.workspace_area = size
                 else:
@@ -480,7 +481,16 @@ class DesignProblem(SpaceView):
         lo, hi = self._lo, self._hi
         out = {"bounds": float(np.sum(np.where(self._per, 0.0, np.maximum(0.0, lo - x) + np.maximum(0.0, x - hi))))}
         g = self._arrays(x)
-        o, d = tool_origins(g, self._P, self._R)
+        # tool_origins' and bend_rotation's expressions, the bend rotation computed once
+        p_tip, R_tip = self._P, self._R
+        if g["bend_at"] is None:
+            R_b = np.eye(3)
+            d = R_tip[:, :, 0]
+            o = p_tip - g["L_tool"] * d
+        else:
+            R_b = rot_y(g["xi_y"]) @ rot_z(g["xi_z"])
+            d = (R_tip @ R_b.T)[:, :, 0]
+            o = p_tip - g["bend_at"] * d - (g["L_tool"] - g["bend_at"]) * R_tip[:, :, 0]
         o, d = np.ascontiguousarray(o), np.ascontiguousarray(d)
         th, fx, R_s = g["theta"], g["feed_x"], g["R_s"]
         b = np.ascontiguousarray(np.stack([fx, R_s * np.cos(th), R_s * np.sin(th)], axis=1))
@@ -491,18 +501,38 @@ class DesignProblem(SpaceView):
                            float(self.options.near), self.options.origin != "coverage", amounts)
         for name, v in zip(CONSTRAINTS[1:], amounts.tolist()):
             out[name] = v
-        return out, (o, d)
+        tmin, tmax = self.space.tension
+        # design_arrays(design) of the design these numbers make (Design.feeding_points is b)
+        kernel = (b, g["attach"], g["L_tool"], g["bend_at"] if curved else 0.0, np.ascontiguousarray(R_b), curved,
+                  float(tmin), float(tmax))
+        return out, (g, o, d, kernel)
 
-    def _fast_coverage(self, design: Design, o, d):
-        """:meth:`coverage` with the tool frames ``o, d (K, 3)`` of the violations step."""
-        from ..kernels.numba_kernel import design_arrays, margins_serial
+    def _design_of(self, g) -> Design:
+        """:meth:`DesignSpace.to_design` from the arrays ``g`` of :meth:`_arrays` (same dict, same validation)."""
+        curved = self.space.curved
+        tendons = [{"theta": float(t), "feed_x": float(f), "attach": float(p)}
+                   for t, f, p in zip(g["theta"], g["feed_x"], g["attach"])]
+        tool = {"length": g["L_tool"], "bend_at": g["bend_at"], "bend_y": g["xi_y"] if curved else 0.0,
+                "bend_z": g["xi_z"] if curved else 0.0}
+        return Design.from_dict(
+            {"scaffold": {"radius": g["R_s"], "length": g["L_s"]}, "tendons": tendons, "tool": tool,
+             "tension": {"min": self.space.tension[0], "max": self.space.tension[1]}},
+            source="design vector",
+        )
 
+    def _fast_coverage(self, design: Design, frame):
+        """:meth:`coverage` with the arrays, tool frames ``o, d (K, 3)`` and kernel
+        arguments of the violations step (``frame``)."""
+        from ..kernels.numba_kernel import margins_serial
+
+        g, o, d, kernel = frame
         P, R = self._Pw, self._Rw
-        r2 = design.scaffold.radius**2
-        a_far = o + float(np.max(design.attach)) * d
-        ok = ((o[:, 0] >= 0.0) & (o[:, 0] <= design.scaffold.length) & (o[:, 1] ** 2 + o[:, 2] ** 2 < r2)
+        attach = g["attach"]
+        r2 = g["R_s"] ** 2
+        a_far = o + float(np.max(attach)) * d
+        ok = ((o[:, 0] >= 0.0) & (o[:, 0] <= g["L_s"]) & (o[:, 1] ** 2 + o[:, 2] ** 2 < r2)
               & (a_far[:, 1] ** 2 + a_far[:, 2] ** 2 < r2))
-        a = o[:, None, 1:] + design.attach[None, :, None] * d[:, None, 1:]
+        a = o[:, None, 1:] + attach[None, :, None] * d[:, None, 1:]
         ok &= np.all(np.einsum("nik,nik->ni", a, a) < r2, axis=1)
         m = np.full(P.shape[0], -np.inf)
         if np.any(ok):
@@ -510,7 +540,7 @@ class DesignProblem(SpaceView):
             sub = (lambda A: A) if every else (lambda A: np.ascontiguousarray(A[ok]))
             out = np.empty(int(ok.sum()))
             with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
-                margins_serial(*design_arrays(design), sub(P), sub(R), sub(self._Fw), sub(self._Tw),
+                margins_serial(*kernel, sub(P), sub(R), sub(self._Fw), sub(self._Tw),
                                self._cov_wf, self._cov_wm, True, out)
             if every:
                 m = out
@@ -528,9 +558,9 @@ class DesignProblem(SpaceView):
             miss = float(np.mean(q))
         return n_cov / K, float(m.min()), miss, n_cov
 
-    def _fast_workspace(self, design: Design, measure: str):
+    def _fast_workspace(self, design: Design, measure: str, frame):
         """:meth:`workspace` calling the compiled loop directly with the prepared arrays."""
-        from ..kernels.numba_kernel import design_arrays, numba_threads
+        from ..kernels.numba_kernel import numba_threads
         from ..workspace._numba_loops import positions_loop
         from ..workspace.evaluate import _NUMBA_CHUNK
 
@@ -539,8 +569,8 @@ class DesignProblem(SpaceView):
             return self.workspace(design, measure)
         grid = self._plane if measure == "area" else self._volume_grid()
         WF, WT, wf, wm = self._ws_arrays
-        args = design_arrays(design)
-        tail = (float(design.scaffold.radius), float(design.scaffold.length), float(np.max(design.attach)), _NUMBA_CHUNK)
+        g, args = frame[0], frame[3]
+        tail = (float(g["R_s"]), float(g["L_s"]), float(np.max(g["attach"])), _NUMBA_CHUNK)
         a = opt.position_weight
         count = 0.0
         with numba_threads(opt.threads):
@@ -550,7 +580,7 @@ class DesignProblem(SpaceView):
             if a > 0.0:
                 v, _ = positions_loop(*args, grid, self._O, WF, WT, wf, wm, True, False, True, *tail)
                 count += a * float((v >= 0.0).sum())
-        R_s, L_s = design.scaffold.radius, design.scaffold.length
+        R_s, L_s = g["R_s"], g["L_s"]
         if measure == "area":
             size = count * opt.grid_step**2
             return size, size / (math.pi * R_s**2)
