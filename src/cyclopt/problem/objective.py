@@ -561,7 +561,7 @@ class DesignProblem(SpaceView):
     def _fast_workspace(self, design: Design, measure: str, frame):
         """:meth:`workspace` calling the compiled loop directly with the prepared arrays."""
         from ..kernels.numba_kernel import numba_threads
-        from ..workspace._numba_loops import positions_loop
+        from ..workspace._numba_loops import count_loop
         from ..workspace.evaluate import _NUMBA_CHUNK
 
         opt = self.options
@@ -575,11 +575,9 @@ class DesignProblem(SpaceView):
         count = 0.0
         with numba_threads(opt.threads):
             if a < 1.0:
-                v, _ = positions_loop(*args, grid, self._O, WF, WT, wf, wm, False, False, True, *tail)
-                count += (1.0 - a) * float((v >= 0.0).sum())
+                count += (1.0 - a) * float(count_loop(*args, grid, self._O, WF, WT, wf, wm, False, *tail))
             if a > 0.0:
-                v, _ = positions_loop(*args, grid, self._O, WF, WT, wf, wm, True, False, True, *tail)
-                count += a * float((v >= 0.0).sum())
+                count += a * float(count_loop(*args, grid, self._O, WF, WT, wf, wm, True, *tail))
         R_s, L_s = g["R_s"], g["L_s"]
         if measure == "area":
             size = count * opt.grid_step**2

@@ -59,7 +59,7 @@ def _drop_stale_cache() -> None:
 
 _drop_stale_cache()
 
-__all__ = ["positions_loop", "samples_loop"]
+__all__ = ["positions_loop", "samples_loop", "count_loop"]
 
 
 @njit(cache=True, inline="always")
@@ -160,3 +160,63 @@ def samples_loop(feed, attach, L, aL, Rb, curved, tmin, tmax, P, Rots, F, T, wf,
                 out[i] = pose_margin_work(feed, attach, L, aL, Rb, curved, tmin, tmax, P[i], Rots[i], F[i], T[i],
                                           wf, wm, want_margin, work, perm)
     return out
+
+
+@njit(cache=True, parallel=True)
+def count_loop(feed, attach, L, aL, Rb, curved, tmin, tmax, P, Rots, F, T, wf, wm,
+               mode_any, radius, length, pmax, chunk):
+    """How many positions are feasible: the count of ``positions_loop(...) >= 0`` with
+    the scaffold test on and no margins (the objective's workspace term).
+
+    Same decisions, less work: in "all" mode every orientation's scaffold test
+    (a few flops) runs before any tension-kernel evaluation, so a position with
+    some orientation outside the scaffold costs no kernel call at all.
+    """
+    M = P.shape[0]
+    K = Rots.shape[0]
+    NL = F.shape[0]
+    n_chunks = (M + chunk - 1) // chunk
+    counts = np.zeros(n_chunks, np.int64)
+    for c in prange(n_chunks):
+        first = 0
+        work, perm = make_work(attach.shape[0])
+        stop = min(M, (c + 1) * chunk)
+        cnt = 0
+        for m in range(c * chunk, stop):
+            p = P[m]
+            if not mode_any:
+                out = False
+                for k in range(K):
+                    if _outside(p, Rots[k], L, aL, Rb, curved, radius, length, pmax):
+                        out = True
+                        break
+                if out:
+                    continue
+            ok = not mode_any  # "all": feasible until a combination fails; "any": until one holds
+            for kk in range(K):
+                if kk == 0:
+                    k = first
+                else:
+                    k = kk - 1 if kk - 1 < first else kk
+                R = Rots[k]
+                if mode_any and _outside(p, R, L, aL, Rb, curved, radius, length, pmax):
+                    continue
+                holds = True
+                for l in range(NL):
+                    v = pose_margin_work(feed, attach, L, aL, Rb, curved, tmin, tmax, p, R, F[l], T[l],
+                                         wf, wm, False, work, perm)
+                    if v < 0.0:
+                        holds = False
+                        break
+                if mode_any and holds:
+                    ok = True
+                    first = k
+                    break
+                if not mode_any and not holds:
+                    ok = False
+                    first = k
+                    break
+            if ok:
+                cnt += 1
+        counts[c] = cnt
+    return counts.sum()
