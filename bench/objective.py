@@ -16,7 +16,9 @@ Printed side by side, in one run (compare ratios: the machine may be shared):
 - ``pool2``: the fast path in a process pool of 2 (the run's executor,
   ``cyclopt.optim.evaluate.ProcessPool``), wall ms per design;
 - ``timed``: the fast path serial through ``TimedExecutor`` (the timing API's overhead);
-- ratios ref/fast and fast/pool2, and the fast path's split per term.
+- ratios ref/fast and fast/pool2, and the fast path's split per term;
+- one change on its own: the workspace term of the band-3 designs with the loop
+  before issue 17 (``positions_loop``) and with the fast path's ``count_loop``.
 
 The fast path's values are checked equal to the reference's on every vector.
 
@@ -105,6 +107,31 @@ def _through(problem, batches, executor):
     return time.perf_counter() - t, values
 
 
+def _workspace_change(problem, batches, reference):
+    """Seconds of the workspace term on the band-3 designs: the loop before issue 17
+    (``positions_loop`` through the public method) vs the fast path's ``count_loop``."""
+    designs = []
+    for X, V in zip(batches, reference):
+        for x, v in zip(X, V):
+            if v <= 0.0:
+                designs.append(x)
+    if not designs:
+        return 0, 0.0, 0.0
+    t_old = t_new = 0.0
+    for x in designs:
+        _, frame = problem._fast_violations(x)
+        design = problem._design_of(frame[0])
+        t = time.perf_counter()
+        a = problem.workspace(design)
+        t_old += time.perf_counter() - t
+        t = time.perf_counter()
+        b = problem._fast_workspace(design, problem.options.measure, frame)
+        t_new += time.perf_counter() - t
+        if a != b:
+            raise SystemExit("count_loop disagrees with positions_loop")
+    return len(designs), t_old, t_new
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--preset", default="full", choices=["full", "quick"])
@@ -130,6 +157,7 @@ def main():
     print(f"{'case':<32}{'designs':>8}{'bands 1/2/3':>14}{'ref 1T':>9}{'fast 1T':>9}{'pool2':>8}{'timed':>8}"
           f"{'ref/fast':>9}{'fast/pool2':>11}   fast path per term (ms/design): constraints, coverage, workspace")
     pool = ProcessPool(args.workers)
+    ws_lines = []
     try:
         for label, problem, x_std, seed in _problems(cfg, ts, red, only):
             batches = _record(problem, x_std, seed, cfg, args.evals)
@@ -150,8 +178,15 @@ def main():
                   f"{ms(t_pool):>8.3f}{ms(t_timed):>8.3f}{t_ref / t_fast:>8.2f}×{t_fast / t_pool:>10.2f}×   "
                   + ", ".join(f"{1e3 * terms[k] / max(1, terms['evaluations']):.3f}"
                               for k in ("constraints", "coverage", "workspace")), flush=True)
+            n3, t_old, t_new = _workspace_change(problem, batches, v_ref)
+            if n3:
+                ws_lines.append(f"{label:<32}{n3:>8}{1e3 * t_old / n3:>12.2f}{1e3 * t_new / n3:>12.2f}"
+                                f"{t_old / t_new:>9.2f}×")
     finally:
         pool.shutdown()
+    print("\nworkspace term of the band-3 designs, ms per design: positions_loop (before) vs count_loop (fast path)")
+    print(f"{'case':<32}{'designs':>8}{'positions':>12}{'count':>12}{'ratio':>10}")
+    print("\n".join(ws_lines) if ws_lines else "  (no band-3 design in the recorded swarms)")
     print(f"load average at the end {' '.join(f'{v:.2f}' for v in os.getloadavg())}; "
           f"wall {time.perf_counter() - t0:.0f} s")
 

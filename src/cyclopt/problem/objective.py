@@ -75,6 +75,8 @@ __all__ = [
 ]
 
 BAND_VIOLATED, BAND_UNCOVERED, BAND_COVERED = 1, 2, 3
+#: (n_tendons, curved) whose fast-path functions this process has loaded (DesignProblem._warm_up).
+_WARM: set = set()
 #: m. A total violation of this size puts a design half-way through band 1.
 VIOLATION_SCALE = 1e-2
 
@@ -325,6 +327,34 @@ class DesignProblem(SpaceView):
         W = _wrenches(self._ws_F, self._ws_T, self._ws_weights)
         wf, wm = weight_terms(list(W.weights) or None)
         self._ws_arrays = (writable(W.forces), writable(W.torques), writable(wf), writable(wm))
+        if opt.method == "numba":
+            self._warm_up()
+
+    def _warm_up(self):
+        # Load (or compile, then cache) the fast path's compiled functions here, with the
+        # argument types the evaluations use, once per process: the process that builds
+        # the problem then writes numba's cache before a process pool's workers need it,
+        # instead of every worker compiling them at the same time (fresh clone).
+        global _WARM
+        key = (self.space.n_tendons, self.space.curved)
+        if key in _WARM:
+            return
+        from ..kernels.numba_kernel import margins_serial
+        from ..workspace._numba_loops import count_loop
+        from ..workspace.evaluate import _NUMBA_CHUNK
+        from ._numba_constraints import constraint_amounts
+
+        n = self.space.n_tendons
+        b, attach, Rb = np.zeros((n, 3)), np.full(n, 0.01), np.eye(3)
+        o, d = np.zeros((1, 3)), np.ones((1, 3))
+        constraint_amounts(attach, attach.copy(), b, 0.1, 0.1, 0.03, 0.05, True, 0.001, o, d, 0.001, 0.005, True,
+                           np.empty(6))
+        kernel = (b, attach, 0.1, 0.05, Rb, self.space.curved, 1.0, 60.0)
+        margins_serial(*kernel, self._Pw[:1], self._Rw[:1], self._Fw[:1], self._Tw[:1], self._cov_wf,
+                       self._cov_wm, True, np.empty(1))
+        WF, WT, wf, wm = self._ws_arrays
+        count_loop(*kernel, self._plane[:1], self._O, WF, WT, wf, wm, False, 0.03, 0.1, 0.01, _NUMBA_CHUNK)
+        _WARM.add(key)
 
     # -- time spent, per term (see cyclopt.problem.timing) -------------------------------
     def reset_times(self) -> None:
