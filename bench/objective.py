@@ -11,11 +11,13 @@ The task-space is SYNTHETIC (the embedded ESD recording); times depend on it.
 Printed side by side, in one run (compare ratios: the machine may be shared):
 
 - ``ref 1T``: the reference path (``evaluate(reference=True)``: the public term
-  methods, the code before issue 17), serial, one thread, ms per design;
-- ``fast 1T``: the fast path (what a run uses), serial, one thread;
+  methods, the code before issue 17), serial, one thread, CPU ms per design
+  (``time.process_time``, best of ``--repeat`` per swarm, interleaved with the next);
+- ``fast 1T``: the fast path (what a run uses), serial, one thread, CPU ms;
 - ``pool2``: the fast path in a process pool of 2 (the run's executor,
-  ``cyclopt.optim.evaluate.ProcessPool``), wall ms per design;
-- ``timed``: the fast path serial through ``TimedExecutor`` (the timing API's overhead);
+  ``cyclopt.optim.evaluate.ProcessPool``), wall ms per design (best of ``--repeat``);
+- ``timed``: the fast path serial through ``TimedExecutor``, wall ms (the timing
+  API's overhead; compare with ``fast 1T`` only on a quiet machine);
 - ratios ref/fast and fast/pool2, and the fast path's split per term;
 - one change on its own: the workspace term of the band-3 designs with the loop
   before issue 17 (``positions_loop``) and with the fast path's ``count_loop``.
@@ -89,22 +91,42 @@ def _record(problem, x_std, seed, cfg, n_evals):
     return batches
 
 
-def _serial(problem, batches, reference):
-    values = []
-    t = time.perf_counter()
+def _serial_pair(problem, batches, repeat):
+    """CPU seconds (``time.process_time``: robust when other processes share the cores) of
+    the reference and the fast path, serial: per swarm the best of ``repeat``, the two
+    paths interleaved so that both see the same machine."""
+    t_ref = t_fast = 0.0
+    v_ref, v_fast = [], []
     for X in batches:
-        values.append(np.array([problem.evaluate(x, reference=reference).value for x in X]))
-    return time.perf_counter() - t, values
+        best = {True: math.inf, False: math.inf}
+        got = {}
+        for _ in range(repeat):
+            for reference in (True, False):
+                t = time.process_time()
+                got[reference] = np.array([problem.evaluate(x, reference=reference).value for x in X])
+                best[reference] = min(best[reference], time.process_time() - t)
+        v_ref.append(got[True])
+        v_fast.append(got[False])
+        t_ref += best[True]
+        t_fast += best[False]
+    return t_ref, t_fast, v_ref, v_fast
 
 
-def _through(problem, batches, executor):
+def _through(problem, batches, executor, repeat=1):
+    """Wall seconds of ``evaluate_batch`` through ``executor``, per swarm the best of ``repeat``."""
     from cyclopt.optim.evaluate import evaluate_batch
 
     values = []
-    t = time.perf_counter()
+    total = 0.0
     for X in batches:
-        values.append(evaluate_batch(problem, X, executor)[0])
-    return time.perf_counter() - t, values
+        best = math.inf
+        for _ in range(repeat):
+            t = time.perf_counter()
+            f = evaluate_batch(problem, X, executor)[0]
+            best = min(best, time.perf_counter() - t)
+        values.append(f)
+        total += best
+    return total, values
 
 
 def _workspace_change(problem, batches, reference):
@@ -138,6 +160,7 @@ def main():
     ap.add_argument("--evals", type=int, default=600, help="evaluations of the recorded optimisation per case")
     ap.add_argument("--only", default="", help="';'-separated labels (baseline;left/single curvature, 70 mm;...)")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--repeat", type=int, default=3, help="best of this many per swarm")
     args = ap.parse_args()
 
     from cyclopt.optim.evaluate import ProcessPool
@@ -163,19 +186,20 @@ def main():
             batches = _record(problem, x_std, seed, cfg, args.evals)
             n = sum(len(X) for X in batches)
             _through(problem, batches[:1], pool)  # warm the workers (imports, numba caches)
-            t_ref, v_ref = _serial(problem, batches, True)
+            t_ref, t_fast, v_ref, v_fast = _serial_pair(problem, batches, args.repeat)
             problem.reset_times()
-            t_fast, v_fast = _serial(problem, batches, False)
-            terms = problem.times
-            t_pool, v_pool = _through(problem, batches, pool)
-            t_timed, v_timed = _through(problem, batches, TimedExecutor())
+            for X in batches:
+                problem(X)
+            terms = problem.times  # the fast path's split per term (wall s)
+            t_pool, v_pool = _through(problem, batches, pool, args.repeat)
+            t_timed, v_timed = _through(problem, batches, TimedExecutor(), args.repeat)
             for vs in (v_fast, v_pool, v_timed):
                 if not all(np.array_equal(a, b) for a, b in zip(v_ref, vs)):
                     raise SystemExit(f"{label}: the fast path's values differ from the reference path's")
             bands = np.bincount([3 if v <= 0 else (2 if v < 3 else 1) for V in v_ref for v in V], minlength=4)[1:]
-            ms = lambda t: 1e3 * t / n  # noqa: E731
-            print(f"{label:<32}{n:>8}{'/'.join(map(str, bands)):>14}{ms(t_ref):>9.3f}{ms(t_fast):>9.3f}"
-                  f"{ms(t_pool):>8.3f}{ms(t_timed):>8.3f}{t_ref / t_fast:>8.2f}×{t_fast / t_pool:>10.2f}×   "
+            ms = [1e3 * t / n for t in (t_ref, t_fast, t_pool, t_timed)]
+            print(f"{label:<32}{n:>8}{'/'.join(map(str, bands)):>14}{ms[0]:>9.3f}{ms[1]:>9.3f}"
+                  f"{ms[2]:>8.3f}{ms[3]:>8.3f}{t_ref / t_fast:>8.2f}×{t_fast / t_pool:>10.2f}×   "
                   + ", ".join(f"{1e3 * terms[k] / max(1, terms['evaluations']):.3f}"
                               for k in ("constraints", "coverage", "workspace")), flush=True)
             n3, t_old, t_new = _workspace_change(problem, batches, v_ref)

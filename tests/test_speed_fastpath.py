@@ -69,7 +69,7 @@ def test_fast_path_equals_reference_on_every_case(study):
     cfg, ts, red = study
     rng = np.random.default_rng(17)
     bands = []
-    for label, problem, x_std in _case_problems(cfg, ts, red):
+    for _, problem, x_std in _case_problems(cfg, ts, red):
         bands += _check(problem, _vectors(problem, x_std, rng, 20, 30))
         # and on the samples the standard covers, so that band 3 (the workspace) occurs
         tr = problem.track
@@ -89,7 +89,7 @@ def test_fast_path_equals_reference_on_every_case(study):
 def test_fast_path_equals_reference_for_option_variants(study):
     cfg, ts, red = study
     rng = np.random.default_rng(3)
-    label, problem, x_std = next(_case_problems(cfg, ts, red))
+    _, problem, x_std = next(_case_problems(cfg, ts, red))
     X = _vectors(problem, x_std, rng, 20, 30)
     for update in ({"origin": "constraint"}, {"position_weight": 0.5}, {"measure": "volume"},
                    {"coverage_load": "zero", "workspace_load": "peak"}):
@@ -98,7 +98,7 @@ def test_fast_path_equals_reference_for_option_variants(study):
 
 
 def test_fast_path_equals_reference_for_the_baseline(study):
-    cfg, ts, red = study
+    cfg, _, red = study
     from cyclopt.study.config import InstrumentConfig
 
     space = cs._space(cfg, "straight", 0.07, fixed={"L_tool": 0.10})
@@ -114,8 +114,8 @@ def test_fast_path_equals_reference_for_the_baseline(study):
 
 def test_fast_path_on_more_tendons():
     """n = 7 and 8: the sums have 7 / 8 terms (NumPy's pairwise order matters at 8)."""
-    from cyclopt.problem import DesignSpace, ObjectiveOptions
     from cyclopt.data.taskspace import Track
+    from cyclopt.problem import DesignSpace, ObjectiveOptions
     from cyclopt.rotations import random_rotations
 
     rng = np.random.default_rng(8)
@@ -129,7 +129,7 @@ def test_fast_path_on_more_tendons():
         _check(problem, space.random(rng, 60))
 
 
-@pytest.mark.parametrize("n", list(range(0, 129)))
+@pytest.mark.parametrize("n", list(range(129)))
 def test_pairwise_sum_is_numpys(n):
     rng = np.random.default_rng(n)
     for _ in range(5):

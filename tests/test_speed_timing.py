@@ -12,7 +12,12 @@ from cyclopt.data.taskspace import Track
 from cyclopt.optim import minimize
 from cyclopt.optim.evaluate import ProcessPool, evaluate_batch
 from cyclopt.problem import DesignProblem, DesignSpace, ObjectiveOptions
-from cyclopt.problem.timing import StageTimer, TimedExecutor, format_breakdown, optimisation_breakdown
+from cyclopt.problem.timing import (
+    StageTimer,
+    TimedExecutor,
+    format_breakdown,
+    optimisation_breakdown,
+)
 
 
 @pytest.fixture(scope="module")

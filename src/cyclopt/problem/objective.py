@@ -335,7 +335,6 @@ class DesignProblem(SpaceView):
         # argument types the evaluations use, once per process: the process that builds
         # the problem then writes numba's cache before a process pool's workers need it,
         # instead of every worker compiling them at the same time (fresh clone).
-        global _WARM
         key = (self.space.n_tendons, self.space.curved)
         if key in _WARM:
             return

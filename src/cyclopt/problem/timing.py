@@ -37,10 +37,11 @@ Examples
 from __future__ import annotations
 
 import time
+from collections.abc import Callable, Iterable
 from contextlib import contextmanager
-from typing import Any, Callable, Iterable
+from typing import Any
 
-__all__ = ["TimedExecutor", "StageTimer", "optimisation_breakdown", "format_breakdown", "TERMS"]
+__all__ = ["TERMS", "StageTimer", "TimedExecutor", "format_breakdown", "optimisation_breakdown"]
 
 #: The objective's terms, as :attr:`DesignProblem.times` names them.
 TERMS = ("constraints", "coverage", "workspace")
@@ -141,7 +142,7 @@ class TimedExecutor:
         elif ex is not None and hasattr(ex, "close"):
             ex.close()
 
-    def __enter__(self) -> "TimedExecutor":
+    def __enter__(self) -> TimedExecutor:
         return self
 
     def __exit__(self, *exc) -> None:
