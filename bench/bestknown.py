@@ -73,7 +73,7 @@ class CaseProblem:
 def build_case_problems(cfg, keys=None):
     """Every case's problems, built as ``study/casestudy.py::run_case`` / ``run_baseline`` build them.
 
-    The one place this bench constructs problems, through :mod:`cyclopt.study.casebuild`
+    The one place this bench constructs problems, through :mod:`cyclopt.study.build`
     (the study layer's build module when present). After the build_problem refactor the
     body can call ``build_problem(cfg, instrument, case, track, space=space)`` for
     ``reduced``/``full_obj`` and with ``position_weight=0.0`` for ``full``.
@@ -81,7 +81,7 @@ def build_case_problems(cfg, keys=None):
     from cyclopt.data.synth import default_taskspace
     from cyclopt.data.taskspace import TaskSpace, Track
     from cyclopt.problem import DesignProblem
-    from cyclopt.study import casebuild as cb
+    from cyclopt.study import build as cb
     from cyclopt.study import casestudy as cs
     from cyclopt.study.config import InstrumentConfig
 
@@ -95,9 +95,9 @@ def build_case_problems(cfg, keys=None):
         mock = TaskSpace({"left": track}, dict(mock.meta))
         icfg = InstrumentConfig(loads="zero")
         red = cs.reduce_for_optimisation(mock, cfg.task.max_samples)
-        fit = cb.fit_standard(cfg, track, icfg, 0.035, measure="volume", tool_length=0.10)
-        space = cb.case_space(cfg, "straight", 0.07, fixed={"L_tool": 0.10})
-        options = cb.case_options(cfg, icfg, measure="volume").model_copy(update={"position_weight": 0.0})
+        fit = cb.fit_standard_for(cfg, track, icfg, 0.035, measure="volume", tool_length=0.10)
+        space = cb.design_space(cfg, curvature="straight", bowel_diameter=0.07, fixed={"L_tool": 0.10})
+        options = cb.objective_options(cfg, icfg, measure="volume").model_copy(update={"position_weight": 0.0})
         full = DesignProblem(space, track, options)
         out.append(CaseProblem("baseline", "baseline", DesignProblem(space, red["left"], options), full, full,
                                cb.vector_of(fit.design, space), "volume", cb.seed_for(cfg.optimiser.seed, "baseline")))
@@ -108,12 +108,13 @@ def build_case_problems(cfg, keys=None):
             if want is not None and key not in want:
                 continue
             if ts is None:
-                ts = cb.load_task_space(cfg, Path(tempfile.mkdtemp(prefix="bestknown-")))
+                ts = cb.load_recording(cfg.task, out_dir=Path(tempfile.mkdtemp(prefix="bestknown-")))
                 red = cs.reduce_for_optimisation(ts, cfg.task.max_samples)
             icfg = cfg.instruments[instrument]
-            fit = cb.fit_standard(cfg, ts[instrument], icfg, case.scaffold_radius_si, measure="area")
-            space = cb.case_space(cfg, case.curvature, case.bowel_diameter_mm / 1000.0)
-            options = cb.case_options(cfg, icfg)
+            fit = cb.fit_standard_for(cfg, ts[instrument], icfg, case.scaffold_radius_si, measure="area",
+                                   curvature=case.curvature)
+            space = cb.design_space(cfg, case)
+            options = cb.objective_options(cfg, icfg)
             out.append(CaseProblem(
                 key, cs.case_slug(instrument, case.name), DesignProblem(space, red[instrument], options),
                 DesignProblem(space, ts[instrument], options),
@@ -289,7 +290,7 @@ def main(argv=None) -> int:
                  f"runs {runs}, {args.evals} evaluations each")
             if args.initial is not None:
                 from cyclopt.design import load_design
-                from cyclopt.study.casebuild import vector_of
+                from cyclopt.study.build import vector_of
 
                 cp.x_std = vector_of(load_design(args.initial), cp.full.space)
                 if cp.x_std is None:

@@ -28,15 +28,14 @@ def esd():
 
 def _case_problems(esd):
     """The case study's full-task problems, built as study/casestudy.py::run_case builds them."""
-    from cyclopt.study.casebuild import case_options as _objective_options, case_space as _space
+    from cyclopt.study.build import build_problem
     from cyclopt.study.config import load_preset
 
     cfg = load_preset("full")
     for inst in ("left", "right"):
         for case in cfg.cases:
-            space = _space(cfg, case.curvature, case.bowel_diameter_mm / 1000.0)
-            options = _objective_options(cfg, cfg.instruments[inst]).model_copy(update={"position_weight": 0.0})
-            yield inst, case, space, DesignProblem(space, esd[inst], options)
+            problem = build_problem(cfg, inst, case, esd[inst], position_weight=0.0)
+            yield inst, case, problem.space, problem
 
 
 def _designs(space, radius, rng, k=2):
@@ -69,7 +68,7 @@ def test_counts_add_up_to_the_uncovered_count_on_every_case_problem(esd):
 
 
 def test_lp_margin_of_tension_misses_matches_the_kernel(esd):
-    from cyclopt.study.casebuild import case_options as _objective_options
+    from cyclopt.study.build import objective_options as _objective_options
     from cyclopt.study.config import load_preset
 
     cfg = load_preset("full")

@@ -22,6 +22,10 @@ def execute(verb: str, settled, out: Path, *, resume: bool, force: bool, report:
             results = run_study(settled.cfg, out, resume=resume, force=force, executor_spec=settled.dask,
                                 report=report, resume_hint=settled.hint, manifest=settled.manifest(verb))
     typer.echo("")
+    if results.meta.breakdown:
+        from ..problem.timing import format_breakdown
+
+        typer.echo(format_breakdown(results.meta.breakdown) + "\n")
     typer.echo(format_tables(results))
     typer.echo(f"\nwrote {out / 'results.json'}" + (f", {out / 'report.html'}" if report else ""))
 

@@ -444,6 +444,28 @@ def _table_cases(res: Results, attr: str, seed_attr: str, kind: str, caption: st
     return f'<table class="data" data-table="{_e(attr)}"><caption>{caption}</caption>{head}<tbody>{"".join(rows)}</tbody></table>'
 
 
+def _table_best_known(res: Results) -> str:
+    """This run's optimised designs next to the best known (bench/bestknown), with the gap."""
+    rows = []
+    for i, c in enumerate(res.cases):
+        bk = c.best_known
+        if not bk:
+            continue
+        gap = bk["coverage_pct"] - c.optimised.task_coverage_pct
+        rows.append(f"<tr><td>{_e(c.instrument)}</td><td>{_e(c.case)}</td>"
+                    + _num(c.optimised.task_coverage_pct, "pct", f"cases[{i}].optimised.task_coverage_pct")
+                    + _num(bk["coverage_pct"], "pct", f"cases[{i}].best_known.coverage_pct")
+                    + f"<td>{gap:+.1f}</td><td>{_e(bk.get('method', ''))}, {_e(bk.get('evaluations_used', ''))} "
+                      f"evaluations</td><td><code>{_e(bk.get('command', ''))}</code></td></tr>")
+    if not rows:
+        return ""
+    return ('<h3 id="best-known">Best known vs this run</h3><p>Is there a better design? The best design of the long '
+            'multi-method searches stored in <code>bench/bestknown/</code>, on the same objective and task-space '
+            '(synthetic); gap = best known − this run, in percentage points (negative: this run found better).</p>'
+            '<table class="data"><thead><tr><th>Instrument</th><th>Case</th><th>this run %</th><th>best known %</th>'
+            '<th>gap, pts</th><th>found by</th><th>command</th></tr></thead><tbody>' + "".join(rows) + "</tbody></table>")
+
+
 def _design_rows(designs: list[tuple[str, Design]], fields: list[str]) -> str:
     """A design-parameter table: one column group per design, people's units."""
     head = "<tr><th>Parameter</th>" + "".join(f"<th>{_e(lab)}</th>" for lab, _ in designs) + "</tr>"
@@ -750,6 +772,10 @@ def render_report(results: Results | dict, *, figures: Iterable[os.PathLike] | N
                                    "Table II — workspace area in the task plane (cm²)")
                     + "</div></div>")
         body.append(figs.add(_fig_summary(res), "summary", height=400))
+        best = _table_best_known(res)
+        if best:
+            nav.append('<a href="#best-known">Best known</a>')
+            body.append(best)
         from ..study.seedcompare import seed_sections_html  # the seed's claims, area sensitivity (issue 12)
 
         body.append(seed_sections_html(res))

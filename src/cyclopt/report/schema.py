@@ -132,6 +132,8 @@ class Meta(_Model):
     task_label: str | None = Field(None, description="what the task-space is: 'synthetic ESD recording (seed 0)', "
                                                      "a file name, ...")
     task_files: list[str] = Field(default_factory=list, description="the files the task-space was read from")
+    breakdown: dict[str, Any] = Field(
+        default_factory=dict, description="where the run's time went: per stage and case, s (cyclopt.problem.timing)")
     notes: list[str] = Field(default_factory=list, description="free-text remarks shown in the report")
 
     @field_validator("date")
@@ -295,6 +297,9 @@ class DesignResult(_HasDesign):
     grid: StandardGrid | None = Field(None, description="the standard fit's grid search (standard only)")
     wall_time_s: NonNeg | None = None
     export: PartExport | None = Field(None, description="the printable part (optimised designs of cyclopt run)")
+    misses: dict[str, Any] | None = Field(
+        None, description="why each task sample is missed: counts by cause and a cause code per sample "
+                          "(cyclopt.diagnose.MissReport.to_dict; docs/misses.md)")
 
     @model_validator(mode="after")
     def _shapes(self):
@@ -318,6 +323,9 @@ class CaseResult(_Model):
     view_sample: int | None = Field(None, ge=0, description="task sample (row of task) at which the 3-D view draws the robot")
     standard: DesignResult
     optimised: DesignResult
+    best_known: dict[str, Any] | None = Field(
+        None, description="the best design known for this case (bench/bestknown: coverage_pct, area_cm2, method, "
+                          "evaluations_used, command), beside this run's")
 
     @model_validator(mode="after")
     def _rows(self):
@@ -357,6 +365,8 @@ class Baseline(_Model):
     seed_optimised_volume_cm3: NonNeg = SEED_BASELINE_OPTIMISED_CM3
     orientation_range_deg: NonNeg | None = Field(None, description="± yaw/pitch range of the dexterous workspace, degrees")
     task_positions_m: list[Vec3] | None = Field(None, description="(N, 3) the mock-up task, m")
+    best_known: dict[str, Any] | None = Field(
+        None, description="the best baseline design known (bench/bestknown: volume_cm3, method, evaluations_used, command)")
 
     @property
     def ratio(self) -> float:

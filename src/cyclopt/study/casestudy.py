@@ -285,8 +285,17 @@ def _grid_entry(fit) -> dict[str, Any]:
 
 
 def run_case(cfg: StudyConfig, ts_full: TaskSpace, ts_red: TaskSpace, instrument: str, case: CaseConfig, *,
-             out: Path, resume: bool, executor, echo) -> dict[str, Any]:
+             out: Path, resume: bool, executor, echo, timer=None) -> dict[str, Any]:
+    """One instrument × case: standard fit, optimisation, verification, scores, misses, export.
+
+    ``timer`` (a :class:`cyclopt.problem.timing.StageTimer`) collects where the time
+    went; ``executor`` may be a :class:`cyclopt.problem.timing.TimedExecutor`, whose
+    per-term times then go into the optimisation's breakdown.
+    """
+    from ..problem.timing import StageTimer
     from ..rotations import quaternion_from_matrix
+
+    timer = timer or StageTimer()
 
     label = f"{instrument}/{case.name}"
     slug = case_slug(instrument, case.name)
@@ -299,8 +308,9 @@ def run_case(cfg: StudyConfig, ts_full: TaskSpace, ts_red: TaskSpace, instrument
     radius = case.scaffold_radius_si
     echo(f"{label}: fitting the standard configuration ({len(cfg.standard.l_att_mm)}×{len(cfg.standard.l_entry_mm)} grid)")
     track = track_of(ts_full, instrument)
-    # The seed's §IV-C standard: the case's curvature, bend from the task's mean orientation.
-    fit = fit_standard_for(cfg, track, icfg, radius, measure="area", curvature=case.curvature)
+    with timer.stage(f"{label}/standard fit"):
+        # The seed's §IV-C standard: the case's curvature, bend from the task's mean orientation.
+        fit = fit_standard_for(cfg, track, icfg, radius, measure="area", curvature=case.curvature)
     space = design_space(cfg, case)
     problem = build_problem(cfg, instrument, case, track_of(ts_red, instrument), space=space)
     full_obj = build_problem(cfg, instrument, case, track, space=space)
@@ -308,52 +318,95 @@ def run_case(cfg: StudyConfig, ts_full: TaskSpace, ts_red: TaskSpace, instrument
     full = build_problem(cfg, instrument, case, track, space=space, position_weight=0.0)
     x_std = vector_of(fit.design, space) if fit.design is not None else None
     seed = seed_for(cfg.optimiser.seed, label)
-    x_best, rounds, info = optimise_verified(
-        problem, full_obj, x_std, cfg=cfg, max_evals=cfg.optimiser.max_evals, seed=seed,
-        ckpt=out / "checkpoints" / f"{slug}.ckpt", resume=resume, executor=executor, label=label, echo=echo)
+    _take(executor)
+    with timer.stage(f"{label}/optimisation") as st:
+        x_best, rounds, info = optimise_verified(
+            problem, full_obj, x_std, cfg=cfg, max_evals=cfg.optimiser.max_evals, seed=seed,
+            ckpt=out / "checkpoints" / f"{slug}.ckpt", resume=resume, executor=executor, label=label, echo=echo)
+    _record_optimisation(timer, f"{label}/optimisation", executor, st.elapsed, full_obj)
     d_opt = space.to_design(x_best)
-    s_std = _score(full, fit.design)
-    s_opt = _score(full, d_opt)
-    idx = _subsample_index(len(track))
-    step = cfg.workspace.step_mm / 1000.0
-    task = {
-        "positions_m": track.positions[idx].tolist(),
-        "quaternions_wxyz": quaternion_from_matrix(track.rotations[idx]).tolist(),
-        "forces_n": track.forces[idx].tolist(),
-        "times_s": track.times[idx].tolist(),
-        "n_samples_total": len(track),
-        "load": load_label(icfg),
-    }
-    seedvals = SEED_TABLES.get((instrument, case.name), {})
-    from .seedcompare import seed_extras  # area sensitivity and causes (issue 12)
+    with timer.stage(f"{label}/scores, misses and figure data"):
+        s_std = _score(full, fit.design)
+        s_opt = _score(full, d_opt)
+        idx = _subsample_index(len(track))
+        step = cfg.workspace.step_mm / 1000.0
+        task = {
+            "positions_m": track.positions[idx].tolist(),
+            "quaternions_wxyz": quaternion_from_matrix(track.rotations[idx]).tolist(),
+            "forces_n": track.forces[idx].tolist(),
+            "times_s": track.times[idx].tolist(),
+            "n_samples_total": len(track),
+            "load": load_label(icfg),
+        }
+        seedvals = SEED_TABLES.get((instrument, case.name), {})
+        from .seedcompare import seed_extras  # area sensitivity and causes (issue 12)
 
-    def entry(s: _Scored, **extra):
-        e = {"design": s.design.to_dict(), "task_coverage_pct": s.coverage_pct, "area_cm2": s.area_cm2}
-        e.update(_figure_data(full, s.design, track, idx, step))
-        e.update(extra)
-        return e
+        def entry(s: _Scored, **extra):
+            from ..diagnose import miss_causes
 
-    result = {
-        "instrument": instrument, "case": case.name, "bowel_diameter_m": case.bowel_diameter_mm / 1000.0,
-        "task": task, "view_sample": int(len(idx) // 2),
-        "standard": entry(s_std, grid=_grid_entry(fit), seed_coverage_pct=seedvals.get("standard_pct"),
-                          seed_area_cm2=seedvals.get("standard_cm2"), **seed_extras(full, s_std.design, causes=True)),
-        "optimised": entry(s_opt, history=_history(rounds, cfg.optimiser.method), wall_time_s=time.perf_counter() - t0,
-                           seed_coverage_pct=seedvals.get("optimised_pct"),
-                           seed_area_cm2=seedvals.get("optimised_cm2"), **seed_extras(full, s_opt.design)),
-        "_seed": seed,
-        "_optimiser": {"nfev": [int(r.nfev) for _, r in rounds], "stop": [str(r.stop) for _, r in rounds], **info},
-    }
+            e = {"design": s.design.to_dict(), "task_coverage_pct": s.coverage_pct, "area_cm2": s.area_cm2}
+            e.update(_figure_data(full, s.design, track, idx, step))
+            e["misses"] = miss_causes(s.design, track, full.options).to_dict(view=400)
+            e.update(extra)
+            return e
+
+        result = {
+            "instrument": instrument, "case": case.name, "bowel_diameter_m": case.bowel_diameter_mm / 1000.0,
+            "task": task, "view_sample": int(len(idx) // 2),
+            "standard": entry(s_std, grid=_grid_entry(fit), seed_coverage_pct=seedvals.get("standard_pct"),
+                              seed_area_cm2=seedvals.get("standard_cm2"), **seed_extras(full, s_std.design, causes=True)),
+            "optimised": entry(s_opt, history=_history(rounds, cfg.optimiser.method), wall_time_s=time.perf_counter() - t0,
+                               seed_coverage_pct=seedvals.get("optimised_pct"),
+                               seed_area_cm2=seedvals.get("optimised_cm2"), **seed_extras(full, s_opt.design)),
+            "_seed": seed,
+            "_optimiser": {"nfev": [int(r.nfev) for _, r in rounds], "stop": [str(r.stop) for _, r in rounds], **info},
+        }
+    known = best_known_for(cfg, label)
+    if known is not None:
+        result["best_known"] = known
     if cfg.export_parts:
-        result["optimised"]["export"] = export_part(out, slug, {instrument: d_opt}, track,
-                                                    {"task": cfg.task.label, "case": case.name,
-                                                     "instrument": instrument, "design": "optimised"})
+        with timer.stage(f"{label}/export"):
+            result["optimised"]["export"] = export_part(out, slug, {instrument: d_opt}, track,
+                                                        {"task": cfg.task.label, "case": case.name,
+                                                         "instrument": instrument, "design": "optimised"})
     save_design(fit.design, _designs(out) / f"{slug}-standard.json")
     save_design(d_opt, _designs(out) / f"{slug}-optimised.json")
     atomic_write_json(done, result)
     echo(f"{label}: standard {s_std.coverage_pct:.1f} % / {s_std.area_cm2:.2f} cm²  →  "
          f"optimised {s_opt.coverage_pct:.1f} % / {s_opt.area_cm2:.2f} cm²  ({time.perf_counter() - t0:.0f} s)")
     return result
+
+
+def _take(executor) -> dict[str, float] | None:
+    """The per-term times a TimedExecutor collected since the last call (None for another executor)."""
+    return executor.take() if hasattr(executor, "take") else None
+
+
+def _record_optimisation(timer, name: str, executor, wall_s: float, full_obj) -> None:
+    """Split an optimisation's wall time into objective terms, executor and optimiser (issue 17)."""
+    from ..problem.timing import optimisation_breakdown
+
+    stats = _take(executor)
+    if stats is not None:
+        timer.record(name, optimisation_breakdown(stats, wall_s))
+    timer.record(f"{name} (verification on the full task, inside it)",
+                 {"wall_s": float(full_obj.times.get("total", 0.0))})
+
+
+def best_known_for(cfg: StudyConfig, key: str) -> dict[str, Any] | None:
+    """The stored best-known design of a case (``bench/bestknown``), when this study's task is the one
+    it was found on (the default synthetic ESD recording, seed 0); None otherwise."""
+    from .bestknown import load_bestknown
+
+    t = cfg.task
+    if not (t.source == "synthetic-esd" and t.seed == 0 and t.duration_s is None):
+        return None
+    entry = load_bestknown(missing_ok=True).get(key)
+    if entry is None:
+        return None
+    keep = ("coverage_pct", "area_cm2", "volume_cm3", "method", "seed", "evaluations_used", "ratio_to_default",
+            "command", "design_file")
+    return {k: entry[k] for k in keep if k in entry} | {"source": "bench/bestknown (synthetic ESD recording, seed 0)"}
 
 
 def export_part(out: Path, slug: str, designs: dict[str, Design], track: Track | None,
@@ -390,10 +443,13 @@ def _designs(out: Path) -> Path:
     return p
 
 
-def run_baseline(cfg: StudyConfig, *, out: Path, resume: bool, executor, echo) -> dict[str, Any]:
+def run_baseline(cfg: StudyConfig, *, out: Path, resume: bool, executor, echo, timer=None) -> dict[str, Any]:
     """The seed's §II-C comparison on the mock-up simple task (dexterous volume, straight tool)."""
     from ..data.synth import default_taskspace
     from ..problem import DesignProblem
+    from ..problem.timing import StageTimer
+
+    timer = timer or StageTimer()
 
     done = out / "checkpoints" / "baseline.case.json"
     if resume and done.exists():
@@ -412,7 +468,8 @@ def run_baseline(cfg: StudyConfig, *, out: Path, resume: bool, executor, echo) -
     red = reduce_for_optimisation(mock, cfg.task.max_samples)
     radius = 0.035
     tool_length = 0.10
-    fit = fit_standard_for(cfg, track, icfg, radius, measure="volume", tool_length=tool_length)
+    with timer.stage("baseline/standard fit"):
+        fit = fit_standard_for(cfg, track, icfg, radius, measure="volume", tool_length=tool_length)
     # Same size limits: same scaffold, the standard's tool length, straight tool.
     space = design_space(cfg, curvature="straight", bowel_diameter=2 * radius, fixed={"L_tool": tool_length})
     # The seed's measure: dexterous volume only (no position weighting).
@@ -421,12 +478,16 @@ def run_baseline(cfg: StudyConfig, *, out: Path, resume: bool, executor, echo) -
     full = DesignProblem(space, track, options)
     x_std = vector_of(fit.design, space)
     seed = seed_for(cfg.optimiser.seed, "baseline")
-    x_best, _, _ = optimise_verified(
-        problem, full, x_std, cfg=cfg, max_evals=cfg.baseline_max_evals or cfg.optimiser.max_evals, seed=seed,
-        ckpt=out / "checkpoints" / "baseline.ckpt", resume=resume, executor=executor, label="baseline", echo=echo)
+    _take(executor)
+    with timer.stage("baseline/optimisation") as st:
+        x_best, _, _ = optimise_verified(
+            problem, full, x_std, cfg=cfg, max_evals=cfg.baseline_max_evals or cfg.optimiser.max_evals, seed=seed,
+            ckpt=out / "checkpoints" / "baseline.ckpt", resume=resume, executor=executor, label="baseline", echo=echo)
+    _record_optimisation(timer, "baseline/optimisation", executor, st.elapsed, full)
     d_opt = space.to_design(x_best)
-    s_std = _score(full, fit.design, volume=True)
-    s_opt = _score(full, d_opt, volume=True)
+    with timer.stage("baseline/scores"):
+        s_std = _score(full, fit.design, volume=True)
+        s_opt = _score(full, d_opt, volume=True)
     result = {
         "standard": {"design": fit.design.to_dict(), "dexterous_volume_cm3": s_std.volume_cm3,
                      "task_coverage_pct": s_std.coverage_pct, "grid": _grid_entry(fit)},
@@ -434,6 +495,7 @@ def run_baseline(cfg: StudyConfig, *, out: Path, resume: bool, executor, echo) -
                       "task_coverage_pct": s_opt.coverage_pct},
         "orientation_range_deg": cfg.workspace.yaw_deg,
         "task_positions_m": track.positions[_subsample_index(len(track), 400)].tolist(),
+        **({"best_known": known} if (known := best_known_for(cfg, "baseline")) is not None else {}),
         "_seed": seed,
         "_wall_time_s": time.perf_counter() - t0,
     }
@@ -485,6 +547,17 @@ def format_tables(results) -> str:
         lines.append("")
     lines.append("Seed columns: the seed's published values (Tables I-II, arXiv:1712.03720), measured on its "
                  "unpublished recording; '—' where it publishes none.")
+    known = [c for c in results.cases if c.best_known]
+    if known:
+        lines += ["", f"Best known vs this run, % of the task-space reached   [task-space: {task}]",
+                  f"  {'instrument':10} {'case':26}{'this run':>10}{'best known':>12}{'gap, pts':>10}  method, evaluations"]
+        for c in known:
+            bk = c.best_known
+            gap = bk["coverage_pct"] - c.optimised.task_coverage_pct
+            lines.append(f"  {c.instrument:10} {c.case:26}{c.optimised.task_coverage_pct:>10.1f}{bk['coverage_pct']:>12.1f}"
+                         f"{gap:>10.1f}  {bk.get('method', '?')}, {bk.get('evaluations_used', '?')}")
+        lines.append("Best known: the best design of the long searches in bench/bestknown/ (python bench/bestknown.py); "
+                     "a negative gap means this run found better.")
     return "\n".join(lines)
 
 
@@ -546,42 +619,44 @@ def _run_study(cfg: StudyConfig, out: Path, *, resume: bool, force: bool, execut
     t0 = time.perf_counter()
     dump_config(cfg, out / "config.resolved.toml")
     timings: dict[str, float] = {}
-    executor = _make_executor(cfg, executor_spec)
+    from ..problem.timing import StageTimer, TimedExecutor
+
+    timer = StageTimer()
+    executor = TimedExecutor(_make_executor(cfg, executor_spec))
     try:
         t = time.perf_counter()
-        ts = load_recording(cfg.task, out_dir=out / "recording", echo=echo)
-        red = reduce_for_optimisation(ts, cfg.task.max_samples)
+        with timer.stage("task-space preparation"):
+            ts = load_recording(cfg.task, out_dir=out / "recording", echo=echo)
+            red = reduce_for_optimisation(ts, cfg.task.max_samples)
         counts = {k: f"{len(ts[k])} → {len(red[k])}" for k in ts.instruments}
         echo(f"task-space: samples per instrument (full → reduced for optimisation): {counts}")
         timings["task-space"] = time.perf_counter() - t
         baseline = None
         if cfg.baseline:
             t = time.perf_counter()
-            baseline = run_baseline(cfg, out=out, resume=resume, executor=executor, echo=echo)
+            baseline = run_baseline(cfg, out=out, resume=resume, executor=executor, echo=echo, timer=timer)
             timings["baseline"] = time.perf_counter() - t
         cases = []
         for instrument in cfg.instruments:
             for case in cfg.cases:
                 t = time.perf_counter()
                 cases.append(run_case(cfg, ts, red, instrument, case, out=out, resume=resume, executor=executor,
-                                      echo=echo))
+                                      echo=echo, timer=timer))
                 timings[f"{instrument}/{case.name}"] = time.perf_counter() - t
         bimanual = None
         if cfg.bimanual.enabled and all(h in cfg.instruments for h in ("left", "right")):
             from ..bimanual.case import run_bimanual
 
             t = time.perf_counter()
-            bimanual = run_bimanual(cfg, ts, cases, out=out, resume=resume, executor=executor, echo=echo,
-                                    config=cfg.bimanual)
+            with timer.stage("bimanual"):
+                bimanual = run_bimanual(cfg, ts, cases, out=out, resume=resume, executor=executor, echo=echo,
+                                        config=cfg.bimanual)
             timings["bimanual"] = time.perf_counter() - t
     except KeyboardInterrupt:
         raise StudyInterrupted(f"checkpoints kept in {out / 'checkpoints'}: "
                                f"continue with `{hint}`") from None
     finally:
-        if executor is not None and hasattr(executor, "shutdown"):
-            executor.shutdown()
-        elif executor is not None and hasattr(executor, "close"):
-            executor.close()
+        executor.shutdown()
     timings["total"] = time.perf_counter() - t0
     seeds = {"task": cfg.task.seed, "optimiser": cfg.optimiser.seed}
     if baseline is not None:
@@ -595,6 +670,7 @@ def _run_study(cfg: StudyConfig, out: Path, *, resume: bool, force: bool, execut
         command=command,
         title=study_title(cfg), task_label=cfg.task.label,
         task_files=[Path(p).name for p in (cfg.task.path, cfg.task.motive, cfg.task.ft) if p],
+        breakdown=timer.as_dict(),
         # The report states that the task-space is synthetic from ``synthetic`` itself.
     )
     results = Results(meta=meta, baseline=baseline, cases=cases, bimanual=bimanual)
@@ -602,7 +678,12 @@ def _run_study(cfg: StudyConfig, out: Path, *, resume: bool, force: bool, execut
     if report:
         from ..report import write_figures, write_report
 
-        figs = write_figures(results, out / "figures")
-        write_report(results, out, figures=figs)
+        with timer.stage("figures and report") as st:
+            figs = write_figures(results, out / "figures")
+            write_report(results, out, figures=figs)
+        # The report's own time is known only once it is written: results.json gets it too.
+        meta = meta.model_copy(update={"breakdown": timer.as_dict()})
+        results = results.model_copy(update={"meta": meta})
+        save_results(results, out / RESULTS_NAME)
     write_manifest(out, finished=True)
     return results

@@ -114,7 +114,7 @@ def _extend(design, n: int):
 
 def _lever_problems(cfg, lever: Lever, case, instrument, full_track, red_track):
     from ..problem import DesignProblem
-    from . import casebuild as cb
+    from . import build as cb
 
     design = cfg.design
     upd: dict[str, Any] = {}
@@ -128,8 +128,8 @@ def _lever_problems(cfg, lever: Lever, case, instrument, full_track, red_track):
         extra["free"] = ("R_s",)
     if lever.feed is not None:
         extra["feed"] = lever.feed
-    space = cb.case_space(lcfg, case.curvature, case.bowel_diameter_mm / 1000.0, **extra)
-    options = cb.case_options(lcfg, cfg.instruments[instrument])
+    space = cb.design_space(lcfg, case, **extra)
+    options = cb.objective_options(lcfg, cfg.instruments[instrument])
     rule = {}
     if lever.clearance_mm is not None:
         rule["clearance"] = lever.clearance_mm / 1000.0
@@ -156,13 +156,13 @@ def what_it_takes(rows: list[dict], target_pct: float) -> str:
 
 def run_explore(ecfg: ExploreConfig, *, echo: Callable[[str], Any] | None = None) -> dict[str, Any]:
     """Optimise every lever of every case; ``{"cases": [{"case", "rows", "answer"}], ...}`` (JSON-ready)."""
-    from . import casebuild as cb
+    from . import build as cb
     from . import casestudy as cs
 
     echo = echo or (lambda s: print(s, flush=True))
     cfg = _study_config(ecfg.study)
     t_all = time.perf_counter()
-    ts = cb.load_task_space(cfg, Path(tempfile.mkdtemp(prefix="explore-")), echo)
+    ts = cb.load_recording(cfg.task, out_dir=Path(tempfile.mkdtemp(prefix="explore-")), echo=echo)
     red = cs.reduce_for_optimisation(ts, cfg.task.max_samples)
     keys = [f"{i}/{c.name}" for i in cfg.instruments for c in cfg.cases]
     want = keys if ecfg.cases is None else ecfg.cases
@@ -176,8 +176,8 @@ def run_explore(ecfg: ExploreConfig, *, echo: Callable[[str], Any] | None = None
             key = f"{instrument}/{case.name}"
             if key not in want:
                 continue
-            fit = cb.fit_standard(cfg, ts[instrument], cfg.instruments[instrument], case.scaffold_radius_si,
-                                   measure="area")
+            fit = cb.fit_standard_for(cfg, ts[instrument], cfg.instruments[instrument], case.scaffold_radius_si,
+                                      measure="area", curvature=case.curvature)
             rows = []
             for lever in levers:
                 lcfg, reduced, full_obj, full = _lever_problems(cfg, lever, case, instrument, ts[instrument],
