@@ -31,13 +31,14 @@ run: setup
 quick: setup
 	$(BIN)/cyclopt run --quick
 
-test: setup browser
+# The lint and type gate runs first: a finding fails `make test` (and CI).
+test: setup browser lint
 	$(BIN)/python -m pytest -n 2 -q $(PYTEST_ARGS)
 
 test-slow: setup browser
 	$(BIN)/python -m pytest -q -m slow $(PYTEST_ARGS)
 
-# Static checks (ruff, mypy; configured in pyproject.toml). Not yet a prerequisite of `test`.
+# Static checks (ruff, mypy; configured in pyproject.toml); part of `make test`.
 lint: setup
 	$(BIN)/ruff check src tests bench
 	MYPYPATH=src $(BIN)/mypy

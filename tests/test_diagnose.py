@@ -13,7 +13,7 @@ from cyclopt.design import DesignError
 from cyclopt.diagnose import (ATTACHMENT_OUTSIDE, CAUSES, COVERED, ORIGIN_AXIAL, ORIGIN_RADIAL, RANK_DEFICIENT,
                               TENSION_MAX, TENSION_MIN, TENSION_MIN_MAX, binding_constraints, closest_tensions,
                               miss_causes)
-from cyclopt.problem import DesignProblem, ObjectiveOptions
+from cyclopt.problem import ObjectiveOptions
 from cyclopt.statics import equilibrium_system
 
 

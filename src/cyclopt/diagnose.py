@@ -364,7 +364,7 @@ def binding_constraints(design: Design, track, options=None, *, tolerance: float
         entries.append({"pair": [i + 1, j + 1], "distance_m": dmin, "sample": k, "time_s": float(times[k]),
                         "slack_m": slack, "shared": bool(abs(p[i] - p[j]) < opt.clearance),
                         "binding": bool(slack <= tolerance)})
-    entries.sort(key=lambda e: e["distance_m"])
+    entries.sort(key=lambda e: float(e["distance_m"]))  # type: ignore[arg-type]  # a float, set above
     fx = design.feed_x
     x_slack = float(np.min(fx[0:3]) - np.max(fx[3:6]) - (p.max() - p.min()))
     return {"clearance_m": opt.clearance, "near_m": opt.near, "tolerance_m": tolerance, "pairs": entries,

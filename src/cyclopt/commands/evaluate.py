@@ -111,7 +111,7 @@ def register(app: typer.Typer) -> None:
             except DesignError as exc:
                 _fail(f"--tension-n: {exc}")
         track = load_task_track(task, instrument)
-        weights = ()
+        weights: tuple[PointLoad, ...] = ()
         if weight_n:
             at = design.tool.length / 2 if weight_at_mm is None else weight_at_mm * 1e-3
             weights = (PointLoad(force=(0.0, 0.0, -abs(weight_n)), at=at),)

@@ -39,7 +39,7 @@ def register(app: typer.Typer) -> None:
             result = run_explore(ecfg, echo=(lambda s: None) if as_json else None)
         except ConfigError as exc:
             typer.echo(f"error: {exc}", err=True)
-            raise typer.Exit(2)
+            raise typer.Exit(2) from None
         if out is not None:
             out.mkdir(parents=True, exist_ok=True)
             atomic_write_text(out / "explore.json", json.dumps(result, indent=1) + "\n")

@@ -848,7 +848,7 @@ def evaluate(design, positions, rotations, forces, torques, w_force, w_moment, *
     out = np.empty(N)
     args = design_arrays(design)
     with numba_threads(threads):
-        _batch(*args, P, Rs, F, T, wf, wm, bool(want_margin), out)
+        _batch(*args, P, Rs, F, T, wf, wm, bool(want_margin), out)  # type: ignore[call-arg]  # numba's dynamic API
     return out if want_margin else out >= 0.0
 
 
@@ -862,8 +862,8 @@ def numba_threads(threads: int | None):
         yield
         return
     threads = int(threads)
-    if not 1 <= threads <= numba.config.NUMBA_NUM_THREADS:
-        raise ValueError(f"threads must be in 1..{numba.config.NUMBA_NUM_THREADS}, got {threads}")
+    if not 1 <= threads <= numba.config.NUMBA_NUM_THREADS:  # type: ignore[attr-defined]  # numba's dynamic API
+        raise ValueError(f"threads must be in 1..{numba.config.NUMBA_NUM_THREADS}, got {threads}")  # type: ignore[attr-defined]  # numba's dynamic API
     previous = numba.get_num_threads()
     numba.set_num_threads(threads)
     try:

@@ -15,6 +15,7 @@ Examples
 from __future__ import annotations
 
 import functools
+from typing import cast
 
 from ..statics import PointLoad
 
@@ -72,7 +73,7 @@ def default_esd_problem(
         Overrides of the case study's :class:`ObjectiveOptions` (e.g. ``method="numpy"``).
     """
     from ..study.build import build_problem, design_space, reduce_for_optimisation, track_of
-    from ..study.config import CaseConfig, load_preset
+    from ..study.config import CaseConfig, Curvature, load_preset
 
     if instrument not in INSTRUMENTS:
         raise ValueError(f"instrument must be one of {INSTRUMENTS}, got {instrument!r}")
@@ -84,7 +85,7 @@ def default_esd_problem(
         taskspace = _default_taskspace(reduce)
     elif reduce:
         taskspace = reduce_for_optimisation(taskspace, cfg.task.max_samples)
-    case_cfg = CaseConfig(name=f"{case} curvature, {bowel_diameter * 1000:g} mm", curvature=case,
+    case_cfg = CaseConfig(name=f"{case} curvature, {bowel_diameter * 1000:g} mm", curvature=cast(Curvature, case),
                           bowel_diameter_mm=bowel_diameter * 1000.0)
     sp = design_space(cfg, case_cfg, **(space or {}))
     problem = build_problem(cfg, instrument, case_cfg, track_of(taskspace, instrument), space=sp)

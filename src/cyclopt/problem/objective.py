@@ -224,6 +224,8 @@ class SpaceView:
     """What an optimiser needs of a problem over a :class:`DesignSpace` ``self.space``:
     ``dim``, ``bounds (D, 2)``, ``periodic (D,)`` and the parameter ``names``."""
 
+    space: DesignSpace
+
     @property
     def dim(self) -> int:
         return self.space.dim
@@ -442,7 +444,10 @@ class DesignProblem(SpaceView):
         design = None
         if total == 0.0:
             try:
-                design = self.space.to_design(x) if reference else self._design_of(frame[0])
+                if reference or frame is None:
+                    design = self.space.to_design(x)
+                else:
+                    design = self._design_of(frame[0])
             except DesignError:
                 # Cannot happen when all amounts are zero; kept as a guard so a
                 # gap between the constraints and Design's validation shows up
@@ -479,6 +484,7 @@ class DesignProblem(SpaceView):
                 if m == self.options.measure:
                     ev.workspace = norm
             if ev.band == BAND_COVERED:
+                assert ev.workspace is not None  # set just above for the objective's measure
                 ev.value = value_covered(ev.workspace)
             times["workspace"] = time.perf_counter() - t2
         times["total"] = time.perf_counter() - t0
@@ -569,7 +575,7 @@ class DesignProblem(SpaceView):
             sub = (lambda A: A) if every else (lambda A: np.ascontiguousarray(A[ok]))
             out = np.empty(int(ok.sum()))
             with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
-                margins_serial(*kernel, sub(P), sub(R), sub(self._Fw), sub(self._Tw),
+                margins_serial(*kernel, sub(P), sub(R), sub(self._Fw), sub(self._Tw),  # type: ignore[call-arg]  # numba's dynamic API
                                self._cov_wf, self._cov_wm, True, out)
             if every:
                 m = out
@@ -604,9 +610,9 @@ class DesignProblem(SpaceView):
         count = 0.0
         with numba_threads(opt.threads):
             if a < 1.0:
-                count += (1.0 - a) * float(count_loop(*args, grid, self._O, WF, WT, wf, wm, False, *tail))
+                count += (1.0 - a) * float(count_loop(*args, grid, self._O, WF, WT, wf, wm, False, *tail))  # type: ignore[call-arg]  # numba's dynamic API
             if a > 0.0:
-                count += a * float(count_loop(*args, grid, self._O, WF, WT, wf, wm, True, *tail))
+                count += a * float(count_loop(*args, grid, self._O, WF, WT, wf, wm, True, *tail))  # type: ignore[call-arg]  # numba's dynamic API
         R_s, L_s = g["R_s"], g["L_s"]
         if measure == "area":
             size = count * opt.grid_step**2

@@ -269,6 +269,7 @@ class DesignSpace(BaseModel):
                 if p.periodic:
                     v = float(np.mod(v, _TWO_PI))
             else:
+                assert p.value is not None  # a fixed parameter has its value
                 v = float(p.value)
             out[p.name] = v
         return out
@@ -364,6 +365,7 @@ class DesignSpace(BaseModel):
             v[f"x_{i + 1}"] = float(fx[i])
         v["L_tool"] = design.tool.length
         if self.curved:
+            assert design.tool.bend_at is not None  # curved: Design validates bend_at
             v["xi_y"], v["xi_z"], v["a_L"] = design.tool.bend_y, design.tool.bend_z, design.tool.bend_at
         v["R_s"], v["L_s"] = design.scaffold.radius, design.scaffold.length
         x = []

@@ -149,7 +149,7 @@ class TimedExecutor:
         self.shutdown()
 
 
-def optimisation_breakdown(stats: dict[str, float], wall_s: float) -> dict[str, float]:
+def optimisation_breakdown(stats: dict[str, float], wall_s: float) -> dict[str, float | None]:
     """Split an optimisation's wall time ``wall_s`` by :meth:`TimedExecutor.take`'s ``stats``.
 
     Returns
@@ -169,7 +169,7 @@ def optimisation_breakdown(stats: dict[str, float], wall_s: float) -> dict[str, 
     total = float(stats.get("total", 0.0))
     ew = float(stats.get("evaluate_wall", 0.0))
     workers = max(1, int(stats.get("n_workers", 1)))
-    return {
+    out: dict[str, float | None] = {
         "wall_s": float(wall_s),
         "evaluations": n,
         **terms,
@@ -179,6 +179,7 @@ def optimisation_breakdown(stats: dict[str, float], wall_s: float) -> dict[str, 
         "optimiser_s": max(0.0, float(wall_s) - ew),
         "per_evaluation_ms": 1e3 * float(wall_s) / n if n else None,
     }
+    return out
 
 
 class _Elapsed:

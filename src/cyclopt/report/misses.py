@@ -110,7 +110,7 @@ def fig_miss_3d(misses: Mapping[str, Mapping[str, Any]]):
     fig = make_subplots(rows=1, cols=len(labels), specs=[[{"type": "scene"}] * len(labels)],
                         subplot_titles=labels)
     shown = set()
-    for k, (lab, m) in enumerate(misses.items()):
+    for k, m in enumerate(misses.values()):
         idx = np.asarray(m["view"]["index"], int)
         P = np.asarray(m["view"]["positions_m"], float).reshape(-1, 3) * 1e3
         codes = np.asarray(m["codes"], int)[idx]
@@ -176,8 +176,7 @@ def misses_section(misses: Mapping[str, Mapping[str, Any]], figs, name: str) -> 
 def case_misses(i: int, case, figs) -> str:
     """The section for a report case, reading ``case.standard.misses`` / ``case.optimised.misses``
     when the results carry them ("" otherwise): the hook ``report/html.py`` calls."""
-    misses = {lab: getattr(getattr(case, lab), "misses", None) for lab in ("standard", "optimised")}
-    misses = {k: v for k, v in misses.items() if v}
+    misses = {lab: m for lab in ("standard", "optimised") if (m := getattr(case, lab).misses)}
     return misses_section(misses, figs, f"case{i}") if misses else ""
 
 

@@ -678,7 +678,7 @@ def _run_study(cfg: StudyConfig, out: Path, *, resume: bool, force: bool, execut
     if report:
         from ..report import write_figures, write_report
 
-        with timer.stage("figures and report") as st:
+        with timer.stage("figures and report"):
             figs = write_figures(results, out / "figures")
             write_report(results, out, figures=figs)
         # The report's own time is known only once it is written: results.json gets it too.

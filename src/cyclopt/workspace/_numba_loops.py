@@ -40,8 +40,8 @@ def _drop_stale_cache() -> None:
         return
     here = Path(__file__).resolve()
     dirs = [here.parent / "__pycache__"]
-    if _numba_config.CACHE_DIR:
-        dirs.append(Path(_numba_config.CACHE_DIR))
+    if _numba_config.CACHE_DIR:  # type: ignore[attr-defined]  # numba's dynamic API
+        dirs.append(Path(_numba_config.CACHE_DIR))  # type: ignore[attr-defined]  # numba's dynamic API
     for d in dirs:
         mark = d / f"{here.stem}.kernel-sha256"
         try:

@@ -190,7 +190,7 @@ def task_coverage(design: Design, track: Track, *, weights: PointLoad | list[Poi
         from ._numba_loops import samples_loop
 
         wf, wm = weight_terms(weights)
-        margins = samples_loop(*design_arrays(design), P, R, F, T, writable(wf), writable(wm), True,
+        margins = samples_loop(*design_arrays(design), P, R, F, T, writable(wf), writable(wm), True,  # type: ignore[call-arg]  # numba's dynamic API
                                bool(inside_scaffold), float(design.scaffold.radius), float(design.scaffold.length),
                                float(np.max(design.attach)))
     else:

@@ -139,7 +139,8 @@ class Grid:
 
     @property
     def shape(self) -> tuple[int, int, int]:
-        return tuple(int(s) for s in self.domain.shape)
+        nx, ny, nz = (int(s) for s in self.domain.shape)
+        return nx, ny, nz
 
     @property
     def cell_measure(self) -> float:
@@ -214,9 +215,9 @@ def box_grid(lower, upper, step, *, max_bytes: int | None = None) -> Grid:
             continue
         lo, hi = _check_range(lower[a], upper[a], f"box {name} range")
         shape.append(_n_nodes(lo, hi, step))
-    shape = tuple(shape)
-    _make(lower, step, shape, np.zeros((1, 1, 1), bool), dims, max_bytes)  # size check before allocating
-    return _make(lower, step, shape, np.ones(shape, bool), dims, max_bytes)
+    nodes = tuple(shape)
+    _make(lower, step, nodes, np.zeros((1, 1, 1), bool), dims, max_bytes)  # size check before allocating
+    return _make(lower, step, nodes, np.ones(nodes, bool), dims, max_bytes)
 
 
 def cylinder_grid(radius, x_range, step, *, center_yz=(0.0, 0.0), max_bytes: int | None = None) -> Grid:

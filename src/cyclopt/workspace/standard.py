@@ -166,6 +166,7 @@ def place_standard(track: Track, l_att: float, l_entry: float, *, scaffold_radiu
     if seed_curved:
         if bend_y != 0.0 or bend_z != 0.0:
             raise ValueError(f"curvature={curvature!r} sets the bend angles from the task: do not pass bend_y/bend_z")
+        assert curvature is not None
         bend_y, bend_z = standard_bend(R, curvature)
     curved = bend_at is not None or seed_curved
     from ..design import Tool
@@ -197,7 +198,7 @@ def place_standard(track: Track, l_att: float, l_entry: float, *, scaffold_radiu
             a_L = new
         bend_at = a_L
     p_bal, d = balanced(bend_at)
-    limit = bend_at if curved else tool_length
+    limit = tool_length if bend_at is None else bend_at  # curved ⇔ a bend position by now
     p_front = float(np.clip(p_bal, l_att, limit))
     design = standard_design(x_front=xf, l_entry=l_entry, p_front=p_front, l_att=l_att, tool_length=tool_length,
                              scaffold_radius=scaffold_radius, scaffold_length=scaffold_length, bend_at=bend_at,
@@ -374,7 +375,7 @@ def fit_standard(task, *, instrument: str | None = None, scaffold_radius: float 
     O = orientation_grid(R_c, dexterous_range, dexterous_range, orientation_step)
     W = WrenchSet.zero().with_weights(weights) if weights else WrenchSet.zero()
 
-    rows = {k: [] for k in ("l_att", "l_entry", "p_front", "valid", "balanced", "coverage", "workspace",
+    rows: dict[str, list] = {k: [] for k in ("l_att", "l_entry", "p_front", "valid", "balanced", "coverage", "workspace",
                             "min_margin", "reason")}
     best = None
     best_key = None
