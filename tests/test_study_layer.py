@@ -440,3 +440,28 @@ def test_design_space_without_a_case_names_what_is_missing():
     assert explicit.model_dump() == design_space(cfg, case).model_dump()
     with pytest.raises(ValueError, match="design_space: give a case, or both curvature and bowel_diameter"):
         design_space(cfg, curvature="single")
+
+
+def test_standard_workspace_and_evaluate_agree_on_coverage_area_and_band(tmp_path):
+    """One design, three verbs, one answer (they disagreed: 4.00 / 4.08 / 5.08 cm², band 1 vs 53 %)."""
+    import re
+
+    rng = np.random.default_rng(7)
+    track = _track(rng, k=80, shift=(0.0, 0.012, 0.0))  # some samples put the tool origin outside
+    task = tmp_path / "t.npz"
+    TaskSpace({"left": track}).save(task)
+    design = tmp_path / "std.json"
+    r1 = runner.invoke(app, ["standard", str(task), "--instrument", "left", "--out", str(design),
+                             "--l-att-mm", "20,40", "--l-entry-mm", "40,60"])
+    r2 = runner.invoke(app, ["workspace", str(design), "--task", str(task), "--instrument", "left", "--load", "task"])
+    r3 = runner.invoke(app, ["evaluate", str(design), str(task), "--instrument", "left", "--json", "--no-misses"])
+    for r in (r1, r2, r3):
+        assert r.exit_code == 0, r.output
+    studied = [float(m) for m in re.findall(r"as the studies measure it \(results.json area_cm2\): ([0-9.]+) cm²",
+                                            r1.output + r2.output)]
+    ev = json.loads(r3.output)
+    assert len(studied) == 2 and studied[0] == studied[1] == pytest.approx(ev["workspace_area"] * 1e4, abs=5e-4)
+    cov = [float(m) for m in re.findall(r"coverage ([0-9.]+) %", r1.output + r2.output)]
+    assert len(cov) == 2 and cov[0] == cov[1] == pytest.approx(100 * ev["coverage"], abs=0.01)
+    # The origin rule counts misses, as in the studies: not a violated design.
+    assert ev["band"] in (2, 3) and ev["violations"]["origin"] == 0

@@ -16,8 +16,13 @@ from typing import Optional
 
 import typer
 
+from ..study.config import WorkspaceConfig
+
 __all__ = ["register", "format_evaluation"]
 
+
+#: The studies' workspace settings are every verb's defaults (one place: WorkspaceConfig).
+_WS = WorkspaceConfig()
 
 def _fail(msg: str) -> None:
     typer.echo(f"error: {msg}", err=True)
@@ -58,12 +63,17 @@ def register(app: typer.Typer) -> None:
         instrument: Optional[str] = typer.Option(None, "--instrument",
                                                  help="instrument of the task-space (left, right)"),
         measure: str = typer.Option("area", help="band-3 measure: area (cross-section) or volume"),
-        step_mm: float = typer.Option(2.0, "--step-mm", help="workspace grid resolution, mm"),
+        step_mm: float = typer.Option(_WS.step_mm, "--step-mm", help="workspace grid resolution, mm"),
         x_mm: Optional[float] = typer.Option(None, "--x-mm", help="cross-section plane x_c, mm "
                                              "(default: the task centroid's x)"),
-        yaw_deg: float = typer.Option(15.0, "--yaw-deg", help="dexterous set: yaw ± this, degrees"),
-        pitch_deg: float = typer.Option(15.0, "--pitch-deg", help="dexterous set: pitch ± this, degrees"),
-        angle_step_deg: float = typer.Option(5.0, "--angle-step-deg", help="orientation grid step, degrees"),
+        yaw_deg: float = typer.Option(_WS.yaw_deg, "--yaw-deg", help="dexterous set: yaw ± this, degrees "
+                                      "(the studies' default)"),
+        pitch_deg: float = typer.Option(_WS.pitch_deg, "--pitch-deg", help="dexterous set: pitch ± this, degrees"),
+        angle_step_deg: float = typer.Option(_WS.orientation_step_deg, "--angle-step-deg",
+                                             help="orientation grid step, degrees"),
+        origin: str = typer.Option("coverage", "--origin", help="a tool origin outside the scaffold at a task "
+                                   "pose: 'coverage' (that sample is missed, as in the studies) or 'constraint' "
+                                   "(the design is violated, band 1)"),
         position_weight: float = typer.Option(0.0, "--position-weight",
                                               help="0: dexterous workspace; 1: reachable at some orientation"),
         coverage_load: str = typer.Option("measured", "--coverage-load",
@@ -123,7 +133,7 @@ def register(app: typer.Typer) -> None:
                 dexterous_yaw=math.radians(yaw_deg), dexterous_pitch=math.radians(pitch_deg),
                 orientation_step=math.radians(angle_step_deg), position_weight=position_weight,
                 coverage_load=coverage_load, workspace_load=workspace_load, weights=weights,
-                clearance=clearance_mm * 1e-3, near=near_mm * 1e-3, method=method,
+                clearance=clearance_mm * 1e-3, near=near_mm * 1e-3, method=method, origin=origin,
             )
         except ValidationError as exc:
             err = exc.errors()[0]

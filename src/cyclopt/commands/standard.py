@@ -113,6 +113,14 @@ def register(app: typer.Typer) -> None:
         if table:
             typer.echo(fit.table_text())
         typer.echo(fit.summary())
+        if fit.design is not None:
+            from ..study.build import studied_area
+            from ..study.config import WorkspaceConfig
+
+            ws = WorkspaceConfig(step_mm=step_mm, yaw_deg=dexterous_deg, pitch_deg=dexterous_deg,
+                                 orientation_step_deg=angle_step_deg)
+            area = studied_area(fit.design, track, weights=(weights,) if weights else (), workspace=ws)
+            typer.echo(f"  dexterous area as the studies measure it (results.json area_cm2): {area * 1e4:.3f} cm²")
         if out is not None:
             try:
                 out.parent.mkdir(parents=True, exist_ok=True)

@@ -226,6 +226,14 @@ def register(app: typer.Typer) -> None:
                 cov = W.task_coverage(design, track, weights=list(wrenches.weights) or None, method=method,
                                       check_frame=False)
                 typer.echo(cov.summary())
+                if kind == "dexterous" and load in ("zero", "task") and orientations is None:
+                    from ..study.build import studied_area
+                    from ..study.config import WorkspaceConfig
+
+                    wsc = WorkspaceConfig(step_mm=step_mm, yaw_deg=yaw_deg, pitch_deg=pitch_deg,
+                                          orientation_step_deg=angle_step_deg)
+                    a = studied_area(design, track, weights=tuple(wrenches.weights), workspace=wsc)
+                    typer.echo(f"dexterous area as the studies measure it (results.json area_cm2): {a * 1e4:.3f} cm²")
             if out is not None:
                 ws.save(out)
                 typer.echo(f"wrote {out}")

@@ -48,6 +48,7 @@ __all__ = [
     "design_space",
     "build_problem",
     "fit_standard_for",
+    "studied_area",
     "as_space_design",
     "vector_of",
     "seed_for",
@@ -223,6 +224,28 @@ def build_problem(cfg: StudyBase, instrument: str, case: CaseConfig, track: Trac
         raise ConfigError(f"instrument {instrument!r} is not in the configuration's [instruments]")
     options = objective_options(cfg, cfg.instruments[instrument], measure=measure, position_weight=position_weight)
     return DesignProblem(space if space is not None else design_space(cfg, case), track, options)
+
+
+def studied_area(design: Design, track: Track, *, weights: tuple[PointLoad, ...] = (), workspace=None) -> float:
+    """The dexterous cross-section area (m²) of ``design`` as the studies measure it.
+
+    The disc of the scaffold's radius in the plane x = the task's centroid, the
+    orientation set of ``workspace`` (a :class:`~cyclopt.study.config.WorkspaceConfig`,
+    default the studies' ±5° in 5° steps, 2 mm grid) about the task's mean
+    orientation, ``weights`` acting: the ``area_cm2`` of results.json. The verbs
+    ``standard`` and ``workspace --task`` print it next to their own measures.
+    """
+    from ..problem import DesignProblem, DesignSpace, ObjectiveOptions
+    from .config import WorkspaceConfig
+
+    ws = workspace or WorkspaceConfig()
+    options = ObjectiveOptions(
+        weights=tuple(weights), workspace_load="weight" if weights else "zero", measure="area",
+        grid_step=ws.step_mm / 1000.0, dexterous_yaw=math.radians(ws.yaw_deg),
+        dexterous_pitch=math.radians(ws.pitch_deg), orientation_step=math.radians(ws.orientation_step_deg),
+        position_weight=0.0, origin="coverage")
+    space = DesignSpace.for_design(design, bowel_diameter=2.0 * design.scaffold.radius)
+    return float(DesignProblem(space, track, options).workspace(design, "area")[0])
 
 
 def fit_standard_for(cfg: StudyBase, track: Track, icfg: InstrumentConfig, radius: float, *, measure: str,
