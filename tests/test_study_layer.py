@@ -465,3 +465,23 @@ def test_standard_workspace_and_evaluate_agree_on_coverage_area_and_band(tmp_pat
     assert len(cov) == 2 and cov[0] == cov[1] == pytest.approx(100 * ev["coverage"], abs=0.01)
     # The origin rule counts misses, as in the studies: not a violated design.
     assert ev["band"] in (2, 3) and ev["violations"]["origin"] == 0
+
+
+def test_an_interrupted_quick_run_resumed_without_flags_stays_quick(project):
+    """`optimise --preset quick` interrupted, then resumed as the hint said before (no --preset): it used to
+    start the full preset and overwrite config.resolved.toml."""
+    toml, elsewhere = project
+    out = elsewhere / "out"
+    r = runner.invoke(app, ["optimise", str(toml), "--preset", "quick", "--out", str(out), "--no-report"])
+    assert r.exit_code == 0, r.output
+    resolved = (out / "config.resolved.toml").read_text()
+    # Make it look interrupted after its one case: results gone, the case's checkpoint kept.
+    (out / "results.json").unlink()
+    manifest = json.loads((out / "run.json").read_text())
+    (out / "run.json").write_text(json.dumps(dict(manifest, finished=False)))
+    r = runner.invoke(app, ["optimise", str(toml), "--resume", "--out", str(out), "--no-report"])
+    assert r.exit_code == 0, r.output
+    assert (out / "config.resolved.toml").read_text() == resolved
+    res = json.loads((out / "results.json").read_text())
+    assert res["meta"]["config"]["optimiser"]["max_evals"] == 120  # the run's own (TINY's), not the full preset's
+    assert res["meta"]["config"]["bimanual"]["max_evals"] == 600  # the quick preset's (the full one: 3000)
