@@ -466,6 +466,29 @@ def _table_best_known(res: Results) -> str:
             '<th>gap, pts</th><th>found by</th><th>command</th></tr></thead><tbody>' + "".join(rows) + "</tbody></table>")
 
 
+def _table_what_it_takes(res: Results) -> str:
+    """Per case: the smallest change found that reaches the target, and every lever's coverage."""
+    found = [(c, c.what_it_takes) for c in res.cases if c.what_it_takes]
+    if not found:
+        return ""
+    w = found[0][1]
+    levers = [r["lever"] for r in w["levers"]]
+    head = "".join(f"<th>{_e(lv)}</th>" for lv in levers)
+    rows = []
+    for c, t in found:
+        cov = {r["lever"]: r["coverage_pct"] for r in t["levers"]}
+        cells = "".join(f"<td>{cov[lv]:.1f}</td>" if lv in cov else "<td>—</td>" for lv in levers)
+        rows.append(f"<tr><td>{_e(c.instrument)}</td><td>{_e(c.case)}</td><td><b>{_e(t['answer'])}</b></td>{cells}</tr>")
+    return (f'<h3 id="what-it-takes">What it takes to reach {w["target_pct"]:g} % of the task</h3>'
+            f'<p>Each lever of <code>cyclopt explore</code> (more tendons, the scaffold radius free up to the bowel\'s, '
+            f'a longer tool-length range, per-tendon feeding, a looser clearance) optimised with the case study\'s '
+            f'pipeline at {w["evals_per_lever"]} evaluations and {w["seeds"]} seed per lever ({_e(w["method"])}), '
+            f'next to the unchanged problem at the same budget ("none"); % of the task reached. One seed: the '
+            f'spread between seeds is several points (docs/misses.md). Stored in <code>bench/explore-results/</code>; '
+            f'the task-space is synthetic.</p><table class="data"><thead><tr><th>Instrument</th><th>Case</th>'
+            f'<th>answer</th>{head}</tr></thead><tbody>' + "".join(rows) + "</tbody></table>")
+
+
 def _design_rows(designs: list[tuple[str, Design]], fields: list[str]) -> str:
     """A design-parameter table: one column group per design, people's units."""
     head = "<tr><th>Parameter</th>" + "".join(f"<th>{_e(lab)}</th>" for lab, _ in designs) + "</tr>"
@@ -776,6 +799,10 @@ def render_report(results: Results | dict, *, figures: Iterable[os.PathLike] | N
         if best:
             nav.append('<a href="#best-known">Best known</a>')
             body.append(best)
+        takes = _table_what_it_takes(res)
+        if takes:
+            nav.append('<a href="#what-it-takes">What it takes</a>')
+            body.append(takes)
         from ..study.seedcompare import seed_sections_html  # the seed's claims, area sensitivity (issue 12)
 
         body.append(seed_sections_html(res))

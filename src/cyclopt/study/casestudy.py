@@ -364,6 +364,9 @@ def run_case(cfg: StudyConfig, ts_full: TaskSpace, ts_red: TaskSpace, instrument
     known = best_known_for(cfg, label)
     if known is not None:
         result["best_known"] = known
+    takes = what_it_takes_for(cfg, label)
+    if takes is not None:
+        result["what_it_takes"] = takes
     if cfg.export_parts:
         with timer.stage(f"{label}/export"):
             result["optimised"]["export"] = export_part(out, slug, {instrument: d_opt}, track,
@@ -407,6 +410,27 @@ def best_known_for(cfg: StudyConfig, key: str) -> dict[str, Any] | None:
     keep = ("coverage_pct", "area_cm2", "volume_cm3", "method", "seed", "evaluations_used", "ratio_to_default",
             "command", "design_file")
     return {k: entry[k] for k in keep if k in entry} | {"source": "bench/bestknown (synthetic ESD recording, seed 0)"}
+
+
+def what_it_takes_for(cfg: StudyConfig, key: str) -> dict[str, Any] | None:
+    """The stored "what it takes to reach the target" of a case (``cyclopt explore``, results in
+    ``bench/explore-results/``), when this study's task is the one they were measured on; None otherwise."""
+    from .bestknown import bestknown_dir
+
+    t = cfg.task
+    if not (t.source == "synthetic-esd" and t.seed == 0 and t.duration_s is None):
+        return None
+    path = bestknown_dir().parent / "explore-results" / f"{key.split('/', 1)[0]}.json"
+    if not path.exists():
+        return None
+    data = json.loads(path.read_text())
+    case = next((c for c in data["cases"] if c["case"] == key), None)
+    if case is None:
+        return None
+    return {"answer": case["answer"], "target_pct": data["target_pct"], "evals_per_lever": data["evals_per_lever"],
+            "seeds": data["seeds"], "method": data["method"],
+            "levers": [{"lever": r["lever"], "coverage_pct": r["coverage_pct"]} for r in case["rows"]],
+            "source": f"bench/explore-results/{path.name} (cyclopt explore; synthetic ESD recording, seed 0)"}
 
 
 def export_part(out: Path, slug: str, designs: dict[str, Design], track: Track | None,
@@ -558,6 +582,12 @@ def format_tables(results) -> str:
                          f"{gap:>10.1f}  {bk.get('method', '?')}, {bk.get('evaluations_used', '?')}")
         lines.append("Best known: the best design of the long searches in bench/bestknown/ (python bench/bestknown.py); "
                      "a negative gap means this run found better.")
+    takes = [c for c in results.cases if c.what_it_takes]
+    if takes:
+        t0 = takes[0].what_it_takes
+        lines += ["", f"What it takes to reach {t0['target_pct']:g} % (cyclopt explore, {t0['evals_per_lever']} "
+                      f"evaluations per lever, bench/explore-results/; synthetic task)"]
+        lines += [f"  {c.instrument:10} {c.case:26}{c.what_it_takes['answer']}" for c in takes]
     return "\n".join(lines)
 
 
