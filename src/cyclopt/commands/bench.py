@@ -8,7 +8,8 @@ from pathlib import Path
 
 import typer
 
-BENCHMARKS = ("kernel", "workspace", "objective", "optimisers", "scale")
+BENCHMARKS = ("kernel", "workspace", "objective", "optimisers", "scale", "bimanual", "export", "areas", "baseline",
+              "bestknown", "misses")
 
 
 def _bench_dir() -> Path:
