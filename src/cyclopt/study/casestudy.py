@@ -176,10 +176,11 @@ MAX_ADDED = 120
 
 
 def optimise_verified(reduced, full, x_std, *, cfg: StudyConfig, max_evals: int, seed: int, ckpt: Path,
-                      resume: bool, executor, label: str, echo):
+                      resume: bool, executor, label: str, echo, extra_initial=None):
     """Optimise on the reduced task-space, then verify on the full one.
 
-    Round 1 optimises on ``reduced`` (the standard's vector in the first swarm),
+    Round 1 optimises on ``reduced`` (the standard's vector, and ``extra_initial`` — the straight-tool
+    standard — in the first swarm),
     ``cfg.optimiser.starts`` times with different seeds; the start whose best
     design scores best on the full task-space goes on.
     If its best design scores worse on the full task-space than on the reduced
@@ -193,7 +194,8 @@ def optimise_verified(reduced, full, x_std, *, cfg: StudyConfig, max_evals: int,
     """
     from ..problem import DesignProblem
 
-    init = None if x_std is None else x_std[None, :]
+    rows = [x for x in (x_std, extra_initial) if x is not None]
+    init = np.vstack(rows) if rows else None
     n1 = max(1, int(round(max_evals * FIRST_ROUND)))
     rounds, f_fulls = [], []
     for k in range(cfg.optimiser.starts):
@@ -317,12 +319,19 @@ def run_case(cfg: StudyConfig, ts_full: TaskSpace, ts_red: TaskSpace, instrument
     # Scored on the full task-space with the pure dexterous measure (no position weighting).
     full = build_problem(cfg, instrument, case, track, space=space, position_weight=0.0)
     x_std = vector_of(fit.design, space) if fit.design is not None else None
+    # The straight-tool standard joins the first swarm too: the two standards start different basins.
+    x_straight = None
+    if case.curvature != "straight":
+        with timer.stage(f"{label}/standard fit"):
+            straight = fit_standard_for(cfg, track, icfg, radius, measure="area")
+        x_straight = vector_of(straight.design, space) if straight.design is not None else None
     seed = seed_for(cfg.optimiser.seed, label)
     _take(executor)
     with timer.stage(f"{label}/optimisation") as st:
         x_best, rounds, info = optimise_verified(
             problem, full_obj, x_std, cfg=cfg, max_evals=cfg.optimiser.max_evals, seed=seed,
-            ckpt=out / "checkpoints" / f"{slug}.ckpt", resume=resume, executor=executor, label=label, echo=echo)
+            ckpt=out / "checkpoints" / f"{slug}.ckpt", resume=resume, executor=executor, label=label, echo=echo,
+            extra_initial=x_straight)
     _record_optimisation(timer, f"{label}/optimisation", executor, st.elapsed, full_obj)
     d_opt = space.to_design(x_best)
     with timer.stage(f"{label}/scores, misses and figure data"):
