@@ -30,36 +30,18 @@ def main(argv=None):
     ap.add_argument("--family-only", action="store_true")
     args = ap.parse_args(argv)
 
-    from cyclopt.data.synth import default_taskspace
-    from cyclopt.data.taskspace import TaskSpace, Track
     from cyclopt.optim import minimize, minimize_cma
-    from cyclopt.problem import DesignProblem
-    from cyclopt.study.build import (
-        design_space,
-        fit_standard_for,
-        objective_options,
-        reduce_for_optimisation,
-        vector_of,
-    )
-    from cyclopt.study.config import InstrumentConfig, load_preset
+    from cyclopt.study.build import build_baseline, vector_of
+    from cyclopt.study.config import load_preset
     from cyclopt.workspace.standard import place_standard
 
     cfg = load_preset("full")
-    mock = default_taskspace(cfg.task.seed, preset="mockup", duration=cfg.task.duration_s)
-    raw = mock["left"]
-    shift = np.array([0.0, -raw.positions[:, 1].mean(), -raw.positions[:, 2].mean()])
-    track = Track(raw.times, raw.positions + shift, raw.rotations, raw.forces, raw.torques)
-    red = reduce_for_optimisation(TaskSpace({"left": track}, dict(mock.meta)), cfg.task.max_samples)["left"]
-    icfg = InstrumentConfig(loads="zero")
-    fit = fit_standard_for(cfg, track, icfg, 0.035, measure="volume", tool_length=0.10)
-    space = design_space(cfg, curvature="straight", bowel_diameter=0.07, fixed={"L_tool": 0.10})
-    opt = objective_options(cfg, icfg, measure="volume", threads=None).model_copy(update={"position_weight": 0.0})
-    problem = DesignProblem(space, red, opt)
-    full = DesignProblem(space, track, opt)
+    problem, full, fit, track = build_baseline(cfg)
+    space = problem.space
     x_std = vector_of(fit.design, space)
     V_std = full.evaluate(x_std).workspace_volume * 1e6
     print(f"standard (fitted): {V_std:.2f} cm³ on the full mock-up task ({len(track)} samples; "
-          f"{len(red)} in the reduced set)")
+          f"{len(problem.track)} in the reduced set)")
 
     def report(name, design, seconds, nfev=None):
         e = full.evaluate_design(design, full=False)

@@ -78,29 +78,15 @@ def build_case_problems(cfg, keys=None):
     body can call ``build_problem(cfg, instrument, case, track, space=space)`` for
     ``reduced``/``full_obj`` and with ``position_weight=0.0`` for ``full``.
     """
-    from cyclopt.data.synth import default_taskspace
-    from cyclopt.data.taskspace import TaskSpace, Track
-    from cyclopt.problem import DesignProblem
     from cyclopt.study import build as cb
     from cyclopt.study import casestudy as cs
-    from cyclopt.study.config import InstrumentConfig
 
     out = []
     want = None if not keys else set(keys)
     if cfg.baseline and (want is None or "baseline" in want):
-        mock = default_taskspace(cfg.task.seed, preset="mockup", duration=cfg.task.duration_s)
-        raw = mock["left"]
-        shift = np.array([0.0, -raw.positions[:, 1].mean(), -raw.positions[:, 2].mean()])
-        track = Track(raw.times, raw.positions + shift, raw.rotations, raw.forces, raw.torques)
-        mock = TaskSpace({"left": track}, dict(mock.meta))
-        icfg = InstrumentConfig(loads="zero")
-        red = cs.reduce_for_optimisation(mock, cfg.task.max_samples)
-        fit = cb.fit_standard_for(cfg, track, icfg, 0.035, measure="volume", tool_length=0.10)
-        space = cb.design_space(cfg, curvature="straight", bowel_diameter=0.07, fixed={"L_tool": 0.10})
-        options = cb.objective_options(cfg, icfg, measure="volume").model_copy(update={"position_weight": 0.0})
-        full = DesignProblem(space, track, options)
-        out.append(CaseProblem("baseline", "baseline", DesignProblem(space, red["left"], options), full, full,
-                               cb.vector_of(fit.design, space), "volume", cb.seed_for(cfg.optimiser.seed, "baseline")))
+        problem, full, fit, _ = cb.build_baseline(cfg)
+        out.append(CaseProblem("baseline", "baseline", problem, full, full, cb.vector_of(fit.design, problem.space),
+                               "volume", cb.seed_for(cfg.optimiser.seed, "baseline")))
     ts = None
     for instrument in cfg.instruments:
         for case in cfg.cases:
@@ -109,17 +95,16 @@ def build_case_problems(cfg, keys=None):
                 continue
             if ts is None:
                 ts = cb.load_recording(cfg.task, out_dir=Path(tempfile.mkdtemp(prefix="bestknown-")))
-                red = cs.reduce_for_optimisation(ts, cfg.task.max_samples)
+                red = cb.reduce_for_optimisation(ts, cfg.task.max_samples)
             icfg = cfg.instruments[instrument]
             fit = cb.fit_standard_for(cfg, ts[instrument], icfg, case.scaffold_radius_si, measure="area",
-                                   curvature=case.curvature)
-            space = cb.design_space(cfg, case)
-            options = cb.objective_options(cfg, icfg)
+                                      curvature=case.curvature)
+            reduced = cb.build_problem(cfg, instrument, case, red[instrument])
             out.append(CaseProblem(
-                key, cs.case_slug(instrument, case.name), DesignProblem(space, red[instrument], options),
-                DesignProblem(space, ts[instrument], options),
-                DesignProblem(space, ts[instrument], options.model_copy(update={"position_weight": 0.0})),
-                cb.vector_of(fit.design, space) if fit.design is not None else None, "area",
+                key, cs.case_slug(instrument, case.name), reduced,
+                cb.build_problem(cfg, instrument, case, ts[instrument], space=reduced.space),
+                cb.build_problem(cfg, instrument, case, ts[instrument], space=reduced.space, position_weight=0.0),
+                cb.vector_of(fit.design, reduced.space) if fit.design is not None else None, "area",
                 cb.seed_for(cfg.optimiser.seed, key)))
     return out
 

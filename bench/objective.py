@@ -1,9 +1,9 @@
 """Benchmark: the objective the case study really evaluates, per case, and its executors.
 
-Every problem is built by the case study's own code path (``run_case`` /
-``run_baseline`` in cyclopt.study.casestudy: ``_space``, ``_objective_options``,
-``DesignProblem`` on the reduced task-space of the preset; the baseline's mock-up
-task, straight tool and volume measure). The designs evaluated are the swarms of
+Every problem is built by the study layer exactly as the run builds it
+(``cyclopt.study.build``: ``build_problem`` on the reduced task-space of the
+preset; ``build_baseline`` for the baseline's mock-up task, straight tool and
+volume measure). The designs evaluated are the swarms of
 a short optimisation from the fitted standard configuration's vector (the run's
 seed and first swarm), recorded once, so every column times the same vectors.
 The task-space is SYNTHETIC (the embedded ESD recording); times depend on it.
@@ -38,36 +38,23 @@ import numpy as np
 
 
 def _problems(cfg, ts, red, only):
-    """``(label, reduced problem, standard vector)`` per case, as run_case / run_baseline build them."""
-    from cyclopt.data.synth import default_taskspace
-    from cyclopt.data.taskspace import TaskSpace, Track
-    from cyclopt.problem import DesignProblem
-    from cyclopt.study import casestudy as cs
-    from cyclopt.study.config import InstrumentConfig
+    """``(label, reduced problem, standard vector, seed)`` per case, built by the study layer as the run builds them."""
+    from cyclopt.study import build
 
     if cfg.baseline and (not only or "baseline" in only):
-        mock = default_taskspace(cfg.task.seed, preset="mockup", duration=cfg.task.duration_s)
-        raw = mock["left"]
-        shift = np.array([0.0, -raw.positions[:, 1].mean(), -raw.positions[:, 2].mean()])
-        track = Track(raw.times, raw.positions + shift, raw.rotations, raw.forces, raw.torques)
-        mock = TaskSpace({"left": track}, dict(mock.meta))
-        icfg = InstrumentConfig(loads="zero")
-        mred = cs.reduce_for_optimisation(mock, cfg.task.max_samples)
-        fit = cs._standard_fit(cfg, track, icfg, 0.035, measure="volume", tool_length=0.10)
-        space = cs._space(cfg, "straight", 0.07, fixed={"L_tool": 0.10})
-        options = cs._objective_options(cfg, icfg, measure="volume").model_copy(update={"position_weight": 0.0})
-        yield "baseline", DesignProblem(space, mred["left"], options), cs._vector_of(fit.design, space), \
-            cs._seed_for(cfg.optimiser.seed, "baseline")
+        problem, _, fit, _ = build.build_baseline(cfg)
+        yield "baseline", problem, build.vector_of(fit.design, problem.space), build.seed_for(cfg.optimiser.seed,
+                                                                                           "baseline")
     for instrument, icfg in cfg.instruments.items():
         for case in cfg.cases:
             label = f"{instrument}/{case.name}"
             if only and label not in only:
                 continue
-            fit = cs._standard_fit(cfg, ts[instrument], icfg, case.scaffold_radius_si, measure="area")
-            space = cs._space(cfg, case.curvature, case.bowel_diameter_mm / 1000.0)
-            problem = DesignProblem(space, red[instrument], cs._objective_options(cfg, icfg))
-            x_std = cs._vector_of(fit.design, space) if fit.design is not None else None
-            yield label, problem, x_std, cs._seed_for(cfg.optimiser.seed, label)
+            fit = build.fit_standard_for(cfg, ts[instrument], icfg, case.scaffold_radius_si, measure="area",
+                                         curvature=case.curvature)
+            problem = build.build_problem(cfg, instrument, case, red[instrument])
+            x_std = build.vector_of(fit.design, problem.space) if fit.design is not None else None
+            yield label, problem, x_std, build.seed_for(cfg.optimiser.seed, label)
 
 
 def _record(problem, x_std, seed, cfg, n_evals):
@@ -165,16 +152,14 @@ def main():
 
     from cyclopt.optim.evaluate import ProcessPool
     from cyclopt.problem.timing import TimedExecutor
-    from cyclopt.study import casestudy as cs
+    from cyclopt.study import build
     from cyclopt.study.config import load_preset
 
     cfg = load_preset(args.preset)
     only = [s.strip() for s in args.only.split(";") if s.strip()] if args.only else []
     t0 = time.perf_counter()
-    from cyclopt.data.synth import default_taskspace
-
-    ts = default_taskspace(cfg.task.seed, preset="esd", duration=cfg.task.duration_s)
-    red = cs.reduce_for_optimisation(ts, cfg.task.max_samples)
+    ts = build.load_recording(cfg.task)
+    red = build.reduce_for_optimisation(ts, cfg.task.max_samples)
     print(f"preset {args.preset!r}: task-space (synthetic) {time.perf_counter() - t0:.1f} s; "
           f"load average {' '.join(f'{v:.2f}' for v in os.getloadavg())} on {os.cpu_count()} CPUs")
     print(f"{'case':<32}{'designs':>8}{'bands 1/2/3':>14}{'ref 1T':>9}{'fast 1T':>9}{'pool2':>8}{'timed':>8}"

@@ -49,6 +49,8 @@ __all__ = [
     "build_problem",
     "fit_standard_for",
     "studied_area",
+    "baseline_track",
+    "build_baseline",
     "as_space_design",
     "vector_of",
     "seed_for",
@@ -265,6 +267,42 @@ def fit_standard_for(cfg: StudyBase, track: Track, icfg: InstrumentConfig, radiu
         dexterous_range=math.radians(ws.yaw_deg), orientation_step=math.radians(ws.orientation_step_deg),
         workspace_step=ws.step_mm / 1000.0, measure=measure, curvature=curvature,
     )
+
+
+#: m. The baseline comparison's scaffold radius and tool (seed §II-C: the standard's size limits).
+BASELINE_RADIUS = 0.035
+BASELINE_TOOL_LENGTH = STANDARD_TOOL_LENGTH
+
+
+def baseline_track(cfg) -> Track:
+    """The seed's §II-C mock-up simple task, "placed conveniently for the standard configuration":
+    the synthetic mock-up recording (``cfg.task.seed``) with its centroid moved onto the scaffold axis
+    (its x and orientations kept). ``meta`` is not kept; ``track.positions`` (n, 3) m."""
+    from ..data.synth import default_taskspace
+
+    raw = default_taskspace(cfg.task.seed, preset="mockup", duration=cfg.task.duration_s)["left"]
+    shift = np.array([0.0, -raw.positions[:, 1].mean(), -raw.positions[:, 2].mean()])
+    return Track(raw.times, raw.positions + shift, raw.rotations, raw.forces, raw.torques)
+
+
+def build_baseline(cfg, track: Track | None = None):
+    """The baseline comparison's problems, as the case study builds them: ``(problem, full, fit, track)``.
+
+    ``problem`` over the reduced mock-up task, ``full`` over all of it (both the seed's measure:
+    dexterous volume, no position weighting; straight tool of the standard's length in the standard's
+    scaffold), ``fit`` the standard configuration's grid search (volume measure).
+    """
+    from ..problem import DesignProblem
+    from .config import InstrumentConfig
+
+    track = baseline_track(cfg) if track is None else track
+    icfg = InstrumentConfig(loads="zero")
+    red = reduce_for_optimisation(TaskSpace({"left": track}), cfg.task.max_samples)["left"]
+    fit = fit_standard_for(cfg, track, icfg, BASELINE_RADIUS, measure="volume", tool_length=BASELINE_TOOL_LENGTH)
+    space = design_space(cfg, curvature="straight", bowel_diameter=2 * BASELINE_RADIUS,
+                         fixed={"L_tool": BASELINE_TOOL_LENGTH})
+    options = objective_options(cfg, icfg, measure="volume", position_weight=0.0)
+    return DesignProblem(space, red, options), DesignProblem(space, track, options), fit, track
 
 
 def as_space_design(design: Design, space) -> Design:

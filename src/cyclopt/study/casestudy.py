@@ -40,19 +40,19 @@ from ..data.taskspace import TaskSpace, Track
 from ..design import Design, save_design
 from ..reference import seed_cases
 from .build import (
+    build_baseline,
     build_problem,
     design_space,
     fit_standard_for,
     load_label,
     load_recording,
-    objective_options,
     optimise,
     reduce_for_optimisation,
     seed_for,
     track_of,
     vector_of,
 )
-from .config import CaseConfig, InstrumentConfig, StudyConfig, dump_config
+from .config import CaseConfig, StudyConfig, dump_config
 from .outdir import RESULTS_NAME, atomic_write_json, prepare_out_dir, run_lock, write_manifest
 
 __all__ = ["run_study", "StudyInterrupted", "case_slug", "format_tables", "SEED_TABLES"]
@@ -478,8 +478,6 @@ def _designs(out: Path) -> Path:
 
 def run_baseline(cfg: StudyConfig, *, out: Path, resume: bool, executor, echo, timer=None) -> dict[str, Any]:
     """The seed's §II-C comparison on the mock-up simple task (dexterous volume, straight tool)."""
-    from ..data.synth import default_taskspace
-    from ..problem import DesignProblem
     from ..problem.timing import StageTimer
 
     timer = timer or StageTimer()
@@ -490,25 +488,10 @@ def run_baseline(cfg: StudyConfig, *, out: Path, resume: bool, executor, echo, t
         return json.loads(done.read_text())
     t0 = time.perf_counter()
     echo("baseline (seed §II-C): mock-up simple task, standard vs optimised, dexterous volume")
-    mock = default_taskspace(cfg.task.seed, preset="mockup", duration=cfg.task.duration_s)
-    # "Placed conveniently for the standard configuration" (seed §II-C): the mock-up's
-    # centroid is moved onto the scaffold axis (its x and orientations are kept).
-    raw = mock["left"]
-    shift = np.array([0.0, -raw.positions[:, 1].mean(), -raw.positions[:, 2].mean()])
-    track = Track(raw.times, raw.positions + shift, raw.rotations, raw.forces, raw.torques)
-    mock = TaskSpace({"left": track}, dict(mock.meta, baseline_shift_m=shift.tolist()))
-    icfg = InstrumentConfig(loads="zero")
-    red = reduce_for_optimisation(mock, cfg.task.max_samples)
-    radius = 0.035
-    tool_length = 0.10
     with timer.stage("baseline/standard fit"):
-        fit = fit_standard_for(cfg, track, icfg, radius, measure="volume", tool_length=tool_length)
-    # Same size limits: same scaffold, the standard's tool length, straight tool.
-    space = design_space(cfg, curvature="straight", bowel_diameter=2 * radius, fixed={"L_tool": tool_length})
-    # The seed's measure: dexterous volume only (no position weighting).
-    options = objective_options(cfg, icfg, measure="volume").model_copy(update={"position_weight": 0.0})
-    problem = DesignProblem(space, red["left"], options)
-    full = DesignProblem(space, track, options)
+        # Same size limits: same scaffold, the standard's tool length, straight tool; the seed's measure.
+        problem, full, fit, track = build_baseline(cfg)
+    space = problem.space
     x_std = vector_of(fit.design, space)
     seed = seed_for(cfg.optimiser.seed, "baseline")
     _take(executor)
