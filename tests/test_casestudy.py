@@ -125,11 +125,17 @@ def test_presets_are_valid_and_quick_is_smaller():
         config_from_dict({**full.model_dump(), "tension_min_N": 70.0})
 
 
+def _interactive():
+    # As a terminal would start it: a test runner's worker (or a background job) may ignore SIGINT,
+    # and an ignored SIGINT stays ignored in the child (cyclopt.optim.interrupt), so Ctrl-C would do nothing.
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _cli(*args, cwd):
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     return subprocess.Popen([sys.executable, "-m", "cyclopt.cli", *args], cwd=cwd, env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                            start_new_session=True)
+                            start_new_session=True, preexec_fn=_interactive)
 
 
 def test_ctrl_c_stops_cleanly_and_resume_finishes_with_the_uninterrupted_result(tmp_path):

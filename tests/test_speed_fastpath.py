@@ -15,7 +15,7 @@ import pytest
 
 from cyclopt.problem import DesignProblem
 from cyclopt.problem._numba_constraints import pairwise_sum
-from cyclopt.study import casestudy as cs
+from cyclopt.study import build as cs
 from cyclopt.study.config import load_preset
 
 FIELDS = ("value", "band", "total_violation", "coverage", "min_margin", "miss", "workspace", "workspace_area",
@@ -39,10 +39,10 @@ def study():
 def _case_problems(cfg, ts, red):
     for inst, icfg in cfg.instruments.items():
         for case in cfg.cases:
-            space = cs._space(cfg, case.curvature, case.bowel_diameter_mm / 1000.0)
-            problem = DesignProblem(space, red[inst], cs._objective_options(cfg, icfg))
-            fit = cs._standard_fit(cfg, red[inst], icfg, case.scaffold_radius_si, measure="area")
-            yield f"{inst}/{case.name}", problem, cs._vector_of(fit.design, space)
+            space = cs.design_space(cfg, case)
+            problem = DesignProblem(space, red[inst], cs.objective_options(cfg, icfg))
+            fit = cs.fit_standard_for(cfg, red[inst], icfg, case.scaffold_radius_si, measure="area")
+            yield f"{inst}/{case.name}", problem, cs.vector_of(fit.design, space)
 
 
 def _vectors(problem, x_std, rng, n_random=40, n_near=60):
@@ -101,14 +101,14 @@ def test_fast_path_equals_reference_for_the_baseline(study):
     cfg, _, red = study
     from cyclopt.study.config import InstrumentConfig
 
-    space = cs._space(cfg, "straight", 0.07, fixed={"L_tool": 0.10})
-    options = cs._objective_options(cfg, InstrumentConfig(loads="zero"), measure="volume")
+    space = cs.design_space(cfg, curvature="straight", bowel_diameter=0.07, fixed={"L_tool": 0.10})
+    options = cs.objective_options(cfg, InstrumentConfig(loads="zero"), measure="volume")
     track = red["left"]
     track = type(track)(track.times, track.positions - np.array([0.0, *track.positions[:, 1:].mean(axis=0)]),
                         track.rotations, track.forces, track.torques)
     problem = DesignProblem(space, track, options.model_copy(update={"position_weight": 0.0}))
-    fit = cs._standard_fit(cfg, track, InstrumentConfig(loads="zero"), 0.035, measure="volume")
-    bands = _check(problem, _vectors(problem, cs._vector_of(fit.design, space), np.random.default_rng(5)))
+    fit = cs.fit_standard_for(cfg, track, InstrumentConfig(loads="zero"), 0.035, measure="volume")
+    bands = _check(problem, _vectors(problem, cs.vector_of(fit.design, space), np.random.default_rng(5)))
     assert 1 in bands and len(set(bands)) >= 2, np.bincount(bands)
 
 
