@@ -194,6 +194,7 @@ def test_misses_report_section(tmp_path):
     assert 'data-cause="origin_radial">1<' in html and "uncovered, all causes" in html
     assert len(figs.blocks) == 2 and "case0-miss-strip" in html and "case0-miss-3d" in html
     # a case without miss data adds nothing (results written before issue 11)
-    assert case_misses(0, SimpleNamespace(standard=SimpleNamespace(misses=None), optimised=SimpleNamespace(misses=None)), figs) == ""
+    empty = SimpleNamespace(standard=SimpleNamespace(misses=None), optimised=SimpleNamespace(misses=None))
+    assert case_misses(0, empty, figs) == ""
     page = render_misses_page({"optimised": rep}, title="t")
     assert page.startswith("<!DOCTYPE html>") and "Closest tendon pairs" in page
