@@ -72,6 +72,7 @@ from ..problem.objective import (
     BAND_VIOLATED,
     DesignProblem,
     ObjectiveOptions,
+    SpaceView,
     value_covered,
     value_uncovered,
     value_violated,
@@ -317,7 +318,7 @@ class BimanualEvaluation:
                 "hand_workspace": dict(self.hand_workspace), "times": dict(self.times)}
 
 
-class BimanualProblem:
+class BimanualProblem(SpaceView):
     """The joint design problem over synchronised tracks (see the module docstring).
 
     A plain picklable callable: ``problem(x)`` with ``x (D,)`` → float, ``X (S, D)`` → ``(S,)``.
@@ -352,23 +353,7 @@ class BimanualProblem:
         #: Indices of these samples in the recording they were reduced from (set by the builder), or None.
         self.index: np.ndarray | None = None
 
-    # -- the optimiser's view ------------------------------------------------------
-    @property
-    def dim(self) -> int:
-        return self.space.dim
-
-    @property
-    def bounds(self) -> np.ndarray:
-        return self.space.bounds_array
-
-    @property
-    def periodic(self) -> np.ndarray:
-        return self.space.periodic
-
-    @property
-    def names(self) -> tuple[str, ...]:
-        return self.space.names
-
+    # -- the optimiser's view (dim, bounds, periodic, names) comes from SpaceView ----
     @property
     def hands(self) -> tuple[str, ...]:
         return self.space.hands

@@ -221,10 +221,14 @@ class Evaluation:
 
 
 class SpaceView:
-    """What an optimiser needs of a problem over a :class:`DesignSpace` ``self.space``:
-    ``dim``, ``bounds (D, 2)``, ``periodic (D,)`` and the parameter ``names``."""
+    """What an optimiser needs of a problem over a design space ``self.space``:
+    ``dim``, ``bounds (D, 2)``, ``periodic (D,)`` and the parameter ``names``.
 
-    space: DesignSpace
+    ``self.space`` is a :class:`DesignSpace`, or anything with the same four
+    attributes (``dim``, ``bounds_array``, ``periodic``, ``names``), such as the
+    bimanual problem's joint space."""
+
+    space: Any
 
     @property
     def dim(self) -> int:
