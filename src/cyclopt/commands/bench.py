@@ -8,7 +8,7 @@ from pathlib import Path
 
 import typer
 
-BENCHMARKS = ("kernel", "workspace", "objective", "optimisers", "scale", "bimanual", "export", "areas", "baseline",
+BENCHMARKS = ("kernel", "workspace", "objective", "optimisers", "scale", "bimanual", "export", "areas", "baseline", "starts",
               "bestknown", "misses")
 
 

@@ -1,0 +1,85 @@
+"""Ablation: which standard configurations the optimiser's first swarm holds.
+
+For each case asked for and each optimiser seed, the case study's optimisation
+(``optimise_verified``: starts, verification round, standard kept if nothing beats
+it) is run twice at equal budget, built by the study layer exactly as ``cyclopt
+run`` builds it:
+
+- ``curved``: the first swarm holds the seed's curved standard only;
+- ``both``: it also holds the straight-tool standard (the default since issue 11).
+
+Prints the % of the full task-space reached per seed and the median per variant.
+The task-space is SYNTHETIC (the embedded ESD recording).
+
+    python bench/starts.py --cases "left/double curvature, 70 mm;right/single curvature, 70 mm" --seeds 0 1 2
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--preset", default="full", choices=["full", "quick"])
+    ap.add_argument("--cases", default="left/double curvature, 70 mm;right/single curvature, 70 mm",
+                    help="';'-separated 'instrument/case name'")
+    ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="optimiser seeds ([optimiser] seed)")
+    args = ap.parse_args(argv)
+
+    from cyclopt.optim.evaluate import ProcessPool
+    from cyclopt.study import build
+    from cyclopt.study.casestudy import optimise_verified
+    from cyclopt.study.config import load_preset
+
+    base = load_preset(args.preset)
+    ts = build.load_recording(base.task)
+    red = build.reduce_for_optimisation(ts, base.task.max_samples)
+    pool = ProcessPool(base.optimiser.workers) if base.optimiser.workers > 1 else None
+    rows = []
+    try:
+        for key in [k.strip() for k in args.cases.split(";") if k.strip()]:
+            instrument, name = key.split("/", 1)
+            case = next(c for c in base.cases if c.name == name)
+            icfg = base.instruments[instrument]
+            track = ts[instrument]
+            curved = build.fit_standard_for(base, track, icfg, case.scaffold_radius_si, measure="area",
+                                            curvature=case.curvature)
+            straight = build.fit_standard_for(base, track, icfg, case.scaffold_radius_si, measure="area")
+            reduced = build.build_problem(base, instrument, case, red[instrument])
+            space = reduced.space
+            full_obj = build.build_problem(base, instrument, case, track, space=space)
+            full = build.build_problem(base, instrument, case, track, space=space, position_weight=0.0)
+            x_curved = build.vector_of(curved.design, space)
+            x_straight = build.vector_of(straight.design, space)
+            for seed in args.seeds:
+                cfg = base.model_copy(update={"optimiser": base.optimiser.model_copy(update={"seed": seed})})
+                for variant, extra in (("curved", None), ("both", x_straight)):
+                    t = time.perf_counter()
+                    with tempfile.TemporaryDirectory() as d:
+                        x, _, _ = optimise_verified(
+                            reduced, full_obj, x_curved, cfg=cfg, max_evals=cfg.optimiser.max_evals,
+                            seed=build.seed_for(seed, key), ckpt=Path(d) / "c.ckpt", resume=False, executor=pool,
+                            label=key, echo=lambda s: None, extra_initial=extra)
+                    cov = 100.0 * float(full.coverage(space.to_design(x))[0])
+                    rows.append((key, variant, seed, cov))
+                    print(f"{key:34} {variant:7} seed {seed}: {cov:6.1f} %  ({time.perf_counter() - t:.0f} s)",
+                          flush=True)
+    finally:
+        if pool is not None:
+            pool.shutdown()
+    print("\nmedian % of the task-space reached (synthetic), per case and variant:")
+    for key in dict.fromkeys(r[0] for r in rows):
+        cells = []
+        for variant in ("curved", "both"):
+            v = [r[3] for r in rows if r[0] == key and r[1] == variant]
+            cells.append(f"{variant} {statistics.median(v):.1f} [{min(v):.1f}, {max(v):.1f}]")
+        print(f"  {key:34} " + "   ".join(cells))
+
+
+if __name__ == "__main__":
+    main()
