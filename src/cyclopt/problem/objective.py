@@ -102,6 +102,26 @@ def value_covered(workspace: float) -> float:
     return -w / (1.0 + w)
 
 
+def coverage_summary(margins: np.ndarray, design: Design) -> tuple[float, float, float, int]:
+    """``(share covered, min margin, mean normalised miss, n covered)`` from per-sample margins ``(K,)`` N.
+
+    The one definition both evaluation paths use (band 2's miss: ``δ / (δ + r)`` per
+    uncovered sample, ``r = (t_max − t_min)/2``, 1 where the margin is not finite).
+    """
+    m = margins
+    covered = m >= 0.0
+    n_cov = int(covered.sum())
+    K = m.size
+    miss = 0.0
+    if n_cov < K:
+        r = 0.5 * (design.tension.max - design.tension.min)
+        deficit = -m[~covered]
+        with np.errstate(invalid="ignore"):
+            q = np.where(np.isfinite(deficit), deficit / (deficit + r), 1.0)
+        miss = float(np.mean(q))
+    return n_cov / K, float(m.min()), miss, n_cov
+
+
 class ObjectiveOptions(BaseModel):
     """Options of the objective (frozen; unknown keys are errors). SI units.
 
@@ -585,17 +605,7 @@ class DesignProblem(SpaceView):
                 m = out
             else:
                 m[ok] = out
-        covered = m >= 0.0
-        n_cov = int(covered.sum())
-        K = m.size
-        miss = 0.0
-        if n_cov < K:
-            r = 0.5 * (design.tension.max - design.tension.min)
-            deficit = -m[~covered]
-            with np.errstate(invalid="ignore"):
-                q = np.where(np.isfinite(deficit), deficit / (deficit + r), 1.0)
-            miss = float(np.mean(q))
-        return n_cov / K, float(m.min()), miss, n_cov
+        return coverage_summary(m, design)
 
     def _fast_workspace(self, design: Design, measure: str, frame):
         """:meth:`workspace` calling the compiled loop directly with the prepared arrays."""
@@ -656,17 +666,7 @@ class DesignProblem(SpaceView):
         if np.any(ok):
             m[ok] = tension_margin(design, P[ok], R[ok], self._F[ok], self._T[ok], weights=self._cov_weights,
                                    method=opt.method, threads=opt.threads)
-        covered = m >= 0.0
-        n_cov = int(covered.sum())
-        K = m.size
-        miss = 0.0
-        if n_cov < K:
-            r = 0.5 * (design.tension.max - design.tension.min)
-            deficit = -m[~covered]
-            with np.errstate(invalid="ignore"):
-                q = np.where(np.isfinite(deficit), deficit / (deficit + r), 1.0)
-            miss = float(np.mean(q))
-        return n_cov / K, float(m.min()), miss, n_cov
+        return coverage_summary(m, design)
 
     def workspace(self, design: Design, measure: str | None = None):
         """Dexterous workspace of ``design``: ``(size, normalised)`` with size in m²
