@@ -9,10 +9,22 @@ PYTEST_ARGS ?=
 
 .PHONY: setup browser run quick test test-slow lint bench clean
 
+# The installer: uv (itself from PyPI, into the environment; it installs the same pinned
+# set as pip about twice as fast on a fresh machine, docs/performance.md), or pip with
+# `make INSTALLER=pip ...`.
+INSTALLER ?= uv
+
 $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
+ifeq ($(INSTALLER),uv)
+	$(BIN)/python -m pip install -q -c constraints.txt uv
+	$(BIN)/uv pip install -q --python $(BIN)/python -c constraints.txt -e '.[all]'
+else ifeq ($(INSTALLER),pip)
 	$(BIN)/python -m pip install -q --upgrade pip
 	$(BIN)/python -m pip install -q -c constraints.txt -e '.[all]'
+else
+	$(error INSTALLER must be uv or pip, not '$(INSTALLER)')
+endif
 	touch $(STAMP)
 
 setup: $(STAMP)

@@ -208,6 +208,13 @@ def _parent_watch(parent_pid: int, interval: float = 0.5) -> None:
     threading.Thread(target=watch, name="cyclopt-parent-watch", daemon=True).start()
 
 
+def _worker_init(parent_pid: int, initializer: Callable | None, initargs: tuple) -> None:
+    """Worker initializer of :class:`ProcessPool`: :func:`_parent_watch`, then the caller's own."""
+    _parent_watch(parent_pid)
+    if initializer is not None:
+        initializer(*initargs)
+
+
 def terminate_executor(pool: ProcessPoolExecutor, grace: float = 2.0) -> None:
     """Terminate a :class:`~concurrent.futures.ProcessPoolExecutor`'s workers now and close it.
 
@@ -251,6 +258,10 @@ class ProcessPool:
         Number of worker processes.
     mp_context : str
         ``"spawn"`` (default), ``"forkserver"`` or ``"fork"``.
+    initializer : callable, optional
+        Also run ``initializer(*initargs)`` in each worker when it starts (e.g. to
+        hand it a ``multiprocessing.Queue``, which can only travel this way).
+    initargs : tuple
 
     Examples
     --------
@@ -260,14 +271,23 @@ class ProcessPool:
     ...     f, _ = evaluate_batch(rastrigin, np.zeros((8, 3)), pool)
     """
 
-    def __init__(self, n_workers: int, mp_context: str = "spawn"):
+    def __init__(self, n_workers: int, mp_context: str = "spawn", *, initializer: Callable | None = None,
+                 initargs: tuple = ()):
         import multiprocessing
 
         if int(n_workers) < 1:
             raise ValueError(f"n_workers must be >= 1, got {n_workers}")
         self.n_workers = int(n_workers)
         self._pool = ProcessPoolExecutor(self.n_workers, mp_context=multiprocessing.get_context(mp_context),
-                                         initializer=_parent_watch, initargs=(os.getpid(),))
+                                         initializer=_worker_init, initargs=(os.getpid(), initializer, initargs))
+
+    def submit(self, fn: Callable, /, *args, **kwargs):
+        """Schedule ``fn(*args, **kwargs)`` in a worker; a :class:`concurrent.futures.Future`.
+
+        Unlike :meth:`map` this does not wait: a caller waiting on the futures terminates
+        the pool itself when interrupted (:meth:`terminate`).
+        """
+        return self._pool.submit(fn, *args, **kwargs)
 
     def map(self, fn: Callable, iterable: Iterable) -> list:
         """Apply ``fn`` to every item, in worker processes; results in order.

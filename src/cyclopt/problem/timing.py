@@ -215,9 +215,19 @@ class StageTimer:
         """Store ``values`` (e.g. :func:`optimisation_breakdown`) under ``name``; numbers add
         up over repeated records (``per_evaluation_ms`` is recomputed). A stage timed with
         :meth:`stage` keeps that ``wall_s``."""
+        self._add(name, values, keep_wall=name in self._timed)
+
+    def merge(self, stages: dict[str, dict[str, Any]]) -> None:
+        """Add another timer's :meth:`as_dict` (e.g. a worker process's), stage by stage,
+        in the order given: numbers add up, ``wall_s`` included."""
+        for name, values in stages.items():
+            self._add(name, values, keep_wall=False)
+            self._timed.add(name)
+
+    def _add(self, name: str, values: dict[str, Any], *, keep_wall: bool) -> None:
         entry = self._stages.setdefault(name, {})
         for k, v in values.items():
-            if k == "wall_s" and name in self._timed:
+            if k == "wall_s" and keep_wall:
                 continue
             if isinstance(v, (int, float)) and isinstance(entry.get(k), (int, float)) and k != "per_evaluation_ms":
                 entry[k] = entry[k] + v

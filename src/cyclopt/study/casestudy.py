@@ -653,18 +653,14 @@ def _run_study(cfg: StudyConfig, out: Path, *, resume: bool, force: bool, execut
         counts = {k: f"{len(ts[k])} → {len(red[k])}" for k in ts.instruments}
         echo(f"task-space: samples per instrument (full → reduced for optimisation): {counts}")
         timings["task-space"] = time.perf_counter() - t
-        baseline = None
-        if cfg.baseline:
-            t = time.perf_counter()
-            baseline = run_baseline(cfg, out=out, resume=resume, executor=executor, echo=echo, timer=timer)
-            timings["baseline"] = time.perf_counter() - t
-        cases = []
-        for instrument in cfg.instruments:
-            for case in cfg.cases:
-                t = time.perf_counter()
-                cases.append(run_case(cfg, ts, red, instrument, case, out=out, resume=resume, executor=executor,
-                                      echo=echo, timer=timer))
-                timings[f"{instrument}/{case.name}"] = time.perf_counter() - t
+        from .caseruns import case_jobs, run_jobs
+
+        jobs = case_jobs(cfg)
+        done, walls = run_jobs(cfg, ts, red, jobs, out=out, resume=resume, executor=executor, echo=echo, timer=timer,
+                               executor_spec=executor_spec)
+        timings.update(walls)
+        baseline = done[0] if cfg.baseline else None
+        cases = done[1:] if cfg.baseline else done
         bimanual = None
         if cfg.bimanual.enabled and all(h in cfg.instruments for h in ("left", "right")):
             from ..bimanual.case import run_bimanual

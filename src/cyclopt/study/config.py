@@ -190,6 +190,10 @@ class OptimiserConfig(FrozenModel):
     annealing: bool = True
     pfo: bool = True
     workers: int = Field(2, ge=1, le=256, description="local worker processes (1 = serial)")
+    parallel: Literal["cases", "evaluations"] = Field(
+        "cases", description="what the workers share out: whole cases (each evaluated serially in its worker; "
+                             "the default when a run has two or more) or each swarm's evaluations "
+                             "(docs/performance.md); the results are the same")
     checkpoint_every: int = Field(5, ge=1, le=1_000_000, description="iterations between checkpoints")
 
 

@@ -1,0 +1,106 @@
+"""The case study's jobs side by side (optimiser.parallel = "cases") give the results of one after the other."""
+
+from __future__ import annotations
+
+import os
+import signal
+import time
+
+import pytest
+
+from cyclopt.problem.timing import StageTimer
+from cyclopt.report.schema import load_results
+from cyclopt.study.caseruns import CaseJob, case_jobs, side_by_side
+from cyclopt.study.casestudy import run_study
+from cyclopt.study.config import ConfigError, config_from_dict, load_config, load_preset
+
+from test_casestudy import TINY, _cli
+
+# Two jobs (the baseline and one case), two workers.
+TWO_JOBS = TINY.format(evals=300, baseline="true").replace("workers = 1", "workers = 2")
+
+
+def _config(tmp_path, parallel: str):
+    path = tmp_path / f"{parallel}.toml"
+    path.write_text(TWO_JOBS + f'parallel = "{parallel}"\n')
+    return path, load_config(path, base=load_preset("quick"))
+
+
+def test_jobs_and_when_they_run_side_by_side():
+    quick = load_preset("quick")
+    jobs = case_jobs(quick)
+    assert jobs[0] == CaseJob() and jobs[0].label == "baseline"
+    assert [j.label for j in jobs[1:]] == [f"{i}/{c.name}" for i in quick.instruments for c in quick.cases]
+    assert side_by_side(quick, len(jobs), None) == 2
+    assert side_by_side(quick, 1, None) == 0          # one job: its swarms use the workers instead
+    assert side_by_side(quick, len(jobs), "local:2") == 0  # Dask evaluates the swarms
+    one = quick.model_copy(update={"optimiser": quick.optimiser.model_copy(update={"workers": 1})})
+    assert side_by_side(one, len(jobs), None) == 0
+    ev = quick.model_copy(update={"optimiser": quick.optimiser.model_copy(update={"parallel": "evaluations"})})
+    assert side_by_side(ev, len(jobs), None) == 0
+    with pytest.raises(ConfigError, match="parallel"):
+        config_from_dict({**quick.model_dump(), "optimiser": {**quick.optimiser.model_dump(), "parallel": "threads"}})
+
+
+def test_stage_timer_merge_adds_a_workers_stages_in_order():
+    a, b = StageTimer(), StageTimer()
+    a.record("x/optimisation", {"wall_s": 2.0, "evaluations": 10})
+    b.record("x/optimisation", {"wall_s": 1.0, "evaluations": 10})
+    b.record("y/fit", {"wall_s": 0.5})
+    a.merge(b.as_dict())
+    d = a.as_dict()
+    assert list(d) == ["x/optimisation", "y/fit"]
+    assert d["x/optimisation"]["wall_s"] == 3.0 and d["x/optimisation"]["evaluations"] == 20
+    assert d["x/optimisation"]["per_evaluation_ms"] == pytest.approx(150.0)
+
+
+def _same(a, b):
+    assert a.baseline.optimised.design == b.baseline.optimised.design
+    assert a.baseline.optimised.dexterous_volume_cm3 == b.baseline.optimised.dexterous_volume_cm3
+    for ca, cb in zip(a.cases, b.cases, strict=True):
+        assert ca.optimised.design == cb.optimised.design
+        assert ca.optimised.task_coverage_pct == cb.optimised.task_coverage_pct
+        assert ca.optimised.area_cm2 == cb.optimised.area_cm2
+        assert ca.standard.design == cb.standard.design
+        assert ca.optimised.misses == cb.optimised.misses
+
+
+def test_side_by_side_gives_the_results_of_one_after_the_other(tmp_path):
+    lines: list[str] = []
+    _, cases = _config(tmp_path, "cases")
+    _, evals = _config(tmp_path, "evaluations")
+    a = run_study(cases, tmp_path / "a", echo=lines.append, report=False)
+    b = run_study(evals, tmp_path / "b", echo=lambda s: None, report=False)
+    _same(a, b)
+    # The workers' messages reached echo, and their stage times the breakdown.
+    assert any("side by side in 2 worker processes" in s for s in lines)
+    assert any(s.startswith("baseline: standard") for s in lines)
+    assert any(s.startswith("left/single curvature, 70 mm: standard") for s in lines)
+    bd = a.meta.breakdown
+    assert bd["baseline/optimisation"]["evaluations"] > 0
+    assert bd["left/single curvature, 70 mm/optimisation"]["evaluations"] > 0
+    assert bd["all jobs, 2 side by side"]["evaluations"] == (bd["baseline/optimisation"]["evaluations"]
+                                                             + bd["left/single curvature, 70 mm/optimisation"]["evaluations"])
+
+
+def test_ctrl_c_while_jobs_run_side_by_side_keeps_checkpoints_and_resume_is_exact(tmp_path):
+    cfg_path, cfg = _config(tmp_path, "cases")
+    ref = run_study(cfg, tmp_path / "ref", echo=lambda s: None, report=False)
+    out = tmp_path / "out"
+    proc = _cli("run", "--quick", "--config", str(cfg_path), "--out", str(out), "--no-report", cwd=tmp_path)
+    ckpt = out / "checkpoints" / "left-single-curvature-70-mm.ckpt"
+    deadline = time.time() + 120
+    while not ckpt.exists() and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    assert ckpt.exists(), proc.communicate()[0]
+    os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C reaches the whole foreground process group
+    text, _ = proc.communicate(timeout=120)
+    assert proc.returncode == 130, text
+    assert "--resume" in text
+    assert not (out / "results.json").exists()
+    assert not list(out.rglob("*.tmp")), "a half-written file was left behind"
+    resumed = _cli("run", "--quick", "--config", str(cfg_path), "--out", str(out), "--no-report", "--resume",
+                   cwd=tmp_path)
+    text, _ = resumed.communicate(timeout=300)
+    assert resumed.returncode == 0, text
+    _same(load_results(out / "results.json"), ref)
