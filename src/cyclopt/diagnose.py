@@ -28,16 +28,19 @@ tension_min_max     7     … both kinds bind
 ==================  ====  =====================================================
 
 "Closest to feasible" is the tension margin's LP (MODEL.md): ``max s`` subject
-to ``A t = −w``, ``t_min + s ≤ t_i ≤ t_max − s``. For a missed sample s < 0 and
-the optimal t sits ``|s|`` below t_min for the tendons reported at t_min and
-``|s|`` above t_max for those at t_max (the LP's active constraints, solved with
-HiGHS on the same row-scaled system as :func:`cyclopt.tension.margin_lp`)
-with a positive dual multiplier: the limits whose relaxation would raise the
-margin (the multipliers sum to one; degenerate active limits with a zero
-multiplier are not named).
-The cause itself is decided by the production kernel's margin (the same call as
-the coverage), the LP only says which limits; the two margins agree to
-round-off (a test checks it).
+to ``A t = −w``, ``t_min + s ≤ t_i ≤ t_max − s``, on the same row-scaled system
+as :func:`cyclopt.tension.margin_lp`. For a missed sample s < 0 and the optimal
+t sits ``|s|`` below t_min for the tendons reported at t_min and ``|s|`` above
+t_max for those at t_max: the LP's active constraints with a positive dual
+multiplier, the limits whose relaxation would raise the margin (the multipliers
+sum to one; degenerate active limits with a zero multiplier are not named).
+:func:`closest_tensions` solves it exactly in closed form for n = 6 (the
+tensions lie on a line ``t_p + λ h``; the dual's vertices are pairs of a
+rising and a falling tendon line, all poses at once) and with HiGHS, one LP
+per pose, for n > 6 (``method="auto"``; ``"lp"`` forces HiGHS, the reference:
+the two name the same limits, a test checks it). The cause itself is decided
+by the production kernel's margin (the same call as the coverage), the LP only
+says which limits; the two margins agree to round-off (a test checks it).
 
 :func:`binding_constraints` lists, for every tendon pair, the smallest
 distance between the two tendon segments over the task poses (the crossing
@@ -85,6 +88,8 @@ __all__ = [
     "MissReport",
     "miss_causes",
     "closest_tensions",
+    "closest_tensions_system",
+    "CLOSEST_METHODS",
     "binding_constraints",
     "coverage_loads",
 ]
@@ -129,8 +134,13 @@ def coverage_loads(track, options=None):
     return F, T, weights
 
 
-def closest_tensions(design: Design, positions, rotations, forces, torques=None, *, weights=None):
-    """The tension distribution closest to feasible at each pose, by the margin LP.
+#: The methods of :func:`closest_tensions`.
+CLOSEST_METHODS = ("auto", "analytic", "lp")
+
+
+def closest_tensions(design: Design, positions, rotations, forces, torques=None, *, weights=None,
+                     method: str = "auto"):
+    """The tension distribution closest to feasible at each pose: the margin LP's optimum.
 
     Parameters
     ----------
@@ -140,6 +150,11 @@ def closest_tensions(design: Design, positions, rotations, forces, torques=None,
     forces, torques : (N, 3)
         Tip loads in S (N, N·m).
     weights : list of PointLoad, optional
+    method : {"auto", "analytic", "lp"}
+        "analytic": the exact 1-D solution on the line ``t = t_p + λ h`` of
+        the n = 6 tensions (:func:`closest_tensions_system`, vectorised; n ≠ 6
+        is refused). "lp": one HiGHS LP per pose (any n; the reference).
+        "auto" (the default): "analytic" for n = 6, "lp" for n > 6.
 
     Returns
     -------
@@ -157,17 +172,85 @@ def closest_tensions(design: Design, positions, rotations, forces, torques=None,
     >>> import numpy as np, cyclopt
     >>> d = cyclopt.standard_design()
     >>> p, R = cyclopt.home_pose(d)
-    >>> m, t, lo, hi = closest_tensions(d, p[None], R[None], np.zeros((1, 3)))
+    >>> far = p + [0.0, 0.0, 0.004]
+    >>> m, t, lo, hi = closest_tensions(d, np.stack([p, far]), np.stack([R, R]), np.zeros((2, 3)))
     >>> bool(m[0] > 0), t.shape
-    (True, (1, 6))
+    (True, (2, 6))
+    >>> m2, t2, lo2, hi2 = closest_tensions(d, np.stack([p, far]), np.stack([R, R]), np.zeros((2, 3)), method="lp")
+    >>> bool(np.allclose(m, m2, atol=1e-7) and np.array_equal(lo, lo2) and np.array_equal(hi, hi2))
+    True
     """
+    if method not in CLOSEST_METHODS:
+        raise ValueError(f"method must be one of {CLOSEST_METHODS}, got {method!r}")
     P = np.atleast_2d(np.asarray(positions, float))
-    N = P.shape[0]
     with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
         A, w = equilibrium_system(design, P, rotations, forces, torques, weights)
         A, w = _tension.scale_system(A, w, design.tool.length)
-    n = design.n_tendons
-    t_min, t_max = design.tension.min, design.tension.max
+    return closest_tensions_system(A, w, design.tension.min, design.tension.max, method=method)
+
+
+def closest_tensions_system(A, w, t_min: float, t_max: float, *, method: str = "auto"):
+    """:func:`closest_tensions` of equilibrium systems ``A (N, 5, n)``, ``w (N, 5)`` (row-scaled).
+
+    The margin LP is ``max s`` subject to ``A t = −w``, ``t_min + s ≤ t_i ≤
+    t_max − s``, ``s ≤ r = (t_max − t_min)/2``.
+
+    "lp" solves it with HiGHS, one pose at a time, and names the limits whose
+    multiplier in HiGHS's dual exceeds :data:`DUAL_ATOL`.
+
+    "analytic" (n = 6 only) solves it exactly and vectorised. With ``t_p, h``
+    of :func:`cyclopt.tension.single_redundancy` (SVD: minimum-norm solution,
+    unit null vector) the tensions are ``t = t_p + λ h`` and every tendon with
+    ``|h_i| > NULL_ATOL`` gives a rising line ``α + |h_i| λ`` and a falling line
+    ``γ − |h_i| λ`` (its distances to its two limits). The dual's vertices are
+    the (rising r, falling f) pairs, with multipliers ``|h_f| / (|h_r| + |h_f|)``
+    on r and ``|h_r| / (|h_r| + |h_f|)`` on f, and value the lines' crossing
+    ``(α_r |h_f| + γ_f |h_r|) / (|h_r| + |h_f|)``; a flat tendon (``|h_i| ≤
+    NULL_ATOL``: its tension is fixed) gives a vertex of multiplier 1 on its
+    nearer limit, value ``min(t_p,i − t_min, t_max − t_p,i)``; the cap gives r.
+    The margin is the least of these values (LP duality); the optimal t is at
+    the least pair's crossing. Degenerate cases, decided so:
+
+    - the named limits are those of the least vertex with a multiplier above
+      :data:`DUAL_ATOL` (as for "lp"; a pair whose one slope is ~1e-9 of the
+      other names one limit);
+    - ties (three or more lines through the optimum, where the dual optimum is
+      not unique and HiGHS reports one of its vertices by its pivoting) go to
+      the first least pair in the order (rising tendon, falling tendon); a flat
+      tendon's vertex wins only when strictly less than every pair (a plateau;
+      t is then the least pair's crossing, one point of the plateau);
+    - when the margin reaches the cap r (within 1e-12 r: all tensions at the
+      middle of their range), no limit is named (the cap's multiplier is 1).
+
+    Returns ``margin (N,)``, ``tensions (N, n)``, ``at_min, at_max (N, n)``
+    as :func:`closest_tensions`.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> rng = np.random.default_rng(1)
+    >>> A, w = rng.normal(size=(3, 5, 6)), 20.0 * rng.normal(size=(3, 5))
+    >>> ma, ta, loa, hia = closest_tensions_system(A, w, 1.0, 60.0, method="analytic")
+    >>> ml, tl, lol, hil = closest_tensions_system(A, w, 1.0, 60.0, method="lp")
+    >>> bool(np.allclose(ma, ml, atol=1e-6) and np.array_equal(loa, lol) and np.array_equal(hia, hil))
+    True
+    """
+    if method not in CLOSEST_METHODS:
+        raise ValueError(f"method must be one of {CLOSEST_METHODS}, got {method!r}")
+    A = np.asarray(A, dtype=float)
+    w = np.asarray(w, dtype=float)
+    n = A.shape[-1]
+    if method == "analytic" and n != 6:
+        raise ValueError(f"method='analytic' needs n = 6 tendons (a one-dimensional null space), got n = {n}; "
+                         "use method='lp' (or 'auto')")
+    if method == "lp" or (method == "auto" and n != 6):
+        return _closest_lp(A, w, t_min, t_max)
+    return _closest_analytic(A, w, t_min, t_max)
+
+
+def _closest_lp(A, w, t_min, t_max):
+    """The margin LP by HiGHS, one pose at a time (any n): the reference."""
+    N, _, n = A.shape
     margin = np.full(N, -np.inf)
     t_out = np.full((N, n), np.nan)
     at_min = np.zeros((N, n), bool)
@@ -191,6 +274,52 @@ def closest_tensions(design: Design, positions, rotations, forces, torques=None,
         lam = -np.asarray(res.ineqlin.marginals)
         at_min[k] = lam[:n] > DUAL_ATOL
         at_max[k] = lam[n:] > DUAL_ATOL
+    return margin, t_out, at_min, at_max
+
+
+def _closest_analytic(A, w, t_min, t_max):
+    """The margin LP for n = 6 on the line t = t_p + λ h, all poses at once (see closest_tensions_system)."""
+    N, _, n = A.shape
+    t_p, h, ok = _tension.single_redundancy(A, w)
+    r = 0.5 * (t_max - t_min)
+    flat = np.abs(h) <= _tension.NULL_ATOL
+    pos = h > 0
+    slope = np.where(flat, 0.0, np.abs(h))
+    d_lo, d_hi = t_p - t_min, t_max - t_p
+    alpha = np.where(pos, d_lo, d_hi)  # rising line α + |h| λ: tendon's t_min limit if h > 0, else t_max
+    gamma = np.where(pos, d_hi, d_lo)  # falling line γ − |h| λ: t_max if h > 0, else t_min
+    b = slope[:, :, None]   # rising tendon on axis 1
+    dl = slope[:, None, :]  # falling tendon on axis 2
+    valid = ~flat[:, :, None] & ~flat[:, None, :]
+    den = np.where(valid, b + dl, 1.0)
+    val = np.where(valid, (alpha[:, :, None] * dl + b * gamma[:, None, :]) / den, np.inf)
+    k = np.argmin(val.reshape(N, n * n), axis=1)
+    rows = np.arange(N)
+    i_r, i_f = np.divmod(k, n)
+    v_pair = val.reshape(N, n * n)[rows, k]
+    lam = (gamma[rows, i_f] - alpha[rows, i_r]) / den.reshape(N, n * n)[rows, k]
+    c_flat = np.where(flat, np.minimum(d_lo, d_hi), np.inf)
+    i_c = np.argmin(c_flat, axis=1)
+    v_flat = c_flat[rows, i_c]
+    flat_wins = v_flat < v_pair
+    best = np.minimum(v_pair, v_flat)
+    cap = best >= r * (1.0 - 1e-12)
+    margin = np.where(ok, np.minimum(best, r), -np.inf)
+    t_out = np.where(ok[:, None], t_p + lam[:, None] * h, np.nan)
+    at_min = np.zeros((N, n), bool)
+    at_max = np.zeros((N, n), bool)
+    pair = ok & ~flat_wins & ~cap
+    s_r, s_f = slope[rows, i_r], slope[rows, i_f]
+    y_r = s_f / (s_r + s_f)
+    y_f = s_r / (s_r + s_f)
+    for idx, y, lower in ((i_r, y_r, pos[rows, i_r]), (i_f, y_f, ~pos[rows, i_f])):
+        named = pair & (y > DUAL_ATOL)
+        at_min[rows[named & lower], idx[named & lower]] = True
+        at_max[rows[named & ~lower], idx[named & ~lower]] = True
+    fl = ok & flat_wins & ~cap
+    lower = d_lo[rows, i_c] < d_hi[rows, i_c]
+    at_min[rows[fl & lower], i_c[fl & lower]] = True
+    at_max[rows[fl & ~lower], i_c[fl & ~lower]] = True
     return margin, t_out, at_min, at_max
 
 
@@ -371,7 +500,8 @@ def binding_constraints(design: Design, track, options=None, *, tolerance: float
             "n_binding": sum(e["binding"] for e in entries), "x_distance_slack_m": x_slack}
 
 
-def miss_causes(design: Design, track, options=None, *, binding: bool = True) -> MissReport:
+def miss_causes(design: Design, track, options=None, *, binding: bool = True,
+                closest_method: str = "auto") -> MissReport:
     """The cause of every task sample's miss (or ``covered``).
 
     Parameters
@@ -385,6 +515,10 @@ def miss_causes(design: Design, track, options=None, *, binding: bool = True) ->
         the :class:`~cyclopt.problem.DesignProblem` whose coverage this explains.
     binding : bool
         Also compute :func:`binding_constraints`.
+    closest_method : {"auto", "analytic", "lp"}
+        ``method`` of :func:`closest_tensions`, which names the binding limits
+        of the tension misses ("auto": analytic for n = 6, HiGHS for n > 6;
+        both give the same names, a test checks it).
 
     Returns
     -------
@@ -430,7 +564,8 @@ def miss_causes(design: Design, track, options=None, *, binding: bool = True) ->
     at_max = np.zeros((K, n), bool)
     tens = np.full((K, n), np.nan)
     if tense.size:
-        _, t, lo, hi = closest_tensions(design, P[tense], R[tense], F[tense], T[tense], weights=weights)
+        _, t, lo, hi = closest_tensions(design, P[tense], R[tense], F[tense], T[tense], weights=weights,
+                                         method=closest_method)
         at_min[tense], at_max[tense], tens[tense] = lo, hi, t
         any_lo, any_hi = lo.any(axis=1), hi.any(axis=1)
         bad = ~(any_lo | any_hi)
