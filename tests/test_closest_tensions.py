@@ -72,7 +72,7 @@ def test_singular_and_non_finite_systems():
     A, w = scale_system(A, w, d.tool.length)
     A = np.concatenate([A, A, A])
     w = np.concatenate([w, w, w])
-    A[1, :, 5] = A[1, :, 4]        # two equal columns: rank 4 … no, rank 5 still; make it rank 4:
+    A[1, :, 5] = A[1, :, 4]  # three equal columns: rank 4
     A[1, :, 3] = A[1, :, 4]
     w[2, 0] = np.nan
     a = closest_tensions_system(A, w, 1.0, 60.0, method="analytic")
@@ -185,24 +185,28 @@ def test_miss_cause_counts_are_the_same_under_both_methods_on_the_esd_task(esd):
     rng = np.random.default_rng(0)
     n_tense = 0
     for inst in ("left", "right"):
-        case = cfg.cases[0]
-        problem = build_problem(cfg, inst, case, esd[inst], position_weight=0.0)
-        std = cyclopt.standard_design(scaffold_radius=case.scaffold_radius_si)
-        designs = [std, jittered_design(rng, 6).with_scaffold(std.scaffold) if hasattr(std, "with_scaffold")
-                   else jittered_design(rng, 6)]
-        while len(designs) < 3:
-            try:
-                designs.append(problem.space.to_design(problem.space.random(rng)))
-            except DesignError:
-                continue
-        for d in designs:
-            a = miss_causes(d, problem.track, problem.options, binding=False)
-            b = miss_causes(d, problem.track, problem.options, binding=False, closest_method="lp")
-            assert a.counts == b.counts, (inst, a.counts, b.counts)
-            np.testing.assert_array_equal(a.codes, b.codes)
-            np.testing.assert_array_equal(a.at_min, b.at_min)
-            np.testing.assert_array_equal(a.at_max, b.at_max)
-            k = a.codes >= 5
-            n_tense += int(k.sum())
-            np.testing.assert_allclose(a.tensions[k], b.tensions[k], atol=TENSION_ATOL)
+        for case in cfg.cases:
+            problem = build_problem(cfg, inst, case, esd[inst], position_weight=0.0)
+            designs = [cyclopt.standard_design(scaffold_radius=case.scaffold_radius_si), jittered_design(rng, 6)]
+            while len(designs) < 3:
+                try:
+                    designs.append(problem.space.to_design(problem.space.random(rng)))
+                except DesignError:
+                    continue
+            n_tense += _same_causes(designs, problem)
     assert n_tense > 200
+
+
+def _same_causes(designs, problem):
+    n_tense = 0
+    for d in designs:
+        a = miss_causes(d, problem.track, problem.options, binding=False)
+        b = miss_causes(d, problem.track, problem.options, binding=False, closest_method="lp")
+        assert a.counts == b.counts, (a.counts, b.counts)
+        np.testing.assert_array_equal(a.codes, b.codes)
+        np.testing.assert_array_equal(a.at_min, b.at_min)
+        np.testing.assert_array_equal(a.at_max, b.at_max)
+        k = a.codes >= 5
+        n_tense += int(k.sum())
+        np.testing.assert_allclose(a.tensions[k], b.tensions[k], atol=TENSION_ATOL)
+    return n_tense
