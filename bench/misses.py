@@ -6,7 +6,12 @@ holds one, the best-known design: the cause of every missed sample
 (:func:`cyclopt.diagnose.miss_causes`) on the full task-space, counts and %,
 and the closest tendon pairs. The task-space is SYNTHETIC.
 
-Run: ``nice -n 10 python bench/misses.py [--cases KEY ...] [--html out/misses.html]``
+Run: ``nice -n 10 python bench/misses.py [--cases KEY ...] [--html out/misses.html] [--time-closest]``
+
+``--time-closest`` also times :func:`cyclopt.diagnose.closest_tensions` on each
+report's tension misses, HiGHS (``method="lp"``, one LP per sample, the method
+before issue 17) against the analytic n = 6 solution (``"analytic"``, the
+default), on the same samples, and checks that they name the same limits.
 """
 
 from __future__ import annotations
@@ -54,6 +59,28 @@ def origin_scan(track, radius: float, length: float, curvature: str, *, a_min: f
     return best
 
 
+def time_closest(design, track, options, rep):
+    """``(n, seconds LP, seconds analytic)`` of closest_tensions on ``rep``'s tension misses (same samples)."""
+    import time
+
+    import numpy as np
+
+    from cyclopt.diagnose import TENSION_MIN, closest_tensions, coverage_loads
+
+    k = np.flatnonzero(rep.codes >= TENSION_MIN)
+    F, T, weights = coverage_loads(track, options)
+    args = (design, track.positions[k], track.rotations[k], F[k], T[k])
+    out, secs = {}, {}
+    for method in ("lp", "analytic"):
+        t0 = time.perf_counter()
+        out[method] = closest_tensions(*args, weights=weights, method=method)
+        secs[method] = time.perf_counter() - t0
+    (m1, _, lo1, hi1), (m2, _, lo2, hi2) = out["lp"], out["analytic"]
+    if not (np.array_equal(lo1, lo2) and np.array_equal(hi1, hi2) and np.allclose(m1, m2, rtol=0, atol=1e-6)):
+        raise AssertionError("closest_tensions: the LP and the analytic solution disagree")
+    return int(k.size), secs["lp"], secs["analytic"]
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--preset", default="full")
@@ -61,6 +88,8 @@ def main(argv=None) -> int:
     ap.add_argument("--html", type=Path, help="write a page with every case's miss section")
     ap.add_argument("--origin-scan", action="store_true",
                     help="also scan tools for the best share of samples with the origin inside (bend ≥ 30 mm)")
+    ap.add_argument("--time-closest", action="store_true",
+                    help="time closest_tensions on the tension misses: HiGHS LP vs the analytic n = 6 solution")
     args = ap.parse_args(argv)
     from cyclopt._atomic import atomic_write_text
     from cyclopt.design import load_design
@@ -73,6 +102,7 @@ def main(argv=None) -> int:
     bk = load_bestknown(missing_ok=True)
     bench = _bench_bestknown()
     sections = []
+    tot = [0, 0.0, 0.0]
     for cp in bench.build_case_problems(cfg, args.cases):
         designs = {"standard": cp.full.space.to_design(cp.x_std)} if cp.x_std is not None else {}
         if cp.key in bk:
@@ -89,6 +119,14 @@ def main(argv=None) -> int:
             print(f"  {lab}: closest pair {top['pair']} {1e3 * top['distance_m']:.3f} mm at t = {top['time_s']:.2f} s"
                   f" (slack {1e3 * top['slack_m']:+.3f} mm); tendons at t_min / t_max in tension misses: "
                   f"{r.tendon_limits()}")
+        if args.time_closest:
+            for lab, r in reps.items():
+                n, t_lp, t_an = time_closest(designs[lab], cp.full.track, cp.full.options, r)
+                tot[0] += n
+                tot[1] += t_lp
+                tot[2] += t_an
+                print(f"  {lab}: closest_tensions on {n} tension misses: LP {t_lp:.3f} s, analytic {t_an:.4f} s "
+                      f"(x{t_lp / max(t_an, 1e-12):.0f}), same limits")
         sections.append((cp.key, {lab: r.to_dict() for lab, r in reps.items()}))
         if args.origin_scan:
             sp = cp.full.space
@@ -96,6 +134,9 @@ def main(argv=None) -> int:
                                       sp.curvature)
             print(f"  origin scan (tool only, bend ≥ 30 mm, every 4th sample): {100 * share:.2f} % with the origin "
                   f"inside, e.g. L_tool, a_L (mm), ξ_y, ξ_z (°) = {tool}")
+    if args.time_closest:
+        print(f"\nclosest_tensions, all cases: {tot[0]} tension misses, LP {tot[1]:.2f} s, analytic {tot[2]:.3f} s "
+              f"(x{tot[1] / max(tot[2], 1e-12):.0f})")
     if args.html:
         from cyclopt.report.html import CSS, LOADER, _Figures
         from cyclopt.report.misses import misses_section
