@@ -172,11 +172,11 @@ def closest_tensions(design: Design, positions, rotations, forces, torques=None,
     >>> import numpy as np, cyclopt
     >>> d = cyclopt.standard_design()
     >>> p, R = cyclopt.home_pose(d)
-    >>> far = p + [0.0, 0.0, 0.004]
-    >>> m, t, lo, hi = closest_tensions(d, np.stack([p, far]), np.stack([R, R]), np.zeros((2, 3)))
+    >>> P, RR = np.stack([p, p + [0.0, 0.0, 0.004]]), np.stack([R, R])   # home and 4 mm off
+    >>> m, t, lo, hi = closest_tensions(d, P, RR, np.zeros((2, 3)))
     >>> bool(m[0] > 0), t.shape
     (True, (2, 6))
-    >>> m2, t2, lo2, hi2 = closest_tensions(d, np.stack([p, far]), np.stack([R, R]), np.zeros((2, 3)), method="lp")
+    >>> m2, t2, lo2, hi2 = closest_tensions(d, P, RR, np.zeros((2, 3)), method="lp")
     >>> bool(np.allclose(m, m2, atol=1e-7) and np.array_equal(lo, lo2) and np.array_equal(hi, hi2))
     True
     """
