@@ -79,7 +79,7 @@ def test_breakdown_of_an_optimisation_and_stage_dict(problem):
         res = minimize(problem, problem.bounds, rng=0, max_evals=84, periodic=problem.periodic, executor=ex,
                        progress=False)
     b = optimisation_breakdown(ex.take(), st.elapsed)
-    assert b["evaluations"] == res.nfev == 84
+    assert b["evaluations"] + b["memo_hits"] == res.nfev == 84  # the fixture's memory may answer some
     assert b["wall_s"] >= b["evaluate_wall_s"] > 0
     parts = b["constraints_s"] + b["coverage_s"] + b["workspace_s"] + b["objective_other_s"]
     assert parts <= b["evaluate_wall_s"] * 1.01 + 1e-6
@@ -91,4 +91,22 @@ def test_breakdown_of_an_optimisation_and_stage_dict(problem):
     assert d["case/optimisation"]["wall_s"] == pytest.approx(st.elapsed)
     json.dumps(d)  # storable in results.json
     text = format_breakdown(d)
-    assert "case/optimisation" in text and "84 evaluations" in text
+    assert "case/optimisation" in text and f"{b['evaluations']} evaluations" in text
+
+
+def test_call_remembers_revisits_bounded_and_the_values_are_the_evaluations(problem, monkeypatch):
+    import pickle
+
+    from cyclopt.problem import objective
+
+    p = pickle.loads(pickle.dumps(problem))  # a copy starts with an empty memory
+    monkeypatch.setattr(objective, "MEMO_SIZE", 4)
+    X = _swarm(p, 6)
+    p.reset_times()
+    first = [p(x) for x in X]
+    assert p.times["evaluations"] == 6 and p.times["memo_hits"] == 0
+    again = [p(x) for x in X[-4:]]  # the last four are remembered
+    assert again == first[-4:] == [p.evaluate(x).value for x in X[-4:]]
+    assert p.times["memo_hits"] == 4
+    p(X[0])  # forgotten (the memory holds four): evaluated again
+    assert p.times["memo_hits"] == 4

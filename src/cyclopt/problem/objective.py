@@ -77,6 +77,9 @@ __all__ = [
 BAND_VIOLATED, BAND_UNCOVERED, BAND_COVERED = 1, 2, 3
 #: (n_tendons, curved) whose fast-path functions this process has loaded (DesignProblem._warm_up).
 _WARM: set = set()
+
+#: How many values :meth:`DesignProblem.__call__` remembers (by the vector's bytes).
+MEMO_SIZE = 4096
 #: m. A total violation of this size puts a design half-way through band 1.
 VIOLATION_SCALE = 1e-2
 
@@ -321,6 +324,7 @@ class DesignProblem(SpaceView):
         self.grid_radius = self.space.bowel_diameter / 2.0
         self._plane = np.ascontiguousarray(np.asarray(_ws.plane_grid(self.plane_x, self.grid_radius, opt.grid_step)))
         self._volume = None  # built on first use (it can be large)
+        self._memo: dict[bytes, float] = {}
         self._prepare_fast()
         self.reset_times()
 
@@ -384,12 +388,14 @@ class DesignProblem(SpaceView):
     # -- time spent, per term (see cyclopt.problem.timing) -------------------------------
     def reset_times(self) -> None:
         """Zero the accumulated evaluation times (:attr:`times`)."""
-        self._times = {"evaluations": 0, "constraints": 0.0, "coverage": 0.0, "workspace": 0.0, "total": 0.0}
+        self._times = {"evaluations": 0, "constraints": 0.0, "coverage": 0.0, "workspace": 0.0, "total": 0.0,
+                       "memo_hits": 0}
 
     @property
     def times(self) -> dict:
-        """Accumulated over this object's evaluations: ``evaluations`` (count) and seconds
-        in ``constraints``, ``coverage``, ``workspace`` and ``total``. A process pool
+        """Accumulated over this object's evaluations: ``evaluations`` (count), seconds
+        in ``constraints``, ``coverage``, ``workspace`` and ``total``, and ``memo_hits``
+        (calls answered from :meth:`__call__`'s memory, not evaluated). A process pool
         evaluates copies: :class:`cyclopt.problem.timing.TimedExecutor` brings theirs back."""
         return dict(self._times)
 
@@ -411,13 +417,31 @@ class DesignProblem(SpaceView):
     def __getstate__(self):
         state = self.__dict__.copy()
         state["_volume"] = None  # rebuilt on demand: keep pickles small
+        state["_memo"] = {}
         return state
 
     def __call__(self, x):
+        """The objective's value of ``x (D,)`` (or ``(S, D)`` → ``(S,)``).
+
+        The last :data:`MEMO_SIZE` values are remembered by the vector's bytes: a
+        swarm's resampling and the pattern search's polls revisit points (3 % of a
+        case's evaluations, mostly costly band-3 designs), and the value of a vector
+        never changes, so a revisit is answered without evaluating it again.
+        """
         x = np.asarray(x, dtype=float)
-        if x.ndim == 1:
-            return self.evaluate(x).value
-        return np.array([e.value for e in self.evaluate(x)])
+        if x.ndim != 1:
+            return np.array([e.value for e in self.evaluate(x)])
+        key = x.tobytes()
+        memo = self._memo
+        v = memo.get(key)
+        if v is None:
+            v = self.evaluate(x).value
+            if len(memo) >= MEMO_SIZE:
+                del memo[next(iter(memo))]  # the oldest
+            memo[key] = v
+        else:
+            self._times["memo_hits"] += 1
+        return v
 
     def evaluate(self, x, *, full: bool = False, reference: bool = False):
         """Value and diagnostics.

@@ -45,7 +45,7 @@ __all__ = ["TERMS", "StageTimer", "TimedExecutor", "format_breakdown", "optimisa
 
 #: The objective's terms, as :attr:`DesignProblem.times` names them.
 TERMS = ("constraints", "coverage", "workspace")
-_KEYS = ("evaluations", "constraints", "coverage", "workspace", "total")
+_KEYS = ("evaluations", "constraints", "coverage", "workspace", "total", "memo_hits")
 
 
 def _problem_of(fn) -> Any:
@@ -72,7 +72,7 @@ class _TimedTask:
             n = len(item) if hasattr(item, "__len__") else 1
             return result, dt, {k: (n if k == "evaluations" else 0.0) for k in _KEYS}
         after = prob.times
-        return result, dt, {k: after[k] - before[k] for k in _KEYS}
+        return result, dt, {k: after.get(k, 0) - before.get(k, 0) for k in _KEYS}
 
 
 class TimedExecutor:
@@ -155,7 +155,8 @@ def optimisation_breakdown(stats: dict[str, float], wall_s: float) -> dict[str, 
     Returns
     -------
     dict
-        ``wall_s``; ``evaluations``; ``constraints_s``, ``coverage_s``,
+        ``wall_s``; ``evaluations`` (evaluated; ``memo_hits`` more calls were
+        answered from the problem's memory); ``constraints_s``, ``coverage_s``,
         ``workspace_s`` and ``objective_other_s`` (the rest of the objective's
         time: design building, bookkeeping), summed over workers (CPU-like
         seconds); ``evaluate_wall_s`` (wall time waiting for evaluations);
@@ -172,6 +173,7 @@ def optimisation_breakdown(stats: dict[str, float], wall_s: float) -> dict[str, 
     out: dict[str, float | None] = {
         "wall_s": float(wall_s),
         "evaluations": n,
+        "memo_hits": int(stats.get("memo_hits", 0)),
         **terms,
         "objective_other_s": max(0.0, total - sum(terms.values())),
         "evaluate_wall_s": ew,
@@ -250,6 +252,8 @@ def format_breakdown(stages: dict[str, dict[str, Any]]) -> str:
         if "evaluations" in v:
             per = v.get("per_evaluation_ms")
             line += f"   {v['evaluations']} evaluations" + (f", {per:.2f} ms each" if per else "")
+            if v.get("memo_hits"):
+                line += f" (+{v['memo_hits']} revisits answered from memory)"
         lines.append(line)
         if "evaluations" in v:
             parts = [f"{k[:-2]} {v[k]:.1f}" for k in ("constraints_s", "coverage_s", "workspace_s", "objective_other_s",
