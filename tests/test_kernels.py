@@ -259,3 +259,20 @@ def test_bad_threads_argument():
     p, R = cyclopt.home_pose(d)
     with pytest.raises(ValueError, match="threads"):
         cyclopt.feasible(d, p[None], R[None], np.zeros(3), threads=0)
+
+
+@pytest.mark.parametrize("curved", [False, True])
+def test_one_thread_runs_the_serial_loop_with_the_parallel_wrappers_numbers(curved):
+    # threads=1 calls margins_serial directly (no parallel wrapper to compile); the numbers must be
+    # the wrapper's, bit for bit, margins and feasibility alike, also for read-only inputs.
+    rng = np.random.default_rng(7)
+    d = cyclopt.random_design(rng, curved=curved)
+    P, R, F, T = sample_poses(8, d, 1000, spread=1.5)
+    for a in (P, R, F, T):
+        a.setflags(write=False)
+    wf, wm = np.zeros(3), np.zeros(3)
+    for want in (True, False):
+        one = nk.evaluate(d, P, R, F, T, wf, wm, want_margin=want, threads=1)
+        par = nk.evaluate(d, P, R, F, T, wf, wm, want_margin=want, threads=None)
+        assert np.array_equal(one, par)
+    assert 0 < np.count_nonzero(nk.evaluate(d, P, R, F, T, wf, wm, threads=1)) < len(P)

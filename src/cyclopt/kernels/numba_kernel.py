@@ -831,7 +831,8 @@ def evaluate(design, positions, rotations, forces, torques, w_force, w_moment, *
         From :func:`cyclopt.statics.weight_terms`.
     want_margin : bool
     threads : int, optional
-        numba threads for this call (default: numba's current setting).
+        numba threads for this call (default: numba's current setting); 1 runs the
+        serial loop :func:`margins_serial` directly.
     """
     P = np.ascontiguousarray(positions, dtype=np.float64)
     Rs = np.ascontiguousarray(rotations, dtype=np.float64)
@@ -847,8 +848,16 @@ def evaluate(design, positions, rotations, forces, torques, w_force, w_moment, *
         )
     out = np.empty(N)
     args = design_arrays(design)
-    with numba_threads(threads):
-        _batch(*args, P, Rs, F, T, wf, wm, bool(want_margin), out)  # type: ignore[call-arg]  # numba's dynamic API
+    if threads == 1:
+        # One thread: the serial loop itself (the same per-pose numbers; _batch runs it on chunks).
+        # With writable arrays it is the specialisation the objective's fast path compiles, so a
+        # process that evaluates serially (a run's case worker) never compiles the parallel wrapper.
+        P, Rs, F, T, wf, wm = (a if a.flags.writeable else a.copy() for a in (P, Rs, F, T, wf, wm))
+        feed, attach = (a if a.flags.writeable else a.copy() for a in args[:2])
+        margins_serial(feed, attach, *args[2:], P, Rs, F, T, wf, wm, bool(want_margin), out)
+    else:
+        with numba_threads(threads):
+            _batch(*args, P, Rs, F, T, wf, wm, bool(want_margin), out)  # type: ignore[call-arg]  # numba's dynamic API
     return out if want_margin else out >= 0.0
 
 
