@@ -104,3 +104,33 @@ def test_ctrl_c_while_jobs_run_side_by_side_keeps_checkpoints_and_resume_is_exac
     text, _ = resumed.communicate(timeout=300)
     assert resumed.returncode == 0, text
     _same(load_results(out / "results.json"), ref)
+
+
+BOTH_HANDS = (TINY.format(evals=150, baseline="false").replace("workers = 1", "workers = 2")
+              .replace('[instruments.left]\nloads = "measured"\n',
+                       '[instruments.left]\nloads = "measured"\n[instruments.right]\nloads = "zero"\n')
+              + '[bimanual]\njoint_cases = ["single curvature, 70 mm"]\nmax_evals = 60\n')
+
+
+def _timeless(v):
+    """``v`` without its wall times (they differ run to run by nature)."""
+    if isinstance(v, dict):
+        return {k: _timeless(x) for k, x in v.items() if k != "wall_time_s"}
+    if isinstance(v, list):
+        return [_timeless(x) for x in v]
+    return v
+
+
+def test_bimanual_parts_side_by_side_are_those_of_one_after_the_other(tmp_path):
+    runs = {}
+    for parallel in ("cases", "evaluations"):
+        path = tmp_path / f"{parallel}.toml"
+        text = BOTH_HANDS.replace("checkpoint_every = 1\n", f'checkpoint_every = 1\nparallel = "{parallel}"\n')
+        path.write_text(text)
+        runs[parallel] = run_study(load_config(path, base=load_preset("quick")), tmp_path / parallel,
+                                   echo=lambda s: None, report=False)
+    a, b = runs["cases"], runs["evaluations"]
+    assert [c.optimised.design for c in a.cases] == [c.optimised.design for c in b.cases]
+    assert a.bimanual["joint"] and a.bimanual["compatibility"]
+    assert _timeless(a.bimanual) == _timeless(b.bimanual)
+    assert "bimanual/single curvature, 70 mm (joint)" in a.meta.breakdown

@@ -341,7 +341,8 @@ def run_bimanual_case(cfg, taskspace: TaskSpace, case, *, separate: Mapping[str,
 def run_bimanual(cfg, taskspace: TaskSpace, cases: Sequence[Mapping[str, Any]], *, joint_cases=JOINT_CASES,
                  max_evals: int | None = JOINT_MAX_EVALS, options: BimanualOptions | None = None,
                  out: str | Path | None = None, resume: bool = False, executor=None,
-                 echo: Callable[[str], Any] | None = None, config=None) -> dict[str, Any]:
+                 echo: Callable[[str], Any] | None = None, config=None,
+                 computed: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """Everything bimanual for ``cyclopt run``, in one call after the cases: the results'
     ``bimanual`` entry that :func:`cyclopt.report.bimanual.bimanual_section` shows.
 
@@ -360,6 +361,10 @@ def run_bimanual(cfg, taskspace: TaskSpace, cases: Sequence[Mapping[str, Any]], 
         As :func:`run_bimanual_case`.
     config : cyclopt.bimanual.config.BimanualConfig, optional
         When given, its ``joint_cases``, ``max_evals`` and options replace the arguments.
+    computed : dict, optional
+        Parts already computed elsewhere (a run's worker processes, with the same
+        arguments): ``"compatibility"`` (the table) and ``"joint"`` ({case name: result
+        of :func:`run_bimanual_case`}); the rest is computed here.
 
     Returns
     -------
@@ -371,8 +376,10 @@ def run_bimanual(cfg, taskspace: TaskSpace, cases: Sequence[Mapping[str, Any]], 
     if config is not None:
         joint_cases, max_evals, options = config.joint_cases, config.max_evals, config.options()
     options = BimanualOptions() if options is None else options
+    computed = computed or {}
     echo("bimanual: both instruments of each case in one scaffold (compatibility)")
-    table = compatibility_table(cfg, taskspace, cases, options=options)
+    table = computed["compatibility"] if "compatibility" in computed else \
+        compatibility_table(cfg, taskspace, cases, options=options)
     for row in table:
         o, s = row["optimised"], row["standard"]
         echo(f"  {row['case']}: optimised pair {o['collisions']['n_samples']} colliding samples "
@@ -383,14 +390,25 @@ def run_bimanual(cfg, taskspace: TaskSpace, cases: Sequence[Mapping[str, Any]], 
     for c in cases:
         by_case.setdefault(c["case"], {})[c["instrument"]] = c
     joint = []
+    done = computed.get("joint", {})
     for name in joint_cases:
         per = by_case.get(name, {})
         ccfg = next((c for c in cfg.cases if c.name == name), None)
         if ccfg is None or not all(h in per for h in HANDS):
             echo(f"bimanual: case {name!r} not run for both instruments; no joint design")
             continue
-        sep = {h: Design.from_dict(per[h]["optimised"]["design"], f"{name}.{h}.optimised") for h in HANDS}
-        std = {h: Design.from_dict(per[h]["standard"]["design"], f"{name}.{h}.standard") for h in HANDS}
+        if name in done:
+            joint.append(done[name])
+            continue
+        sep, std = pair_designs(name, per)
         joint.append(run_bimanual_case(cfg, taskspace, ccfg, separate=sep, standard=std, options=options,
                                        max_evals=max_evals, out=out, resume=resume, executor=executor, echo=echo))
     return {"compatibility": table, "joint": joint, "options": options.model_dump()}
+
+
+def pair_designs(name: str, per_hand: Mapping[str, Mapping[str, Any]]) -> tuple[dict[str, Design], dict[str, Design]]:
+    """``(optimised, standard)`` designs per hand of case ``name`` from its two
+    :func:`cyclopt.study.casestudy.run_case` results (``per_hand["left"]``, ``["right"]``)."""
+    sep = {h: Design.from_dict(per_hand[h]["optimised"]["design"], f"{name}.{h}.optimised") for h in HANDS}
+    std = {h: Design.from_dict(per_hand[h]["standard"]["design"], f"{name}.{h}.standard") for h in HANDS}
+    return sep, std

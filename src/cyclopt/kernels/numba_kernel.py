@@ -854,7 +854,7 @@ def evaluate(design, positions, rotations, forces, torques, w_force, w_moment, *
         # process that evaluates serially (a run's case worker) never compiles the parallel wrapper.
         P, Rs, F, T, wf, wm = (a if a.flags.writeable else a.copy() for a in (P, Rs, F, T, wf, wm))
         feed, attach = (a if a.flags.writeable else a.copy() for a in args[:2])
-        margins_serial(feed, attach, *args[2:], P, Rs, F, T, wf, wm, bool(want_margin), out)
+        margins_serial(feed, attach, *args[2:], P, Rs, F, T, wf, wm, bool(want_margin), out)  # type: ignore[call-arg]  # numba's dynamic API
     else:
         with numba_threads(threads):
             _batch(*args, P, Rs, F, T, wf, wm, bool(want_margin), out)  # type: ignore[call-arg]  # numba's dynamic API

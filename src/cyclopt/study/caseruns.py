@@ -41,7 +41,7 @@ from typing import Any, Callable
 from ..data.taskspace import TaskSpace
 from .config import StudyConfig
 
-__all__ = ["CaseJob", "case_jobs", "run_jobs", "side_by_side"]
+__all__ = ["CaseJob", "bimanual_on", "case_jobs", "run_jobs", "side_by_side"]
 
 
 @dataclass(frozen=True)
@@ -107,11 +107,14 @@ def _job_in_worker(cfg: StudyConfig, ts: TaskSpace, red: TaskSpace, job: CaseJob
 # ---------------------------------------------------------------- the driver
 def run_jobs(cfg: StudyConfig, ts: TaskSpace, red: TaskSpace, jobs: list[CaseJob], *, out: Path, resume: bool,
              executor, echo: Callable[[str], Any], timer, executor_spec: str | None = None
-             ) -> tuple[list[dict[str, Any]], dict[str, float]]:
-    """Run ``jobs``; their results in job order and each job's wall time (s) by label.
+             ) -> tuple[list[dict[str, Any]], dict[str, float], dict[str, Any] | None]:
+    """Run ``jobs``: their results in job order, each job's wall time (s) by label, and the
+    bimanual parts computed side by side (None when the jobs ran here).
 
     ``executor`` (the run's evaluation executor) is used only when the jobs run here,
-    one after the other (:func:`side_by_side` is 0).
+    one after the other (:func:`side_by_side` is 0). Side by side, the bimanual joint
+    optimisations and compatibility table run in the workers too (for
+    ``run_bimanual(computed=...)``).
     """
     n = side_by_side(cfg, len(jobs), executor_spec)
     results: list[dict[str, Any]] = []
@@ -122,7 +125,7 @@ def run_jobs(cfg: StudyConfig, ts: TaskSpace, red: TaskSpace, jobs: list[CaseJob
             results.append(_run_job(cfg, ts, red, job, out=out, resume=resume, executor=executor, echo=echo,
                                     timer=timer))
             walls[job.label] = time.perf_counter() - t
-        return results, walls
+        return results, walls, None
     return _run_side_by_side(cfg, ts, red, jobs, n, out=out, resume=resume, echo=echo, timer=timer)
 
 
@@ -134,9 +137,51 @@ def _drain(q, echo) -> None:
             return
 
 
+def bimanual_on(cfg: StudyConfig) -> bool:
+    """Whether a run has a bimanual stage: enabled, and both hands studied."""
+    return cfg.bimanual.enabled and all(h in cfg.instruments for h in ("left", "right"))
+
+
+def _joint_cases(cfg: StudyConfig) -> list[str]:
+    """The joint cases the bimanual stage optimises (those of ``bimanual.joint_cases`` the run has)."""
+    names = {c.name for c in cfg.cases}
+    return [n for n in cfg.bimanual.joint_cases if n in names] if bimanual_on(cfg) else []
+
+
+def _joint_in_worker(cfg: StudyConfig, ts: TaskSpace, name: str, per_hand: dict[str, dict[str, Any]], out: Path,
+                     resume: bool) -> tuple[dict[str, Any], dict[str, dict[str, Any]], float]:
+    """One joint bimanual case (:func:`cyclopt.bimanual.case.run_bimanual_case`), evaluated serially."""
+    from ..bimanual.case import pair_designs, run_bimanual_case
+
+    q = _ECHO
+    echo = q.put if q is not None else (lambda s: None)
+    t = time.perf_counter()
+    case = next(c for c in cfg.cases if c.name == name)
+    sep, std = pair_designs(name, per_hand)
+    b = cfg.bimanual
+    result = run_bimanual_case(cfg, ts, case, separate=sep, standard=std, options=b.options(), max_evals=b.max_evals,
+                               out=out, resume=resume, executor=None, echo=echo)
+    wall = time.perf_counter() - t
+    return result, {f"bimanual/{name} (joint)": {"wall_s": wall}}, wall
+
+
+def _compatibility_in_worker(cfg: StudyConfig, ts: TaskSpace, cases: list[dict[str, Any]]
+                             ) -> tuple[list[dict[str, Any]], dict[str, dict[str, Any]], float]:
+    """The bimanual compatibility table of the finished cases (:func:`cyclopt.bimanual.case.compatibility_table`)."""
+    from ..bimanual.case import compatibility_table
+
+    t = time.perf_counter()
+    table = compatibility_table(cfg, ts, cases, options=cfg.bimanual.options())
+    wall = time.perf_counter() - t
+    return table, {"bimanual/compatibility": {"wall_s": wall}}, wall
+
+
 def _run_side_by_side(cfg, ts, red, jobs, n, *, out, resume, echo, timer):
+    """The jobs in ``n`` workers; as soon as both hands of a joint bimanual case are done its joint
+    optimisation becomes a job too, and the compatibility table one when every case is done.
+    Returns ``(results, walls, bimanual parts for run_bimanual(computed=...))``."""
     import multiprocessing
-    from concurrent.futures import FIRST_EXCEPTION, wait
+    from concurrent.futures import FIRST_COMPLETED, wait
 
     from ..optim.evaluate import ProcessPool
 
@@ -144,29 +189,52 @@ def _run_side_by_side(cfg, ts, red, jobs, n, *, out, resume, echo, timer):
     q = multiprocessing.get_context("spawn").Queue()
     pool = ProcessPool(n, initializer=_set_echo_queue, initargs=(q,))
     t0 = time.perf_counter()
+    tasks: dict[Any, tuple[str, str]] = {}
+    finished: dict[tuple[str, str], tuple[Any, dict[str, dict[str, Any]], float]] = {}
+    joint_left = _joint_cases(cfg)
+    compat_wanted = bimanual_on(cfg)
     try:
         # Submitted in job order: the baseline, the longest job, starts first.
-        futures = [pool.submit(_job_in_worker, cfg, ts, red, job, out, resume) for job in jobs]
-        pending = set(futures)
-        while pending:
-            done, pending = wait(pending, timeout=0.2, return_when=FIRST_EXCEPTION)
+        for job in jobs:
+            tasks[pool.submit(_job_in_worker, cfg, ts, red, job, out, resume)] = ("job", job.label)
+        while len(finished) < len(tasks):
+            running = [f for f, key in tasks.items() if key not in finished]
+            done, _ = wait(running, timeout=0.2, return_when=FIRST_COMPLETED)
             _drain(q, echo)
             for f in done:
-                f.result()  # a job's error is raised here (the others are then terminated)
+                finished[tasks[f]] = f.result()  # a job's error is raised here (the others are then terminated)
+            results = {label: finished[("job", label)][0] for kind, label in finished if kind == "job"}
+            for name in list(joint_left):
+                hands = {h: results.get(f"{h}/{name}") for h in ("left", "right")}
+                if all(v is not None for v in hands.values()):
+                    tasks[pool.submit(_joint_in_worker, cfg, ts, name, hands, out, resume)] = ("joint", name)
+                    joint_left.remove(name)
+            if compat_wanted and len(results) == len(jobs):
+                cases = [results[j.label] for j in jobs if j.instrument is not None]
+                tasks[pool.submit(_compatibility_in_worker, cfg, ts, cases)] = ("compatibility", "")
+                compat_wanted = False
     except BaseException:
         pool.terminate()  # SIGTERM: running optimisations write their checkpoints
         _drain(q, echo)
         raise
     pool.shutdown()
     _drain(q, echo)
-    results, walls, evaluations = [], {}, 0
-    for job, f in zip(jobs, futures):
-        result, stages, wall = f.result()
+    out_results, walls, evaluations = [], {}, 0
+    for job in jobs:
+        result, stages, wall = finished[("job", job.label)]
         timer.merge(stages)
         evaluations += sum(int(v.get("evaluations", 0)) for v in stages.values())
-        results.append(result)
+        out_results.append(result)
         walls[job.label] = wall
+    parts: dict[str, Any] = {"joint": {}}
+    for (kind, key), (value, stages, _) in finished.items():
+        if kind == "joint":
+            parts["joint"][key] = value
+        elif kind == "compatibility":
+            parts["compatibility"] = value
+        if kind != "job":
+            timer.merge(stages)
     # The run's throughput: every job's evaluations over the wall time of the whole phase
-    # (which also holds the fits, verifications, miss causes and exports).
+    # (which also holds the fits, verifications, miss causes, exports and the bimanual parts).
     timer.record(f"all jobs, {n} side by side", {"wall_s": time.perf_counter() - t0, "evaluations": evaluations})
-    return results, walls
+    return out_results, walls, parts

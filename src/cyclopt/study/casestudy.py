@@ -584,6 +584,11 @@ def format_tables(results) -> str:
 
 
 # ------------------------------------------------------------------------ run
+def _when_done(future):
+    """An iterable over ``future``'s result (a list of paths), waiting for it only when iterated."""
+    yield from future.result()
+
+
 def _make_executor(cfg: StudyConfig, executor_spec: str | None):
     if executor_spec:
         from ..parallel import connect
@@ -653,22 +658,22 @@ def _run_study(cfg: StudyConfig, out: Path, *, resume: bool, force: bool, execut
         counts = {k: f"{len(ts[k])} → {len(red[k])}" for k in ts.instruments}
         echo(f"task-space: samples per instrument (full → reduced for optimisation): {counts}")
         timings["task-space"] = time.perf_counter() - t
-        from .caseruns import case_jobs, run_jobs
+        from .caseruns import bimanual_on, case_jobs, run_jobs
 
         jobs = case_jobs(cfg)
-        done, walls = run_jobs(cfg, ts, red, jobs, out=out, resume=resume, executor=executor, echo=echo, timer=timer,
-                               executor_spec=executor_spec)
+        done, walls, bimanual_parts = run_jobs(cfg, ts, red, jobs, out=out, resume=resume, executor=executor,
+                                               echo=echo, timer=timer, executor_spec=executor_spec)
         timings.update(walls)
         baseline = done[0] if cfg.baseline else None
         cases = done[1:] if cfg.baseline else done
         bimanual = None
-        if cfg.bimanual.enabled and all(h in cfg.instruments for h in ("left", "right")):
+        if bimanual_on(cfg):
             from ..bimanual.case import run_bimanual
 
             t = time.perf_counter()
             with timer.stage("bimanual"):
                 bimanual = run_bimanual(cfg, ts, cases, out=out, resume=resume, executor=executor, echo=echo,
-                                        config=cfg.bimanual)
+                                        config=cfg.bimanual, computed=bimanual_parts)
             timings["bimanual"] = time.perf_counter() - t
     except KeyboardInterrupt:
         raise StudyInterrupted(f"checkpoints kept in {out / 'checkpoints'}: "
@@ -697,8 +702,16 @@ def _run_study(cfg: StudyConfig, out: Path, *, resume: bool, force: bool, execut
         from ..report import write_figures, write_report
 
         with timer.stage("figures and report"):
-            figs = write_figures(results, out / "figures")
-            write_report(results, out, figures=figs)
+            if cfg.optimiser.workers > 1:
+                # The static figures (matplotlib) in a second process while the HTML report is built;
+                # the report reads them last (its static section), so it waits only if they are not done.
+                from ..optim.evaluate import ProcessPool
+
+                with ProcessPool(1) as pool:
+                    later = pool.submit(write_figures, results, out / "figures")
+                    write_report(results, out, figures=_when_done(later))
+            else:
+                write_report(results, out, figures=write_figures(results, out / "figures"))
         # The report's own time is known only once it is written: results.json gets it too.
         meta = meta.model_copy(update={"breakdown": timer.as_dict()})
         results = results.model_copy(update={"meta": meta})
