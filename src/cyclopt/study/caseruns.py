@@ -191,13 +191,18 @@ def _run_side_by_side(cfg, ts, red, jobs, n, *, out, resume, echo, timer):
     t0 = time.perf_counter()
     tasks: dict[Any, tuple[str, str]] = {}
     finished: dict[tuple[str, str], tuple[Any, dict[str, dict[str, Any]], float]] = {}
+    # At most n tasks in flight, so that a task that becomes ready later (a joint bimanual case, the
+    # compatibility table) goes before the case jobs still waiting: it is last to become ready, and the
+    # run ends with it otherwise. The case jobs go in job order: the baseline, the longest, first.
+    ready: list[tuple[tuple[str, str], Callable, tuple]] = [
+        (("job", job.label), _job_in_worker, (cfg, ts, red, job, out, resume)) for job in jobs]
     joint_left = _joint_cases(cfg)
     compat_wanted = bimanual_on(cfg)
     try:
-        # Submitted in job order: the baseline, the longest job, starts first.
-        for job in jobs:
-            tasks[pool.submit(_job_in_worker, cfg, ts, red, job, out, resume)] = ("job", job.label)
-        while len(finished) < len(tasks):
+        while ready or len(finished) < len(tasks):
+            while ready and len(tasks) - len(finished) < n:
+                key, fn, args = ready.pop(0)
+                tasks[pool.submit(fn, *args)] = key
             running = [f for f, key in tasks.items() if key not in finished]
             done, _ = wait(running, timeout=0.2, return_when=FIRST_COMPLETED)
             _drain(q, echo)
@@ -207,11 +212,11 @@ def _run_side_by_side(cfg, ts, red, jobs, n, *, out, resume, echo, timer):
             for name in list(joint_left):
                 hands = {h: results.get(f"{h}/{name}") for h in ("left", "right")}
                 if all(v is not None for v in hands.values()):
-                    tasks[pool.submit(_joint_in_worker, cfg, ts, name, hands, out, resume)] = ("joint", name)
+                    ready.insert(0, (("joint", name), _joint_in_worker, (cfg, ts, name, hands, out, resume)))
                     joint_left.remove(name)
             if compat_wanted and len(results) == len(jobs):
                 cases = [results[j.label] for j in jobs if j.instrument is not None]
-                tasks[pool.submit(_compatibility_in_worker, cfg, ts, cases)] = ("compatibility", "")
+                ready.insert(0, (("compatibility", ""), _compatibility_in_worker, (cfg, ts, cases)))
                 compat_wanted = False
     except BaseException:
         pool.terminate()  # SIGTERM: running optimisations write their checkpoints
