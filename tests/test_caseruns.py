@@ -134,3 +134,21 @@ def test_bimanual_parts_side_by_side_are_those_of_one_after_the_other(tmp_path):
     assert a.bimanual["joint"] and a.bimanual["compatibility"]
     assert _timeless(a.bimanual) == _timeless(b.bimanual)
     assert "bimanual/single curvature, 70 mm (joint)" in a.meta.breakdown
+
+
+def test_a_portfolio_runs_each_start_with_its_method(tmp_path):
+    from cyclopt.study.config import start_methods
+
+    quick = load_preset("quick")
+    assert start_methods(quick.optimiser) == ["hybrid"] * quick.optimiser.starts
+    path = tmp_path / "p.toml"
+    path.write_text(TINY.format(evals=200, baseline="false")
+                    + 'portfolio = ["hybrid", "cma-es"]\ncma_restarts = 3\n')
+    cfg = load_config(path, base=load_preset("quick"))
+    assert start_methods(cfg.optimiser) == ["hybrid", "cma-es"]
+    res = run_study(cfg, tmp_path / "out", echo=lambda s: None, report=False)
+    stages = set(res.cases[0].optimised.history.stage)
+    assert any(s.startswith("cma-es") and s.endswith("(start 2)") for s in stages), stages
+    assert any(not s.startswith("cma-es") for s in stages)
+    with pytest.raises(ConfigError, match="portfolio"):
+        config_from_dict({**quick.model_dump(), "optimiser": {**quick.optimiser.model_dump(), "portfolio": ["de"]}})

@@ -118,3 +118,51 @@ def test_bad_input():
         minimize(rastrigin, [(1.0, 0.0)], max_evals=10, method="cma-es")
     with pytest.raises(ValueError, match="swarm_size"):  # a hybrid option is an error for CMA-ES
         minimize(rastrigin, BOUNDS, max_evals=10, method="cma-es", swarm_size=10)
+
+
+def test_ipop_restarts_use_the_budget_grow_the_population_and_resume_exactly():
+    from cyclopt.optim.cmaes import CMAES
+    from cyclopt.optim.testfunctions import rastrigin
+
+    def run(opt, snap_at=()):
+        snaps = {}
+        while opt.stop() is None:
+            X = opt.ask()
+            opt.tell(X, rastrigin(X))
+            if opt.nit in snap_at:
+                snaps[opt.nit] = opt.state_dict()
+        return opt, snaps
+
+    plain, _ = run(CMAES([(-5.12, 5.12)] * 4, rng=3, max_evals=20000))
+    assert plain.stop().startswith("cma: ") and plain.result.nfev < 20000  # stops early by its own criteria
+    opt, snaps = run(CMAES([(-5.12, 5.12)] * 4, rng=3, max_evals=20000, restarts=5), snap_at=(150, 155, 156, 300))
+    assert opt.result.nfev == 20000 and opt.stop() == "max_evals"
+    assert opt.restart == 5 and opt.restart_after == sorted(opt.restart_after) and opt.restart_after[0] > 0
+    assert opt.current_popsize == opt.popsize * 2 ** 5
+    assert opt.result.fun <= plain.result.fun
+    assert np.array_equal(opt.history["stage"][:opt.restart_after[0]], np.zeros(opt.restart_after[0]))
+    # Resumed from before, at and after a restart: the same run to the bit.
+    for nit, state in snaps.items():
+        again, _ = run(CMAES.from_state_dict(state))
+        assert again.result.fun == opt.result.fun and np.array_equal(again.result.x, opt.result.x), nit
+        assert again.restart_after == opt.restart_after and again.result.nfev == opt.result.nfev
+
+
+def test_restarts_survive_a_checkpoint_file_and_ctrl_c(tmp_path):
+    from cyclopt.optim import minimize
+    from cyclopt.optim.testfunctions import rastrigin
+
+    kw = dict(method="cma-es", rng=3, max_evals=6000, restarts=4, vectorized=True, progress=False)
+    ref = minimize(rastrigin, [(-5.12, 5.12)] * 4, **kw)
+    calls = {"n": 0}
+
+    def cut(X):
+        calls["n"] += 1
+        if calls["n"] == 200:  # after the first restarts (generation 200 of 6000 evaluations)
+            raise KeyboardInterrupt
+        return rastrigin(X)
+
+    with pytest.raises(KeyboardInterrupt):
+        minimize(cut, [(-5.12, 5.12)] * 4, checkpoint=tmp_path / "c.npz", checkpoint_every=7, **kw)
+    res = minimize(rastrigin, [(-5.12, 5.12)] * 4, checkpoint=tmp_path / "c.npz", resume=True, **kw)
+    assert res.fun == ref.fun and np.array_equal(res.x, ref.x) and res.nfev == ref.nfev == 6000

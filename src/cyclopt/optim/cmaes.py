@@ -70,6 +70,9 @@ class CMAOptions(BaseModel):
 
     sigma0: float = Field(0.3, gt=0, le=1, description="initial step size, fraction of every parameter's range")
     popsize: int | None = Field(None, ge=2, description="points per generation; None: CMA-ES's 4 + 3 ln D")
+    restarts: int = Field(0, ge=0, le=50, description="IPOP restarts: when CMA-ES stops by its own criteria with "
+                                                      "budget left, start again (new seed, larger population)")
+    incpopsize: float = Field(2.0, ge=1.0, le=10.0, description="population factor of each restart")
 
 
 class CMAES:
@@ -142,17 +145,12 @@ class CMAES:
         return self.upper - self.lower
 
     def _fresh(self) -> None:
-        """A new strategy at generation 0 (no generation told)."""
-        import cma
-
+        """A new run at generation 0 (no generation told)."""
         d = self.dimension
         u0 = np.full(d, 0.5) if self.initial is None else self._to_unit(self.initial[0])
-        self._np_state = np.random.RandomState(self.seed).get_state()
-        opts = {"bounds": [0.0, 1.0], "popsize": self.popsize, "seed": self.seed, "verbose": -9,
-                "maxfevals": np.inf, "maxiter": np.inf, "verb_log": 0, "verb_disp": 0}
-        self._es = self._in_own_rng(lambda: cma.CMAEvolutionStrategy(u0, self.options.sigma0, opts))
-        if self.initial is not None:
-            self._es.inject([self._to_unit(x) for x in self.initial], force=True)
+        self.restart = 0
+        self.restart_after: list[int] = []  # told generations when each restart began
+        self._strategy(0)
         self._U: np.ndarray | None = None  # the pending generation (unit cube), asked, not told
         self._told_U: list[np.ndarray] = []
         self._told_f: list[np.ndarray] = []
@@ -164,6 +162,22 @@ class CMAES:
         self.best_f = math.inf
         self.stop_reason: str | None = None
         self.history: dict[str, list] = {k: [] for k in _HISTORY}
+
+    def _strategy(self, r: int) -> None:
+        """The CMA-ES strategy of restart ``r`` (0: the first run): from the first initial point
+        (else the box's centre), seed ``seed + r``, population ``popsize · incpopsize^r``; the
+        initial points are injected into restart 0 only."""
+        import cma
+
+        u0 = np.full(self.dimension, 0.5) if self.initial is None else self._to_unit(self.initial[0])
+        seed = 1 + (self.seed - 1 + r) % (2**31 - 2)
+        self.current_popsize = int(round(self.popsize * self.options.incpopsize ** r))
+        self._np_state = np.random.RandomState(seed).get_state()
+        opts = {"bounds": [0.0, 1.0], "popsize": self.current_popsize, "seed": seed, "verbose": -9,
+                "maxfevals": np.inf, "maxiter": np.inf, "verb_log": 0, "verb_disp": 0}
+        self._es = self._in_own_rng(lambda: cma.CMAEvolutionStrategy(u0, self.options.sigma0, opts))
+        if r == 0 and self.initial is not None:
+            self._es.inject([self._to_unit(x) for x in self.initial], force=True)
 
     def _to_unit(self, x: np.ndarray) -> np.ndarray:
         return np.clip((np.asarray(x, float) - self.lower) / self.span, 0.0, 1.0)
@@ -228,15 +242,22 @@ class CMAES:
         h["nfev"].append(self.nfev)
         h["best_f"].append(self.best_f)
         h["mesh"].append(float(self._es.sigma))
-        h["stage"].append(0)
+        h["stage"].append(self.restart)
         if self.max_evals is not None and self.nfev >= self.max_evals:
             self.stop_reason = "max_evals"
         elif self.max_iter is not None and self.nit >= self.max_iter:
             self.stop_reason = "max_iter"
         else:
             reasons = self._es.stop()
-            if reasons:
+            if reasons and self.restart < self.options.restarts:
+                self._restart()
+            elif reasons:
                 self.stop_reason = "cma: " + ", ".join(sorted(reasons))
+
+    def _restart(self) -> None:
+        self.restart += 1
+        self.restart_after.append(len(self._told_U))
+        self._strategy(self.restart)
 
     def _tell_es(self, U: np.ndarray, f: np.ndarray) -> None:
         finite = np.isfinite(f)
@@ -255,7 +276,7 @@ class CMAES:
 
     @property
     def stage(self) -> str:
-        return "cma-es"
+        return "cma-es" if self.restart == 0 else f"cma-es (restart {self.restart})"
 
     @property
     def mesh_size(self) -> float:
@@ -301,6 +322,7 @@ class CMAES:
             "max_evals": self.max_evals, "max_iter": self.max_iter, "options": self.options.model_dump(),
             "initial": None if self.initial is None else self.initial.tolist(),
             "history": {k: list(v) for k, v in self.history.items()},
+            "restart_after": list(self.restart_after),
         }
 
     @classmethod
@@ -326,20 +348,28 @@ class CMAES:
         self._fresh()
         told_u = np.asarray(state["told_u"], float).reshape(-1, self.lower.size)
         told_f = np.asarray(state["told_f"], float).reshape(-1)
-        p = self.popsize
-        if told_u.shape[0] % p or told_f.shape[0] != told_u.shape[0]:
-            raise ValueError(f"the CMA-ES log holds {told_u.shape[0]} points and {told_f.shape[0]} values, "
-                             f"not whole generations of {p}")
-        for g in range(told_u.shape[0] // p):
+        restarts = [int(g) for g in state.get("restart_after", [])]
+        if told_f.shape[0] != told_u.shape[0]:
+            raise ValueError(f"the CMA-ES log holds {told_u.shape[0]} points and {told_f.shape[0]} values")
+        row = g = 0
+        while row < told_u.shape[0]:
+            if self.restart < len(restarts) and g == restarts[self.restart]:
+                self._restart()  # records g again (len(self._told_U) == g)
+                continue
+            p = self.current_popsize
             U = np.asarray(self._in_own_rng(self._es.ask), dtype=float)
-            if not np.array_equal(U, told_u[g * p:(g + 1) * p]):
+            if row + p > told_u.shape[0] or not np.array_equal(U, told_u[row:row + p]):
                 import cma
 
                 raise ValueError(f"replaying the CMA-ES log diverged at generation {g + 1} (cma {cma.__version__}); "
                                  "the checkpoint was written by another cma version or is damaged")
-            self._tell_es(U, told_f[g * p:(g + 1) * p])
+            self._tell_es(U, told_f[row:row + p])
             self._told_U.append(U)
-            self._told_f.append(told_f[g * p:(g + 1) * p].copy())
+            self._told_f.append(told_f[row:row + p].copy())
+            row += p
+            g += 1
+        if self.restart < len(restarts):  # a restart right after the last told generation
+            self._restart()
         self.best_x = np.asarray(state["best_x"], float).copy()
         for k in ("nit", "nfev", "n_failed", "n_finite", "best_f", "stop_reason"):
             setattr(self, k, state[k])

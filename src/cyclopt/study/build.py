@@ -330,33 +330,41 @@ def seed_for(base: int, label: str) -> int:
 
 
 # -------------------------------------------------------------- optimisation
-def optimiser_options(cfg: StudyBase) -> dict[str, Any]:
+def optimiser_options(cfg: StudyBase, method: str | None = None) -> dict[str, Any]:
     """The optimiser keywords a configuration sets (the method and its own options), for
-    :func:`cyclopt.optim.minimize` (and :func:`cyclopt.parallel.run_matrix` jobs)."""
+    :func:`cyclopt.optim.minimize` (and :func:`cyclopt.parallel.run_matrix` jobs); ``method``
+    (a start's, :func:`cyclopt.study.config.start_methods`) replaces ``optimiser.method``."""
     o = cfg.optimiser
-    opts: dict[str, Any] = {"method": o.method, "checkpoint_every": o.checkpoint_every}
-    if o.method == "hybrid":
+    method = method or o.method
+    opts: dict[str, Any] = {"method": method, "checkpoint_every": o.checkpoint_every}
+    if method == "hybrid":
         opts.update(swarm_size=o.swarm_size, pattern_search=o.pattern_search, annealing=o.annealing, pfo=o.pfo)
+    elif method == "cma-es" and o.cma_restarts:
+        opts.update(restarts=o.cma_restarts)
     return opts
 
 
 def optimise(problem, initial, *, cfg: StudyBase, max_evals: int, seed: int, checkpoint: Path, resume: bool,
-             executor, label: str, echo, callback=None):
-    """Run the configuration's optimiser on ``problem``: the one optimiser call of every study.
+             executor, label: str, echo, callback=None, method: str | None = None):
+    """Run the configuration's optimiser (or ``method``) on ``problem``: the one optimiser call of every study.
 
     A run whose evaluations mostly failed is not a success (``res.success`` False); it is
     reported here, and the caller keeps the standard configuration if nothing better was found.
+    The result carries ``res.method``.
     """
     from ..optim import minimize
 
-    echo(f"  optimising {label} ({cfg.optimiser.method}): {problem.dim} parameters, {len(problem.track)} task "
+    opts = optimiser_options(cfg, method)
+    method = opts["method"]
+    echo(f"  optimising {label} ({method}): {problem.dim} parameters, {len(problem.track)} task "
          f"samples, {max_evals} evaluations, seed {seed}")
     res = minimize(
         problem, problem.bounds, rng=seed, max_evals=max_evals, periodic=problem.periodic,
         executor=executor, checkpoint=checkpoint, resume=resume,
-        problem_id=f"{cfg.name}/{label}/{cfg.optimiser.method}", progress=None, progress_desc=label,
-        initial=initial, callback=callback, **optimiser_options(cfg),
+        problem_id=f"{cfg.name}/{label}/{method}", progress=None, progress_desc=label,
+        initial=initial, callback=callback, **opts,
     )
+    res["method"] = method
     if not res.success:
         echo(f"  warning: {label}: the optimiser did not succeed: {res.message}")
     return res

@@ -52,7 +52,7 @@ from .build import (
     track_of,
     vector_of,
 )
-from .config import CaseConfig, StudyConfig, dump_config
+from .config import CaseConfig, StudyConfig, dump_config, start_methods
 from .outdir import RESULTS_NAME, atomic_write_json, prepare_out_dir, run_lock, write_manifest
 
 __all__ = ["run_study", "StudyInterrupted", "case_slug", "format_tables", "SEED_TABLES"]
@@ -144,6 +144,8 @@ def _figure_data(problem, design: Design, track: Track, idx: np.ndarray, step: f
 def _stage_name(code, method: str = "hybrid") -> str:
     from ..optim.hybrid import STAGES
 
+    if method == "cma-es":
+        return "cma-es" if not code else f"cma-es (restart {int(code)})"
     if method != "hybrid":
         return method
     try:
@@ -163,7 +165,8 @@ def _history(rounds, method: str = "hybrid") -> dict[str, Any]:
         out["iteration"] += [it0 + int(v) for v in np.asarray(h["nit"]).tolist()]
         out["nfev"] += [nf0 + int(v) for v in np.asarray(h["nfev"]).tolist()]
         out["best_f"] += [float(v) for v in np.asarray(h["best_f"]).tolist()]
-        out["stage"] += [_stage_name(v, method) + (f" ({tag})" if tag else "") for v in np.asarray(h["stage"]).tolist()]
+        m = res.get("method", method)
+        out["stage"] += [_stage_name(v, m) + (f" ({tag})" if tag else "") for v in np.asarray(h["stage"]).tolist()]
         it0, nf0 = out["iteration"][-1] if out["iteration"] else 0, out["nfev"][-1] if out["nfev"] else 0
     return out
 
@@ -180,14 +183,14 @@ def optimise_verified(reduced, full, x_std, *, cfg: StudyConfig, max_evals: int,
     """Optimise on the reduced task-space, then verify on the full one.
 
     Round 1 optimises on ``reduced`` (the standard's vector, and ``extra_initial`` — the straight-tool
-    standard — in the first swarm),
-    ``cfg.optimiser.starts`` times with different seeds; the start whose best
-    design scores best on the full task-space goes on.
+    standard — in the first swarm), once per start with different seeds and each start's method
+    (:func:`cyclopt.study.config.start_methods`: ``portfolio``, else ``starts`` × ``method``);
+    the start whose best design scores best on the full task-space goes on.
     If its best design scores worse on the full task-space than on the reduced
     one (samples the reduction dropped are missed), round 2 adds up to
     :data:`MAX_ADDED` of the missed samples to the set (constraint generation)
-    and continues from round 1's best. The design kept is the round's best
-    with the better objective value on the full task-space.
+    and continues from round 1's best with that start's method. The design kept
+    is the round's best with the better objective value on the full task-space.
 
     Returns ``(x, rounds, info)``: ``rounds`` lists ``(tag, OptimizeResult)`` of
     every start and round, in the order they ran.
@@ -198,12 +201,13 @@ def optimise_verified(reduced, full, x_std, *, cfg: StudyConfig, max_evals: int,
     init = np.vstack(rows) if rows else None
     n1 = max(1, int(round(max_evals * FIRST_ROUND)))
     rounds, f_fulls = [], []
-    for k in range(cfg.optimiser.starts):
+    for k, method in enumerate(start_methods(cfg.optimiser)):
         # Each start has its own seed and checkpoint; start 0 keeps the plain names.
         tag = "" if k == 0 else f".s{k}"
         res = optimise(reduced, init, cfg=cfg, max_evals=n1, seed=seed + 1000 * k,
                         checkpoint=ckpt.with_name(ckpt.stem + tag + ckpt.suffix), resume=resume,
-                        executor=executor, label=label + ("" if k == 0 else f" (start {k + 1})"), echo=echo)
+                        executor=executor, label=label + ("" if k == 0 else f" (start {k + 1})"), echo=echo,
+                        method=method)
         rounds.append(("" if k == 0 else f"start {k + 1}", res))
         f_fulls.append(float(full(res.x)))
     best = int(np.argmin(f_fulls))
@@ -225,7 +229,7 @@ def optimise_verified(reduced, full, x_std, *, cfg: StudyConfig, max_evals: int,
             start = np.vstack([res1.x] + ([] if x_std is None else [x_std]))
             res2 = optimise(second, start, cfg=cfg, max_evals=max_evals - n1, seed=seed + 1,
                              checkpoint=ckpt.with_name(ckpt.stem + ".r2" + ckpt.suffix), resume=resume,
-                             executor=executor, label=label + " (round 2)", echo=echo)
+                             executor=executor, label=label + " (round 2)", echo=echo, method=res1["method"])
             rounds.append(("round 2", res2))
             f2 = float(full(res2.x))
             info.update(rounds=len(rounds), added_samples=int(pick.size), full_f_round2=f2)

@@ -186,6 +186,12 @@ class OptimiserConfig(FrozenModel):
     swarm_size: int = Field(42, ge=4, le=10_000)
     starts: int = Field(1, ge=1, le=20, description="independent optimiser runs per case (different seeds); "
                                                     "the best on the full task-space is kept")
+    portfolio: list[Literal["hybrid", "cma-es"]] | None = Field(
+        None, min_length=1, max_length=20,
+        description="the method of each start, in order (replaces method × starts), e.g. "
+                    "[\"hybrid\", \"cma-es\", \"cma-es\"] (docs/optimiser.md)")
+    cma_restarts: int = Field(0, ge=0, le=50, description="IPOP restarts of a CMA-ES run: when it stops by its own "
+                                                          "criteria with budget left, it starts again")
     pattern_search: bool = True
     annealing: bool = True
     pfo: bool = True
@@ -195,6 +201,11 @@ class OptimiserConfig(FrozenModel):
                              "the default when a run has two or more) or each swarm's evaluations "
                              "(docs/performance.md); the results are the same")
     checkpoint_every: int = Field(5, ge=1, le=1_000_000, description="iterations between checkpoints")
+
+
+def start_methods(o: OptimiserConfig) -> list[str]:
+    """The method of each start of a case's optimisation: ``portfolio``, else ``starts`` × ``method``."""
+    return list(o.portfolio) if o.portfolio else [o.method] * o.starts
 
 
 class WorkspaceConfig(FrozenModel):
