@@ -58,6 +58,9 @@ free_radius = true
 feed = "per_tendon"
 clearance_mm = 0.5
 near_mm = 3.0
+[[levers]]
+name = "one attachment point per triad"
+attach = "shared"
 """
 
 
@@ -86,10 +89,14 @@ def test_explore_cli_runs_levers_and_writes_json(tmp_path):
     assert r.exit_code == 0, r.output
     res = json.loads((tmp_path / "out" / "explore.json").read_text())
     (case,) = res["cases"]
-    assert [row["lever"] for row in case["rows"]] == ["none", "7 tendons", "free radius, per-tendon x, clearance 0.5 mm"]
+    assert [row["lever"] for row in case["rows"]] == ["none", "7 tendons", "free radius, per-tendon x, clearance 0.5 mm",
+                                                      "one attachment point per triad"]
     dims = {row["lever"]: row["dim"] for row in case["rows"]}
     assert dims["7 tendons"] == dims["none"] + 3  # (θ, p, x) of the 7th tendon
     assert dims["free radius, per-tendon x, clearance 0.5 mm"] == dims["none"] + 1 + 4  # R_s, x_1..6 for x_front/back
+    assert dims["one attachment point per triad"] == dims["none"] - 4  # p_front, p_back for p_1..6
+    shared = [t["attach"] for t in case["rows"][3]["design"]["tendons"]]
+    assert len(set(shared[:3])) == 1 and len(set(shared[3:])) == 1
     assert len(case["rows"][1]["design"]["tendons"]) == 7
     assert case["answer"] == what_it_takes(case["rows"], 50.0) and "→" in r.output
     assert res["synthetic"] is True and res["evals_per_lever"] == 40

@@ -177,3 +177,26 @@ def test_random_is_reproducible_and_in_bounds(n, curvature, seed):
     a = space.random(seed, 5)
     assert np.array_equal(a, space.random(np.random.default_rng(seed), 5))
     assert np.all(a >= space.lower) and np.all(a <= space.upper)
+
+
+def test_shared_attachment_per_triad_round_trips_refuses_unshared_and_evaluates_alike():
+    from cyclopt.problem import DesignProblem
+    from cyclopt.problem.esd import default_esd_problem
+
+    d = cyclopt.standard_design()  # one attachment point per triad
+    sp = DesignSpace(attach="shared", scaffold_radius=d.scaffold.radius)
+    assert [n for n in sp.names if n.startswith("p_")] == ["p_front", "p_back"]
+    assert sp.dim == DesignSpace(scaffold_radius=d.scaffold.radius).dim - 4
+    assert sp.attach_names == ("p_front",) * 3 + ("p_back",) * 3
+    assert sp.to_design(sp.from_design(d)) == d
+    uneven = d.to_dict()
+    uneven["tendons"][1]["attach"] += 0.001
+    with pytest.raises(ValueError, match="p_front needs them shared"):
+        sp.from_design(cyclopt.Design.from_dict(uneven))
+    p = default_esd_problem("left", "single")
+    q = DesignProblem(DesignSpace(**{**p.space.model_dump(), "attach": "shared"}), p.track, p.options)
+    for x in q.space.random(np.random.default_rng(0), 30):
+        a, b = q.evaluate(x), q.evaluate(x, reference=True)
+        assert a.value == b.value and a.band == b.band
+        arr = q.space.arrays(x)["attach"]
+        assert np.all(arr[:3] == arr[0]) and np.all(arr[3:] == arr[3])

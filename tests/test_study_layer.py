@@ -485,3 +485,17 @@ def test_an_interrupted_quick_run_resumed_without_flags_stays_quick(project):
     res = json.loads((out / "results.json").read_text())
     assert res["meta"]["config"]["optimiser"]["max_evals"] == 120  # the run's own (TINY's), not the full preset's
     assert res["meta"]["config"]["bimanual"]["max_evals"] == 600  # the quick preset's (the full one: 3000)
+
+
+def test_design_section_sets_the_feeding_and_attachment_layout():
+    from cyclopt.study import build
+    from cyclopt.study.config import config_from_dict, load_preset
+
+    quick = load_preset("quick")
+    d = quick.model_dump()
+    d["design"] = {**d["design"], "attach": "shared", "feed": "per_tendon"}
+    cfg = config_from_dict(d)
+    space = build.design_space(cfg, cfg.cases[0])
+    assert space.attach == "shared" and space.feed == "per_tendon"
+    assert "p_front" in space.names and "x_1" in space.names and "p_1" not in space.names
+    assert build.design_space(quick, quick.cases[0]).attach == "per_tendon"

@@ -346,7 +346,7 @@ class DesignProblem(SpaceView):
         n = sp.n_tendons
         feed6 = ([idx["x_front"]] * 3 + [idx["x_back"]] * 3) if sp.feed == "shared" else [idx[f"x_{i}"] for i in range(1, 7)]
         self._ix_theta = np.array([idx[f"theta_{i}"] for i in range(1, n + 1)], dtype=int)
-        self._ix_attach = np.array([idx[f"p_{i}"] for i in range(1, n + 1)], dtype=int)
+        self._ix_attach = np.array([idx[name] for name in sp.attach_names], dtype=int)
         self._ix_feed = np.array(feed6 + [idx[f"x_{i}"] for i in range(7, n + 1)], dtype=int)
         self._ix_scalar = {k: idx[k] for k in ("R_s", "L_s", "L_tool", "a_L", "xi_y", "xi_z") if k in idx}
         self._Pw, self._Rw = writable(self._P), writable(self._R)

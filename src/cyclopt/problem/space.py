@@ -83,6 +83,10 @@ class DesignSpace(BaseModel):
         Tension limits (t_min, t_max), N, written into every design.
     feed : {"shared", "per_tendon"}
         "shared" is the seed's x_front / x_back; "per_tendon" frees x_1..x_6.
+    attach : {"per_tendon", "shared"}
+        "per_tendon" is the seed's p_1..p_6; "shared" has one attachment point per
+        triad, as in the standard configuration: p_front (tendons 1-3) and p_back
+        (4-6). Tendons 7.. always have their own p_i.
     free : tuple of str
         Extra parameters to free, from :data:`EXTRA_PARAMETERS` ("R_s", "L_s").
     fixed : dict
@@ -103,6 +107,7 @@ class DesignSpace(BaseModel):
     min_distal_length: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 0.001
     tension: tuple[FiniteFloat, FiniteFloat] = (1.0, 60.0)
     feed: Literal["shared", "per_tendon"] = "shared"
+    attach: Literal["per_tendon", "shared"] = "per_tendon"
     free: tuple[str, ...] = ()
     fixed: dict[str, FiniteFloat] = {}
     bounds: dict[str, tuple[FiniteFloat, FiniteFloat]] = {}
@@ -153,8 +158,12 @@ class DesignSpace(BaseModel):
         add = rows.append
         for i in range(1, 7):
             add(Parameter(f"theta_{i}", 0.0, _TWO_PI, periodic=True))
-        for i in range(1, 7):
-            add(Parameter(f"p_{i}", 0.0, L_hi))
+        if self.attach == "shared":
+            add(Parameter("p_front", 0.0, L_hi))
+            add(Parameter("p_back", 0.0, L_hi))
+        else:
+            for i in range(1, 7):
+                add(Parameter(f"p_{i}", 0.0, L_hi))
         if self.feed == "shared":
             add(Parameter("x_front", 0.0, x_hi))
             add(Parameter("x_back", 0.0, x_hi))
@@ -180,6 +189,12 @@ class DesignSpace(BaseModel):
         return tuple(out)
 
     # -- public views ----------------------------------------------------------
+    @property
+    def attach_names(self) -> tuple[str, ...]:
+        """The parameter that holds each tendon's attachment point ``p``, tendon by tendon (n,)."""
+        six = ("p_front",) * 3 + ("p_back",) * 3 if self.attach == "shared" else tuple(f"p_{i}" for i in range(1, 7))
+        return six + tuple(f"p_{i}" for i in range(7, self.n_tendons + 1))
+
     @property
     def parameters(self) -> tuple[Parameter, ...]:
         """Every parameter of the design, free and fixed, in the vector's order."""
@@ -282,7 +297,7 @@ class DesignSpace(BaseModel):
         v = self.values(x)
         n = self.n_tendons
         theta = np.array([v[f"theta_{i}"] for i in range(1, n + 1)])
-        attach = np.array([v[f"p_{i}"] for i in range(1, n + 1)])
+        attach = np.array([v[name] for name in self.attach_names])
         if self.feed == "shared":
             feed6 = [v["x_front"]] * 3 + [v["x_back"]] * 3
         else:
@@ -348,7 +363,10 @@ class DesignSpace(BaseModel):
         v: dict[str, float] = {}
         for i in range(n):
             v[f"theta_{i + 1}"] = float(th[i])
-            v[f"p_{i + 1}"] = float(design.attach[i])
+        for i, name in enumerate(self.attach_names):
+            if v.setdefault(name, float(design.attach[i])) != float(design.attach[i]):
+                raise ValueError(f"tendon {i + 1} is attached at {design.attach[i]!r} m, not at {name} = {v[name]!r} m "
+                                 f"as its triad; {name} needs them shared (use attach='per_tendon')")
         fx = design.feed_x
         if self.feed == "shared":
             for lo, name in ((0, "x_front"), (3, "x_back")):

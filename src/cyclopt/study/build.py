@@ -191,15 +191,17 @@ def design_space(cfg: StudyBase, case: CaseConfig | None = None, *, curvature: s
     if curvature is None or bowel_diameter is None:
         raise ValueError("design_space: give a case, or both curvature and bowel_diameter")
     d = cfg.design
-    return DesignSpace(
-        n_tendons=d.n_tendons,
-        curvature=curvature,
-        bowel_diameter=bowel_diameter,
-        scaffold_length=d.scaffold_length_mm / 1000.0,
-        tool_length=(d.tool_length_min_mm / 1000.0, d.tool_length_max_mm / 1000.0),
-        tension=(cfg.tension_min_N, cfg.tension_max_N),
+    return DesignSpace(**{
+        "n_tendons": d.n_tendons,
+        "curvature": curvature,
+        "bowel_diameter": bowel_diameter,
+        "scaffold_length": d.scaffold_length_mm / 1000.0,
+        "tool_length": (d.tool_length_min_mm / 1000.0, d.tool_length_max_mm / 1000.0),
+        "tension": (cfg.tension_min_N, cfg.tension_max_N),
+        "feed": d.feed,
+        "attach": d.attach,
         **extra,
-    )
+    })
 
 
 def build_problem(cfg: StudyBase, instrument: str, case: CaseConfig, track: Track, *, measure: str = "area",

@@ -235,6 +235,11 @@ class DesignSpaceConfig(FrozenModel):
     scaffold_length_mm: float = Field(100.0, gt=0, le=1000)
     tool_length_min_mm: float = Field(40.0, gt=0, le=1000)
     tool_length_max_mm: float = Field(140.0, gt=0, le=1000)
+    feed: Literal["shared", "per_tendon"] = Field(
+        "shared", description="feeding x: one per triad (the seed's x_front, x_back) or one per tendon")
+    attach: Literal["per_tendon", "shared"] = Field(
+        "per_tendon", description="attachment points: one per tendon (the seed's p_1..p_6) or one per triad "
+                                  "(p_front, p_back, as the standard configuration)")
 
     @model_validator(mode="after")
     def _order(self):

@@ -21,7 +21,10 @@ Levers (all optional, combined within one lever):
 ``feed``
     ``"per_tendon"``: every tendon its own feeding x (the standard shares one x
     per triad).
-``clearance_mm``, ``near_mm``
+``attach``
+    ``"shared"``: one attachment point per triad (p_front for tendons 1-3, p_back
+    for 4-6), as in the standard configuration, instead of the seed's p_1..p_6.
+``clearance_mm``, ``near_mm
     The crossing rule (docs/misses.md: the smallest distance between tendons; the
     unchecked length next to a shared attachment).
 
@@ -59,6 +62,7 @@ class Lever(FrozenModel):
     free_radius: bool = False
     tool_length_mm: tuple[float, float] | None = None
     feed: Literal["shared", "per_tendon"] | None = None
+    attach: Literal["per_tendon", "shared"] | None = None
     clearance_mm: float | None = Field(None, ge=0, lt=100)
     near_mm: float | None = Field(None, ge=0, lt=100)
 
@@ -128,6 +132,8 @@ def _lever_problems(cfg, lever: Lever, case, instrument, full_track, red_track):
         extra["free"] = ("R_s",)
     if lever.feed is not None:
         extra["feed"] = lever.feed
+    if lever.attach is not None:
+        extra["attach"] = lever.attach
     space = cb.design_space(lcfg, case, **extra)
     options = cb.objective_options(lcfg, cfg.instruments[instrument])
     rule = {}
