@@ -20,7 +20,7 @@ Printed side by side, in one run (compare ratios: the machine may be shared):
   API's overhead; compare with ``fast 1T`` only on a quiet machine);
 - ratios ref/fast and fast/pool2, and the fast path's split per term;
 - one change on its own: the workspace term of the band-3 designs with the loop
-  before issue 17 (``positions_loop``) and with the fast path's ``count_loop``.
+  before issue 17 (``positions_loop``) and with the fast path's ``counts_loop``.
 
 The fast path's values are checked equal to the reference's on every vector.
 
@@ -118,7 +118,7 @@ def _through(problem, batches, executor, repeat=1):
 
 def _workspace_change(problem, batches, reference):
     """Seconds of the workspace term on the band-3 designs: the loop before issue 17
-    (``positions_loop`` through the public method) vs the fast path's ``count_loop``."""
+    (``positions_loop`` through the public method) vs the fast path's ``counts_loop``."""
     designs = []
     for X, V in zip(batches, reference):
         for x, v in zip(X, V):
@@ -137,7 +137,7 @@ def _workspace_change(problem, batches, reference):
         b = problem._fast_workspace(design, problem.options.measure, frame)
         t_new += time.perf_counter() - t
         if a != b:
-            raise SystemExit("count_loop disagrees with positions_loop")
+            raise SystemExit("counts_loop disagrees with positions_loop")
     return len(designs), t_old, t_new
 
 
@@ -193,7 +193,7 @@ def main():
                                 f"{t_old / t_new:>9.2f}×")
     finally:
         pool.shutdown()
-    print("\nworkspace term of the band-3 designs, ms per design: positions_loop (before) vs count_loop (fast path)")
+    print("\nworkspace term of the band-3 designs, ms per design: positions_loop (before) vs counts_loop (fast path)")
     print(f"{'case':<32}{'designs':>8}{'positions':>12}{'count':>12}{'ratio':>10}")
     print("\n".join(ws_lines) if ws_lines else "  (no band-3 design in the recorded swarms)")
     print(f"load average at the end {' '.join(f'{v:.2f}' for v in os.getloadavg())}; "

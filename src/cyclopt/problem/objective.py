@@ -369,7 +369,7 @@ class DesignProblem(SpaceView):
         if key in _WARM:
             return
         from ..kernels.numba_kernel import margins_serial
-        from ..workspace._numba_loops import count_loop
+        from ..workspace._numba_loops import counts_loop
         from ..workspace.evaluate import _NUMBA_CHUNK
         from ._numba_constraints import constraint_amounts
 
@@ -382,7 +382,7 @@ class DesignProblem(SpaceView):
         margins_serial(*kernel, self._Pw[:1], self._Rw[:1], self._Fw[:1], self._Tw[:1], self._cov_wf,
                        self._cov_wm, True, np.empty(1))
         WF, WT, wf, wm = self._ws_arrays
-        count_loop(*kernel, self._plane[:1], self._O, WF, WT, wf, wm, False, 0.03, 0.1, 0.01, _NUMBA_CHUNK)
+        counts_loop(*kernel, self._plane[:1], self._O, WF, WT, wf, wm, True, True, 0.03, 0.1, 0.01, _NUMBA_CHUNK)
         _WARM.add(key)
 
     # -- time spent, per term (see cyclopt.problem.timing) -------------------------------
@@ -634,7 +634,7 @@ class DesignProblem(SpaceView):
     def _fast_workspace(self, design: Design, measure: str, frame):
         """:meth:`workspace` calling the compiled loop directly with the prepared arrays."""
         from ..kernels.numba_kernel import numba_threads
-        from ..workspace._numba_loops import count_loop
+        from ..workspace._numba_loops import counts_loop
         from ..workspace.evaluate import _NUMBA_CHUNK
 
         opt = self.options
@@ -645,12 +645,14 @@ class DesignProblem(SpaceView):
         g, args = frame[0], frame[3]
         tail = (float(g["R_s"]), float(g["L_s"]), float(np.max(g["attach"])), _NUMBA_CHUNK)
         a = opt.position_weight
-        count = 0.0
         with numba_threads(opt.threads):
-            if a < 1.0:
-                count += (1.0 - a) * float(count_loop(*args, grid, self._O, WF, WT, wf, wm, False, *tail))  # type: ignore[call-arg]  # numba's dynamic API
-            if a > 0.0:
-                count += a * float(count_loop(*args, grid, self._O, WF, WT, wf, wm, True, *tail))  # type: ignore[call-arg]  # numba's dynamic API
+            n_all, n_any = counts_loop(*args, grid, self._O, WF, WT, wf, wm, a < 1.0, a > 0.0, *tail)  # type: ignore[call-arg]  # numba's dynamic API
+        # the reference's sum, term by term (the same floats)
+        count = 0.0
+        if a < 1.0:
+            count += (1.0 - a) * float(n_all)
+        if a > 0.0:
+            count += a * float(n_any)
         R_s, L_s = g["R_s"], g["L_s"]
         if measure == "area":
             size = count * opt.grid_step**2

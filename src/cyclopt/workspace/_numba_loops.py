@@ -59,7 +59,7 @@ def _drop_stale_cache() -> None:
 
 _drop_stale_cache()
 
-__all__ = ["positions_loop", "samples_loop", "count_loop"]
+__all__ = ["positions_loop", "samples_loop", "counts_loop"]
 
 
 @njit(cache=True, inline="always")
@@ -162,61 +162,88 @@ def samples_loop(feed, attach, L, aL, Rb, curved, tmin, tmax, P, Rots, F, T, wf,
     return out
 
 
-@njit(cache=True, parallel=True)
-def count_loop(feed, attach, L, aL, Rb, curved, tmin, tmax, P, Rots, F, T, wf, wm,
-               mode_any, radius, length, pmax, chunk):
-    """How many positions are feasible: the count of ``positions_loop(...) >= 0`` with
-    the scaffold test on and no margins (the objective's workspace term).
+@njit(cache=True, inline="always")
+def _holds(feed, attach, L, aL, Rb, curved, tmin, tmax, p, R, F, T, wf, wm, work, perm):
+    """Feasible under every load ``l`` at pose (p, R)."""
+    for l in range(F.shape[0]):
+        if pose_margin_work(feed, attach, L, aL, Rb, curved, tmin, tmax, p, R, F[l], T[l], wf, wm, False,
+                            work, perm) < 0.0:
+            return False
+    return True
 
-    Same decisions, less work: in "all" mode every orientation's scaffold test
-    (a few flops) runs before any tension-kernel evaluation, so a position with
-    some orientation outside the scaffold costs no kernel call at all.
+
+@njit(cache=True, parallel=True)
+def counts_loop(feed, attach, L, aL, Rb, curved, tmin, tmax, P, Rots, F, T, wf, wm,
+                want_all, want_any, radius, length, pmax, chunk):
+    """How many positions are feasible at every orientation ("all", the dexterous
+    count) and at some orientation ("any"): ``(n_all, n_any)``, the counts of
+    ``positions_loop(...) >= 0`` in the two modes with the scaffold test on and no
+    margins (the objective's workspace term). A count not asked for is 0.
+
+    Same decisions, less work:
+
+    - every orientation's scaffold test (a few flops) runs before any tension-kernel
+      call, so a position with some orientation outside the scaffold costs no kernel
+      call in "all" mode, and those orientations none in "any" mode;
+    - each (position, orientation) is evaluated at most once for both counts: "any"
+      uses what "all" found (a position dexterous is reachable; an orientation that
+      failed is not tried again).
     """
     M = P.shape[0]
     K = Rots.shape[0]
-    NL = F.shape[0]
     n_chunks = (M + chunk - 1) // chunk
-    counts = np.zeros(n_chunks, np.int64)
+    counts = np.zeros((n_chunks, 2), np.int64)
     for c in prange(n_chunks):
-        first = 0
+        first_all = 0  # the orientation that decided the previous position, tried first
+        first_any = 0
         work, perm = make_work(attach.shape[0])
+        state = np.zeros(K, np.int8)  # 0 not tried, 1 holds, 2 fails, 3 outside the scaffold
         stop = min(M, (c + 1) * chunk)
-        cnt = 0
+        n_all = 0
+        n_any = 0
         for m in range(c * chunk, stop):
             p = P[m]
-            if not mode_any:
-                out = False
-                for k in range(K):
-                    if _outside(p, Rots[k], L, aL, Rb, curved, radius, length, pmax):
-                        out = True
-                        break
-                if out:
-                    continue
-            ok = not mode_any  # "all": feasible until a combination fails; "any": until one holds
-            for kk in range(K):
-                if kk == 0:
-                    k = first
+            outside = 0
+            for k in range(K):
+                if _outside(p, Rots[k], L, aL, Rb, curved, radius, length, pmax):
+                    state[k] = 3
+                    outside += 1
                 else:
-                    k = kk - 1 if kk - 1 < first else kk
-                R = Rots[k]
-                if mode_any and _outside(p, R, L, aL, Rb, curved, radius, length, pmax):
-                    continue
-                holds = True
-                for l in range(NL):
-                    v = pose_margin_work(feed, attach, L, aL, Rb, curved, tmin, tmax, p, R, F[l], T[l],
-                                         wf, wm, False, work, perm)
-                    if v < 0.0:
-                        holds = False
+                    state[k] = 0
+            if outside == K:
+                continue
+            every = outside == 0
+            if want_all and every:
+                for kk in range(K):
+                    k = first_all if kk == 0 else (kk - 1 if kk - 1 < first_all else kk)
+                    if _holds(feed, attach, L, aL, Rb, curved, tmin, tmax, p, Rots[k], F, T, wf, wm, work, perm):
+                        state[k] = 1
+                    else:
+                        state[k] = 2
+                        every = False
+                        first_all = k
                         break
-                if mode_any and holds:
-                    ok = True
-                    first = k
-                    break
-                if not mode_any and not holds:
-                    ok = False
-                    first = k
-                    break
-            if ok:
-                cnt += 1
-        counts[c] = cnt
-    return counts.sum()
+                if every:
+                    n_all += 1
+            if want_any:
+                some = False
+                for k in range(K):
+                    if state[k] == 1:
+                        some = True
+                        break
+                if not some:
+                    for kk in range(K):
+                        k = first_any if kk == 0 else (kk - 1 if kk - 1 < first_any else kk)
+                        if state[k] != 0:
+                            continue
+                        if _holds(feed, attach, L, aL, Rb, curved, tmin, tmax, p, Rots[k], F, T, wf, wm, work, perm):
+                            state[k] = 1
+                            some = True
+                            first_any = k
+                            break
+                        state[k] = 2
+                if some:
+                    n_any += 1
+        counts[c, 0] = n_all
+        counts[c, 1] = n_any
+    return counts[:, 0].sum(), counts[:, 1].sum()
