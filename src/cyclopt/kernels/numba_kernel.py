@@ -103,16 +103,18 @@ def design_arrays(design):
     """Unpack a :class:`~cyclopt.design.Design` for :func:`pose_margin`.
 
     Stable interface. Returns ``(feed (n,3), attach (n,), tool_length,
-    bend_at, Rb (3,3), curved, tmin, tmax)``: contiguous float64 arrays, floats
-    and a bool. ``bend_at`` is 0.0 and ``Rb`` the identity for a straight tool.
+    bend_at, Rb (3,3), curved, tmin, tmax)``: contiguous, writable float64 arrays
+    (copies), floats and a bool. ``bend_at`` is 0.0 and ``Rb`` the identity for a straight tool.
     """
     tool = design.tool
+    # Writable copies: a Design's arrays are read-only, and read-only arguments would make numba
+    # compile second specialisations of the kernels (the objective passes writable ones).
     return (
-        np.ascontiguousarray(design.feeding_points, dtype=np.float64),
-        np.ascontiguousarray(design.attach, dtype=np.float64),
+        np.array(design.feeding_points, dtype=np.float64, order="C"),
+        np.array(design.attach, dtype=np.float64, order="C"),
         float(tool.length),
         float(tool.bend_at) if tool.curved else 0.0,
-        np.ascontiguousarray(bend_rotation(tool), dtype=np.float64),
+        np.array(bend_rotation(tool), dtype=np.float64, order="C"),
         bool(tool.curved),
         float(design.tension.min),
         float(design.tension.max),
@@ -853,8 +855,7 @@ def evaluate(design, positions, rotations, forces, torques, w_force, w_moment, *
         # With writable arrays it is the specialisation the objective's fast path compiles, so a
         # process that evaluates serially (a run's case worker) never compiles the parallel wrapper.
         P, Rs, F, T, wf, wm = (a if a.flags.writeable else a.copy() for a in (P, Rs, F, T, wf, wm))
-        feed, attach = (a if a.flags.writeable else a.copy() for a in args[:2])
-        margins_serial(feed, attach, *args[2:], P, Rs, F, T, wf, wm, bool(want_margin), out)  # type: ignore[call-arg]  # numba's dynamic API
+        margins_serial(*args, P, Rs, F, T, wf, wm, bool(want_margin), out)  # type: ignore[call-arg]  # numba's dynamic API
     else:
         with numba_threads(threads):
             _batch(*args, P, Rs, F, T, wf, wm, bool(want_margin), out)  # type: ignore[call-arg]  # numba's dynamic API

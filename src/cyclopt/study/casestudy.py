@@ -112,7 +112,7 @@ def _figure_data(problem, design: Design, track: Track, idx: np.ndarray, step: f
     T = track.torques[idx] if measured else np.zeros((idx.size, 3))
     P, R = track.positions[idx], track.rotations[idx]
     tens = cyclopt.tensions(design, P, R, F, T, weights=weights)
-    margin = cyclopt.tension_margin(design, P, R, F, T, weights=weights)
+    margin = cyclopt.tension_margin(design, P, R, F, T, weights=weights, threads=problem.options.threads)
     # Cross-section of the dexterous workspace in the task plane (rows z, columns y).
     r = problem.grid_radius
     ys = np.arange(-r, r + 1e-12, step)
@@ -262,7 +262,8 @@ def _missed_samples(problem, design: Design) -> np.ndarray:
     ok = inside_scaffold(design, tr.positions, tr.rotations)
     m = np.full(len(tr), -np.inf)
     if np.any(ok):
-        m[ok] = cyclopt.tension_margin(design, tr.positions[ok], tr.rotations[ok], F[ok], T[ok], weights=weights)
+        m[ok] = cyclopt.tension_margin(design, tr.positions[ok], tr.rotations[ok], F[ok], T[ok], weights=weights,
+                                       threads=problem.options.threads)
     return np.flatnonzero(m < 0)
 
 

@@ -157,7 +157,7 @@ def dexterous_area_variant(design: Design, *, plane_x: float, radius: float, ste
     o_all = (k[:, None, :] - pbar * RT[None, :, :, 0]).reshape(-1, 3)
     P, R = tip_pose_from_tool_pose(tool, o_all, RT_all)
     zeros = np.zeros((len(P), 3))
-    m = tension_margin(design, P, R, zeros, zeros, weights=weights, method=method)
+    m = tension_margin(design, P, R, zeros, zeros, weights=weights, method=method, threads=1)
     ok = m >= 0.0
     if inside:
         ok &= inside_scaffold(design, P, R)

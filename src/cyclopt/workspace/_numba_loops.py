@@ -163,10 +163,11 @@ def samples_loop(feed, attach, L, aL, Rb, curved, tmin, tmax, P, Rots, F, T, wf,
 
 
 @njit(cache=True, inline="always")
-def _holds(feed, attach, L, aL, Rb, curved, tmin, tmax, p, R, F, T, wf, wm, work, perm):
-    """Feasible under every load ``l`` at pose (p, R)."""
+def _holds(feed, attach, L, aL, Rb, curved, tmin, tmax, p, R, F, T, wf, wm, no_margin, work, perm):
+    """Feasible under every load ``l`` at pose (p, R). ``no_margin`` is a False of type bool
+    (not the literal False, which would compile the kernel a second time)."""
     for l in range(F.shape[0]):
-        if pose_margin_work(feed, attach, L, aL, Rb, curved, tmin, tmax, p, R, F[l], T[l], wf, wm, False,
+        if pose_margin_work(feed, attach, L, aL, Rb, curved, tmin, tmax, p, R, F[l], T[l], wf, wm, no_margin,
                             work, perm) < 0.0:
             return False
     return True
@@ -193,6 +194,7 @@ def counts_loop(feed, attach, L, aL, Rb, curved, tmin, tmax, P, Rots, F, T, wf, 
     K = Rots.shape[0]
     n_chunks = (M + chunk - 1) // chunk
     counts = np.zeros((n_chunks, 2), np.int64)
+    no_margin = want_all and not want_all
     for c in prange(n_chunks):
         first_all = 0  # the orientation that decided the previous position, tried first
         first_any = 0
@@ -216,7 +218,7 @@ def counts_loop(feed, attach, L, aL, Rb, curved, tmin, tmax, P, Rots, F, T, wf, 
             if want_all and every:
                 for kk in range(K):
                     k = first_all if kk == 0 else (kk - 1 if kk - 1 < first_all else kk)
-                    if _holds(feed, attach, L, aL, Rb, curved, tmin, tmax, p, Rots[k], F, T, wf, wm, work, perm):
+                    if _holds(feed, attach, L, aL, Rb, curved, tmin, tmax, p, Rots[k], F, T, wf, wm, no_margin, work, perm):
                         state[k] = 1
                     else:
                         state[k] = 2
@@ -236,7 +238,7 @@ def counts_loop(feed, attach, L, aL, Rb, curved, tmin, tmax, P, Rots, F, T, wf, 
                         k = first_any if kk == 0 else (kk - 1 if kk - 1 < first_any else kk)
                         if state[k] != 0:
                             continue
-                        if _holds(feed, attach, L, aL, Rb, curved, tmin, tmax, p, Rots[k], F, T, wf, wm, work, perm):
+                        if _holds(feed, attach, L, aL, Rb, curved, tmin, tmax, p, Rots[k], F, T, wf, wm, no_margin, work, perm):
                             state[k] = 1
                             some = True
                             first_any = k
