@@ -55,7 +55,7 @@ from cyclopt.design import save_design
 HERE = Path(__file__).resolve().parent
 OUT = HERE / "bestknown"
 #: The default run's budget per case (preset "full": max_evals × starts), for the shortfall.
-DEFAULT_NOTE = "preset 'full': optimiser.max_evals per start × optimiser.starts"
+DEFAULT_NOTE = "preset 'full': optimiser.max_evals per start × the number of starts (portfolio or starts)"
 
 
 @dataclass
@@ -168,8 +168,11 @@ def store(cp: CaseProblem, res: dict, cfg, *, command: str, out_dir: Path, keep:
         atomic_write_text(path, json.dumps(old, indent=1) + "\n")
         return old
     design = cp.full.space.to_design(res["x"])
-    n_default = cfg.optimiser.max_evals * cfg.optimiser.starts if cp.key != "baseline" else \
-        (cfg.baseline_max_evals or cfg.optimiser.max_evals) * cfg.optimiser.starts
+    from cyclopt.study.config import start_methods
+
+    n_starts = len(start_methods(cfg.optimiser))
+    n_default = cfg.optimiser.max_evals * n_starts if cp.key != "baseline" else \
+        (cfg.baseline_max_evals or cfg.optimiser.max_evals) * n_starts
     used = sum(t["nfev"] for t in res["tried"])
     entry = {
         "case": cp.key, "slug": cp.slug, "synthetic": cfg.task.source != "file",
