@@ -132,3 +132,22 @@ def test_resume_without_file_starts_fresh_and_resume_needs_path(tmp_path):
     assert (tmp_path / "new.npz").exists()
     with pytest.raises(ValueError, match="checkpoint path"):
         minimize(rastrigin, BOUNDS, resume=True, max_evals=10)
+
+
+def test_checkpoint_interval_spaces_periodic_checkpoints_and_changes_no_result(tmp_path, monkeypatch):
+    import importlib
+
+    minimize_module = importlib.import_module("cyclopt.optim.minimize")
+
+    saves = []
+    real = minimize_module.save_checkpoint
+    monkeypatch.setattr(minimize_module, "save_checkpoint", lambda *a, **k: (saves.append(1), real(*a, **k))[1])
+    every = minimize(rastrigin, BOUNDS, checkpoint=tmp_path / "a.npz", checkpoint_every=1, **KW)
+    n_every = len(saves)
+    saves.clear()
+    spaced = minimize(rastrigin, BOUNDS, checkpoint=tmp_path / "b.npz", checkpoint_every=1,
+                      checkpoint_interval=3600.0, **KW)
+    assert len(saves) == 1 < n_every  # only the final one
+    assert_same(spaced, every)
+    with pytest.raises(ValueError, match="checkpoint_interval"):
+        minimize(rastrigin, BOUNDS, checkpoint_interval=-1.0, **KW)

@@ -22,6 +22,7 @@ from __future__ import annotations
 import logging
 import os
 import sys
+import time
 from pathlib import Path
 from typing import Any, Callable
 
@@ -67,6 +68,7 @@ def minimize(
     chunksize: int | None = None,
     checkpoint: str | os.PathLike | None = None,
     checkpoint_every: int = 10,
+    checkpoint_interval: float = 0.0,
     resume: bool = False,
     problem_id: str | None = None,
     progress: bool | None = None,
@@ -109,8 +111,14 @@ def minimize(
     checkpoint : path, optional
         Checkpoint file (:mod:`cyclopt.optim.checkpoint`, the same format for
         every method); written atomically every ``checkpoint_every``
-        iterations, at the end, and on interruption; the one it replaces is
-        kept as ``<checkpoint>.prev``.
+        iterations (but at most once per ``checkpoint_interval`` seconds), at
+        the end, and on interruption; the one it replaces is kept as
+        ``<checkpoint>.prev``.
+    checkpoint_interval : float
+        s. Least time between two periodic checkpoints (0: every
+        ``checkpoint_every`` iterations): a CMA-ES checkpoint holds its whole
+        log, so writing it every few generations costs time; the result never
+        depends on it.
     resume : bool
         Continue from ``checkpoint`` if it exists (refused if it is of a
         different problem: method, bounds, options, budgets or ``problem_id`` differ).
@@ -157,6 +165,8 @@ def minimize(
     """
     if checkpoint_every < 1:
         raise ValueError(f"checkpoint_every must be >= 1, got {checkpoint_every}")
+    if not checkpoint_interval >= 0.0:
+        raise ValueError(f"checkpoint_interval must be >= 0 s, got {checkpoint_interval}")
     if not 0.0 <= failure_limit <= 1.0:
         raise ValueError(f"failure_limit must be in [0, 1], got {failure_limit}")
     entry = get_optimiser(method)
@@ -175,6 +185,7 @@ def minimize(
     bar = _progress_bar(progress, solver.max_evals, solver.nfev, progress_desc or method)
     errors: list[str] = []
     last_saved = solver.nit
+    saved_at = time.monotonic()
     try:
         with interrupt_signals() as guard:
             try:
@@ -196,10 +207,11 @@ def minimize(
                     if solver.nit > nit:
                         if callback is not None and callback(solver.result) is True:
                             solver.request_stop("callback")
-                        if path is not None and solver.nit - last_saved >= checkpoint_every:
+                        if (path is not None and solver.nit - last_saved >= checkpoint_every
+                                and time.monotonic() - saved_at >= checkpoint_interval):
                             with guard.deferred():
                                 save_checkpoint(path, solver, problem_id)
-                            last_saved = solver.nit
+                            last_saved, saved_at = solver.nit, time.monotonic()
                 if path is not None:
                     with guard.deferred():
                         save_checkpoint(path, solver, problem_id)

@@ -338,7 +338,8 @@ def optimiser_options(cfg: StudyBase, method: str | None = None) -> dict[str, An
     (a start's, :func:`cyclopt.study.config.start_methods`) replaces ``optimiser.method``."""
     o = cfg.optimiser
     method = method or o.method
-    opts: dict[str, Any] = {"method": method, "checkpoint_every": o.checkpoint_every}
+    opts: dict[str, Any] = {"method": method, "checkpoint_every": o.checkpoint_every,
+                            "checkpoint_interval": o.checkpoint_interval_s}
     if method == "hybrid":
         opts.update(swarm_size=o.swarm_size, pattern_search=o.pattern_search, annealing=o.annealing, pfo=o.pfo)
     elif method == "cma-es" and o.cma_restarts:

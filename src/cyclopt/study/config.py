@@ -201,6 +201,8 @@ class OptimiserConfig(FrozenModel):
                              "the default when a run has two or more) or each swarm's evaluations "
                              "(docs/performance.md); the results are the same")
     checkpoint_every: int = Field(5, ge=1, le=1_000_000, description="iterations between checkpoints")
+    checkpoint_interval_s: float = Field(0.0, ge=0, le=3600, description="least seconds between two periodic "
+                                                                           "checkpoints (Ctrl-C and the end always write one)")
 
 
 def start_methods(o: OptimiserConfig) -> list[str]:
