@@ -128,6 +128,7 @@ def search(cp: CaseProblem, cfg, *, evals: int, runs: list[tuple[str, int]], ech
     t0 = time.perf_counter()
     for method, k in runs:
         ocfg = cfg.model_copy(update={"optimiser": cfg.optimiser.model_copy(update={"method": method, "starts": 1,
+                                                                                      "portfolio": None,
                                                                                       "workers": 1})})
         seed = cp.seed + 7919 * (k + 1)  # not the default run's seeds
         with tempfile.TemporaryDirectory(prefix="bestknown-ckpt-") as d:
@@ -145,6 +146,29 @@ def search(cp: CaseProblem, cfg, *, evals: int, runs: list[tuple[str, int]], ech
             best = (np.asarray(x, float), entry)
     x, e = best
     return {"x": x, "best": e, "tried": tried, "wall_s": time.perf_counter() - t0}
+
+
+def import_run(cp: CaseProblem, results: dict, path: Path, echo) -> dict | None:
+    """The optimised design of ``cp``'s case in a ``cyclopt run`` results.json, scored here
+    like a search's run (for :func:`store`); None when the run lacks the case."""
+    from cyclopt.design import Design
+
+    if cp.key == "baseline":
+        entry = results.get("baseline")
+    else:
+        entry = next((c for c in results.get("cases", []) if f"{c['instrument']}/{c['case']}" == cp.key), None)
+    if not entry:
+        return None
+    design = Design.from_dict(entry["optimised"]["design"], f"{path}: {cp.key}")
+    x = cp.full.space.from_design(design)
+    s = score(cp, x)
+    hist = entry["optimised"].get("history") or {}
+    nfev = int(hist["nfev"][-1]) if hist.get("nfev") else 0
+    seed = (results.get("meta", {}).get("seeds") or {}).get(cp.key)
+    tried = {"method": f"cyclopt run ({path.name})", "seed": seed, "max_evals": nfev, "nfev": nfev, "wall_s": 0.0,
+             "kept_standard": False, **s}
+    echo(f"  {cp.key} [{path}]: {s['coverage_pct']:.2f} %, f = {s['full_f']:.6f}")
+    return {"x": x, "best": tried, "tried": [tried], "wall_s": 0.0}
 
 
 def _git_commit() -> str | None:
@@ -262,10 +286,25 @@ def main(argv=None) -> int:
     ap.add_argument("--results", type=Path, help="a results.json (cyclopt run's, or the seed's "
                     "/work/shared/seed/results.json layout) to print the gap against")
     ap.add_argument("--report-only", action="store_true", help="only print the table of stored entries")
+    ap.add_argument("--import-results", type=Path, metavar="RESULTS_JSON",
+                    help="offer the optimised designs of a `cyclopt run` results.json (same preset and task) as "
+                         "candidates, rescored here; a better one replaces the stored entry")
     args = ap.parse_args(argv)
     from cyclopt.study.config import PRESETS, load_config, load_preset
 
     echo = lambda s: print(s, flush=True)  # noqa: E731
+    if args.import_results is not None:
+        cfg = load_preset(args.preset) if args.preset in PRESETS else load_config(args.preset)
+        command = "python bench/bestknown.py " + " ".join(shlex.quote(a) for a in (argv if argv is not None
+                                                                                   else sys.argv[1:]))
+        results = json.loads(args.import_results.read_text())
+        for cp in build_case_problems(cfg, args.cases):
+            res = import_run(cp, results, args.import_results, echo)
+            if res is not None:
+                res["initial"] = "the run's own (fitted standard)"
+                store(cp, res, cfg, command=command, out_dir=args.out, keep=True, echo=echo)
+        print(gap_table(write_index(args.out), args.results))
+        return 0
     if not args.report_only:
         cfg = load_preset(args.preset) if args.preset in PRESETS else load_config(args.preset)
         command = "python bench/bestknown.py " + " ".join(shlex.quote(a) for a in (argv if argv is not None
