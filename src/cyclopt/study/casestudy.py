@@ -380,6 +380,11 @@ def run_case(cfg: StudyConfig, ts_full: TaskSpace, ts_red: TaskSpace, instrument
         result["best_known"] = known
     takes = what_it_takes_for(cfg, label)
     if takes is not None:
+        best_lever = max((r["coverage_pct"] for r in takes["levers"]), default=0.0)
+        if s_opt.coverage_pct > best_lever + 0.05:
+            # The explore table is a smaller, single-method search: say when this run did better unchanged.
+            takes["answer"] += (f"; this run reaches {s_opt.coverage_pct:.1f} % with no change (its search is "
+                                f"larger than the explore's {takes['evals_per_lever']} evaluations per lever)")
         result["what_it_takes"] = takes
     if cfg.export_parts:
         with timer.stage(f"{label}/export"):
