@@ -18,7 +18,10 @@ Printed side by side, in one run (compare ratios: the machine may be shared):
   ``cyclopt.optim.evaluate.ProcessPool``), wall ms per design (best of ``--repeat``);
 - ``timed``: the fast path serial through ``TimedExecutor``, wall ms (the timing
   API's overhead; compare with ``fast 1T`` only on a quiet machine);
-- ratios ref/fast and fast/pool2, and the fast path's split per term;
+- ``side2``: the run's default since issue 17 (``optimiser.parallel = "cases"``):
+  whole swarms spread over the 2 workers, each evaluated serially, wall ms per
+  design of the two streams together (two cases side by side);
+- ratios ref/fast, fast/pool2 and fast/side2, and the fast path's split per term;
 - one change on its own: the workspace term of the band-3 designs with the loop
   before issue 17 (``positions_loop``) and with the fast path's ``counts_loop``.
 
@@ -108,12 +111,32 @@ def _through(problem, batches, executor, repeat=1):
     for X in batches:
         best = math.inf
         for _ in range(repeat):
+            problem._memo.clear()  # time evaluations, not the problem's memory of earlier ones
             t = time.perf_counter()
             f = evaluate_batch(problem, X, executor)[0]
             best = min(best, time.perf_counter() - t)
         values.append(f)
         total += best
     return total, values
+
+
+class _SwarmTask:
+    """Picklable: evaluate a whole swarm serially (what a case worker does)."""
+
+    def __init__(self, problem):
+        self.problem = problem
+
+    def __call__(self, X):
+        return np.array([self.problem(x) for x in X])
+
+
+def _side_by_side(problem, batches, pool):
+    """Wall seconds for all swarms with whole swarms spread over the pool's workers, each
+    evaluated serially: the run's default (``optimiser.parallel = "cases"``: two jobs at once,
+    each serial), per design the wall time of the two streams together."""
+    t = time.perf_counter()
+    values = pool.map(_SwarmTask(problem), batches)
+    return time.perf_counter() - t, values
 
 
 def _workspace_change(problem, batches, reference):
@@ -163,7 +186,8 @@ def main():
     print(f"preset {args.preset!r}: task-space (synthetic) {time.perf_counter() - t0:.1f} s; "
           f"load average {' '.join(f'{v:.2f}' for v in os.getloadavg())} on {os.cpu_count()} CPUs")
     print(f"{'case':<32}{'designs':>8}{'bands 1/2/3':>14}{'ref 1T':>9}{'fast 1T':>9}{'pool2':>8}{'timed':>8}"
-          f"{'ref/fast':>9}{'fast/pool2':>11}   fast path per term (ms/design): constraints, coverage, workspace")
+          f"{'side2':>8}{'ref/fast':>9}{'fast/pool2':>11}{'fast/side2':>10}   fast path per term (ms/design): "
+          "constraints, coverage, workspace")
     pool = ProcessPool(args.workers)
     ws_lines = []
     try:
@@ -178,13 +202,15 @@ def main():
             terms = problem.times  # the fast path's split per term (wall s)
             t_pool, v_pool = _through(problem, batches, pool, args.repeat)
             t_timed, v_timed = _through(problem, batches, TimedExecutor(), args.repeat)
-            for vs in (v_fast, v_pool, v_timed):
+            t_side, v_side = _side_by_side(problem, batches, pool)
+            for vs in (v_fast, v_pool, v_timed, v_side):
                 if not all(np.array_equal(a, b) for a, b in zip(v_ref, vs)):
                     raise SystemExit(f"{label}: the fast path's values differ from the reference path's")
             bands = np.bincount([3 if v <= 0 else (2 if v < 3 else 1) for V in v_ref for v in V], minlength=4)[1:]
-            ms = [1e3 * t / n for t in (t_ref, t_fast, t_pool, t_timed)]
+            ms = [1e3 * t / n for t in (t_ref, t_fast, t_pool, t_timed, t_side)]
             print(f"{label:<32}{n:>8}{'/'.join(map(str, bands)):>14}{ms[0]:>9.3f}{ms[1]:>9.3f}"
-                  f"{ms[2]:>8.3f}{ms[3]:>8.3f}{t_ref / t_fast:>8.2f}×{t_fast / t_pool:>10.2f}×   "
+                  f"{ms[2]:>8.3f}{ms[3]:>8.3f}{ms[4]:>8.3f}{t_ref / t_fast:>8.2f}×{t_fast / t_pool:>10.2f}×"
+                  f"{t_fast / t_side:>10.2f}×   "
                   + ", ".join(f"{1e3 * terms[k] / max(1, terms['evaluations']):.3f}"
                               for k in ("constraints", "coverage", "workspace")), flush=True)
             n3, t_old, t_new = _workspace_change(problem, batches, v_ref)
