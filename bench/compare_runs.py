@@ -6,7 +6,9 @@ before and after, then
     .venv/bin/python bench/compare_runs.py before/ after/
 
 Exit status 0 when Tables I and II, the baseline and every design are identical
-(bitwise: floats compared with ==), 1 with the differences listed otherwise.
+(bitwise: floats compared with ==), 1 with the differences listed otherwise. The
+reference data a run only shows (``best_known``, ``what_it_takes``: bench/bestknown/,
+bench/explore-results/) is left out unless ``--with-references``.
 """
 
 from __future__ import annotations
@@ -17,34 +19,38 @@ from pathlib import Path
 
 #: Keys that hold wall-clock times (they differ run to run by nature).
 TIME_KEYS = {"wall_time_s", "_wall_time_s", "timings_s", "times", "breakdown", "stages"}
+#: Reference data the run shows but does not compute (bench/bestknown/, bench/explore-results/):
+#: it changes when those files do. Compared only with --with-references.
+REFERENCE_KEYS = {"best_known", "what_it_takes"}
 
 
-def _walk(a, b, path, out):
+def _walk(a, b, path, out, skip=TIME_KEYS | REFERENCE_KEYS):
     if isinstance(a, dict) and isinstance(b, dict):
         for k in sorted(set(a) | set(b)):
-            if k in TIME_KEYS:
+            if k in skip:
                 continue
             if k not in a or k not in b:
                 out.append(f"{path}/{k}: only in {'the first' if k in a else 'the second'}")
             else:
-                _walk(a[k], b[k], f"{path}/{k}", out)
+                _walk(a[k], b[k], f"{path}/{k}", out, skip)
     elif isinstance(a, list) and isinstance(b, list):
         if len(a) != len(b):
             out.append(f"{path}: length {len(a)} vs {len(b)}")
         for i, (u, v) in enumerate(zip(a, b)):
-            _walk(u, v, f"{path}[{i}]", out)
+            _walk(u, v, f"{path}[{i}]", out, skip)
     elif a != b and not (a != a and b != b):  # NaN equals NaN here
         out.append(f"{path}: {str(a)[:60]} vs {str(b)[:60]}")
 
 
-def compare(first: Path, second: Path) -> list[str]:
-    """Differences between two ``out/`` folders (results.json without ``meta``, designs/*.json)."""
+def compare(first: Path, second: Path, *, references: bool = False) -> list[str]:
+    """Differences between two ``out/`` folders (results.json without ``meta`` and, unless
+    ``references``, without the reference data of :data:`REFERENCE_KEYS`; designs/*.json)."""
     out: list[str] = []
     ra = json.loads((first / "results.json").read_text())
     rb = json.loads((second / "results.json").read_text())
     ra.pop("meta", None)
     rb.pop("meta", None)
-    _walk(ra, rb, "results.json", out)
+    _walk(ra, rb, "results.json", out, TIME_KEYS if references else TIME_KEYS | REFERENCE_KEYS)
     da = {p.name for p in (first / "designs").glob("*.json")}
     db = {p.name for p in (second / "designs").glob("*.json")}
     for name in sorted(da ^ db):
@@ -56,11 +62,13 @@ def compare(first: Path, second: Path) -> list[str]:
 
 
 def main(argv=None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
+    argv = list(sys.argv[1:] if argv is None else argv)
+    references = "--with-references" in argv
+    argv = [a for a in argv if a != "--with-references"]
     if len(argv) != 2:
         print(__doc__)
         return 2
-    diffs = compare(Path(argv[0]), Path(argv[1]))
+    diffs = compare(Path(argv[0]), Path(argv[1]), references=references)
     for d in diffs[:50]:
         print(d)
     print("identical results" if not diffs else f"{len(diffs)} differences")

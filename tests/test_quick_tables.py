@@ -1,0 +1,36 @@
+"""Issue 17: the speed-ups change no result. The quick preset's tables and designs are those
+recorded before them (tests/data/quick_tables.json, `cyclopt run --quick` at b1bd248)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from cyclopt.study.casestudy import run_study
+from cyclopt.study.config import load_preset
+
+GOLDEN = Path(__file__).parent / "data" / "quick_tables.json"
+
+
+def tables_of_dict(r: dict) -> dict:
+    """The baseline's and every case's numbers and designs from a results.json dict."""
+    b = r["baseline"]
+    out = {"baseline": {k: {"volume_cm3": b[k]["dexterous_volume_cm3"], "coverage_pct": b[k]["task_coverage_pct"],
+                            "design": b[k]["design"]} for k in ("standard", "optimised")}}
+    for c in r["cases"]:
+        out[f"{c['instrument']}/{c['case']}"] = {
+            k: {"coverage_pct": c[k]["task_coverage_pct"], "area_cm2": c[k]["area_cm2"], "design": c[k]["design"],
+                "misses": c[k]["misses"]["counts"]} for k in ("standard", "optimised")}
+    out["bimanual"] = [{"case": j["case"], "joint_design": j["joint_design"]}
+                       for j in (r.get("bimanual") or {}).get("joint", [])]
+    return out
+
+
+def test_quick_preset_gives_the_tables_recorded_before_the_speed_work(tmp_path):
+    res = run_study(load_preset("quick"), tmp_path / "out", echo=lambda s: None, report=False)
+    got = tables_of_dict(json.loads((tmp_path / "out" / "results.json").read_text()))
+    want = json.loads(GOLDEN.read_text())["tables"]
+    assert got.keys() == want.keys()
+    for key in want:  # one case at a time, so a failure names it
+        assert got[key] == want[key], key
+    assert res.meta.breakdown["all jobs, 2 side by side"]["evaluations"] > 0  # the run's default executor ran
