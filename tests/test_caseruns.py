@@ -2,10 +2,6 @@
 
 from __future__ import annotations
 
-import os
-import signal
-import time
-
 import pytest
 
 from cyclopt.problem.timing import StageTimer
@@ -14,7 +10,7 @@ from cyclopt.study.caseruns import CaseJob, case_jobs, side_by_side
 from cyclopt.study.casestudy import run_study
 from cyclopt.study.config import ConfigError, config_from_dict, load_config, load_preset
 
-from test_casestudy import TINY, _cli
+from test_casestudy import TINY, _cli, interrupt_once_checkpointed
 
 # Two jobs (the baseline and one case), two workers.
 TWO_JOBS = TINY.format(evals=300, baseline="true").replace("workers = 1", "workers = 2")
@@ -87,18 +83,7 @@ def test_ctrl_c_while_jobs_run_side_by_side_keeps_checkpoints_and_resume_is_exac
     cfg_path, cfg = _config(tmp_path, "cases")
     ref = run_study(cfg, tmp_path / "ref", echo=lambda s: None, report=False)
     out = tmp_path / "out"
-    proc = _cli("run", "--quick", "--config", str(cfg_path), "--out", str(out), "--no-report", cwd=tmp_path)
-    ckpt = out / "checkpoints" / "left-single-curvature-70-mm.ckpt"
-    deadline = time.time() + 120
-    while not ckpt.exists() and time.time() < deadline and proc.poll() is None:
-        time.sleep(0.05)
-    assert ckpt.exists(), proc.communicate()[0]
-    os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C reaches the whole foreground process group
-    text, _ = proc.communicate(timeout=120)
-    assert proc.returncode == 130, text
-    assert "--resume" in text
-    assert not (out / "results.json").exists()
-    assert not list(out.rglob("*.tmp")), "a half-written file was left behind"
+    interrupt_once_checkpointed(cfg_path, out, "left-single-curvature-70-mm.ckpt", cwd=tmp_path)
     resumed = _cli("run", "--quick", "--config", str(cfg_path), "--out", str(out), "--no-report", "--resume",
                    cwd=tmp_path)
     text, _ = resumed.communicate(timeout=300)

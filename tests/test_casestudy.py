@@ -138,14 +138,11 @@ def _cli(*args, cwd):
                             start_new_session=True, preexec_fn=_interactive)
 
 
-def test_ctrl_c_stops_cleanly_and_resume_finishes_with_the_uninterrupted_result(tmp_path):
-    cfg_path = tmp_path / "tiny.toml"
-    cfg_path.write_text(TINY.format(evals=600, baseline="false"))
-    ref = run_study(load_config(cfg_path, base=load_preset("quick")), tmp_path / "ref", echo=lambda s: None,
-                    report=False)
-    out = tmp_path / "out"
-    proc = _cli("run", "--quick", "--config", str(cfg_path), "--out", str(out), "--no-report", cwd=tmp_path)
-    ckpt = out / "checkpoints" / "left-single-curvature-70-mm.ckpt"
+def interrupt_once_checkpointed(cfg_path, out, ckpt_name: str, *, cwd) -> None:
+    """``cyclopt run --quick --config cfg_path --out out``, Ctrl-C once ``checkpoints/ckpt_name``
+    exists; checks the clean stop (exit 130, the resume hint, no results, no half-written file)."""
+    proc = _cli("run", "--quick", "--config", str(cfg_path), "--out", str(out), "--no-report", cwd=cwd)
+    ckpt = out / "checkpoints" / ckpt_name
     deadline = time.time() + 120
     while not ckpt.exists() and time.time() < deadline and proc.poll() is None:
         time.sleep(0.05)
@@ -156,6 +153,15 @@ def test_ctrl_c_stops_cleanly_and_resume_finishes_with_the_uninterrupted_result(
     assert "--resume" in text
     assert not (out / "results.json").exists()
     assert not list(out.rglob("*.tmp")), "a half-written file was left behind"
+
+
+def test_ctrl_c_stops_cleanly_and_resume_finishes_with_the_uninterrupted_result(tmp_path):
+    cfg_path = tmp_path / "tiny.toml"
+    cfg_path.write_text(TINY.format(evals=600, baseline="false"))
+    ref = run_study(load_config(cfg_path, base=load_preset("quick")), tmp_path / "ref", echo=lambda s: None,
+                    report=False)
+    out = tmp_path / "out"
+    interrupt_once_checkpointed(cfg_path, out, "left-single-curvature-70-mm.ckpt", cwd=tmp_path)
     # A second plain run refuses; --resume continues from the checkpoints.
     refused = _cli("run", "--quick", "--config", str(cfg_path), "--out", str(out), "--no-report", cwd=tmp_path)
     assert refused.wait(timeout=60) == 2
