@@ -73,10 +73,8 @@ class CaseProblem:
 def build_case_problems(cfg, keys=None):
     """Every case's problems, built as ``study/casestudy.py::run_case`` / ``run_baseline`` build them.
 
-    The one place this bench constructs problems, through :mod:`cyclopt.study.build`
-    (the study layer's build module when present). After the build_problem refactor the
-    body can call ``build_problem(cfg, instrument, case, track, space=space)`` for
-    ``reduced``/``full_obj`` and with ``position_weight=0.0`` for ``full``.
+    The one place this bench constructs problems: :func:`cyclopt.study.build.case_problems`
+    and :func:`~cyclopt.study.build.build_baseline`, the calls ``run_case`` / ``run_baseline`` make.
     """
     from cyclopt.study import build as cb
     from cyclopt.study import casestudy as cs
@@ -96,16 +94,9 @@ def build_case_problems(cfg, keys=None):
             if ts is None:
                 ts = cb.load_recording(cfg.task, out_dir=Path(tempfile.mkdtemp(prefix="bestknown-")))
                 red = cb.reduce_for_optimisation(ts, cfg.task.max_samples)
-            icfg = cfg.instruments[instrument]
-            fit = cb.fit_standard_for(cfg, ts[instrument], icfg, case.scaffold_radius_si, measure="area",
-                                      curvature=case.curvature)
-            reduced = cb.build_problem(cfg, instrument, case, red[instrument])
-            out.append(CaseProblem(
-                key, cs.case_slug(instrument, case.name), reduced,
-                cb.build_problem(cfg, instrument, case, ts[instrument], space=reduced.space),
-                cb.build_problem(cfg, instrument, case, ts[instrument], space=reduced.space, position_weight=0.0),
-                cb.vector_of(fit.design, reduced.space) if fit.design is not None else None, "area",
-                cb.seed_for(cfg.optimiser.seed, key)))
+            p = cb.case_problems(cfg, instrument, case, ts, red)
+            out.append(CaseProblem(key, cs.case_slug(instrument, case.name), p.reduced, p.full_obj, p.full, p.x_std,
+                                   "area", cb.seed_for(cfg.optimiser.seed, key)))
     return out
 
 

@@ -20,6 +20,7 @@ SYNTHETIC (the embedded ESD recording).
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import statistics
 import tempfile
@@ -35,6 +36,20 @@ VARIANTS = {
 }
 
 
+@functools.lru_cache(maxsize=None)
+def _case(preset: str, key: str):
+    """The case's problems and standards (study layer), once per worker process and case:
+    every seed and variant of a case shares them."""
+    from cyclopt.study import build
+    from cyclopt.study.config import load_preset
+
+    base = load_preset(preset)
+    ts = build.load_recording(base.task)
+    red = build.reduce_for_optimisation(ts, base.task.max_samples)
+    instrument, name = key.split("/", 1)
+    return build.case_problems(base, instrument, next(c for c in base.cases if c.name == name), ts, red)
+
+
 def _task(preset: str, key: str, seed: int, variant: str) -> dict:
     from cyclopt.study import build
     from cyclopt.study.casestudy import optimise_verified
@@ -43,28 +58,16 @@ def _task(preset: str, key: str, seed: int, variant: str) -> dict:
     base = load_preset(preset)
     o = base.optimiser.model_copy(update={"seed": seed, **VARIANTS[variant]})
     cfg = base.model_copy(update={"optimiser": o})
-    ts = build.load_recording(base.task)
-    red = build.reduce_for_optimisation(ts, base.task.max_samples)
-    instrument, name = key.split("/", 1)
-    case = next(c for c in base.cases if c.name == name)
-    icfg = base.instruments[instrument]
-    track = ts[instrument]
-    curved = build.fit_standard_for(base, track, icfg, case.scaffold_radius_si, measure="area",
-                                    curvature=case.curvature)
-    straight = build.fit_standard_for(base, track, icfg, case.scaffold_radius_si, measure="area")
-    reduced = build.build_problem(base, instrument, case, red[instrument])
-    space = reduced.space
-    full_obj = build.build_problem(base, instrument, case, track, space=space)
-    full = build.build_problem(base, instrument, case, track, space=space, position_weight=0.0)
+    cp = _case(preset, key)
     t = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="portfolio-") as d:
         x, rounds, info = optimise_verified(
-            reduced, full_obj, build.vector_of(curved.design, space), cfg=cfg, max_evals=base.optimiser.max_evals,
+            cp.reduced, cp.full_obj, cp.x_std, cfg=cfg, max_evals=base.optimiser.max_evals,
             seed=build.seed_for(seed, key), ckpt=Path(d) / "c.ckpt", resume=False, executor=None, label=key,
-            echo=lambda s: None, extra_initial=build.vector_of(straight.design, space))
-    cov = full.coverage(space.to_design(x))[0]
+            echo=lambda s: None, extra_initial=cp.x_straight)
+    cov = cp.full.coverage(cp.full.space.to_design(x))[0]
     return {"case": key, "seed": seed, "variant": variant, "coverage_pct": 100.0 * float(cov),
-            "full_f": float(full_obj(x)), "nfev": int(sum(r.nfev for _, r in rounds)),
+            "full_f": float(cp.full_obj(x)), "nfev": int(sum(r.nfev for _, r in rounds)),
             "best_start": info["best_start"], "wall_s": time.perf_counter() - t}
 
 

@@ -45,17 +45,9 @@ def main(argv=None) -> None:
         for key in [k.strip() for k in args.cases.split(";") if k.strip()]:
             instrument, name = key.split("/", 1)
             case = next(c for c in base.cases if c.name == name)
-            icfg = base.instruments[instrument]
-            track = ts[instrument]
-            curved = build.fit_standard_for(base, track, icfg, case.scaffold_radius_si, measure="area",
-                                            curvature=case.curvature)
-            straight = build.fit_standard_for(base, track, icfg, case.scaffold_radius_si, measure="area")
-            reduced = build.build_problem(base, instrument, case, red[instrument])
-            space = reduced.space
-            full_obj = build.build_problem(base, instrument, case, track, space=space)
-            full = build.build_problem(base, instrument, case, track, space=space, position_weight=0.0)
-            x_curved = build.vector_of(curved.design, space)
-            x_straight = build.vector_of(straight.design, space)
+            cp = build.case_problems(base, instrument, case, ts, red)
+            reduced, full_obj, full, space = cp.reduced, cp.full_obj, cp.full, cp.reduced.space
+            x_curved, x_straight = cp.x_std, cp.x_straight
             for seed in args.seeds:
                 cfg = base.model_copy(update={"optimiser": base.optimiser.model_copy(update={"seed": seed})})
                 for variant, extra in (("curved", None), ("both", x_straight)):

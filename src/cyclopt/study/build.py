@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Literal
 
@@ -47,6 +48,8 @@ __all__ = [
     "objective_options",
     "design_space",
     "build_problem",
+    "case_problems",
+    "CaseProblems",
     "fit_standard_for",
     "studied_area",
     "baseline_track",
@@ -323,6 +326,64 @@ def vector_of(design: Design, space) -> np.ndarray | None:
     except (ValueError, KeyError):
         return None
     return np.clip(x, space.lower, space.upper)
+
+
+@dataclass(frozen=True)
+class CaseProblems:
+    """One instrument × case as the case study builds it (:func:`case_problems`).
+
+    Attributes
+    ----------
+    reduced : DesignProblem
+        On the reduced task-space: what the optimiser runs on.
+    full_obj : DesignProblem
+        The run's objective on the full task-space (start selection, verification).
+    full : DesignProblem
+        The same with position weight 0: the pure dexterous measure the results report.
+    fit : StandardFit
+        The standard configuration with the case's curvature (seed §IV-C).
+    straight : StandardFit or None
+        The straight-tool standard (curved cases only): the first swarm's second start.
+    x_std, x_straight : (D,) or None
+        Their vectors in the case's space (None when not representable).
+    """
+
+    reduced: Any
+    full_obj: Any
+    full: Any
+    fit: Any
+    straight: Any
+    x_std: np.ndarray | None
+    x_straight: np.ndarray | None
+
+
+def case_problems(cfg: StudyBase, instrument: str, case: CaseConfig, ts_full: TaskSpace, ts_red: TaskSpace, *,
+                  fit_stage: Callable[[], Any] | None = None) -> CaseProblems:
+    """The problems and standards of one instrument × case, built as every study and bench builds them.
+
+    ``fit_stage`` (e.g. ``lambda: timer.stage("…/standard fit")``) gives a context manager the
+    standard fits run in, to time them."""
+    import contextlib
+
+    stage = fit_stage or contextlib.nullcontext
+    icfg = cfg.instruments[instrument]
+    radius = case.scaffold_radius_si
+    track = track_of(ts_full, instrument)
+    with stage():
+        fit = fit_standard_for(cfg, track, icfg, radius, measure="area", curvature=case.curvature)
+    space = design_space(cfg, case)
+    reduced = build_problem(cfg, instrument, case, track_of(ts_red, instrument), space=space)
+    full_obj = build_problem(cfg, instrument, case, track, space=space)
+    full = build_problem(cfg, instrument, case, track, space=space, position_weight=0.0)
+    straight = None
+    if case.curvature != "straight":
+        with stage():
+            straight = fit_standard_for(cfg, track, icfg, radius, measure="area")
+
+    def vec(f):
+        return vector_of(f.design, space) if f is not None and f.design is not None else None
+
+    return CaseProblems(reduced, full_obj, full, fit, straight, vec(fit), vec(straight))
 
 
 def seed_for(base: int, label: str) -> int:

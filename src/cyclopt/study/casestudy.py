@@ -41,9 +41,7 @@ from ..design import Design, save_design
 from ..reference import seed_cases
 from .build import (
     build_baseline,
-    build_problem,
-    design_space,
-    fit_standard_for,
+    case_problems,
     load_label,
     load_recording,
     optimise,
@@ -312,24 +310,13 @@ def run_case(cfg: StudyConfig, ts_full: TaskSpace, ts_red: TaskSpace, instrument
         return json.loads(done.read_text())
     t0 = time.perf_counter()
     icfg = cfg.instruments[instrument]
-    radius = case.scaffold_radius_si
     echo(f"{label}: fitting the standard configuration ({len(cfg.standard.l_att_mm)}×{len(cfg.standard.l_entry_mm)} grid)")
     track = track_of(ts_full, instrument)
-    with timer.stage(f"{label}/standard fit"):
-        # The seed's §IV-C standard: the case's curvature, bend from the task's mean orientation.
-        fit = fit_standard_for(cfg, track, icfg, radius, measure="area", curvature=case.curvature)
-    space = design_space(cfg, case)
-    problem = build_problem(cfg, instrument, case, track_of(ts_red, instrument), space=space)
-    full_obj = build_problem(cfg, instrument, case, track, space=space)
-    # Scored on the full task-space with the pure dexterous measure (no position weighting).
-    full = build_problem(cfg, instrument, case, track, space=space, position_weight=0.0)
-    x_std = vector_of(fit.design, space) if fit.design is not None else None
-    # The straight-tool standard joins the first swarm too: the two standards start different basins.
-    x_straight = None
-    if case.curvature != "straight":
-        with timer.stage(f"{label}/standard fit"):
-            straight = fit_standard_for(cfg, track, icfg, radius, measure="area")
-        x_straight = vector_of(straight.design, space) if straight.design is not None else None
+    # The seed's §IV-C standard (the case's curvature, bend from the task's mean orientation) and the
+    # straight-tool one, whose basin differs: both join the first swarm.
+    cp = case_problems(cfg, instrument, case, ts_full, ts_red, fit_stage=lambda: timer.stage(f"{label}/standard fit"))
+    problem, full_obj, full, fit = cp.reduced, cp.full_obj, cp.full, cp.fit
+    space, x_std, x_straight = problem.space, cp.x_std, cp.x_straight
     seed = seed_for(cfg.optimiser.seed, label)
     _take(executor)
     with timer.stage(f"{label}/optimisation") as st:
