@@ -181,16 +181,13 @@ def compatibility_table(cfg, taskspace: TaskSpace, cases: Sequence[Mapping[str, 
     """
     options = BimanualOptions() if options is None else options
     objectives = case_objectives(cfg)
-    by_case: dict[str, dict[str, Mapping]] = {}
-    for c in cases:
-        by_case.setdefault(c["case"], {})[c["instrument"]] = c
     rows = []
-    for name, per in by_case.items():
+    for name, per in hands_by_case(cases).items():
         if not all(h in per for h in HANDS):
             continue
         row = {"case": name, "bowel_diameter_m": per[HANDS[0]].get("bowel_diameter_m")}
-        for kind in ("optimised", "standard"):
-            designs = {h: Design.from_dict(per[h][kind]["design"], f"cases[{name}].{h}.{kind}") for h in HANDS}
+        optimised, standard = pair_designs(name, per)
+        for kind, designs in (("optimised", optimised), ("standard", standard)):
             row[kind] = compatibility(designs, taskspace, options=options.collision_options(),
                                       overtube_radius=options.overtube_radius,
                                       instrument_radius=options.instrument_radius, objective=objectives,
@@ -386,9 +383,7 @@ def run_bimanual(cfg, taskspace: TaskSpace, cases: Sequence[Mapping[str, Any]], 
              f"({100 * o['collisions']['share']:.1f} %), {o['holes']['n_conflicts']} hole conflicts; "
              f"standard pair {s['collisions']['n_samples']} ({100 * s['collisions']['share']:.1f} %), "
              f"{s['holes']['n_conflicts']}")
-    by_case: dict[str, dict[str, Mapping]] = {}
-    for c in cases:
-        by_case.setdefault(c["case"], {})[c["instrument"]] = c
+    by_case = hands_by_case(cases)
     joint = []
     done = computed.get("joint", {})
     for name in joint_cases:
@@ -406,9 +401,17 @@ def run_bimanual(cfg, taskspace: TaskSpace, cases: Sequence[Mapping[str, Any]], 
     return {"compatibility": table, "joint": joint, "options": options.model_dump()}
 
 
+def hands_by_case(cases: Sequence[Mapping[str, Any]]) -> dict[str, dict[str, Mapping[str, Any]]]:
+    """``{case name: {instrument: run_case result}}`` of :func:`cyclopt.study.casestudy.run_case` results."""
+    by_case: dict[str, dict[str, Mapping[str, Any]]] = {}
+    for c in cases:
+        by_case.setdefault(c["case"], {})[c["instrument"]] = c
+    return by_case
+
+
 def pair_designs(name: str, per_hand: Mapping[str, Mapping[str, Any]]) -> tuple[dict[str, Design], dict[str, Design]]:
     """``(optimised, standard)`` designs per hand of case ``name`` from its two
     :func:`cyclopt.study.casestudy.run_case` results (``per_hand["left"]``, ``["right"]``)."""
-    sep = {h: Design.from_dict(per_hand[h]["optimised"]["design"], f"{name}.{h}.optimised") for h in HANDS}
-    std = {h: Design.from_dict(per_hand[h]["standard"]["design"], f"{name}.{h}.standard") for h in HANDS}
+    sep = {h: Design.from_dict(per_hand[h]["optimised"]["design"], f"cases[{name}].{h}.optimised") for h in HANDS}
+    std = {h: Design.from_dict(per_hand[h]["standard"]["design"], f"cases[{name}].{h}.standard") for h in HANDS}
     return sep, std

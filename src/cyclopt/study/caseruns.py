@@ -91,13 +91,18 @@ def _set_echo_queue(q) -> None:
     _ECHO = q
 
 
+def _worker_echo() -> Callable[[str], Any]:
+    """This worker's ``echo``: into the parent's message queue (or nowhere, outside a run's pool)."""
+    q = _ECHO
+    return q.put if q is not None else (lambda s: None)
+
+
 def _job_in_worker(cfg: StudyConfig, ts: TaskSpace, red: TaskSpace, job: CaseJob, out: Path,
                    resume: bool) -> tuple[dict[str, Any], dict[str, dict[str, Any]], float]:
     """Run ``job`` here, evaluating serially: ``(result, stage times, wall s)``."""
     from ..problem.timing import StageTimer, TimedExecutor
 
-    q = _ECHO
-    echo = q.put if q is not None else (lambda s: None)
+    echo = _worker_echo()
     timer = StageTimer()
     t = time.perf_counter()
     result = _run_job(cfg, ts, red, job, out=out, resume=resume, executor=TimedExecutor(None), echo=echo, timer=timer)
@@ -153,8 +158,7 @@ def _joint_in_worker(cfg: StudyConfig, ts: TaskSpace, name: str, per_hand: dict[
     """One joint bimanual case (:func:`cyclopt.bimanual.case.run_bimanual_case`), evaluated serially."""
     from ..bimanual.case import pair_designs, run_bimanual_case
 
-    q = _ECHO
-    echo = q.put if q is not None else (lambda s: None)
+    echo = _worker_echo()
     t = time.perf_counter()
     case = next(c for c in cfg.cases if c.name == name)
     sep, std = pair_designs(name, per_hand)
