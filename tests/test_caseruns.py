@@ -137,3 +137,6 @@ def test_a_portfolio_runs_each_start_with_its_method(tmp_path):
     assert any(not s.startswith("cma-es") for s in stages)
     with pytest.raises(ConfigError, match="portfolio"):
         config_from_dict({**quick.model_dump(), "optimiser": {**quick.optimiser.model_dump(), "portfolio": ["de"]}})
+    with pytest.raises(ConfigError, match="either portfolio"):
+        config_from_dict({**quick.model_dump(),
+                          "optimiser": {**quick.optimiser.model_dump(), "portfolio": ["hybrid"], "starts": 3}})

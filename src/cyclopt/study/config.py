@@ -204,6 +204,13 @@ class OptimiserConfig(FrozenModel):
     checkpoint_interval_s: float = Field(0.0, ge=0, le=3600, description="least seconds between two periodic "
                                                                            "checkpoints (Ctrl-C and the end always write one)")
 
+    @model_validator(mode="after")
+    def _one_way_to_the_starts(self):
+        if self.portfolio and self.starts != 1:
+            raise ValueError(f"set either portfolio (the method of each start) or starts (= {self.starts}), "
+                             "not both: a portfolio's length is its number of starts")
+        return self
+
 
 def start_methods(o: OptimiserConfig) -> list[str]:
     """The method of each start of a case's optimisation: ``portfolio``, else ``starts`` × ``method``."""
