@@ -234,6 +234,17 @@ class DaskExecutor:
     def _connected(self) -> bool:
         return self.client.status == "running"
 
+    def _still_connected(self, grace: float = 5.0) -> bool:
+        """After a communication error: whether the client is still connected once it has had
+        ``grace`` s to notice. A call to a scheduler that just died can fail before the client's
+        status changes, and that error is the scheduler's loss, not another fault."""
+        deadline = time.monotonic() + grace
+        while self._connected():
+            if time.monotonic() >= deadline:
+                return True
+            time.sleep(0.05)
+        return False
+
     class _GuardCtx:
         def __init__(self, ex: "DaskExecutor", doing: str):
             self.ex, self.doing = ex, doing
@@ -253,7 +264,7 @@ class DaskExecutor:
                 comm_errors = comm_errors + (CommClosedError,)
             except ImportError:  # pragma: no cover
                 pass
-            if isinstance(ev, comm_errors + (concurrent.futures.CancelledError,)) and not self.ex._connected():
+            if isinstance(ev, comm_errors + (concurrent.futures.CancelledError,)) and not self.ex._still_connected():
                 raise self.ex._lost(self.doing, ev) from ev
             return False
 
