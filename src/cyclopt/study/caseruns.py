@@ -86,9 +86,15 @@ def _run_job(cfg: StudyConfig, ts: TaskSpace, red: TaskSpace, job: CaseJob, *, o
 _ECHO: Any = None  # the worker's end of the message queue (set by the pool's initializer)
 
 
-def _set_echo_queue(q) -> None:
+def _init_worker(q) -> None:
+    """A case worker: its messages go to the queue ``q``, and numba runs on one thread
+    (the workers share the cores; public calls with ``threads=None`` then take the
+    serial loops, :func:`cyclopt.workspace._numba_loops.loop_for`)."""
     global _ECHO
     _ECHO = q
+    import numba
+
+    numba.set_num_threads(1)
 
 
 def _worker_echo() -> Callable[[str], Any]:
@@ -191,7 +197,7 @@ def _run_side_by_side(cfg, ts, red, jobs, n, *, out, resume, echo, timer):
 
     echo(f"running the {len(jobs)} jobs side by side in {n} worker processes (optimiser.parallel = \"cases\")")
     q = multiprocessing.get_context("spawn").Queue()
-    pool = ProcessPool(n, initializer=_set_echo_queue, initargs=(q,))
+    pool = ProcessPool(n, initializer=_init_worker, initargs=(q,))
     t0 = time.perf_counter()
     tasks: dict[Any, tuple[str, str]] = {}
     finished: dict[tuple[str, str], tuple[Any, dict[str, dict[str, Any]], float]] = {}

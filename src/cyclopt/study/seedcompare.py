@@ -287,7 +287,8 @@ def _load_sensitivity(c, extreme_force) -> dict[str, float] | None:
     out = {}
     for name, f in variants.items():
         t2 = Track(tr.times, tr.positions, tr.rotations, f)
-        out[name] = float(task_coverage(d, t2, loads="measured", check_frame=False).percent)
+        # one thread: the report is built while the static figures render in a second process
+        out[name] = float(task_coverage(d, t2, loads="measured", check_frame=False, threads=1).percent)
     return out
 
 

@@ -14,17 +14,26 @@ Speed-ups, each of which returns exactly the brute-force answer:
   each, so the heuristic state is per thread and the result is deterministic;
 - the scaffold test (tool origin and attachments inside the scaffold) runs
   before the tension kernel and costs a few flops.
+
+Each loop has a serial twin (``*_serial``, :func:`loop_for`): the same Python
+function compiled without ``parallel``, so ``prange`` is ``range`` and the chunks
+run in order on the calling thread. The results are the same (each chunk's
+numbers do not depend on the thread that computes them, and the counts are
+integer sums); what differs is the compile: the parfor machinery makes a
+parallel loop take 3-4× longer to compile, and a process that evaluates on one
+thread (a run's case worker, ``threads=1``) never needs it.
 """
 
 from __future__ import annotations
 
 import hashlib
+import types
 import os
 from pathlib import Path
 
 import numpy as np
 from numba import config as _numba_config
-from numba import njit, prange
+from numba import get_num_threads, njit, prange
 
 from ..kernels import numba_kernel as _kernel
 from ..kernels.numba_kernel import make_work, pose_margin_work
@@ -59,7 +68,8 @@ def _drop_stale_cache() -> None:
 
 _drop_stale_cache()
 
-__all__ = ["positions_loop", "samples_loop", "counts_loop"]
+__all__ = ["positions_loop", "samples_loop", "counts_loop", "positions_loop_serial", "samples_loop_serial",
+           "counts_loop_serial", "loop_for"]
 
 
 @njit(cache=True, inline="always")
@@ -249,3 +259,38 @@ def counts_loop(feed, attach, L, aL, Rb, curved, tmin, tmax, P, Rots, F, T, wf, 
         counts[c, 0] = n_all
         counts[c, 1] = n_any
     return counts[:, 0].sum(), counts[:, 1].sum()
+
+
+def _serial_twin(loop, name: str):
+    """``loop``'s Python function compiled again without ``parallel``, under its own name
+    (numba's on-disk cache is keyed on the qualified name and line, so the twins do not
+    share, or overwrite, each other's cache entries)."""
+    f = loop.py_func
+    code = f.__code__.replace(co_name=name, co_qualname=name)
+    g = types.FunctionType(code, f.__globals__, name, f.__defaults__, f.__closure__)
+    g.__qualname__ = name
+    g.__module__ = f.__module__
+    g.__doc__ = f"Serial twin of :func:`{loop.__name__}` (same results, one thread): see the module's docstring."
+    return njit(cache=True)(g)
+
+
+counts_loop_serial = _serial_twin(counts_loop, "counts_loop_serial")
+positions_loop_serial = _serial_twin(positions_loop, "positions_loop_serial")
+samples_loop_serial = _serial_twin(samples_loop, "samples_loop_serial")
+_TWINS = {counts_loop: counts_loop_serial, positions_loop: positions_loop_serial, samples_loop: samples_loop_serial}
+
+
+def loop_for(loop, threads: int | None):
+    """``loop`` itself, or its serial twin when it would run on one thread: ``threads == 1``,
+    or ``threads`` None and numba's current count 1 (a run's case worker). The same results.
+
+    Examples
+    --------
+    >>> loop_for(counts_loop, 1) is counts_loop_serial
+    True
+    >>> loop_for(counts_loop, None) is counts_loop
+    True
+    """
+    if threads is None:
+        threads = get_num_threads()
+    return _TWINS[loop] if threads == 1 else loop

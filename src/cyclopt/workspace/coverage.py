@@ -161,6 +161,8 @@ def task_coverage(design: Design, track: Track, *, weights: PointLoad | list[Poi
     loads : {"measured", "zero"}
         Use each sample's measured tip force and torque, or none.
     method : {"numba", "numpy"}
+    threads : int, optional
+        numba threads (default: numba's current setting); 1 runs the serial loop.
     inside_scaffold : bool
         Also require the tool inside the scaffold at each sample.
     check_frame : bool
@@ -186,13 +188,14 @@ def task_coverage(design: Design, track: Track, *, weights: PointLoad | list[Poi
         F, T = np.zeros_like(P), np.zeros_like(P)
     inside = _inside(design, P, R) if inside_scaffold else np.ones(len(P), bool)
     if method == "numba":
-        from ..kernels.numba_kernel import design_arrays
-        from ._numba_loops import samples_loop
+        from ..kernels.numba_kernel import design_arrays, numba_threads
+        from ._numba_loops import loop_for, samples_loop
 
         wf, wm = weight_terms(weights)
-        margins = samples_loop(*design_arrays(design), P, R, F, T, writable(wf), writable(wm), True,  # type: ignore[call-arg]  # numba's dynamic API
-                               bool(inside_scaffold), float(design.scaffold.radius), float(design.scaffold.length),
-                               float(np.max(design.attach)))
+        with numba_threads(threads):
+            margins = loop_for(samples_loop, threads)(  # type: ignore[call-arg]  # numba's dynamic API
+                *design_arrays(design), P, R, F, T, writable(wf), writable(wm), True, bool(inside_scaffold),
+                float(design.scaffold.radius), float(design.scaffold.length), float(np.max(design.attach)))
     else:
         margins = np.full(len(P), -np.inf)
         ok = inside & _attachments_inside_wall(design, P, R)

@@ -153,11 +153,11 @@ def evaluate_positions(design: Design, positions, rotations, wrenches: WrenchSet
 
 def _evaluate_numba(design, P, O, W, wf, wm, mode, want_margin, threads, inside):
     from ..kernels.numba_kernel import design_arrays, numba_threads
-    from ._numba_loops import positions_loop
+    from ._numba_loops import loop_for, positions_loop
 
     args = design_arrays(design)
     with numba_threads(threads):
-        values, evals = positions_loop(
+        values, evals = loop_for(positions_loop, threads)(
             *args, P, writable(O), writable(W.forces), writable(W.torques), writable(wf), writable(wm),
             mode == "any", bool(want_margin), bool(inside), float(design.scaffold.radius),
             float(design.scaffold.length), float(np.max(design.attach)), _NUMBA_CHUNK,
