@@ -647,7 +647,7 @@ class DesignProblem(SpaceView):
         tail = (float(g["R_s"]), float(g["L_s"]), float(np.max(g["attach"])), _NUMBA_CHUNK)
         a = opt.position_weight
         with numba_threads(opt.threads):
-            n_all, n_any = loop_for(counts_loop, opt.threads)(*args, grid, self._O, WF, WT, wf, wm, a < 1.0, a > 0.0, *tail)  # type: ignore[call-arg]  # numba's dynamic API
+            n_all, n_any = loop_for(counts_loop, opt.threads)(*args, grid, self._O, WF, WT, wf, wm, a < 1.0, a > 0.0, *tail)
         # the reference's sum, term by term (the same floats)
         count = 0.0
         if a < 1.0:

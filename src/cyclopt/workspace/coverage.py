@@ -193,7 +193,7 @@ def task_coverage(design: Design, track: Track, *, weights: PointLoad | list[Poi
 
         wf, wm = weight_terms(weights)
         with numba_threads(threads):
-            margins = loop_for(samples_loop, threads)(  # type: ignore[call-arg]  # numba's dynamic API
+            margins = loop_for(samples_loop, threads)(
                 *design_arrays(design), P, R, F, T, writable(wf), writable(wm), True, bool(inside_scaffold),
                 float(design.scaffold.radius), float(design.scaffold.length), float(np.max(design.attach)))
     else:
