@@ -23,11 +23,17 @@ Printed side by side, in one run (compare ratios: the machine may be shared):
   design of the two streams together (two cases side by side);
 - ratios ref/fast, fast/pool2 and fast/side2, and the fast path's split per term;
 - one change on its own: the workspace term of the band-3 designs with the loop
-  before issue 17 (``positions_loop``) and with the fast path's ``counts_loop``.
+  before issue 17 (``positions_loop``) and with the fast path's ``counts_loop``;
+- with ``--run out/results.json`` (a run of the same preset): the run's own wall time
+  per evaluation, per job (serial on its worker) and for all optimisations side by
+  side (the union of their wall time over every evaluation), next to ``fast 1T``
+  (the bench's designs are the first ``--evals`` of each case's optimisation, not the
+  run's own, so the two are the same objective on similar, not equal, designs).
 
 The fast path's values are checked equal to the reference's on every vector.
 
 Run: .venv/bin/python bench/objective.py [--preset quick|full] [--evals 600] [--only "baseline;left/single curvature, 70 mm"]
+     .venv/bin/python bench/objective.py --preset quick --evals 3000 --run out-quick/results.json
 """
 
 from __future__ import annotations
@@ -171,7 +177,12 @@ def main():
     ap.add_argument("--only", default="", help="';'-separated labels (baseline;left/single curvature, 70 mm;...)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--repeat", type=int, default=3, help="best of this many per swarm")
+    ap.add_argument("--run", metavar="RESULTS_JSON",
+                    help="a `cyclopt run` results.json of the same preset: print its wall time per evaluation "
+                         "(each job on its worker, and all optimisations side by side) next to this bench's "
+                         "single-threaded cost per design")
     args = ap.parse_args()
+    run_stages = _run_stages(args.run) if args.run else None
 
     from cyclopt.optim.evaluate import ProcessPool
     from cyclopt.problem.timing import TimedExecutor
@@ -190,6 +201,7 @@ def main():
           "constraints, coverage, workspace")
     pool = ProcessPool(args.workers)
     ws_lines = []
+    fast_1t: dict[str, float] = {}
     try:
         for label, problem, x_std, seed in _problems(cfg, ts, red, only):
             batches = _record(problem, x_std, seed, cfg, args.evals)
@@ -208,6 +220,7 @@ def main():
                     raise SystemExit(f"{label}: the fast path's values differ from the reference path's")
             bands = np.bincount([3 if v <= 0 else (2 if v < 3 else 1) for V in v_ref for v in V], minlength=4)[1:]
             ms = [1e3 * t / n for t in (t_ref, t_fast, t_pool, t_timed, t_side)]
+            fast_1t[label] = ms[1]
             print(f"{label:<32}{n:>8}{'/'.join(map(str, bands)):>14}{ms[0]:>9.3f}{ms[1]:>9.3f}"
                   f"{ms[2]:>8.3f}{ms[3]:>8.3f}{ms[4]:>8.3f}{t_ref / t_fast:>8.2f}×{t_fast / t_pool:>10.2f}×"
                   f"{t_fast / t_side:>10.2f}×   "
@@ -222,8 +235,52 @@ def main():
     print("\nworkspace term of the band-3 designs, ms per design: positions_loop (before) vs counts_loop (fast path)")
     print(f"{'case':<32}{'designs':>8}{'positions':>12}{'count':>12}{'ratio':>10}")
     print("\n".join(ws_lines) if ws_lines else "  (no band-3 design in the recorded swarms)")
+    if run_stages is not None:
+        print(_run_comparison(args.run, run_stages, fast_1t))
     print(f"load average at the end {' '.join(f'{v:.2f}' for v in os.getloadavg())}; "
           f"wall {time.perf_counter() - t0:.0f} s")
+
+
+def _run_stages(path):
+    """The time breakdown of a run's results.json (``meta.breakdown``)."""
+    import json
+    from pathlib import Path
+
+    r = json.loads(Path(path).read_text())
+    stages = (r.get("meta") or {}).get("breakdown")
+    if not stages:
+        raise SystemExit(f"{path}: no time breakdown (meta.breakdown) in this results.json")
+    return stages
+
+
+def _run_comparison(path, stages, fast_1t) -> str:
+    """The run's wall ms per evaluation next to this bench's single-threaded CPU ms per design
+    (issue 17: with two workers, the first must not exceed the second)."""
+    lines = [f"\nthe run's own evaluations ({path}) vs this bench's single-threaded cost per design",
+             f"{'case':<32}{'evaluations':>12}{'run ms/eval':>13}{'fast 1T':>9}{'ratio':>8}"
+             "   (run: wall of the job's optimisation on its worker, serial)"]
+    n_all = t_bench = 0.0
+    for label, ms in fast_1t.items():
+        st = stages.get(f"{label}/optimisation")
+        if not st or not st.get("evaluations"):
+            continue
+        n = st["evaluations"]
+        n_all += n
+        t_bench += n * ms
+        lines.append(f"{label:<32}{n:>12}{st['per_evaluation_ms']:>13.3f}{ms:>9.3f}{st['per_evaluation_ms'] / ms:>7.2f}×")
+    side = next((v for k, v in stages.items() if k.startswith("optimisations, ") and k.endswith("side by side")), None)
+    missing = [k[:-len("/optimisation")] for k, v in stages.items()
+               if k.endswith("/optimisation") and v.get("evaluations") and k[:-len("/optimisation")] not in fast_1t]
+    if side and missing:
+        lines.append(f"(all optimisations side by side: needs every case of the run in this bench; missing {missing})")
+    elif side and n_all:
+        per = 1e3 * side["wall_s"] / side["evaluations"]
+        bench = t_bench / n_all
+        lines.append(f"{'all, workers side by side':<32}{side['evaluations']:>12}{per:>13.3f}{bench:>9.3f}"
+                     f"{per / bench:>7.2f}×   (run: union of the optimisations' wall time; bench: weighted by the "
+                     "run's evaluations per case)")
+        lines.append("criterion (issue 17): run ≤ fast 1T, i.e. ratio ≤ 1: " + ("met" if per <= bench else "NOT met"))
+    return "\n".join(lines)
 
 
 if __name__ == "__main__":

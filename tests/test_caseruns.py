@@ -77,6 +77,12 @@ def test_side_by_side_gives_the_results_of_one_after_the_other(tmp_path):
     assert bd["left/single curvature, 70 mm/optimisation"]["evaluations"] > 0
     assert bd["all jobs, 2 side by side"]["evaluations"] == (bd["baseline/optimisation"]["evaluations"]
                                                              + bd["left/single curvature, 70 mm/optimisation"]["evaluations"])
+    # The optimisations' union of wall time: at least the longer one, at most both together.
+    side = bd["optimisations, 2 side by side"]
+    walls = [bd[k]["wall_s"] for k in ("baseline/optimisation", "left/single curvature, 70 mm/optimisation")]
+    assert side["evaluations"] == bd["all jobs, 2 side by side"]["evaluations"]
+    assert max(walls) * 0.999 <= side["wall_s"] <= sum(walls) * 1.001
+    assert side["per_evaluation_ms"] == pytest.approx(1e3 * side["wall_s"] / side["evaluations"])
 
 
 def test_ctrl_c_while_jobs_run_side_by_side_keeps_checkpoints_and_resume_is_exact(tmp_path):

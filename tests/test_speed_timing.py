@@ -110,3 +110,24 @@ def test_call_remembers_revisits_bounded_and_the_values_are_the_evaluations(prob
     assert p.times["memo_hits"] == 4
     p(X[0])  # forgotten (the memory holds four): evaluated again
     assert p.times["memo_hits"] == 4
+
+
+def test_busy_time_is_the_union_of_spans_across_merged_timers():
+    import time
+
+    a, b = StageTimer(), StageTimer()
+    with a.stage("x/optimisation"):
+        time.sleep(0.05)
+        with b.stage("y/optimisation"):  # inside a's: the union is a's alone
+            time.sleep(0.02)
+    with b.stage("y/scores"):  # not an optimisation
+        time.sleep(0.02)
+    a.merge(b.as_dict(), b.spans())
+    assert a.busy_s("/optimisation") == pytest.approx(a.as_dict()["x/optimisation"]["wall_s"], abs=2e-3)
+    assert a.busy_s("/scores") == pytest.approx(b.as_dict()["y/scores"]["wall_s"], abs=2e-3)
+    assert "spans" not in json.dumps(a.as_dict())  # the spans stay out of results.json
+    # disjoint and overlapping intervals, in any order
+    t = StageTimer()
+    t.merge({}, {"p/optimisation": [(5.0, 6.0), (0.0, 2.0)], "q/optimisation": [(1.0, 3.0), (5.5, 5.7)]})
+    assert t.busy_s("/optimisation") == pytest.approx(4.0)
+    assert t.busy_s("/nothing") == 0.0

@@ -36,6 +36,7 @@ Examples
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable, Iterable
 from contextlib import contextmanager
@@ -198,6 +199,9 @@ class StageTimer:
     def __init__(self):
         self._stages: dict[str, dict[str, Any]] = {}
         self._timed: set[str] = set()  # stages whose wall_s comes from stage()
+        # (start, end) of every stage() block on the system-wide monotonic clock, so that the
+        # spans of several processes can be laid side by side (busy_s)
+        self._spans: dict[str, list[tuple[float, float]]] = {}
 
     @contextmanager
     def stage(self, name: str):
@@ -205,10 +209,12 @@ class StageTimer:
         object whose ``elapsed`` (s) is set on exit."""
         box = _Elapsed()
         t = time.perf_counter()
+        m = time.monotonic()
         try:
             yield box
         finally:
             box.elapsed = time.perf_counter() - t
+            self._spans.setdefault(name, []).append((m, time.monotonic()))
             self._timed.add(name)
             entry = self._stages.setdefault(name, {"wall_s": 0.0})
             entry["wall_s"] = entry.get("wall_s", 0.0) + box.elapsed
@@ -219,12 +225,42 @@ class StageTimer:
         :meth:`stage` keeps that ``wall_s``."""
         self._add(name, values, keep_wall=name in self._timed)
 
-    def merge(self, stages: dict[str, dict[str, Any]]) -> None:
+    def merge(self, stages: dict[str, dict[str, Any]], spans: dict[str, list[tuple[float, float]]] | None = None
+              ) -> None:
         """Add another timer's :meth:`as_dict` (e.g. a worker process's), stage by stage,
-        in the order given: numbers add up, ``wall_s`` included."""
+        in the order given: numbers add up, ``wall_s`` included; ``spans`` (its :meth:`spans`)
+        join this timer's."""
         for name, values in stages.items():
             self._add(name, values, keep_wall=False)
             self._timed.add(name)
+        for name, got in (spans or {}).items():
+            self._spans.setdefault(name, []).extend(got)
+
+    def spans(self) -> dict[str, list[tuple[float, float]]]:
+        """``{stage: [(start, end), ...]}``: every :meth:`stage` block, ``time.monotonic()`` s."""
+        return {k: list(v) for k, v in self._spans.items()}
+
+    def busy_s(self, suffix: str) -> float:
+        """Wall seconds during which at least one stage named ``…suffix`` ran, in this
+        process or in a merged one (the union of their spans).
+
+        Examples
+        --------
+        >>> t = StageTimer()
+        >>> t.merge({}, {"a/optimisation": [(0.0, 2.0)], "b/optimisation": [(1.0, 3.0), (5.0, 6.0)]})
+        >>> t.busy_s("/optimisation")
+        4.0
+        """
+        spans = sorted(s for name, got in self._spans.items() if name.endswith(suffix) for s in got)
+        total, end = 0.0, -math.inf
+        for a, b in spans:
+            if a > end:
+                total += b - a
+                end = b
+            elif b > end:
+                total += b - end
+                end = b
+        return total
 
     def _add(self, name: str, values: dict[str, Any], *, keep_wall: bool) -> None:
         entry = self._stages.setdefault(name, {})
@@ -255,8 +291,8 @@ def format_breakdown(stages: dict[str, dict[str, Any]]) -> str:
             if v.get("memo_hits"):
                 line += f" (+{v['memo_hits']} revisits answered from memory)"
         lines.append(line)
-        if "evaluations" in v:
-            parts = [f"{k[:-2]} {v[k]:.1f}" for k in ("constraints_s", "coverage_s", "workspace_s", "objective_other_s",
-                                                       "executor_overhead_s", "optimiser_s") if k in v]
+        parts = [f"{k[:-2]} {v[k]:.1f}" for k in ("constraints_s", "coverage_s", "workspace_s", "objective_other_s",
+                                                   "executor_overhead_s", "optimiser_s") if k in v]
+        if parts:
             lines.append("      " + ", ".join(parts) + " s")
     return "\n".join(lines)

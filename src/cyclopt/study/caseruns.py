@@ -104,15 +104,15 @@ def _worker_echo() -> Callable[[str], Any]:
 
 
 def _job_in_worker(cfg: StudyConfig, ts: TaskSpace, red: TaskSpace, job: CaseJob, out: Path,
-                   resume: bool) -> tuple[dict[str, Any], dict[str, dict[str, Any]], float]:
-    """Run ``job`` here, evaluating serially: ``(result, stage times, wall s)``."""
+                   resume: bool) -> tuple[dict[str, Any], dict[str, dict[str, Any]], float, dict[str, Any]]:
+    """Run ``job`` here, evaluating serially: ``(result, stage times, wall s, stage spans)``."""
     from ..problem.timing import StageTimer, TimedExecutor
 
     echo = _worker_echo()
     timer = StageTimer()
     t = time.perf_counter()
     result = _run_job(cfg, ts, red, job, out=out, resume=resume, executor=TimedExecutor(None), echo=echo, timer=timer)
-    return result, timer.as_dict(), time.perf_counter() - t
+    return result, timer.as_dict(), time.perf_counter() - t, timer.spans()
 
 
 # ---------------------------------------------------------------- the driver
@@ -160,7 +160,7 @@ def _joint_cases(cfg: StudyConfig) -> list[str]:
 
 
 def _joint_in_worker(cfg: StudyConfig, ts: TaskSpace, name: str, per_hand: dict[str, dict[str, Any]], out: Path,
-                     resume: bool) -> tuple[dict[str, Any], dict[str, dict[str, Any]], float]:
+                     resume: bool) -> tuple[dict[str, Any], dict[str, dict[str, Any]], float, dict[str, Any]]:
     """One joint bimanual case (:func:`cyclopt.bimanual.case.run_bimanual_case`), evaluated serially."""
     from ..bimanual.case import pair_designs, run_bimanual_case
 
@@ -172,18 +172,18 @@ def _joint_in_worker(cfg: StudyConfig, ts: TaskSpace, name: str, per_hand: dict[
     result = run_bimanual_case(cfg, ts, case, separate=sep, standard=std, options=b.options(), max_evals=b.max_evals,
                                out=out, resume=resume, executor=None, echo=echo)
     wall = time.perf_counter() - t
-    return result, {f"bimanual/{name} (joint)": {"wall_s": wall}}, wall
+    return result, {f"bimanual/{name} (joint)": {"wall_s": wall}}, wall, {}
 
 
 def _compatibility_in_worker(cfg: StudyConfig, ts: TaskSpace, cases: list[dict[str, Any]]
-                             ) -> tuple[list[dict[str, Any]], dict[str, dict[str, Any]], float]:
+                             ) -> tuple[list[dict[str, Any]], dict[str, dict[str, Any]], float, dict[str, Any]]:
     """The bimanual compatibility table of the finished cases (:func:`cyclopt.bimanual.case.compatibility_table`)."""
     from ..bimanual.case import compatibility_table
 
     t = time.perf_counter()
     table = compatibility_table(cfg, ts, cases, options=cfg.bimanual.options())
     wall = time.perf_counter() - t
-    return table, {"bimanual/compatibility": {"wall_s": wall}}, wall
+    return table, {"bimanual/compatibility": {"wall_s": wall}}, wall, {}
 
 
 def _run_side_by_side(cfg, ts, red, jobs, n, *, out, resume, echo, timer):
@@ -200,7 +200,7 @@ def _run_side_by_side(cfg, ts, red, jobs, n, *, out, resume, echo, timer):
     pool = ProcessPool(n, initializer=_init_worker, initargs=(q,))
     t0 = time.perf_counter()
     tasks: dict[Any, tuple[str, str]] = {}
-    finished: dict[tuple[str, str], tuple[Any, dict[str, dict[str, Any]], float]] = {}
+    finished: dict[tuple[str, str], tuple[Any, dict[str, dict[str, Any]], float, dict[str, Any]]] = {}
     # At most n tasks in flight, so that a task that becomes ready later (a joint bimanual case, the
     # compatibility table) goes before the case jobs still waiting: it is last to become ready, and the
     # run ends with it otherwise. The case jobs go in job order: the baseline, the longest, first.
@@ -234,22 +234,27 @@ def _run_side_by_side(cfg, ts, red, jobs, n, *, out, resume, echo, timer):
         raise
     pool.shutdown()
     _drain(q, echo)
-    out_results, walls, evaluations = [], {}, 0
+    out_results, walls, evaluations, optimised = [], {}, 0, 0
     for job in jobs:
-        result, stages, wall = finished[("job", job.label)]
-        timer.merge(stages)
+        result, stages, wall, spans = finished[("job", job.label)]
+        timer.merge(stages, spans)
         evaluations += sum(int(v.get("evaluations", 0)) for v in stages.values())
+        optimised += sum(int(v.get("evaluations", 0)) for k, v in stages.items() if k.endswith("/optimisation"))
         out_results.append(result)
         walls[job.label] = wall
     parts: dict[str, Any] = {"joint": {}}
-    for (kind, key), (value, stages, _) in finished.items():
+    for (kind, key), (value, stages, _, spans) in finished.items():
         if kind == "joint":
             parts["joint"][key] = value
         elif kind == "compatibility":
             parts["compatibility"] = value
         if kind != "job":
-            timer.merge(stages)
+            timer.merge(stages, spans)
     # The run's throughput: every job's evaluations over the wall time of the whole phase
-    # (which also holds the fits, verifications, miss causes, exports and the bimanual parts).
+    # (which also holds the fits, verifications, miss causes, exports and the bimanual parts) ...
     timer.record(f"all jobs, {n} side by side", {"wall_s": time.perf_counter() - t0, "evaluations": evaluations})
+    # ... and over the wall time during which some job was optimising (the union of the jobs'
+    # optimisation spans, workers side by side): the wall time per evaluation with n workers.
+    timer.record(f"optimisations, {n} side by side", {"wall_s": timer.busy_s("/optimisation"),
+                                                      "evaluations": optimised})
     return out_results, walls, parts
