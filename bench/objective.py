@@ -23,7 +23,8 @@ Printed side by side, in one run (compare ratios: the machine may be shared):
   design of the two streams together (two cases side by side);
 - ratios ref/fast, fast/pool2 and fast/side2, and the fast path's split per term;
 - one change on its own: the workspace term of the band-3 designs with the loop
-  before issue 17 (``positions_loop``) and with the fast path's ``counts_loop``;
+  before issue 17 (``positions_loop``) and with the fast path's ``counts_loop``, and
+  ``counts_loop``'s serial twin (why the objective keeps the parallel loop on one thread);
 - with ``--run out/results.json`` (a run of the same preset): the run's own wall time
   per evaluation, per job (serial on its worker) and for all optimisations side by
   side (the union of their wall time over every evaluation), next to ``fast 1T``
@@ -154,9 +155,16 @@ def _workspace_change(problem, batches, reference):
             if v <= 0.0:
                 designs.append(x)
     if not designs:
-        return 0, 0.0, 0.0
-    t_old = t_new = 0.0
-    for x in designs:
+        return 0, 0.0, 0.0, 0.0
+    from cyclopt.kernels.numba_kernel import numba_threads
+    from cyclopt.workspace._numba_loops import counts_loop, counts_loop_serial
+    from cyclopt.workspace.evaluate import _NUMBA_CHUNK
+
+    t_old = t_new = t_twin = 0.0
+    WF, WT, wf, wm = problem._ws_arrays
+    grid = problem._plane if problem.options.measure == "area" else problem._volume_grid()
+    a_w = problem.options.position_weight
+    for i, x in enumerate(designs):
         _, frame = problem._fast_violations(x)
         design = problem._design_of(frame[0])
         t = time.perf_counter()
@@ -167,7 +175,18 @@ def _workspace_change(problem, batches, reference):
         t_new += time.perf_counter() - t
         if a != b:
             raise SystemExit("counts_loop disagrees with positions_loop")
-    return len(designs), t_old, t_new
+        g, args = frame[0], frame[3]
+        loop_args = (*args, grid, problem._O, WF, WT, wf, wm, a_w < 1.0, a_w > 0.0, float(g["R_s"]), float(g["L_s"]),
+                     float(np.max(g["attach"])), _NUMBA_CHUNK)
+        if i == 0:
+            counts_loop_serial(*loop_args)  # compile (or load) outside the timing
+        with numba_threads(1):
+            t = time.perf_counter()
+            twin = counts_loop_serial(*loop_args)
+            t_twin += time.perf_counter() - t
+            if twin != counts_loop(*loop_args):
+                raise SystemExit("counts_loop_serial disagrees with counts_loop")
+    return len(designs), t_old, t_new, t_twin
 
 
 def main():
@@ -226,14 +245,15 @@ def main():
                   f"{t_fast / t_side:>10.2f}×   "
                   + ", ".join(f"{1e3 * terms[k] / max(1, terms['evaluations']):.3f}"
                               for k in ("constraints", "coverage", "workspace")), flush=True)
-            n3, t_old, t_new = _workspace_change(problem, batches, v_ref)
+            n3, t_old, t_new, t_twin = _workspace_change(problem, batches, v_ref)
             if n3:
                 ws_lines.append(f"{label:<32}{n3:>8}{1e3 * t_old / n3:>12.2f}{1e3 * t_new / n3:>12.2f}"
-                                f"{t_old / t_new:>9.2f}×")
+                                f"{t_old / t_new:>9.2f}×{1e3 * t_twin / n3:>12.2f}{t_twin / t_new:>10.2f}×")
     finally:
         pool.shutdown()
-    print("\nworkspace term of the band-3 designs, ms per design: positions_loop (before) vs counts_loop (fast path)")
-    print(f"{'case':<32}{'designs':>8}{'positions':>12}{'count':>12}{'ratio':>10}")
+    print("\nworkspace term of the band-3 designs, ms per design (one thread): positions_loop (before) vs counts_loop "
+          "(fast path), and counts_loop's serial twin (compiled without parallel) vs counts_loop")
+    print(f"{'case':<32}{'designs':>8}{'positions':>12}{'count':>12}{'ratio':>10}{'twin':>12}{'twin/count':>11}")
     print("\n".join(ws_lines) if ws_lines else "  (no band-3 design in the recorded swarms)")
     if run_stages is not None:
         print(_run_comparison(args.run, run_stages, fast_1t))

@@ -104,3 +104,21 @@ def test_explore_cli_runs_levers_and_writes_json(tmp_path):
     (tmp_path / "bad.toml").write_text('study = "study.toml"\ncases = ["left/x"]\n' + EXPLORE.split("\n", 3)[3])
     r = CliRunner().invoke(app, ["explore", str(tmp_path / "bad.toml")])
     assert r.exit_code == 2 and "left/x" in r.output
+
+
+def test_command_line_overrides_are_validated_with_the_file(tmp_path, monkeypatch):
+    (tmp_path / "study.toml").write_text(STUDY)
+    (tmp_path / "explore.toml").write_text(EXPLORE.format(target=50.0))
+    e = load_explore_config(tmp_path / "explore.toml", evals=12, cases=["left/a", "left/b"])
+    assert e.evals == 12 and e.cases == ["left/a", "left/b"]
+    with pytest.raises(ConfigError, match="explore.toml"):
+        load_explore_config(tmp_path / "explore.toml", evals=0)
+    # an unknown --case stops before the task-space is loaded
+    from cyclopt.study import build
+
+    def no_load(*a, **k):
+        raise AssertionError("loaded the task-space before validating the cases")
+
+    monkeypatch.setattr(build, "load_recording", no_load)
+    r = CliRunner().invoke(app, ["explore", str(tmp_path / "explore.toml"), "--case", "left/nowhere"])
+    assert r.exit_code == 2 and "left/nowhere" in r.output

@@ -24,6 +24,8 @@ def register(app: typer.Typer) -> None:
         config: Path = typer.Argument(..., help="explore TOML (levers, cases, target_pct, evals)"),
         out: Optional[Path] = typer.Option(None, "--out", help="folder for explore.json"),
         evals: Optional[int] = typer.Option(None, "--evals", help="override evaluations per lever"),
+        cases: Optional[list[str]] = typer.Option(None, "--case", help="override the cases: a case key "
+                                                  "'instrument/case name' (repeat for several)"),
         as_json: bool = typer.Option(False, "--json", help="print the result as JSON"),
     ) -> None:
         """What it takes to reach the target share of the task, per case: the
@@ -33,9 +35,7 @@ def register(app: typer.Typer) -> None:
         from ..study.explore import format_explore, load_explore_config, run_explore
 
         try:
-            ecfg = load_explore_config(config)
-            if evals is not None:
-                ecfg = ecfg.model_copy(update={"evals": int(evals)})
+            ecfg = load_explore_config(config, evals=evals, cases=cases)
             result = run_explore(ecfg, echo=(lambda s: None) if as_json else None)
         except ConfigError as exc:
             typer.echo(f"error: {exc}", err=True)

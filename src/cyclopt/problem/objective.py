@@ -75,7 +75,7 @@ __all__ = [
 ]
 
 BAND_VIOLATED, BAND_UNCOVERED, BAND_COVERED = 1, 2, 3
-#: (n_tendons, curved, serial) whose fast-path functions this process has loaded (DesignProblem._warm_up).
+#: (n_tendons, curved) whose fast-path functions this process has loaded (DesignProblem._warm_up).
 _WARM: set = set()
 
 #: How many values :meth:`DesignProblem.__call__` remembers (by the vector's bytes).
@@ -365,11 +365,11 @@ class DesignProblem(SpaceView):
         # argument types the evaluations use, once per process: the process that builds
         # the problem then writes numba's cache before a process pool's workers need it,
         # instead of every worker compiling them at the same time (fresh clone).
-        key = (self.space.n_tendons, self.space.curved, self.options.threads == 1)
+        key = (self.space.n_tendons, self.space.curved)
         if key in _WARM:
             return
         from ..kernels.numba_kernel import margins_serial
-        from ..workspace._numba_loops import counts_loop, loop_for
+        from ..workspace._numba_loops import counts_loop
         from ..workspace.evaluate import _NUMBA_CHUNK
         from ._numba_constraints import constraint_amounts
 
@@ -382,8 +382,7 @@ class DesignProblem(SpaceView):
         margins_serial(*kernel, self._Pw[:1], self._Rw[:1], self._Fw[:1], self._Tw[:1], self._cov_wf,
                        self._cov_wm, True, np.empty(1))
         WF, WT, wf, wm = self._ws_arrays
-        loop_for(counts_loop, self.options.threads)(*kernel, self._plane[:1], self._O, WF, WT, wf, wm, True, True,
-                                                    0.03, 0.1, 0.01, _NUMBA_CHUNK)
+        counts_loop(*kernel, self._plane[:1], self._O, WF, WT, wf, wm, True, True, 0.03, 0.1, 0.01, _NUMBA_CHUNK)
         _WARM.add(key)
 
     # -- time spent, per term (see cyclopt.problem.timing) -------------------------------
@@ -635,7 +634,7 @@ class DesignProblem(SpaceView):
     def _fast_workspace(self, design: Design, measure: str, frame):
         """:meth:`workspace` calling the compiled loop directly with the prepared arrays."""
         from ..kernels.numba_kernel import numba_threads
-        from ..workspace._numba_loops import counts_loop, loop_for
+        from ..workspace._numba_loops import counts_loop
         from ..workspace.evaluate import _NUMBA_CHUNK
 
         opt = self.options
@@ -647,7 +646,9 @@ class DesignProblem(SpaceView):
         tail = (float(g["R_s"]), float(g["L_s"]), float(np.max(g["attach"])), _NUMBA_CHUNK)
         a = opt.position_weight
         with numba_threads(opt.threads):
-            n_all, n_any = loop_for(counts_loop, opt.threads)(*args, grid, self._O, WF, WT, wf, wm, a < 1.0, a > 0.0, *tail)
+            # the parallel loop even on one thread: its parfor-compiled code is about 1.4× faster
+            # than the serial twin's (bench/objective.py), and this is the run's hot loop
+            n_all, n_any = counts_loop(*args, grid, self._O, WF, WT, wf, wm, a < 1.0, a > 0.0, *tail)
         # the reference's sum, term by term (the same floats)
         count = 0.0
         if a < 1.0:

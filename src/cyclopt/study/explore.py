@@ -79,13 +79,18 @@ class ExploreConfig(FrozenModel):
     levers: list[Lever] = Field(min_length=1)
 
 
-def load_explore_config(path) -> ExploreConfig:
-    """Read an explore TOML; errors name the file and the key."""
+def load_explore_config(path, *, evals: int | None = None, cases: list[str] | None = None) -> ExploreConfig:
+    """Read an explore TOML; ``evals`` and ``cases`` (command-line overrides) replace the
+    file's and are validated with it. Errors name the file and the key."""
     p = Path(path)
     try:
         data = tomllib.loads(p.read_text())
     except (OSError, tomllib.TOMLDecodeError) as exc:
         raise ConfigError(f"{p}: {exc}") from None
+    if evals is not None:
+        data["evals"] = evals
+    if cases:
+        data["cases"] = list(cases)
     study = data.get("study")
     if isinstance(study, str) and study.endswith(".toml") and not Path(study).is_absolute():
         data["study"] = str((p.parent / study).resolve())
@@ -167,14 +172,14 @@ def run_explore(ecfg: ExploreConfig, *, echo: Callable[[str], Any] | None = None
 
     echo = echo or (lambda s: print(s, flush=True))
     cfg = _study_config(ecfg.study)
-    t_all = time.perf_counter()
-    ts = cb.load_recording(cfg.task, out_dir=Path(tempfile.mkdtemp(prefix="explore-")), echo=echo)
-    red = cs.reduce_for_optimisation(ts, cfg.task.max_samples)
     keys = [f"{i}/{c.name}" for i in cfg.instruments for c in cfg.cases]
     want = keys if ecfg.cases is None else ecfg.cases
     unknown = [k for k in want if k not in keys]
-    if unknown:
+    if unknown:  # before the first computation
         raise ConfigError(f"explore: unknown case {unknown[0]!r}; the study has {keys}")
+    t_all = time.perf_counter()
+    ts = cb.load_recording(cfg.task, out_dir=Path(tempfile.mkdtemp(prefix="explore-")), echo=echo)
+    red = cs.reduce_for_optimisation(ts, cfg.task.max_samples)
     levers = [Lever(name="none")] + list(ecfg.levers)
     out_cases = []
     for instrument in cfg.instruments:

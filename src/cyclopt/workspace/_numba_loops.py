@@ -19,9 +19,11 @@ Each loop has a serial twin (``*_serial``, :func:`loop_for`): the same Python
 function compiled without ``parallel``, so ``prange`` is ``range`` and the chunks
 run in order on the calling thread. The results are the same (each chunk's
 numbers do not depend on the thread that computes them, and the counts are
-integer sums); what differs is the compile: the parfor machinery makes a
-parallel loop take 3-4× longer to compile, and a process that evaluates on one
-thread (a run's case worker, ``threads=1``) never needs it.
+integer sums; tested). The two differ in cost: a parallel loop takes 3-4× longer
+to compile (the parfor machinery), but its code runs about 1.4× faster even on
+one thread (``bench/objective.py``, last table). So the public functions take
+the twin on one thread (a run's case worker calls them a few times per case:
+compile-bound), and the objective's hot workspace count keeps ``counts_loop``.
 """
 
 from __future__ import annotations
