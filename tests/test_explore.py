@@ -122,3 +122,15 @@ def test_command_line_overrides_are_validated_with_the_file(tmp_path, monkeypatc
     monkeypatch.setattr(build, "load_recording", no_load)
     r = CliRunner().invoke(app, ["explore", str(tmp_path / "explore.toml"), "--case", "left/nowhere"])
     assert r.exit_code == 2 and "left/nowhere" in r.output
+
+
+def test_the_shipped_explore_configuration_loads():
+    """bench/explore.toml (the stored results' configuration) validates, every lever kind in it."""
+    from pathlib import Path
+
+    e = load_explore_config(Path(__file__).resolve().parents[1] / "bench" / "explore.toml")
+    tool = next(lv for lv in e.levers if lv.tool_length_mm is not None)
+    assert tool.tool_length_mm == [40.0, 200.0]
+    assert {lv.attach for lv in e.levers} >= {"shared"} and {lv.n_tendons for lv in e.levers} >= {7, 8}
+    with pytest.raises(ValueError):
+        Lever(name="x", tool_length_mm=[40.0])

@@ -648,7 +648,7 @@ class DesignProblem(SpaceView):
         with numba_threads(opt.threads):
             # the parallel loop even on one thread: its parfor-compiled code is about 1.4× faster
             # than the serial twin's (bench/objective.py), and this is the run's hot loop
-            n_all, n_any = counts_loop(*args, grid, self._O, WF, WT, wf, wm, a < 1.0, a > 0.0, *tail)
+            n_all, n_any = counts_loop(*args, grid, self._O, WF, WT, wf, wm, a < 1.0, a > 0.0, *tail)  # type: ignore[call-arg]  # numba's dynamic API
         # the reference's sum, term by term (the same floats)
         count = 0.0
         if a < 1.0:

@@ -60,7 +60,9 @@ class Lever(FrozenModel):
     name: str
     n_tendons: int | None = Field(None, ge=6, le=12)
     free_radius: bool = False
-    tool_length_mm: tuple[float, float] | None = None
+    # a list, not a tuple: TOML arrays are lists, and the strict models refuse a list for a tuple
+    tool_length_mm: list[float] | None = Field(None, min_length=2, max_length=2,
+                                               description="[min, max] of the tool length, mm")
     feed: Literal["shared", "per_tendon"] | None = None
     attach: Literal["per_tendon", "shared"] | None = None
     clearance_mm: float | None = Field(None, ge=0, lt=100)
