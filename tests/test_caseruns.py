@@ -77,6 +77,7 @@ def test_side_by_side_gives_the_results_of_one_after_the_other(tmp_path):
     assert bd["left/single curvature, 70 mm/optimisation"]["evaluations"] > 0
     assert bd["all jobs, 2 side by side"]["evaluations"] == (bd["baseline/optimisation"]["evaluations"]
                                                              + bd["left/single curvature, 70 mm/optimisation"]["evaluations"])
+    assert bd["kernels compiled or loaded, side by side"]["wall_s"] > 0
     # The optimisations' union of wall time: at least the longer one, at most both together.
     side = bd["optimisations, 2 side by side"]
     walls = [bd[k]["wall_s"] for k in ("baseline/optimisation", "left/single curvature, 70 mm/optimisation")]

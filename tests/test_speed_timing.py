@@ -12,6 +12,8 @@ from cyclopt.data.taskspace import Track
 from cyclopt.optim import minimize
 from cyclopt.optim.evaluate import ProcessPool, evaluate_batch
 from cyclopt.problem import DesignProblem, DesignSpace, ObjectiveOptions
+from cyclopt.problem.esd import default_esd_problem
+from cyclopt.study.build import as_space_design
 from cyclopt.problem.timing import (
     StageTimer,
     TimedExecutor,
@@ -131,3 +133,23 @@ def test_busy_time_is_the_union_of_spans_across_merged_timers():
     t.merge({}, {"p/optimisation": [(5.0, 6.0), (0.0, 2.0)], "q/optimisation": [(1.0, 3.0), (5.5, 5.7)]})
     assert t.busy_s("/optimisation") == pytest.approx(4.0)
     assert t.busy_s("/nothing") == 0.0
+
+
+def test_every_warm_up_group_compiles_the_signature_the_run_uses():
+    """:mod:`cyclopt.kernels.warm`: each group runs; afterwards the objective's own calls add
+    no second specialisation (the warm-up's argument types are the run's)."""
+    from cyclopt.kernels import numba_kernel as nk
+    from cyclopt.kernels.warm import GROUPS, PHASES, warm
+    from cyclopt.workspace import _numba_loops as nl
+
+    assert [g for phase in PHASES for g in phase] == list(GROUPS)
+    for group in GROUPS:
+        assert warm(group) >= 0.0
+    with pytest.raises(KeyError):
+        warm("no such group")
+    watched = (nk.pose_margin_work, nk.margins_serial, nk._block6, nl.counts_loop)
+    before = [len(f.signatures) for f in watched]
+    p = default_esd_problem("left", "single")
+    x = p.space.from_design(as_space_design(cyclopt.standard_design(), p.space))
+    p.evaluate(x)
+    assert [len(f.signatures) for f in watched] == before

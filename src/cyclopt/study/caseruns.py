@@ -186,6 +186,24 @@ def _compatibility_in_worker(cfg: StudyConfig, ts: TaskSpace, cases: list[dict[s
     return table, {"bimanual/compatibility": {"wall_s": wall}}, wall, {}
 
 
+def _warm_workers(pool, timer) -> None:
+    """Compile the kernels once between the workers (:mod:`cyclopt.kernels.warm`): each phase's
+    groups at the same time, one per worker, then the next phase, which loads what the first
+    compiled from numba's cache. A fresh clone compiles each function once instead of once per
+    worker; with a warm cache this only loads them (what the jobs would do anyway)."""
+    from concurrent.futures import wait
+
+    from ..kernels.warm import PHASES, warm
+
+    t = time.perf_counter()
+    for phase in PHASES:
+        futures = [pool.submit(warm, group) for group in phase]
+        wait(futures)
+        for f in futures:
+            f.result()
+    timer.record("kernels compiled or loaded, side by side", {"wall_s": time.perf_counter() - t})
+
+
 def _run_side_by_side(cfg, ts, red, jobs, n, *, out, resume, echo, timer):
     """The jobs in ``n`` workers; as soon as both hands of a joint bimanual case are done its joint
     optimisation becomes a job too, and the compatibility table one when every case is done.
@@ -199,6 +217,7 @@ def _run_side_by_side(cfg, ts, red, jobs, n, *, out, resume, echo, timer):
     q = multiprocessing.get_context("spawn").Queue()
     pool = ProcessPool(n, initializer=_init_worker, initargs=(q,))
     t0 = time.perf_counter()
+    _warm_workers(pool, timer)
     tasks: dict[Any, tuple[str, str]] = {}
     finished: dict[tuple[str, str], tuple[Any, dict[str, dict[str, Any]], float, dict[str, Any]]] = {}
     # At most n tasks in flight, so that a task that becomes ready later (a joint bimanual case, the

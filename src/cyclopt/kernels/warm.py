@@ -1,0 +1,105 @@
+"""Compile, or load from numba's on-disk cache, the compiled functions a run's case worker calls.
+
+In a fresh clone every process that evaluates compiles the same kernels; two case
+workers started together would each compile all of them (about 19 s each here).
+:func:`warm` compiles one named group; :data:`PHASES` splits the groups so that the
+workers compile different ones at the same time and then load each other's from
+the cache (``cyclopt.study.caseruns`` runs phase 1 in every worker, waits, then
+phase 2): a group of phase 2 calls a function phase 1 compiled, which it then loads.
+
+The argument types are those of the run's own calls (writable C-contiguous float64
+arrays, Python floats and bools, int64 counts), so the specialisations compiled here
+are the ones used later; a mismatch would cost a second compile, never a different
+result (the cached code of a function is the code it compiles to).
+
+Examples
+--------
+>>> sorted(GROUPS) == sorted(g for phase in PHASES for g in phase)
+True
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Callable
+
+import numpy as np
+
+__all__ = ["GROUPS", "PHASES", "warm"]
+
+
+def _design(n: int = 6):
+    b = np.zeros((n, 3))
+    b[:, 1] = 0.03
+    attach = np.full(n, 0.01)
+    return (b, attach, 0.1, 0.05, np.eye(3), True, 1.0, 60.0)
+
+
+def _poses(k: int = 1):
+    P = np.zeros((k, 3))
+    R = np.tile(np.eye(3), (k, 1, 1))
+    return P, R, np.zeros((k, 3)), np.zeros((k, 3)), np.zeros(3), np.zeros(3)
+
+
+def _tension_kernel() -> None:
+    from .numba_kernel import make_work, pose_margin_work
+
+    P, R, F, T, wf, wm = _poses()
+    M, perm = make_work(6)
+    pose_margin_work(*_design(), P[0], R[0], F[0], T[0], wf, wm, False, M, perm)  # type: ignore[call-arg]  # numba's dynamic API
+
+
+def _checks() -> None:
+    from ..problem._numba_constraints import constraint_amounts
+    from .numba_kernel import _B, _block6, _block_work
+
+    kernel = _design()
+    b, attach = kernel[0], kernel[1]
+    o, d = np.zeros((1, 3)), np.ones((1, 3))
+    constraint_amounts(attach, attach.copy(), b, 0.1, 0.1, 0.03, 0.05, True, 0.001, o, d, 0.001, 0.005, True,
+                       np.empty(6))
+    P, R, F, T, wf, wm = _poses(_B)
+    _block6(*kernel, P, R, F, T, wf, wm, True, 0, _B, *_block_work(), np.empty(_B))  # type: ignore[call-arg]  # numba's dynamic API
+
+
+def _workspace_count() -> None:
+    from ..workspace._numba_loops import counts_loop
+    from ..workspace.evaluate import _NUMBA_CHUNK
+
+    P, R, F, T, wf, wm = _poses()
+    counts_loop(*_design(), P, R, F, T, wf, wm, True, True, 0.03, 0.1, 0.01, _NUMBA_CHUNK)  # type: ignore[call-arg]  # numba's dynamic API
+
+
+def _coverage_and_public_loops() -> None:
+    from ..workspace._numba_loops import positions_loop_serial, samples_loop_serial
+    from ..workspace.evaluate import _NUMBA_CHUNK
+    from .numba_kernel import margins_serial
+
+    kernel = _design()
+    P, R, F, T, wf, wm = _poses()
+    margins_serial(*kernel, P, R, F, T, wf, wm, True, np.empty(1))  # type: ignore[call-arg]  # numba's dynamic API
+    positions_loop_serial(*kernel, P, R, F, T, wf, wm, True, False, True, 0.03, 0.1, 0.01, _NUMBA_CHUNK)
+    samples_loop_serial(*kernel, P, R, F, T, wf, wm, True, True, 0.03, 0.1, 0.01)
+
+
+#: Group name → what it compiles.
+GROUPS: dict[str, Callable[[], None]] = {
+    "tension kernel": _tension_kernel,
+    "constraints and block kernel": _checks,
+    "workspace count": _workspace_count,
+    "coverage and public loops": _coverage_and_public_loops,
+}
+#: Groups compiled side by side, phase after phase (the groups of phase 2 call the tension kernel).
+PHASES: tuple[tuple[str, ...], ...] = (("tension kernel", "constraints and block kernel"),
+                                       ("workspace count", "coverage and public loops"))
+
+
+def warm(group: str) -> float:
+    """Compile (or load) the functions of ``group`` (:data:`GROUPS`); the seconds it took.
+
+    Raises ``KeyError`` for an unknown group.
+    """
+    fn = GROUPS[group]
+    t = time.perf_counter()
+    fn()
+    return time.perf_counter() - t
