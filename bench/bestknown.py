@@ -15,10 +15,12 @@ on the full task-space is kept and stored:
   :func:`cyclopt.study.bestknown.load_bestknown` reads).
 
 Methods: the project's default pipeline (:func:`optimise_verified`: optimise on
-the reduced task-space from the fitted standard, verify on the full one,
-round 2 with the missed samples) run with the hybrid optimiser
-(``cyclopt.optim.minimize``) and with CMA-ES (``minimize_cma``) at several seeds
-each (a CMA-ES "restart" is a new seed from the standard's vector). A case
+the reduced task-space from the fitted standard, with the straight-tool standard
+in the first swarm as the run has it, verify on the full one, round 2 with the
+missed samples) run with the hybrid optimiser (``cyclopt.optim.minimize``), with
+CMA-ES (``minimize_cma``, the preset's IPOP restarts) and as the run itself runs
+it (``--portfolio-seeds``: the preset's portfolio of starts, ``--evals`` each), at
+several seeds each. Runs before stop 4 started from the curved standard alone. A case
 that already has a stored entry is only replaced by a better one, so runs
 accumulate (``--keep`` is the default; ``--fresh`` starts over).
 
@@ -66,6 +68,7 @@ class CaseProblem:
     full_obj: object  # DesignProblem on the full task-space (selection: the run's objective)
     full: object      # the same, position weight 0 (scoring: coverage and dexterous area/volume)
     x_std: np.ndarray | None
+    x_straight: np.ndarray | None  # the straight-tool standard: the run's second start (curved cases)
     measure: str      # "area" or "volume"
     seed: int         # the case's base seed (the default run's)
 
@@ -84,7 +87,7 @@ def build_case_problems(cfg, keys=None):
     if cfg.baseline and (want is None or "baseline" in want):
         problem, full, fit, _ = cb.build_baseline(cfg)
         out.append(CaseProblem("baseline", "baseline", problem, full, full, cb.vector_of(fit.design, problem.space),
-                               "volume", cb.seed_for(cfg.optimiser.seed, "baseline")))
+                               None, "volume", cb.seed_for(cfg.optimiser.seed, "baseline")))
     ts = None
     for instrument in cfg.instruments:
         for case in cfg.cases:
@@ -96,7 +99,7 @@ def build_case_problems(cfg, keys=None):
                 red = cb.reduce_for_optimisation(ts, cfg.task.max_samples)
             p = cb.case_problems(cfg, instrument, case, ts, red)
             out.append(CaseProblem(key, cs.case_slug(instrument, case.name), p.reduced, p.full_obj, p.full, p.x_std,
-                                   "area", cb.seed_for(cfg.optimiser.seed, key)))
+                                   p.x_straight, "area", cb.seed_for(cfg.optimiser.seed, key)))
     return out
 
 
@@ -118,15 +121,18 @@ def search(cp: CaseProblem, cfg, *, evals: int, runs: list[tuple[str, int]], ech
     best = None
     t0 = time.perf_counter()
     for method, k in runs:
-        ocfg = cfg.model_copy(update={"optimiser": cfg.optimiser.model_copy(update={"method": method, "starts": 1,
-                                                                                      "portfolio": None,
-                                                                                      "workers": 1})})
+        if method == "portfolio":  # the run's own pipeline (its portfolio of starts), at another seed and budget
+            ocfg = cfg.model_copy(update={"optimiser": cfg.optimiser.model_copy(update={"workers": 1})})
+        else:
+            ocfg = cfg.model_copy(update={"optimiser": cfg.optimiser.model_copy(
+                update={"method": method, "starts": 1, "portfolio": None, "workers": 1})})
         seed = cp.seed + 7919 * (k + 1)  # not the default run's seeds
         with tempfile.TemporaryDirectory(prefix="bestknown-ckpt-") as d:
             t = time.perf_counter()
             x, rounds, info = optimise_verified(cp.reduced, cp.full_obj, cp.x_std, cfg=ocfg, max_evals=evals,
                                                 seed=seed, ckpt=Path(d) / "run.ckpt", resume=False, executor=None,
-                                                label=f"{cp.key} [{method} #{k}]", echo=echo)
+                                                label=f"{cp.key} [{method} #{k}]", echo=echo,
+                                                extra_initial=cp.x_straight)
         s = score(cp, x)
         entry = {"method": method, "seed": seed, "max_evals": evals, "nfev": int(sum(r.nfev for _, r in rounds)),
                  "wall_s": time.perf_counter() - t, "kept_standard": info.get("kept") == "standard", **s}
@@ -262,6 +268,40 @@ def gap_table(index: dict, results_path: Path | None) -> str:
     return "\n".join(lines)
 
 
+def all_runs(entry: dict) -> list[dict]:
+    """Every run a stored entry records: this session's, earlier and later sessions'."""
+    return list(entry["tried"]) + [t for run in entry.get("earlier_runs", []) + entry.get("later_runs", [])
+                                   for t in run["tried"]]
+
+
+def spread_table(out_dir: Path, results_path: Path | None) -> str:
+    """Per case, the spread of every long search run stored (coverage %, on the full task):
+    how many, their median and best, and how many reached more than this run (``results_path``).
+    Puts a gap in context: a best known reached by one run in twenty is luck, not a target a
+    default budget can be held to."""
+    run = {}
+    if results_path is not None:
+        r = json.loads(Path(results_path).read_text())
+        for c in r.get("cases", []):
+            run[f"{c['instrument']}/{c['case']}"] = c["optimised"]["task_coverage_pct"]
+    lines = [f"{'case':34}{'runs':>6}{'median %':>10}{'best %':>8}{'this run %':>12}{'runs above it':>15}"]
+    for p in sorted(out_dir.glob("*.json")):
+        if p.name == "index.json" or p.name.endswith(".design.json"):
+            continue
+        e = json.loads(p.read_text())
+        if e["case"] == "baseline":
+            continue  # every baseline design reaches 100 % of the mock-up task: the volume decides
+        cov = np.array([t["coverage_pct"] for t in all_runs(e) if not str(t["method"]).startswith("cyclopt run")])
+        if cov.size == 0:
+            continue
+        mine = run.get(e["case"])
+        above = "" if mine is None else f"{int(np.sum(cov > mine + 1e-9))} of {cov.size}"
+        lines.append(f"{e['case']:34}{cov.size:>6}{np.median(cov):>10.1f}{cov.max():>8.1f}"
+                     f"{'' if mine is None else format(mine, '.1f'):>12}{above:>15}")
+    lines.append("runs: the stored long-search runs (hybrid and CMA-ES, several budgets), the run's own imports left out")
+    return "\n".join(lines)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--preset", default="full", help="study preset or TOML file (default: full, as make run)")
@@ -269,6 +309,8 @@ def main(argv=None) -> int:
     ap.add_argument("--evals", type=int, default=4000, help="evaluation budget per run (default 4000)")
     ap.add_argument("--hybrid-seeds", type=int, default=2, help="hybrid runs per case")
     ap.add_argument("--cma-seeds", type=int, default=1, help="CMA-ES runs (restarts) per case")
+    ap.add_argument("--portfolio-seeds", type=int, default=0,
+                    help="runs of the default pipeline itself (the preset's portfolio of starts, --evals per start)")
     ap.add_argument("--seed-offset", type=int, default=0, help="first run index (new seeds for a later session)")
     ap.add_argument("--initial", type=Path, help="a design JSON to start from instead of the fitted standard "
                     "(in the case's space: same n, curvature and tension limits)")
@@ -302,6 +344,7 @@ def main(argv=None) -> int:
                                                                                    else sys.argv[1:]))
         runs = [("hybrid", args.seed_offset + k) for k in range(args.hybrid_seeds)]
         runs += [("cma-es", args.seed_offset + k) for k in range(args.cma_seeds)]
+        runs += [("portfolio", args.seed_offset + k) for k in range(args.portfolio_seeds)]
         t0 = time.perf_counter()
         for cp in build_case_problems(cfg, args.cases):
             echo(f"{cp.key}: {cp.reduced.dim} parameters, {len(cp.reduced.track)} / {len(cp.full.track)} samples; "
@@ -323,6 +366,8 @@ def main(argv=None) -> int:
             write_index(args.out)
         echo(f"total wall time {time.perf_counter() - t0:.0f} s")
     print(gap_table(write_index(args.out), args.results))
+    print()
+    print(spread_table(args.out, args.results))
     return 0
 
 
