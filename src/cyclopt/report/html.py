@@ -481,10 +481,11 @@ def _table_what_it_takes(res: Results) -> str:
         rows.append(f"<tr><td>{_e(c.instrument)}</td><td>{_e(c.case)}</td><td><b>{_e(t['answer'])}</b></td>{cells}</tr>")
     return (f'<h3 id="what-it-takes">What it takes to reach {w["target_pct"]:g} % of the task</h3>'
             f'<p>Each lever of <code>cyclopt explore</code> (more tendons, the scaffold radius free up to the bowel\'s, '
-            f'a longer tool-length range, per-tendon feeding, a looser clearance) optimised with the case study\'s '
-            f'pipeline at {w["evals_per_lever"]} evaluations and {w["seeds"]} seed per lever ({_e(w["method"])}), '
-            f'next to the unchanged problem at the same budget ("none"); % of the task reached. One seed: the '
-            f'spread between seeds is several points (docs/misses.md). Stored in <code>bench/explore-results/</code>; '
+            f'a longer tool-length range, per-tendon feeding, one attachment point per triad, a looser clearance) '
+            f'optimised with the case study\'s pipeline at {w["evals_per_lever"]} evaluations × {w["seeds"]} '
+            f'start{"s" if w["seeds"] != 1 else ""} per lever ({_e(w["method"])}), next to the unchanged problem at '
+            f'the same budget ("none"); % of the task reached. A small search: the spread between seeds is several '
+            f'points (docs/misses.md). Stored in <code>bench/explore-results/</code>; '
             f'the task-space is synthetic.</p><table class="data"><thead><tr><th>Instrument</th><th>Case</th>'
             f'<th>answer</th>{head}</tr></thead><tbody>' + "".join(rows) + "</tbody></table>")
 

@@ -371,7 +371,8 @@ def run_case(cfg: StudyConfig, ts_full: TaskSpace, ts_red: TaskSpace, instrument
         if s_opt.coverage_pct > best_lever + 0.05:
             # The explore table is a smaller, single-method search: say when this run did better unchanged.
             takes["answer"] += (f"; this run reaches {s_opt.coverage_pct:.1f} % with no change (its search is "
-                                f"larger than the explore's {takes['evals_per_lever']} evaluations per lever)")
+                                f"larger than the explore's {takes['evals_per_lever']} evaluations × "
+                                f"{takes['seeds']} start(s) per lever)")
         result["what_it_takes"] = takes
     if cfg.export_parts:
         with timer.stage(f"{label}/export"):
@@ -575,7 +576,7 @@ def format_tables(results) -> str:
     if takes:
         t0 = takes[0].what_it_takes
         lines += ["", f"What it takes to reach {t0['target_pct']:g} % (cyclopt explore, {t0['evals_per_lever']} "
-                      f"evaluations per lever, bench/explore-results/; synthetic task)"]
+                      f"evaluations × {t0['seeds']} start(s) per lever, bench/explore-results/; synthetic task)"]
         lines += [f"  {c.instrument:10} {c.case:26}{c.what_it_takes['answer']}" for c in takes]
     return "\n".join(lines)
 
