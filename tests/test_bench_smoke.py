@@ -1,0 +1,65 @@
+"""The benchmarks still run: each ``bench/`` script on a tiny budget, through its command line.
+
+A refactor that renames what a bench calls breaks it silently otherwise (stop 2 found
+``bench/objective.py`` broken by hand). The report-only reads are fast and in the default
+suite; the ones that optimise are marked slow (``make test-slow``).
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _bench(*args: str, timeout: float = 600) -> str:
+    r = subprocess.run([sys.executable, *args], cwd=ROOT, capture_output=True, text=True, timeout=timeout)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-4000:]
+    return r.stdout
+
+
+def test_bestknown_report_prints_gap_and_spread_for_every_stored_case():
+    out = _bench("bench/bestknown.py", "--report-only")
+    index = json.loads((ROOT / "bench" / "bestknown" / "index.json").read_text())
+    for key in index:
+        assert key in out
+    assert "median %" in out and "runs above it" in out
+    for key in index:  # a line in the gap table, and one in the spread table (not the baseline's: volume)
+        assert sum(line.startswith(key) for line in out.splitlines()) == (1 if key == "baseline" else 2)
+
+
+def test_compare_runs_tells_equal_from_different(tmp_path):
+    a, b = tmp_path / "a", tmp_path / "b"
+    for d, v in ((a, 1.0), (b, 1.0)):
+        d.mkdir()
+        (d / "results.json").write_text(json.dumps({"meta": {"x": 1}, "cases": [{"value": v}]}))
+    assert "identical results" in _bench("bench/compare_runs.py", str(a), str(b))
+    (b / "results.json").write_text(json.dumps({"meta": {"x": 2}, "cases": [{"value": 2.0}]}))
+    r = subprocess.run([sys.executable, "bench/compare_runs.py", str(a), str(b)], cwd=ROOT, capture_output=True,
+                       text=True, timeout=120)
+    assert "identical results" not in r.stdout and "value" in r.stdout + r.stderr
+
+
+@pytest.mark.slow
+def test_objective_bench_runs_on_one_case_and_compares_a_run(tmp_path):
+    r = subprocess.run([str(Path(sys.executable).parent / "cyclopt"), "run", "--quick", "--no-report", "--out",
+                        str(tmp_path / "q")], cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0 and "optimisations, 2 side by side" in r.stdout, r.stdout[-2000:] + r.stderr[-2000:]
+    out = _bench("bench/objective.py", "--preset", "quick", "--evals", "84", "--repeat", "1", "--only",
+                 "right/double curvature, 60 mm", "--run", str(tmp_path / "q" / "results.json"))
+    assert "right/double curvature, 60 mm" in out and "fast 1T" in out
+    assert "needs every case of the run" in out  # one case benched: no run-wide comparison
+
+
+@pytest.mark.slow
+def test_bestknown_search_stores_an_entry(tmp_path):
+    out = _bench("bench/bestknown.py", "--preset", "quick", "--cases", "right/double curvature, 60 mm", "--evals",
+                 "200", "--hybrid-seeds", "1", "--cma-seeds", "0", "--portfolio-seeds", "1", "--out", str(tmp_path))
+    entry = json.loads((tmp_path / "right-double-curvature-60-mm.json").read_text())
+    assert [t["method"] for t in entry["tried"]] == ["hybrid", "portfolio"]
+    assert "runs above it" in out
