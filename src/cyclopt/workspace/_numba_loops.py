@@ -290,7 +290,7 @@ def loop_for(loop, threads: int | None):
     --------
     >>> loop_for(counts_loop, 1) is counts_loop_serial
     True
-    >>> loop_for(counts_loop, None) is counts_loop
+    >>> loop_for(counts_loop, 2) is counts_loop
     True
     """
     if threads is None:
