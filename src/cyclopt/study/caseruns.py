@@ -12,6 +12,11 @@ can share out either
   jobs run here, one after the other, and every optimisation spreads its swarms over
   the executor.
 
+Each worker runs numba on one thread (the workers share the cores). Before the jobs,
+the workers compile the kernels between them (:mod:`cyclopt.kernels.warm`: in a fresh
+clone each function is compiled once, not once per worker; stage ``kernels compiled or
+loaded, side by side``).
+
 The results are the same either way: each job has its own seed
 (:func:`cyclopt.study.build.seed_for` of its label, not of its position), its own
 checkpoints, and an evaluation does not depend on where it runs (a test compares the
