@@ -72,6 +72,18 @@ class Settled:
     def manifest(self, verb: str) -> dict[str, Any]:
         return {"verb": verb, "preset": self.preset, "config": self.config, "dask": self.dask}
 
+    def results(self, out: Path, *, resume: bool, noun: str, run: Callable[[], Any]) -> Any:
+        """``run()``'s results, or, when ``--resume`` finds the ``noun`` (run, study) finished,
+        the stored ``out/results.json`` untouched (said on the console)."""
+        if resume and self.finished:
+            import typer
+
+            from ..report.schema import load_results
+
+            typer.echo(f"{out}: this {noun} finished earlier; nothing to resume (results left as they are)")
+            return load_results(out / "results.json")
+        return run()
+
 
 def settle(verb: str, out: Path, *, resume: bool, preset: str | None, config: Path | None, dask: str | None,
            default_preset: str, build: Callable[[str, Path | None], Any], load_resolved: Callable[[Path], Any]

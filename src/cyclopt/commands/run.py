@@ -10,17 +10,13 @@ import typer
 
 def execute(verb: str, settled, out: Path, *, resume: bool, force: bool, report: bool = True) -> None:
     """Shared by ``run`` and ``optimise``: run the study, print the tables, map errors to exit codes."""
-    from ..report.schema import load_results
     from ..study.casestudy import format_tables, run_study
     from ._errors import study_errors
 
     with study_errors(settled.hint):
-        if resume and settled.finished:
-            results = load_results(out / "results.json")
-            typer.echo(f"{out}: this run finished earlier; nothing to resume (results left as they are)")
-        else:
-            results = run_study(settled.cfg, out, resume=resume, force=force, executor_spec=settled.dask,
-                                report=report, resume_hint=settled.hint, manifest=settled.manifest(verb))
+        results = settled.results(out, resume=resume, noun="run", run=lambda: run_study(
+            settled.cfg, out, resume=resume, force=force, executor_spec=settled.dask, report=report,
+            resume_hint=settled.hint, manifest=settled.manifest(verb)))
     typer.echo("")
     if results.meta.breakdown:
         from ..problem.timing import format_breakdown

@@ -27,7 +27,6 @@ def register(app: typer.Typer) -> None:
         validate them leave-one-recording-out. Prints in-sample and held-out coverage; writes
         results.json (its study section), report.html, the designs and the resolved
         configuration. Ctrl-C stops cleanly; --resume continues."""
-        from ..report.schema import load_results
         from ..study.cohort import format_study_tables, load_study_config, load_study_preset, run_cohort_study
         from ._errors import study_errors
         from ._resume import settle
@@ -41,13 +40,9 @@ def register(app: typer.Typer) -> None:
             settled = settle("study", out, resume=resume, preset=preset, config=config, dask=dask,
                              default_preset="study", build=build, load_resolved=load_study_config)
         with study_errors(settled.hint):
-            if resume and settled.finished:
-                results = load_results(out / "results.json")
-                typer.echo(f"{out}: this study finished earlier; nothing to resume (results left as they are)")
-            else:
-                results = run_cohort_study(settled.cfg, out, resume=resume, force=force, dask=settled.dask,
-                                           report=report, resume_hint=settled.hint,
-                                           manifest=settled.manifest("study"))
+            results = settled.results(out, resume=resume, noun="study", run=lambda: run_cohort_study(
+                settled.cfg, out, resume=resume, force=force, dask=settled.dask, report=report,
+                resume_hint=settled.hint, manifest=settled.manifest("study")))
         typer.echo("")
         typer.echo(format_study_tables(results))
         typer.echo(f"wrote {out / 'results.json'}" + (f", {out / 'report.html'}" if report else ""))
