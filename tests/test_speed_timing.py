@@ -147,9 +147,16 @@ def test_every_warm_up_group_compiles_the_signature_the_run_uses():
         assert warm(group) >= 0.0
     with pytest.raises(KeyError):
         warm("no such group")
-    watched = (nk.pose_margin_work, nk.margins_serial, nk._block6, nl.counts_loop)
+    from cyclopt.bimanual._numba_collisions import pair_gaps_loop
+    from cyclopt.bimanual.collisions import hand_geometry, pair_gaps
+
+    watched = (nk.pose_margin_work, nk.margins_serial, nk._block6, nl.counts_loop, pair_gaps_loop)
     before = [len(f.signatures) for f in watched]
     p = default_esd_problem("left", "single")
     x = p.space.from_design(as_space_design(cyclopt.standard_design(), p.space))
     p.evaluate(x)
+    d = cyclopt.standard_design()
+    P, R = cyclopt.home_pose(d)
+    g = hand_geometry(d, P[None], R[None], overtube_radius=0.002)
+    pair_gaps(g, g, method="numba")
     assert [len(f.signatures) for f in watched] == before

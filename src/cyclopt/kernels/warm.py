@@ -80,6 +80,11 @@ def _coverage_and_public_loops() -> None:
     margins_serial(*kernel, P, R, F, T, wf, wm, True, np.empty(1))  # type: ignore[call-arg]  # numba's dynamic API
     positions_loop_serial(*kernel, P, R, F, T, wf, wm, True, False, True, 0.03, 0.1, 0.01, _NUMBA_CHUNK)
     samples_loop_serial(*kernel, P, R, F, T, wf, wm, True, True, 0.03, 0.1, 0.01)
+    # the bimanual collision gaps (the joint cases and the compatibility table, at the run's end)
+    from ..bimanual._numba_collisions import pair_gaps_loop
+
+    a, f, tube, r = np.zeros((1, 6, 3)), np.zeros((6, 3)), np.zeros((1, 2, 2, 3)), np.ones(2)
+    pair_gaps_loop(a, f, tube, a.copy(), f.copy(), tube.copy(), r, r.copy())
 
 
 #: Group name → what it compiles.
@@ -87,11 +92,11 @@ GROUPS: dict[str, Callable[[], None]] = {
     "tension kernel": _tension_kernel,
     "constraints and block kernel": _checks,
     "workspace count": _workspace_count,
-    "coverage and public loops": _coverage_and_public_loops,
+    "coverage, public loops and collisions": _coverage_and_public_loops,
 }
 #: Groups compiled side by side, phase after phase (the groups of phase 2 call the tension kernel).
 PHASES: tuple[tuple[str, ...], ...] = (("tension kernel", "constraints and block kernel"),
-                                       ("workspace count", "coverage and public loops"))
+                                       ("workspace count", "coverage, public loops and collisions"))
 
 
 def warm(group: str) -> float:
