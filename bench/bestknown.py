@@ -298,7 +298,8 @@ def spread_table(out_dir: Path, results_path: Path | None) -> str:
         above = "" if mine is None else f"{int(np.sum(cov > mine + 1e-9))} of {cov.size}"
         lines.append(f"{e['case']:34}{cov.size:>6}{np.median(cov):>10.1f}{cov.max():>8.1f}"
                      f"{'' if mine is None else format(mine, '.1f'):>12}{above:>15}")
-    lines.append("runs: the stored long-search runs (hybrid, CMA-ES and the default pipeline, several budgets), the run's own imports left out")
+    lines.append("runs: the stored long-search runs (hybrid, CMA-ES and the default pipeline, several budgets), "
+                 "the run's own imports left out")
     return "\n".join(lines)
 
 
