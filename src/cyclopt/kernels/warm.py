@@ -25,7 +25,7 @@ from typing import Callable
 
 import numpy as np
 
-__all__ = ["GROUPS", "PHASES", "warm"]
+__all__ = ["GROUPS", "PHASES", "warm", "warm_objective"]
 
 
 def _design(n: int = 6):
@@ -49,17 +49,20 @@ def _tension_kernel() -> None:
     pose_margin_work(*_design(), P[0], R[0], F[0], T[0], wf, wm, False, M, perm)  # type: ignore[call-arg]  # numba's dynamic API
 
 
-def _checks() -> None:
+def _constraints() -> None:
     from ..problem._numba_constraints import constraint_amounts
-    from .numba_kernel import _B, _block6, _block_work
 
-    kernel = _design()
-    b, attach = kernel[0], kernel[1]
+    b, attach = _design()[:2]
     o, d = np.zeros((1, 3)), np.ones((1, 3))
     constraint_amounts(attach, attach.copy(), b, 0.1, 0.1, 0.03, 0.05, True, 0.001, o, d, 0.001, 0.005, True,
                        np.empty(6))
+
+
+def _block_kernel() -> None:
+    from .numba_kernel import _B, _block6, _block_work
+
     P, R, F, T, wf, wm = _poses(_B)
-    _block6(*kernel, P, R, F, T, wf, wm, True, 0, _B, *_block_work(), np.empty(_B))  # type: ignore[call-arg]  # numba's dynamic API
+    _block6(*_design(), P, R, F, T, wf, wm, True, 0, _B, *_block_work(), np.empty(_B))  # type: ignore[call-arg]  # numba's dynamic API
 
 
 def _workspace_count() -> None:
@@ -70,16 +73,24 @@ def _workspace_count() -> None:
     counts_loop(*_design(), P, R, F, T, wf, wm, True, True, 0.03, 0.1, 0.01, _NUMBA_CHUNK)  # type: ignore[call-arg]  # numba's dynamic API
 
 
-def _coverage_and_public_loops() -> None:
+def _coverage() -> None:
+    from .numba_kernel import margins_serial
+
+    P, R, F, T, wf, wm = _poses()
+    margins_serial(*_design(), P, R, F, T, wf, wm, True, np.empty(1))  # type: ignore[call-arg]  # numba's dynamic API
+
+
+def _public_loops() -> None:
     from ..workspace._numba_loops import positions_loop_serial, samples_loop_serial
     from ..workspace.evaluate import _NUMBA_CHUNK
-    from .numba_kernel import margins_serial
 
     kernel = _design()
     P, R, F, T, wf, wm = _poses()
-    margins_serial(*kernel, P, R, F, T, wf, wm, True, np.empty(1))  # type: ignore[call-arg]  # numba's dynamic API
     positions_loop_serial(*kernel, P, R, F, T, wf, wm, True, False, True, 0.03, 0.1, 0.01, _NUMBA_CHUNK)
     samples_loop_serial(*kernel, P, R, F, T, wf, wm, True, True, 0.03, 0.1, 0.01)
+
+
+def _collisions() -> None:
     # the bimanual collision gaps (the joint cases and the compatibility table, at the run's end)
     from ..bimanual._numba_collisions import pair_gaps_loop
 
@@ -88,15 +99,23 @@ def _coverage_and_public_loops() -> None:
 
 
 #: Group name → what it compiles.
-GROUPS: dict[str, Callable[[], None]] = {
-    "tension kernel": _tension_kernel,
-    "constraints and block kernel": _checks,
-    "workspace count": _workspace_count,
-    "coverage, public loops and collisions": _coverage_and_public_loops,
+GROUPS: dict[str, tuple[Callable[[], None], ...]] = {
+    "tension kernel": (_tension_kernel,),
+    "constraints and block kernel": (_constraints, _block_kernel),
+    "workspace count": (_workspace_count,),
+    "coverage, public loops and collisions": (_coverage, _public_loops, _collisions),
 }
 #: Groups compiled side by side, phase after phase (the groups of phase 2 call the tension kernel).
 PHASES: tuple[tuple[str, ...], ...] = (("tension kernel", "constraints and block kernel"),
                                        ("workspace count", "coverage, public loops and collisions"))
+
+
+def warm_objective() -> None:
+    """Compile (or load) what :class:`cyclopt.problem.DesignProblem`'s fast path calls: the
+    constraint amounts, the coverage margins and the workspace count (and the tension kernel
+    they call). The types do not depend on the design's tendon count or curvature."""
+    for fn in (_constraints, _coverage, _workspace_count):
+        fn()
 
 
 def warm(group: str) -> float:
@@ -104,7 +123,8 @@ def warm(group: str) -> float:
 
     Raises ``KeyError`` for an unknown group.
     """
-    fn = GROUPS[group]
+    fns = GROUPS[group]
     t = time.perf_counter()
-    fn()
+    for fn in fns:
+        fn()
     return time.perf_counter() - t

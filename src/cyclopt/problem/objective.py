@@ -75,8 +75,8 @@ __all__ = [
 ]
 
 BAND_VIOLATED, BAND_UNCOVERED, BAND_COVERED = 1, 2, 3
-#: (n_tendons, curved) whose fast-path functions this process has loaded (DesignProblem._warm_up).
-_WARM: set = set()
+#: Whether this process has loaded the fast path's compiled functions (DesignProblem._warm_up).
+_WARM = False
 
 #: How many values :meth:`DesignProblem.__call__` remembers (by the vector's bytes).
 MEMO_SIZE = 4096
@@ -365,25 +365,12 @@ class DesignProblem(SpaceView):
         # argument types the evaluations use, once per process: the process that builds
         # the problem then writes numba's cache before a process pool's workers need it,
         # instead of every worker compiling them at the same time (fresh clone).
-        key = (self.space.n_tendons, self.space.curved)
-        if key in _WARM:
-            return
-        from ..kernels.numba_kernel import margins_serial
-        from ..workspace._numba_loops import counts_loop
-        from ..workspace.evaluate import _NUMBA_CHUNK
-        from ._numba_constraints import constraint_amounts
+        global _WARM
+        if not _WARM:
+            from ..kernels.warm import warm_objective
 
-        n = self.space.n_tendons
-        b, attach, Rb = np.zeros((n, 3)), np.full(n, 0.01), np.eye(3)
-        o, d = np.zeros((1, 3)), np.ones((1, 3))
-        constraint_amounts(attach, attach.copy(), b, 0.1, 0.1, 0.03, 0.05, True, 0.001, o, d, 0.001, 0.005, True,
-                           np.empty(6))
-        kernel = (b, attach, 0.1, 0.05, Rb, self.space.curved, 1.0, 60.0)
-        margins_serial(*kernel, self._Pw[:1], self._Rw[:1], self._Fw[:1], self._Tw[:1], self._cov_wf,
-                       self._cov_wm, True, np.empty(1))
-        WF, WT, wf, wm = self._ws_arrays
-        counts_loop(*kernel, self._plane[:1], self._O, WF, WT, wf, wm, True, True, 0.03, 0.1, 0.01, _NUMBA_CHUNK)
-        _WARM.add(key)
+            warm_objective()
+            _WARM = True
 
     # -- time spent, per term (see cyclopt.problem.timing) -------------------------------
     def reset_times(self) -> None:

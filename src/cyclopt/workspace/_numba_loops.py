@@ -29,8 +29,8 @@ compile-bound), and the objective's hot workspace count keeps ``counts_loop``.
 from __future__ import annotations
 
 import hashlib
-import types
 import os
+import types
 from pathlib import Path
 
 import numpy as np
