@@ -327,10 +327,11 @@ def main(argv=None) -> int:
     from cyclopt.study.config import PRESETS, load_config, load_preset
 
     echo = lambda s: print(s, flush=True)  # noqa: E731
-    if args.import_results is not None:
+    if args.import_results is not None or not args.report_only:
         cfg = load_preset(args.preset) if args.preset in PRESETS else load_config(args.preset)
         command = "python bench/bestknown.py " + " ".join(shlex.quote(a) for a in (argv if argv is not None
                                                                                    else sys.argv[1:]))
+    if args.import_results is not None:
         results = json.loads(args.import_results.read_text())
         for cp in build_case_problems(cfg, args.cases):
             res = import_run(cp, results, args.import_results, echo)
@@ -340,9 +341,6 @@ def main(argv=None) -> int:
         print(gap_table(write_index(args.out), args.results))
         return 0
     if not args.report_only:
-        cfg = load_preset(args.preset) if args.preset in PRESETS else load_config(args.preset)
-        command = "python bench/bestknown.py " + " ".join(shlex.quote(a) for a in (argv if argv is not None
-                                                                                   else sys.argv[1:]))
         runs = [("hybrid", args.seed_offset + k) for k in range(args.hybrid_seeds)]
         runs += [("cma-es", args.seed_offset + k) for k in range(args.cma_seeds)]
         runs += [("portfolio", args.seed_offset + k) for k in range(args.portfolio_seeds)]

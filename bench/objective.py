@@ -147,8 +147,9 @@ def _side_by_side(problem, batches, pool):
 
 
 def _workspace_change(problem, batches, reference):
-    """Seconds of the workspace term on the band-3 designs: the loop before issue 17
-    (``positions_loop`` through the public method) vs the fast path's ``counts_loop``."""
+    """``(designs, old, new, twin)``: seconds of the workspace term on the band-3 designs with
+    the loop before issue 17 (``positions_loop`` through the public method), the fast path's
+    ``counts_loop``, and ``counts_loop``'s serial twin on one thread (its counts checked equal)."""
     designs = []
     for X, V in zip(batches, reference):
         for x, v in zip(X, V):
