@@ -63,3 +63,27 @@ def test_bestknown_search_stores_an_entry(tmp_path):
     entry = json.loads((tmp_path / "right-double-curvature-60-mm.json").read_text())
     assert [t["method"] for t in entry["tried"]] == ["hybrid", "portfolio"]
     assert "runs above it" in out
+
+
+def test_spread_summary_median_and_range():
+    sys.path.insert(0, str(ROOT / "bench"))
+    from spread import summarise, table
+
+    rows = [{"case": "left/a", "seed": s, "coverage_pct": c, "area_cm2": a, "nfev": 10}
+            for s, c, a in ((2, 99.0, 3.0), (0, 97.0, 2.0), (1, 100.0, 4.0))]
+    s = summarise(rows, ["left/a"])["left/a"]
+    assert s["seeds"] == [0, 1, 2] and s["coverage_pct"] == [97.0, 100.0, 99.0]
+    assert (s["median_pct"], s["min_pct"], s["max_pct"], s["range_pp"]) == (99.0, 97.0, 100.0, 3.0)
+    assert s["median_cm2"] == 3.0
+    assert "left/a" in table({"left/a": s})
+
+
+@pytest.mark.slow
+def test_spread_bench_runs_two_seeds_of_one_case(tmp_path):
+    out = tmp_path / "spread.json"
+    text = _bench("bench/spread.py", "--preset", "quick", "--seeds", "0", "1", "--workers", "1",
+                  "--cases", "left/double curvature, 70 mm", "--out", str(out))
+    data = json.loads(out.read_text())
+    case = data["cases"]["left/double curvature, 70 mm"]
+    assert case["seeds"] == [0, 1] and len(case["coverage_pct"]) == 2
+    assert data["task"].startswith("synthetic-esd/") and "synthetic" in text

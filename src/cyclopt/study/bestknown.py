@@ -23,7 +23,7 @@ import os
 from pathlib import Path
 from typing import Any
 
-__all__ = ["load_bestknown", "bestknown_dir", "case_key"]
+__all__ = ["load_bestknown", "load_spread", "bestknown_dir", "case_key", "task_tag"]
 
 #: Keys every index entry carries.
 REQUIRED = ("coverage_pct", "method")
@@ -32,6 +32,43 @@ REQUIRED = ("coverage_pct", "method")
 def case_key(instrument: str | None, case: str | None) -> str:
     """The key of a case in the index: ``"instrument/case name"``, or ``"baseline"`` (both None)."""
     return "baseline" if instrument is None and case is None else f"{instrument}/{case}"
+
+
+#: The generation of the synthetic ESD recording a stored result was measured on (bumped when
+#: ``cyclopt.data.synth`` changes what ``source = "synthetic-esd"`` generates; 1 = the legacy generator).
+SYNTHETIC_ESD_GENERATION = 2
+
+
+def task_tag(task) -> str:
+    """A label of the task a stored bench result was measured on, compared before it is shown.
+
+    ``task`` is a study configuration's ``[task]`` table (:class:`cyclopt.study.config.TaskConfig`).
+    Only synthetic tasks are regenerable, so only they get a tag that can match a later run;
+    a task from a file is tagged by its path and never matches a stored result measured elsewhere.
+
+    >>> from cyclopt.study.config import TaskConfig
+    >>> task_tag(TaskConfig())
+    'synthetic-esd/2 seed 0'
+    """
+    if task.source == "synthetic-esd":
+        tag = f"synthetic-esd/{SYNTHETIC_ESD_GENERATION} seed {task.seed}"
+    elif task.source.startswith("synthetic"):
+        tag = f"{task.source} seed {task.seed}"
+    else:
+        return f"{task.source}:{getattr(task, 'path', None) or getattr(task, 'motive', None)}"
+    return tag if task.duration_s is None else f"{tag} duration {task.duration_s:g} s"
+
+
+def load_spread(path: str | os.PathLike | None = None) -> dict[str, Any] | None:
+    """``bench/spread-results.json`` (``python bench/spread.py``): the default pipeline's coverage at
+    several optimiser seeds per case, with its ``task`` tag (:func:`task_tag`); None when absent."""
+    p = Path(path) if path is not None else bestknown_dir().parent / "spread-results.json"
+    if not p.exists():
+        return None
+    data = json.loads(p.read_text())
+    if not isinstance(data, dict) or not isinstance(data.get("cases"), dict) or "task" not in data:
+        raise ValueError(f"{p}: expected an object with 'task' and 'cases' (written by bench/spread.py)")
+    return data
 
 
 def bestknown_dir() -> Path:
