@@ -189,6 +189,7 @@ def store(cp: CaseProblem, res: dict, cfg, *, command: str, out_dir: Path, keep:
         atomic_write_text(path, json.dumps(old, indent=1) + "\n")
         return old
     design = cp.full.space.to_design(res["x"])
+    from cyclopt.study.bestknown import task_tag
     from cyclopt.study.config import start_methods
 
     n_starts = len(start_methods(cfg.optimiser))
@@ -197,7 +198,8 @@ def store(cp: CaseProblem, res: dict, cfg, *, command: str, out_dir: Path, keep:
     used = sum(t["nfev"] for t in res["tried"])
     entry = {
         "case": cp.key, "slug": cp.slug, "synthetic": cfg.task.source != "file",
-        "task": {"source": cfg.task.source, "seed": cfg.task.seed, "max_samples": cfg.task.max_samples,
+        "task": {"tag": task_tag(cfg.task), "source": cfg.task.source, "seed": cfg.task.seed,
+                 "max_samples": cfg.task.max_samples,
                  "full_samples": len(cp.full.track), "reduced_samples": len(cp.reduced.track)},
         "coverage_pct": e["coverage_pct"], "full_f": e["full_f"],
         **({"area_cm2": e["area_cm2"]} if cp.measure == "area" else {"volume_cm3": e["volume_cm3"]}),
@@ -228,6 +230,7 @@ def write_index(out_dir: Path) -> dict:
         index[e["case"]] = {k: e.get(k) for k in ("coverage_pct", "area_cm2", "volume_cm3", "full_f", "method",
                                                    "seed", "synthetic", "command", "design_file")}
         index[e["case"]]["file"] = p.name
+        index[e["case"]]["task_tag"] = e["task"].get("tag")
         index[e["case"]]["evaluations_used"] = e["budget"]["evaluations_used"]
         index[e["case"]]["ratio_to_default"] = e["budget"]["ratio_to_default"]
         index[e["case"]]["evaluations_all_sessions"] = e["budget"].get("evaluations_all_sessions",

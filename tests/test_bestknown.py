@@ -65,3 +65,17 @@ def test_bench_search_store_index_and_gap(tmp_path):
     table = bench.gap_table(loaded, ROOT.parent / "shared" / "seed" / "results.json"
                             if (ROOT.parent / "shared" / "seed" / "results.json").exists() else None)
     assert "right/single curvature, 70 mm" in table
+
+
+def test_a_stored_reference_is_shown_only_for_the_task_it_was_measured_on():
+    from cyclopt.study.bestknown import task_tag
+    from cyclopt.study.casestudy import best_known_for
+    from cyclopt.study.config import load_preset
+
+    cfg = load_preset("full")
+    assert task_tag(cfg.task) == "synthetic-esd/2 seed 0"
+    assert best_known_for(cfg, "baseline")["volume_cm3"] > 0  # the mock-up baseline, carried over
+    other = cfg.model_copy(update={"task": cfg.task.model_copy(update={"seed": 1})})
+    assert best_known_for(other, "baseline") is None  # another recording: not this task's reference
+    index = load_bestknown(ROOT / "bench" / "bestknown-legacy")
+    assert {e["task_tag"] for e in index.values()} == {"synthetic-esd-legacy seed 0"}

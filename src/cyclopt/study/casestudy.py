@@ -406,38 +406,35 @@ def _record_optimisation(timer, name: str, executor, wall_s: float, full_obj) ->
 def best_known_for(cfg: StudyConfig, key: str) -> dict[str, Any] | None:
     """The stored best-known design of a case (``bench/bestknown``), when this study's task is the one
     it was found on (the default synthetic ESD recording, seed 0); None otherwise."""
-    from .bestknown import load_bestknown
+    from .bestknown import load_bestknown, task_tag
 
-    t = cfg.task
-    if not (t.source == "synthetic-esd" and t.seed == 0 and t.duration_s is None):
-        return None
+    tag = task_tag(cfg.task)
     entry = load_bestknown(missing_ok=True).get(key)
-    if entry is None:
+    if entry is None or entry.get("task_tag") != tag:
         return None
     keep = ("coverage_pct", "area_cm2", "volume_cm3", "method", "seed", "evaluations_used", "ratio_to_default",
             "command", "design_file")
-    return {k: entry[k] for k in keep if k in entry} | {"source": "bench/bestknown (synthetic ESD recording, seed 0)"}
+    return {k: entry[k] for k in keep if k in entry} | {"source": f"bench/bestknown ({tag})"}
 
 
 def what_it_takes_for(cfg: StudyConfig, key: str) -> dict[str, Any] | None:
     """The stored "what it takes to reach the target" of a case (``cyclopt explore``, results in
     ``bench/explore-results/``), when this study's task is the one they were measured on; None otherwise."""
-    from .bestknown import bestknown_dir
+    from .bestknown import bestknown_dir, task_tag
 
-    t = cfg.task
-    if not (t.source == "synthetic-esd" and t.seed == 0 and t.duration_s is None):
-        return None
     path = bestknown_dir().parent / "explore-results" / f"{key.split('/', 1)[0]}.json"
     if not path.exists():
         return None
     data = json.loads(path.read_text())
+    if data.get("task_tag") != task_tag(cfg.task):
+        return None
     case = next((c for c in data["cases"] if c["case"] == key), None)
     if case is None:
         return None
     return {"answer": case["answer"], "target_pct": data["target_pct"], "evals_per_lever": data["evals_per_lever"],
             "seeds": data["seeds"], "method": data["method"],
             "levers": [{"lever": r["lever"], "coverage_pct": r["coverage_pct"]} for r in case["rows"]],
-            "source": f"bench/explore-results/{path.name} (cyclopt explore; synthetic ESD recording, seed 0)"}
+            "source": f"bench/explore-results/{path.name} (cyclopt explore; {data['task_tag']})"}
 
 
 def export_part(out: Path, slug: str, designs: dict[str, Design], track: Track | None,

@@ -171,6 +171,7 @@ def run_explore(ecfg: ExploreConfig, *, echo: Callable[[str], Any] | None = None
     """Optimise every lever of every case; ``{"cases": [{"case", "rows", "answer"}], ...}`` (JSON-ready)."""
     from . import build as cb
     from . import casestudy as cs
+    from .bestknown import task_tag
 
     echo = echo or (lambda s: print(s, flush=True))
     cfg = _study_config(ecfg.study)
@@ -220,6 +221,7 @@ def run_explore(ecfg: ExploreConfig, *, echo: Callable[[str], Any] | None = None
             out_cases.append({"case": key, "rows": rows, "answer": what_it_takes(rows, ecfg.target_pct)})
     return {"target_pct": ecfg.target_pct, "evals_per_lever": ecfg.evals, "seeds": ecfg.seeds,
             "method": ecfg.method, "study": ecfg.study, "synthetic": cfg.task.source != "file",
+            "task_tag": task_tag(cfg.task),
             "wall_s": time.perf_counter() - t_all, "cases": out_cases, "config": ecfg.model_dump()}
 
 
