@@ -50,10 +50,11 @@ test: setup browser lint
 test-slow: setup browser
 	$(BIN)/python -m pytest -q -m slow $(PYTEST_ARGS)
 
-# Static checks (ruff, mypy; configured in pyproject.toml); part of `make test`.
+# Static checks (ruff, mypy, the import-layer contract; configured in pyproject.toml); part of `make test`.
 lint: setup
 	$(BIN)/ruff check src tests bench
 	MYPYPATH=src $(BIN)/mypy
+	$(BIN)/lint-imports
 
 bench: setup
 	$(BIN)/python bench/kernel.py
