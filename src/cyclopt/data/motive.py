@@ -40,11 +40,19 @@ from .._atomic import atomic_write_text
 from .checks import MAX_COORDINATE_M, MAX_RATE_HZ, MAX_TIME_S, MIN_ROOM_EXTENT_M, first_implausible, read_text
 from .errors import DataFormatError
 
-__all__ = ["RigidBody", "MotiveTake", "MotiveBody", "read_motive", "write_motive", "LENGTH_UNITS"]
+__all__ = ["RigidBody", "MotiveTake", "MotiveBody", "MotiveLayout", "MOTIVE_VERSIONS", "TIME_LABELS",
+           "read_motive", "write_motive", "LENGTH_UNITS"]
 
 #: Motive's length units → metres.
 LENGTH_UNITS = {"meters": 1.0, "centimeters": 0.01, "millimeters": 0.001}
 _EULER_ORDERS = ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")
+#: The second cell of the axis row: Motive 1.22+ writes ``Time (Seconds)``, 1.21 and earlier ``Time``.
+TIME_LABELS = ("Time (Seconds)", "Time")
+_ROW_LABELS = ("Type", "Name", "ID", "Parent")
+#: Unlabelled description rows, by their count (Motive 1.21 writes no 'Type'/'Name'/'ID' labels).
+_UNLABELLED_ROWS = {4: ("Type", "Name", "ID", "quantity"), 5: ("Type", "Name", "ID", "Parent", "quantity")}
+_ASSET_TYPES = ("Rigid Body", "Rigid Body Marker", "Marker", "Bone", "Bone Marker")
+_MAX_HEADER_LINES = 40
 
 
 @dataclass(frozen=True, eq=False)
@@ -139,6 +147,64 @@ def _euler_to_quaternion(angles_deg: np.ndarray, order: str) -> np.ndarray:
     return q
 
 
+def _header_rows(path: Path, lines: list[str]) -> dict[str, int]:
+    """0-based line index of each column-description row: ``Type``, ``Name``, ``ID``, ``Parent``, ``quantity``, ``axis``.
+
+    Labelled rows (``,Type,...``; Motive 1.22 and later) are found by their label, the quantity row
+    (``,,Rotation,...``) is the one unlabelled row among them. Without labels (``,,Rigid Body,...``;
+    Motive 1.21 and earlier) the rows are taken in order: Type, Name, ID, [Parent,] quantity.
+    A missing or unexpected row is named by the line where it belongs.
+    """
+    desc: list[tuple[int, list[str]]] = []
+    axis = None
+    i = 1
+    while i < min(len(lines), _MAX_HEADER_LINES):
+        cells = _split(lines[i])
+        if cells and cells[0] == "Frame":
+            axis = i
+            break
+        if all(c.strip() == "" for c in cells):  # the empty row 2 (or a blank line)
+            i += 1
+            continue
+        if cells[0] != "":
+            raise DataFormatError(path, i + 1, f"unexpected header row starting with {cells[0]!r}: the rows that "
+                                  "describe the columns start with an empty cell (',Type,...', ',Name,...', "
+                                  "',ID,...', ',,Position,...') and the column row with 'Frame'")
+        desc.append((i, cells))
+        i += 1
+    if axis is None:
+        at = desc[-1][0] + 2 if desc else min(len(lines), 3)
+        trunc = " (the file ends there: truncated?)" if at >= len(lines) else ""
+        raise DataFormatError(path, min(at, len(lines)), f"missing header row 'Frame,Time (Seconds),...'{trunc}")
+    first_at = desc[0][0] + 1 if desc else axis + 1
+    labelled = {c[1]: k for k, c in desc if len(c) > 1 and c[1] in _ROW_LABELS}
+    unlabelled = [k for k, c in desc if not (len(c) > 1 and c[1] in _ROW_LABELS)]
+    rows: dict[str, int] = {}
+    if labelled:
+        rows.update(labelled)
+        if len(unlabelled) > 1:
+            raise DataFormatError(path, unlabelled[1] + 1, "a second header row without a label: rows 3-6 are "
+                                  "',Type,...', ',Name,...', ',ID,...', [',Parent,...',] and one ',,Position,...'")
+        if unlabelled:
+            rows["quantity"] = unlabelled[0]
+        for key in ("Type", "Name"):
+            if key not in rows:
+                raise DataFormatError(path, first_at, f"missing header row ',{key},...'")
+    else:
+        order = _UNLABELLED_ROWS.get(len(unlabelled))
+        if order is None:
+            raise DataFormatError(path, first_at, "missing header row ',Type,...': the rows before 'Frame,...' have "
+                                  f"no labels and there are {len(unlabelled)} of them; expected 4 (Type, Name, ID, "
+                                  "quantity; Motive 1.21) or 5 (with Parent)")
+        rows.update(zip(order, unlabelled))
+    types = [c for c in _split(lines[rows["Type"]])[2:] if c]
+    if types and not any(t in _ASSET_TYPES for t in types):
+        raise DataFormatError(path, rows["Type"] + 1, f"expected the asset types ({', '.join(_ASSET_TYPES)}) in the "
+                              f"Type row, got {sorted(set(types))[:4]}")
+    rows["axis"] = axis
+    return rows
+
+
 def read_motive(path) -> MotiveTake:
     """Read a Motive CSV export (format 1.2x) into SI arrays.
 
@@ -193,37 +259,22 @@ def read_motive(path) -> MotiveTake:
     if not 0 < rate <= MAX_RATE_HZ:
         raise DataFormatError(path, 1, f"Export Frame Rate {rate_text!r} is not a frame rate (0 < rate ≤ {MAX_RATE_HZ:g} Hz)")
 
-    # Rows 3..7 hold the column description; find them by their labels.
-    rows: dict[str, int] = {}
-    i = 1
-    while i < len(lines) and i < 40:
-        cells = _split(lines[i])
-        if cells and cells[0] == "Frame":
-            rows["axis"] = i
-            break
-        if len(cells) > 1 and cells[0] == "" and cells[1] in ("Type", "Name", "ID"):
-            rows[cells[1]] = i
-        elif len(cells) > 2 and cells[0] == "" and cells[1] == "" and "Type" in rows:
-            rows["quantity"] = i
-        i += 1
-    for key, label in (("Type", "',Type,...'"), ("Name", "',Name,...'"), ("axis", "'Frame,Time (Seconds),...'")):
-        if key not in rows:
-            got_to = min(len(lines), 8)
-            trunc = " (the file ends there: truncated?)" if len(lines) < 8 else ""
-            raise DataFormatError(path, got_to, f"missing header row {label}{trunc}")
+    rows = _header_rows(path, lines)
     types = _split(lines[rows["Type"]])
     names = _split(lines[rows["Name"]])
     ids = _split(lines[rows["ID"]]) if "ID" in rows else [""] * len(types)
     quants = _split(lines[rows["quantity"]]) if "quantity" in rows else [""] * len(types)
     axes = _split(lines[rows["axis"]])
     width = len(axes)
-    if axes[:2] != ["Frame", "Time (Seconds)"]:
-        raise DataFormatError(path, rows["axis"] + 1, f"expected 'Frame,Time (Seconds)' to start the row, got {axes[:2]}")
+    time_label = axes[1] if len(axes) > 1 else ""
+    if len(axes) < 2 or time_label not in TIME_LABELS:
+        raise DataFormatError(path, rows["axis"] + 1, "expected 'Frame,Time (Seconds)' or 'Frame,Time' to start the "
+                              f"row, got {axes[:2]}")
 
     def cell(row, j):
         return row[j] if j < len(row) else ""
 
-    # Group columns per asset.
+    # Group columns per asset; columns without a type and a name (Motive 3's optional TimeCode) are not ours.
     assets: dict[tuple, dict] = {}
     for j in range(2, width):
         typ, name = cell(types, j), cell(names, j)
@@ -231,6 +282,7 @@ def read_motive(path) -> MotiveTake:
             continue
         a = assets.setdefault((typ, name), {"id": cell(ids, j), "cols": {}})
         a["cols"][(cell(quants, j), cell(axes, j))] = j
+    used = [0, 1] + sorted(j for a in assets.values() for j in a["cols"].values())
 
     first_data = rows["axis"] + 1  # 0-based index of first data line
     data_lines = lines[first_data:]
@@ -248,24 +300,26 @@ def read_motive(path) -> MotiveTake:
                 raise DataFormatError(path, ln, f"truncated file: last row has {len(c)} of {width} cells")
             raise DataFormatError(path, ln, f"row has {len(c)} cells, the header has {width}")
         table.append(c)
-    arr = np.array(table, dtype=object)
-    # Vectorised number parsing; on failure find the offending cell for the message.
+    arr = np.array(table, dtype=object)[:, used]
+    # Vectorised number parsing of the columns read; on failure find the offending cell for the message.
+    numbers = np.full((n, width), np.nan)
     try:
-        numbers = np.where(arr == "", "nan", arr).astype(float)
+        numbers[:, used] = np.where(arr == "", "nan", arr).astype(float)
     except ValueError:
         for k, row in enumerate(table):
-            for j, v in enumerate(row):
+            for j in used:
+                v = row[j]
                 if v != "":
                     try:
                         float(v)
                     except ValueError:
-                        what = "Frame" if j == 0 else "Time (Seconds)" if j == 1 else \
+                        what = "Frame" if j == 0 else time_label if j == 1 else \
                             f"{cell(names, j)} {cell(quants, j)} {cell(axes, j)}".strip()
                         raise DataFormatError(path, first_data + k + 1,
                                               f"column {j + 1} ({what}): {v!r} is not a number") from None
         raise
     frames_f, times = numbers[:, 0], numbers[:, 1]
-    for j_, (arr_, label, lim) in enumerate(((frames_f, "Frame", 2.0**53), (times, "Time (Seconds)", MAX_TIME_S))):
+    for j_, (arr_, label, lim) in enumerate(((frames_f, "Frame", 2.0**53), (times, time_label, MAX_TIME_S))):
         with np.errstate(invalid="ignore"):
             bad = np.flatnonzero(~np.isfinite(arr_) | (np.abs(arr_) > lim))
         if bad.size:
@@ -334,7 +388,8 @@ def read_motive(path) -> MotiveTake:
             valid = np.all(np.isfinite(pos), axis=1) & np.all(np.isfinite(q), axis=1)
             pos[~valid] = np.nan
             q[~valid] = np.nan
-            mce = cols.get(("Mean Marker Error", ""))
+            # 'Mean Marker Error' (1.22+), 'Error Per Marker' (older exports), whatever the axis cell says.
+            mce = next((j for (qty, _), j in cols.items() if "error" in qty.lower()), None)
             err = None if mce is None else numbers[:, mce] * scale
             bodies[name] = RigidBody(name, a["id"], pos, q, err, valid, tuple(sorted(cols.values())))
         elif None not in pos_cols:
@@ -366,9 +421,44 @@ class MotiveBody:
     asset_id: str = ""
 
 
+#: What each format version writes differently (``write_motive(version=...)``); see docs/data.md for the sources.
+@dataclass(frozen=True)
+class MotiveLayout:
+    """What one format version writes: ``labels`` ('Type'/'Name'/'ID' in the second cell of rows 3-5),
+    ``parent`` (a ',Parent,...' row, Motive 3.x), ``time`` (the time column's label), ``error`` (the
+    rigid-body error column's quantity)."""
+
+    labels: bool
+    parent: bool
+    time: str
+    error: str
+
+
+MOTIVE_VERSIONS = {
+    "1.2": MotiveLayout(False, False, "Time", "Error Per Marker"),
+    "1.21": MotiveLayout(False, False, "Time", "Mean Marker Error"),
+    "1.22": MotiveLayout(True, False, "Time (Seconds)", "Mean Marker Error"),
+    "1.23": MotiveLayout(True, False, "Time (Seconds)", "Mean Marker Error"),
+    "1.24": MotiveLayout(True, False, "Time (Seconds)", "Mean Marker Error"),
+    "1.25": MotiveLayout(True, True, "Time (Seconds)", "Mean Marker Error"),
+}
+
+
+def _marker_block(name, typ, aid, pos, scale, quality):
+    """Header cells and values of one marker's columns (X, Y, Z [, Marker Quality])."""
+    k = 4 if quality else 3
+    head = ([typ] * k, [name] * k, [aid] * k, ["Position"] * 3 + ["Marker Quality"] * (k - 3), list("XYZ") + [""] * (k - 3))
+    vals = np.asarray(pos, float) * scale
+    if quality:
+        vals = np.column_stack([vals, np.where(np.isfinite(vals).all(axis=1), 1.0, np.nan)])
+    return head, vals
+
+
 def write_motive(path, times, bodies, *, frames=None, length_unit: str = "Meters", take_name: str = "take",
-                 capture_start: str = "2024-01-01 09.00.00.000 AM", frame_rate: float | None = None) -> Path:
-    """Write rigid bodies as a Motive 1.23 CSV export (quaternions, Y-up world, CRLF).
+                 capture_start: str = "2024-01-01 09.00.00.000 AM", frame_rate: float | None = None,
+                 version: str = "1.23", rigid_body_markers: dict | None = None, markers: dict | None = None,
+                 timecode: bool = False) -> Path:
+    """Write rigid bodies as a Motive CSV export (quaternions, Y-up world, CRLF), by default format 1.23.
 
     Parameters
     ----------
@@ -381,9 +471,23 @@ def write_motive(path, times, bodies, *, frames=None, length_unit: str = "Meters
     length_unit : ``Meters`` or ``Millimeters`` (or ``Centimeters``)
     frame_rate : float, optional
         Default from the median time step.
+    version : str
+        Format version, one of :data:`MOTIVE_VERSIONS` (``1.21``: unlabelled header rows and ``Time``;
+        ``1.25``: a ``Parent`` row and Motive 3's header keys; ...).
+    rigid_body_markers : dict, optional
+        ``{body name: (N, M, 3) m}``: each body's solved marker positions, written after the body as
+        ``Rigid Body Marker`` columns with a ``Marker Quality`` column each.
+    markers : dict, optional
+        ``{marker name: (N, 3) m}``: reconstructed markers (``Marker`` columns), NaN where occluded.
+    timecode : bool
+        A ``TimeCode`` column after the time (an option of Motive 3 exports).
 
-    The file goes to a temporary name, then is renamed into place.
+    The default output (1.23, no markers) is byte-identical to what earlier versions wrote. The file
+    goes to a temporary name, then is renamed into place.
     """
+    if version not in MOTIVE_VERSIONS:
+        raise ValueError(f"version {version!r}: known Motive format versions are {', '.join(MOTIVE_VERSIONS)}")
+    prof = MOTIVE_VERSIONS[version]
     path = Path(path)
     times = np.asarray(times, dtype=float)
     if frame_rate is None:
@@ -392,40 +496,71 @@ def write_motive(path, times, bodies, *, frames=None, length_unit: str = "Meters
         frames = np.rint(times * frame_rate).astype(np.int64)
     scale = 1.0 / LENGTH_UNITS[length_unit.lower()]
     n = len(times)
-    hdr = ["Format Version", "1.23", "Take Name", take_name, "Take Notes", "", "Capture Frame Rate",
-           f"{frame_rate:.6f}", "Export Frame Rate", f"{frame_rate:.6f}", "Capture Start Time", capture_start,
-           "Total Frames in Take", str(n), "Total Exported Frames", str(n), "Rotation Type", "Quaternion",
-           "Length Units", length_unit, "Coordinate Space", "Global"]
-    typ, nam, ids, qty, ax = [""], [""], [""], [""], ["Frame"]
-    typ[0:1] = ["", "Type"]
-    nam[0:1] = ["", "Name"]
-    ids[0:1] = ["", "ID"]
-    qty[0:1] = ["", ""]
-    ax = ["Frame", "Time (Seconds)"]
-    blocks = []
+    hdr = ["Format Version", version, "Take Name", take_name, "Take Notes", "", "Capture Frame Rate",
+           f"{frame_rate:.6f}", "Export Frame Rate", f"{frame_rate:.6f}", "Capture Start Time", capture_start]
+    if prof.parent:
+        hdr += ["Capture Start Frame", str(int(frames[0]) if n else 0)]
+    hdr += ["Total Frames in Take", str(n), "Total Exported Frames", str(n), "Rotation Type", "Quaternion",
+            "Length Units", length_unit, "Coordinate Space", "Global"]
+    lead = ["Frame", prof.time] + (["TimeCode"] if timecode else [])
+    pad = [""] * (len(lead) - 2)
+    labels = ("Type", "Name", "ID", "Parent") if prof.labels else ("", "", "", "")
+    typ, nam, ids, par = ["", labels[0]] + pad, ["", labels[1]] + pad, ["", labels[2]] + pad, ["", labels[3]] + pad
+    qty, ax = ["", ""] + pad, list(lead)
+    prec = 6 if scale == 1.0 else 4 if scale == 100.0 else 3
+    blocks, fmts = [], []
+    extra_m = dict(rigid_body_markers or {})
     for k, b in enumerate(bodies):
         aid = b.asset_id or str(k + 1)
         typ += ["Rigid Body"] * 8
         nam += [b.name] * 8
         ids += [aid] * 8
-        qty += ["Rotation"] * 4 + ["Position"] * 3 + ["Mean Marker Error"]
+        par += [""] * 8
+        qty += ["Rotation"] * 4 + ["Position"] * 3 + [prof.error]
         ax += ["X", "Y", "Z", "W", "X", "Y", "Z", ""]
         q = np.asarray(b.quaternions, dtype=float)
         p = np.asarray(b.positions, dtype=float) * scale
         e = (np.full(n, 0.0002) if b.mean_marker_error is None else np.asarray(b.mean_marker_error)) * scale
         blocks.append(np.column_stack([q[:, 1], q[:, 2], q[:, 3], q[:, 0], p, e]))
-    data = np.column_stack(blocks) if blocks else np.zeros((n, 0))
-    out = [",".join(hdr), "", ",".join(typ), ",".join(nam), ",".join(ids), ",".join(qty), ",".join(ax)]
-    prec = 6 if scale == 1.0 else 4 if scale == 100.0 else 3
-    fmt_body = ["{:.6f}"] * 4 + [f"{{:.{prec}f}}"] * 3 + [f"{{:.{prec}f}}"]
+        fmts.append(["{:.6f}"] * 4 + [f"{{:.{prec}f}}"] * 4)
+        rbm = extra_m.pop(b.name, None)
+        for m in range(0 if rbm is None else np.asarray(rbm).shape[1]):
+            head, vals = _marker_block(f"{b.name}:Marker{m + 1}", "Rigid Body Marker", f"{aid}:{m + 1}",
+                                       np.asarray(rbm)[:, m], scale, True)
+            for col, h in zip((typ, nam, ids, qty, ax), head):
+                col += h
+            par += [b.name] * 4
+            blocks.append(vals)
+            fmts.append([f"{{:.{prec}f}}"] * 3 + ["{:.6f}"])
+    if extra_m:
+        raise ValueError(f"rigid_body_markers for {sorted(extra_m)}: no such body")
+    for k, (name, pos) in enumerate((markers or {}).items()):
+        head, vals = _marker_block(name, "Marker", f"M{k + 1}", pos, scale, False)
+        for col, h in zip((typ, nam, ids, qty, ax), head):
+            col += h
+        par += [""] * 3
+        blocks.append(vals)
+        fmts.append([f"{{:.{prec}f}}"] * 3)
+    desc = [typ, nam, ids] + ([par] if prof.parent else []) + [qty]
+    out = [",".join(hdr), ""] + [",".join(r) for r in desc] + [",".join(ax)]
     for i in range(n):
         cells = [str(int(frames[i])), f"{times[i]:.6f}"]
-        for k in range(len(blocks)):
-            row = data[i, 8 * k: 8 * k + 8]
-            if not np.all(np.isfinite(row[:7])):
-                cells += [""] * 8
+        if timecode:
+            cells.append(_timecode(times[i], frame_rate))
+        for blk, fmt in zip(blocks, fmts):
+            row = blk[i]
+            # A body's error column or a marker's quality is written only with its pose.
+            if not np.all(np.isfinite(row[: 7 if len(fmt) == 8 else 3])):
+                cells += [""] * len(fmt)
             else:
-                cells += [f.format(v) for f, v in zip(fmt_body, row)]
+                cells += [f.format(v) for f, v in zip(fmt, row)]
         out.append(",".join(cells))
     atomic_write_text(path, "\r\n".join(out) + "\r\n", newline="")
     return path
+
+
+def _timecode(t: float, rate: float) -> str:
+    """SMPTE-like ``hh:mm:ss:ff.ss`` (hours from the take's start) as Motive 3 writes in its TimeCode column."""
+    whole = int(t)
+    frame = (t - whole) * rate
+    return f"{whole // 3600:02d}:{whole // 60 % 60:02d}:{whole % 60:02d}:{int(frame):02d}.{int(100 * (frame % 1)):02d}"
