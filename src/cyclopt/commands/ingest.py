@@ -8,30 +8,82 @@ from pathlib import Path
 import typer
 
 
-def _vec(text: str | None, name: str, scale: float = 1e-3):
+def _vec(text: str | None, name: str, scale: float = 1e-3, n: int = 3):
     if text is None:
         return None
     try:
         v = [float(x) * scale for x in text.split(",")]
     except ValueError:
         v = []
-    if len(v) != 3:
-        print(f"error: {name} must be three comma-separated numbers, got {text!r}", file=sys.stderr)
+    if len(v) != n:
+        print(f"error: {name} must be {('three', 'four')[n - 3]} comma-separated numbers, got {text!r}", file=sys.stderr)
         raise typer.Exit(2)
     return tuple(v)
+
+
+SIDES = ("left", "right")
+
+
+def parse_rigid_bodies(values: list[str] | None) -> dict[str, str]:
+    """``["right=RH Tool", ...]`` → ``{"right": "RH Tool"}``; a bad item exits 2 naming it."""
+    out: dict[str, str] = {}
+    for item in values or []:
+        side, sep, name = item.partition("=")
+        side, name = side.strip(), name.strip()
+        if not sep or side not in SIDES or not name:
+            print(f"error: --rigid-body takes SIDE=NAME with SIDE left or right and a non-empty Motive name, got "
+                  f"{item!r} (e.g. --rigid-body right=\"RH Tool\")", file=sys.stderr)
+            raise typer.Exit(2)
+        if side in out:
+            print(f"error: --rigid-body {side}= given twice", file=sys.stderr)
+            raise typer.Exit(2)
+        out[side] = name
+    return out
+
+
+def instrument_options(instruments: dict, named: dict[str, str], offsets: dict, pivots: dict,
+                       from_file: bool) -> dict:
+    """The ``instruments`` of the ingest options from the flags.
+
+    ``instruments``: those of an options file (kept as they are unless a flag changes them);
+    ``named``/``offsets``/``pivots``: per side, the rigid-body name, tip offset (m) and pivot
+    take given on the command line. A side mentioned by any flag is ingested (its rigid body
+    defaults to the side's name); without an options file and without any side flag, both
+    sides are, with the rigid bodies ``left`` and ``right`` (the behaviour before one-instrument
+    recordings were accepted).
+    """
+    out = {k: dict(v) for k, v in instruments.items()} if from_file else {}
+    mentioned = [s for s in SIDES if s in named or offsets.get(s) is not None or pivots.get(s) is not None]
+    if not from_file and not mentioned:
+        mentioned = list(SIDES)
+    for side in mentioned:
+        inst = out.setdefault(side, {"rigid_body": side})
+        if side in named:
+            inst["rigid_body"] = named[side]
+        if offsets.get(side) is not None:
+            inst["tip_offset"], inst["pivot"] = offsets[side], None
+        if pivots.get(side) is not None:
+            inst["pivot"], inst["tip_offset"] = str(pivots[side]), None
+    return out
 
 
 def register(app: typer.Typer) -> None:
     @app.command("ingest")
     def ingest_cmd(
-        motive: Path = typer.Option(None, "--motive", help="Motive CSV export (format 1.2x) with the instruments' rigid bodies."),
+        motive: Path = typer.Option(None, "--motive", help="Motive CSV export (format 1.2-1.25: Motive 1.x-3.x) with "
+                                    "the instruments' rigid bodies."),
         ft: Path = typer.Option(None, "--ft", help="ATI DAQ F/T or Net F/T log of the load cell (format detected)."),
         from_csv: Path = typer.Option(None, "--from-csv",
             help="Instead of --motive/--ft: a task-space file, .csv (cyclopt's plain format) or .npz."),
         options: Path = typer.Option(None, "--options",
             help="Ingest options JSON (e.g. ingest.json from cyclopt synth); flags override it."),
+        rigid_body: list[str] = typer.Option(None, "--rigid-body", help="SIDE=NAME: the Motive rigid body of the "
+            "left or right instrument, e.g. right=\"RH Tool\" (repeat for both). Only the sides named (by this or "
+            "the -left/-right flags) are ingested; none named: both, rigid bodies 'left' and 'right'."),
         rigid_body_left: str = typer.Option(None, "--rigid-body-left", help="Motive rigid-body name of the left instrument."),
         rigid_body_right: str = typer.Option(None, "--rigid-body-right", help="Motive rigid-body name of the right instrument."),
+        load_cell_on: str = typer.Option(None, "--load-cell-on", help="The instrument carrying the load cell of --ft, "
+            "left or right (default left, or the options file's)."),
         tip_offset_left: str = typer.Option(None, "--tip-offset-left",
             help="Tip offset in the left body's frame, 'x,y,z' in mm."),
         tip_offset_right: str = typer.Option(None, "--tip-offset-right",
@@ -47,6 +99,13 @@ def register(app: typer.Typer) -> None:
                  "with --place alone: the task's axis turned toward S's +z."),
         centroid: str = typer.Option(None, "--centroid",
             help="Registration: where the tips' centroid goes in S, 'x,y,z' in mm (default 120,0,0)."),
+        register_to: str = typer.Option(None, "--register-to", help="Registration: S fixed in this tracked rigid "
+            "body's frame (the phantom, the endoscope), at its mean pose over the take; with "
+            "--reference-offset-mm / --reference-rotation for where S sits in that frame."),
+        reference_offset: str = typer.Option(None, "--reference-offset-mm", help="With --register-to: S's origin "
+            "in the reference body's frame, 'x,y,z' in mm (default 0,0,0)."),
+        reference_rotation: str = typer.Option(None, "--reference-rotation", help="With --register-to: S's axes "
+            "in the reference body's frame, a quaternion 'w,x,y,z' (default 1,0,0,0: S's axes are the body's)."),
         max_gap: float = typer.Option(None, "--max-gap",
             help="Occlusions up to this long are interpolated, longer ones cut, s (default 0.2)."),
         cutoff: float = typer.Option(None, "--cutoff", help="Load-cell low-pass cut-off, Hz (default 20)."),
@@ -85,7 +144,10 @@ def register(app: typer.Typer) -> None:
             fail("--motive is required (or --from-csv, --jigsaws)")
         jig_opts = {"--manipulators": manipulators, "--axis-column": axis_column, "--subsample": subsample,
                     "--bad-rotations": bad_rotations, "--rotation-tolerance": rotation_tolerance}
-        motive_opts = {"--ft": ft, "--options": options, "--rigid-body-left": rigid_body_left,
+        motive_opts = {"--ft": ft, "--options": options, "--rigid-body": rigid_body or None,
+                       "--load-cell-on": load_cell_on, "--register-to": register_to,
+                       "--reference-offset-mm": reference_offset, "--reference-rotation": reference_rotation,
+                       "--rigid-body-left": rigid_body_left,
                        "--rigid-body-right": rigid_body_right, "--tip-offset-left": tip_offset_left,
                        "--tip-offset-right": tip_offset_right, "--pivot-left": pivot_left, "--pivot-right": pivot_right,
                        "--time-offset": time_offset, "--max-gap": max_gap, "--cutoff": cutoff}
@@ -95,6 +157,13 @@ def register(app: typer.Typer) -> None:
             if unused:
                 fail(f"{' and '.join(unused)} need{'s' if len(unused) == 1 else ''} --view-axis (registration) "
                      "or --place (placement)")
+        if register_to is None:
+            unused = [n for n, v in (("--reference-offset-mm", reference_offset),
+                                     ("--reference-rotation", reference_rotation)) if v is not None]
+            if unused:
+                fail(f"{' and '.join(unused)} need{'s' if len(unused) == 1 else ''} --register-to")
+        elif view_axis is not None:
+            fail("give one registration: --view-axis or --register-to, not both")
         if motive is None:
             given = [n for n, v in motive_opts.items() if v is not None]
             if given:
@@ -154,15 +223,30 @@ def register(app: typer.Typer) -> None:
         try:
             base = load_options(options) if options is not None else IngestOptions()
             d = base.model_dump()
-            for side, name, off, piv in (("left", rigid_body_left, tip_offset_left, pivot_left),
-                                         ("right", rigid_body_right, tip_offset_right, pivot_right)):
-                inst = d["instruments"].setdefault(side, {"rigid_body": side})
+            named = parse_rigid_bodies(rigid_body)
+            for side, name in (("left", rigid_body_left), ("right", rigid_body_right)):
                 if name is not None:
-                    inst["rigid_body"] = name
-                if off is not None:
-                    inst["tip_offset"], inst["pivot"] = _vec(off, f"--tip-offset-{side}"), None
-                if piv is not None:
-                    inst["pivot"], inst["tip_offset"] = str(piv), None
+                    if side in named and named[side] != name:
+                        fail(f"--rigid-body {side}={named[side]!r} and --rigid-body-{side} {name!r} disagree")
+                    named[side] = name
+            d["instruments"] = instrument_options(
+                d["instruments"], named,
+                {"left": _vec(tip_offset_left, "--tip-offset-left"), "right": _vec(tip_offset_right, "--tip-offset-right")},
+                {"left": pivot_left, "right": pivot_right}, from_file=options is not None)
+            if load_cell_on is not None:
+                if load_cell_on not in SIDES:
+                    fail(f"--load-cell-on must be left or right, got {load_cell_on!r}")
+                d["load_cell"]["instrument"] = load_cell_on
+            if ft is not None and d["load_cell"]["instrument"] not in d["instruments"]:
+                fail(f"the load cell (--ft) is on the {d['load_cell']['instrument']} instrument, which is not ingested "
+                     f"(instruments: {', '.join(d['instruments'])}); name its rigid body or give --load-cell-on")
+            if register_to is not None:
+                rot = None
+                if reference_rotation is not None:
+                    rot = _vec(reference_rotation, "--reference-rotation", 1.0, n=4)
+                d["registration"] = {"reference": register_to,
+                                     "reference_offset": _vec(reference_offset, "--reference-offset-mm") or (0.0, 0.0, 0.0),
+                                     "reference_rotation": rot or (1.0, 0.0, 0.0, 0.0)}
             if time_offset is not None:
                 d["time_offset"] = time_offset
             if view_axis is not None:

@@ -34,7 +34,8 @@ from .checks import MAX_TIP_EXTENT_M, check_taskspace_finite
 from .errors import DataFormatError
 from .motive import MotiveTake, read_motive
 from .processing import (STATUS_CUT, STATUS_FILLED, Registration, fill_uniform, estimate_time_offset,
-                         loads_at_tip, lowpass, pivot_calibration, registration_from_view, resample_poses, tip_poses)
+                         loads_at_tip, lowpass, pivot_calibration, registration_from_reference,
+                         registration_from_view, resample_poses, tip_poses)
 from .taskspace import TaskSpace, Track, jsonable
 
 __all__ = ["InstrumentOptions", "LoadCellOptions", "RegistrationOptions", "IngestOptions", "ingest",
@@ -129,14 +130,31 @@ class LoadCellOptions(_Frozen):
 class RegistrationOptions(_Frozen):
     """Tracker → S: either ``rotation`` (quaternion) + ``translation`` (m), or
     ``view_axis`` (tracker axis the endoscope looks along, ``"+x"``... or a
-    vector) + ``up_axis`` + ``centroid`` (m in S, where the tips' centroid goes).
-    Neither: the identity (data already in S)."""
+    vector) + ``up_axis`` + ``centroid`` (m in S, where the tips' centroid goes),
+    or ``reference`` (a tracked rigid body, e.g. the phantom or the endoscope: S is
+    fixed in its frame, origin ``reference_offset`` (m) and axes ``reference_rotation``
+    (quaternion, S's axes in the body's frame); the body's mean pose over the take,
+    :func:`~cyclopt.data.processing.registration_from_reference`).
+    None of them: the identity (data already in S)."""
 
     rotation: Quat | None = None
     translation: Vec3 | None = None
     view_axis: str | Vec3 | None = None
     up_axis: str | Vec3 = "+y"
     centroid: Vec3 = (0.12, 0.0, 0.0)
+    reference: str | None = None
+    reference_offset: Vec3 = (0.0, 0.0, 0.0)
+    reference_rotation: Quat = (1.0, 0.0, 0.0, 0.0)
+
+    @field_validator("reference_offset")
+    @classmethod
+    def _ref_offset(cls, v):
+        return _short("reference_offset", v)
+
+    @field_validator("reference_rotation")
+    @classmethod
+    def _ref_rot(cls, v):
+        return _unit_quat("reference_rotation", v)
 
     @field_validator("translation")
     @classmethod
@@ -353,9 +371,18 @@ def ingest(motive, ft=None, options: IngestOptions | dict | None = None, *, base
 
     # Registration.
     ro = options.registration
-    if ro.rotation is not None or ro.translation is not None:
-        if ro.view_axis is not None:
-            raise ValueError("registration: give rotation+translation or view_axis, not both")
+    given = [k for k, v in (("rotation/translation", ro.rotation or ro.translation), ("view_axis", ro.view_axis),
+                            ("reference", ro.reference)) if v is not None]
+    if len(given) > 1:
+        raise ValueError(f"registration: give one of rotation+translation, view_axis or reference; got {', '.join(given)}")
+    if ro.reference is not None:
+        ref = take.rigid_body(ro.reference)
+        try:
+            reg = registration_from_reference(ro.reference, ref.positions, ref.quaternions, ro.reference_offset,
+                                              ro.reference_rotation)
+        except ValueError as exc:
+            raise DataFormatError(motive, None, f"registration: {exc}") from None
+    elif ro.rotation is not None or ro.translation is not None:
         reg = Registration(matrix_from_quaternion(np.asarray(ro.rotation or (1, 0, 0, 0), float)),
                            np.asarray(ro.translation or (0, 0, 0), float), "given", {})
     elif ro.view_axis is not None:
@@ -472,4 +499,8 @@ def format_report(taskspace: TaskSpace) -> str:
     if reg:
         out.append(f"registration: {reg.get('method')}, translation (mm) "
                    + ",".join(f"{1e3 * v:.1f}" for v in reg.get("translation_m", [])))
+        if "reference" in reg:
+            out.append(f"reference body {reg['reference']!r}: mean pose of {reg['samples']} samples; it moved up to "
+                       f"{1e3 * reg['body_motion_max_m']:.2f} mm and {reg['body_rotation_max_deg']:.2f}° from it "
+                       "(not followed sample by sample)")
     return "\n".join(out)

@@ -34,6 +34,7 @@ from ..rotations import matrix_from_quaternion, quaternion_from_matrix, quaterni
 __all__ = [
     "PivotCalibration",
     "pivot_calibration",
+    "registration_from_reference",
     "tip_poses",
     "loads_at_tip",
     "Registration",
@@ -243,6 +244,58 @@ def registration_from_view(view_axis, centroid_world, centroid_s, up_axis="+y") 
                                             "up_axis": up_axis if isinstance(up_axis, str) else list(up),
                                             "centroid_world_m": c_w.tolist(),
                                             "centroid_S_m": np.asarray(centroid_s, float).tolist()})
+
+
+def registration_from_reference(name: str, positions, quaternions, offset=(0.0, 0.0, 0.0),
+                                rotation=(1.0, 0.0, 0.0, 0.0)) -> Registration:
+    """Registration to a tracked reference body (phantom, endoscope): S fixed in that body's frame.
+
+    S's origin is ``offset`` (m) and its axes are the columns of ``R(rotation)`` (scalar-first
+    quaternion), both in the reference body's frame: ``p_B = R_off p_S + offset``. The body's pose is
+    its mean over the tracked samples (position mean, chordal mean rotation), so
+    ``p_S = R_offᵀ (R_refᵀ (p_W − p_ref) − offset)``; how far the body moved from that mean is
+    reported in ``params`` (a reference that moves is not followed sample by sample).
+
+    Parameters
+    ----------
+    name : str
+        The reference rigid body's name (for the record).
+    positions : (N, 3)
+        Its tracked positions, m (NaN rows are skipped).
+    quaternions : (N, 4)
+        Its scalar-first orientations.
+    offset : (3,)
+    rotation : (4,)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> reg = registration_from_reference("Ref", np.array([[1.0, 2.0, 3.0]]), np.array([[1.0, 0, 0, 0]]),
+    ...                                   offset=(0.1, 0.0, 0.0))
+    >>> reg.points([1.2, 2.0, 3.0]).round(12).tolist()
+    [0.1, 0.0, 0.0]
+    """
+    P = np.asarray(positions, float)
+    Q = np.asarray(quaternions, float)
+    ok = np.isfinite(P).all(axis=1) & np.isfinite(Q).all(axis=1)
+    if not ok.any():
+        raise ValueError(f"reference rigid body {name!r} is never tracked")
+    Rs = matrix_from_quaternion(Q[ok])
+    # Chordal mean: the rotation nearest to the mean matrix (SVD projection).
+    U, _, Vt = np.linalg.svd(Rs.mean(axis=0))
+    R_ref = U @ np.diag([1.0, 1.0, np.sign(np.linalg.det(U @ Vt))]) @ Vt
+    p_ref = P[ok].mean(axis=0)
+    R_off = matrix_from_quaternion(np.asarray(rotation, float))
+    t_off = np.asarray(offset, float)
+    R = R_off.T @ R_ref.T
+    t = -R_off.T @ (R_ref.T @ p_ref + t_off)
+    cosang = np.clip((np.einsum("ij,nij->n", R_ref, Rs) - 1.0) / 2.0, -1.0, 1.0)
+    return Registration(R, t, "reference body", {
+        "reference": name, "samples": int(ok.sum()), "offset_m": t_off.tolist(),
+        "rotation_wxyz": [float(v) for v in rotation], "body_position_m": p_ref.tolist(),
+        "body_rotation": R_ref.tolist(),
+        "body_motion_max_m": float(np.linalg.norm(P[ok] - p_ref, axis=1).max()),
+        "body_rotation_max_deg": float(np.degrees(np.arccos(cosang)).max())})
 
 
 def resample_poses(times, positions, quaternions, grid, max_gap: float):
