@@ -75,6 +75,12 @@ def register(app: typer.Typer) -> None:
         ft: Path = typer.Option(None, "--ft", help="ATI DAQ F/T or Net F/T log of the load cell (format detected)."),
         from_csv: Path = typer.Option(None, "--from-csv",
             help="Instead of --motive/--ft: a task-space file, .csv (cyclopt's plain format) or .npz."),
+        from_reference: Path = typer.Option(None, "--from-reference", help="Instead of --motive/--ft: a task-space "
+            "file of the seed's reference implementation (TP_TYPE 1/2/3: mm, rad, scaffold at x in [-L_s, 0])."),
+        scaffold_length_mm: float = typer.Option(None, "--scaffold-length-mm", help="--from-reference: the scaffold "
+            "length L_s of the file's base frame, mm (x_S = x + L_s)."),
+        instrument: str = typer.Option(None, "--instrument", help="--from-reference: the track's name, left "
+            "(default) or right."),
         options: Path = typer.Option(None, "--options",
             help="Ingest options JSON (e.g. ingest.json from cyclopt synth); flags override it."),
         rigid_body: list[str] = typer.Option(None, "--rigid-body", help="SIDE=NAME: the Motive rigid body of the "
@@ -136,12 +142,24 @@ def register(app: typer.Typer) -> None:
             print(f"error: {msg}", file=sys.stderr)
             raise typer.Exit(2)
 
-        sources = [n for n, v in (("--motive", motive), ("--from-csv", from_csv), ("--jigsaws", jigsaws))
-                   if v is not None]
+        sources = [n for n, v in (("--motive", motive), ("--from-csv", from_csv), ("--jigsaws", jigsaws),
+                                  ("--from-reference", from_reference)) if v is not None]
         if len(sources) > 1:
-            fail(f"give one of --motive (with --ft), --from-csv, --jigsaws; got {', '.join(sources)}")
+            fail(f"give one of --motive (with --ft), --from-csv, --jigsaws, --from-reference; got {', '.join(sources)}")
         if not sources:
-            fail("--motive is required (or --from-csv, --jigsaws)")
+            fail("--motive is required (or --from-csv, --jigsaws, --from-reference)")
+        ref_opts = {"--scaffold-length-mm": scaffold_length_mm, "--instrument": instrument}
+        if from_reference is None:
+            given = [n for n, v in ref_opts.items() if v is not None]
+            if given:
+                fail(f"{', '.join(given)}: only for --from-reference input, not for {sources[0]}")
+        elif scaffold_length_mm is None:
+            fail("--from-reference needs --scaffold-length-mm (the files' base frame puts the scaffold at "
+                 "x in [-L_s, 0])")
+        elif not 0 < scaffold_length_mm <= 1000:
+            fail(f"--scaffold-length-mm {scaffold_length_mm:g}: a scaffold length in mm, in (0, 1000]")
+        elif instrument is not None and instrument not in SIDES:
+            fail(f"--instrument must be left or right, got {instrument!r}")
         jig_opts = {"--manipulators": manipulators, "--axis-column": axis_column, "--subsample": subsample,
                     "--bad-rotations": bad_rotations, "--rotation-tolerance": rotation_tolerance}
         motive_opts = {"--ft": ft, "--options": options, "--rigid-body": rigid_body or None,
@@ -196,6 +214,11 @@ def register(app: typer.Typer) -> None:
                 ts = read_taskspace(from_csv)
                 print(f"read {from_csv}: " + ", ".join(f"{k} {len(t)} samples" for k, t in ts.tracks.items()))
                 ts = finish(ts, None)
+            elif from_reference is not None:
+                from cyclopt.data.reference_taskspace import format_reference_report, read_reference_taskspace
+
+                ts = read_reference_taskspace(from_reference, scaffold_length_mm * 1e-3, instrument=instrument or "left")
+                ts = finish(ts, format_reference_report(ts))
             elif jigsaws is not None:
                 from cyclopt.data.jigsaws import format_jigsaws_report, read_jigsaws
 
