@@ -178,3 +178,69 @@ def test_real_123_exports_read_as_before():
     assert take.rigid_body("device02").mean_marker_error[0] == pytest.approx(0.000113)
     m = read_motive(REAL / "markers_mm_first200lines.csv")
     assert len(m.markers) == 11 and len(m) == 193
+
+
+# --------------------------------------------------------------------------- the row-typed format 1.1
+
+def test_format_11_round_trip(tmp_path):
+    n, bodies = 30, _bodies(30, seed=5)
+    mk = {"Unlabeled 3": np.tile([0.3, 1.2, -0.1], (n, 1))}
+    mk["Unlabeled 3"][10:12] = np.nan
+    p = write_motive(tmp_path / "old.csv", np.arange(n) / 100, bodies, version="1.1", markers=mk,
+                     frames=np.arange(n) + 40)
+    assert _lines(p)[2] == "info,version,1.1"
+    take = read_motive(p)
+    assert take.header["Format Version"] == "1.1" and take.frame_rate == pytest.approx(100.0)
+    assert take.frames[0] == 40 and take.length_unit == "Meters"
+    for b in bodies:
+        rb = take.rigid_body(b.name)
+        ok = np.isfinite(b.positions).all(axis=1)
+        assert np.array_equal(rb.valid, ok) and np.allclose(rb.positions[ok], b.positions[ok], atol=1e-6)
+        assert np.allclose(rb.quaternions[ok], b.quaternions[ok], atol=2e-6)
+    m = take.markers["Unlabeled 3"]
+    assert np.isnan(m[10:12]).all() and np.allclose(m[0], mk["Unlabeled 3"][0])
+
+
+LEGACY = """comment,a take
+righthanded
+info,version,1.1
+info,framecount,3
+info,rigidbodycount,2
+rigidbody,RH Tool,1,3,0.01,0,0,0,0.01,0,0,0,0.01
+rigidbody,Reference,2,0
+frame,0,0.000000,2,1,0.1,1.0,0.2,0,0,0,1,0,0,0,2,0.5,1.0,0.0,0,0,0.7071068,0.7071068,0,0,0,1,0.3,1.2,-0.1,7,Unlabeled 7
+rigidbody,0,0.000000,RH Tool,1,0,3
+frame,1,0.008333,1,2,0.5,1.0,0.0,0,0,0.7071068,0.7071068,0,0,0,0
+frame,2,0.016667,2,1,0.1,1.0,0.3,0,0,0,1,0,0,0,2,#,#,#,#,#,#,#,#,#,#,0
+"""
+
+
+def test_format_11_written_by_hand(tmp_path):
+    p = tmp_path / "hand.csv"
+    p.write_text(LEGACY)
+    take = read_motive(p)
+    tool, ref = take.rigid_body("RH Tool"), take.rigid_body("Reference")
+    assert tool.valid.tolist() == [True, False, True] and ref.valid.tolist() == [True, True, False]
+    assert np.allclose(tool.positions[2], [0.1, 1.0, 0.3]) and np.allclose(tool.quaternions[0], [1, 0, 0, 0])
+    assert np.allclose(ref.quaternions[1], [0.7071068, 0, 0, 0.7071068], atol=1e-6)  # (qx..qw) → scalar first
+    assert take.frame_rate == pytest.approx(120.0, rel=1e-3) and take.first_data_line == 8
+    assert np.allclose(take.markers["Unlabeled 7"][0], [0.3, 1.2, -0.1]) and np.isnan(take.markers["Unlabeled 7"][1]).all()
+
+
+@pytest.mark.parametrize("edit, line, pattern", [
+    (lambda s: s.replace("frame,1,0.008333,1,2,", "frame,1,0.008333,1,9,"), 10, "rigid body ID '9' is not defined"),
+    (lambda s: s.replace("righthanded", "lefthanded"), 2, "left-handed"),
+    (lambda s: s.replace("comment,a take", "comment,a take\nmarkerset,x"), 2, "unknown row type 'markerset'"),
+    (lambda s: s.replace("rigidbody,Reference,2,0\n", ""), 7, "expected rigid-body definition 2 of 2"),
+    (lambda s: s.replace("frame,2,0.016667,2,1,0.1,1.0,0.3", "frame,2,0.016667,2,1,0.1,1.0,abc"), 11, "not a number"),
+    (lambda s: s.replace("frame,2,0.016667", "frame,2,0.001"), 11, "time goes backwards"),
+    (lambda s: s.replace("info,version,1.1", "info,version,1.0"), 1, "only 1.1 is known"),
+    (lambda s: s.replace("frame,1,0.008333,1,2,0.5,1.0,0.0,0,0,0.7071068,0.7071068,0,0,0,0",
+                         "frame,1,0.008333,2,2,0.5,1.0,0.0,0,0,0.7071068,0.7071068,0,0,0,0"), 10, "2 rigid bodies announced"),
+])
+def test_format_11_errors_name_the_line(tmp_path, edit, line, pattern):
+    p = tmp_path / "bad.csv"
+    p.write_text(edit(LEGACY))
+    with pytest.raises(DataFormatError, match=pattern) as e:
+        read_motive(p)
+    assert e.value.line == line

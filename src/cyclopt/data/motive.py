@@ -227,8 +227,11 @@ def read_motive(path) -> MotiveTake:
     path = Path(path)
     text = read_text(path, strict=False)
     lines = text.splitlines()
+    if lines and lines[0].split(",")[0].strip().lower() in _LEGACY_ROWS:
+        return _read_legacy(path, lines)
     if not lines or not lines[0].startswith("Format Version"):
-        raise DataFormatError(path, 1, "not a Motive CSV export: line 1 must start with 'Format Version'")
+        raise DataFormatError(path, 1, "not a Motive CSV export: line 1 must start with 'Format Version' (format "
+                              "1.2x) or with a row type such as 'info' or 'comment' (format 1.1)")
     for sep, label in ((";", "semicolons"), ("\t", "tabs")):
         if lines[0].count(sep) > lines[0].count(","):
             raise DataFormatError(path, 1, f"fields are separated by {label} ({sep!r}), Motive exports use commas: "
@@ -238,7 +241,8 @@ def read_motive(path) -> MotiveTake:
     header = {first[i].strip(): first[i + 1].strip() for i in range(0, len(first) - 1, 2)}
     version = header.get("Format Version", "")
     if not re.fullmatch(r"1\.2\d*", version):
-        raise DataFormatError(path, 1, f"Motive CSV format version {version!r} is not supported (expected 1.2x)")
+        raise DataFormatError(path, 1, f"Motive CSV format version {version!r} is not supported (expected 1.2x, "
+                              "or the row-typed format 1.1)")
     unit = header.get("Length Units")
     if unit is None:
         raise DataFormatError(path, 1, "header has no 'Length Units'")
@@ -409,6 +413,183 @@ def read_motive(path) -> MotiveTake:
                       first_data + 1, marker_types)
 
 
+#: First cells of the row-typed format 1.1 (every row says what it is).
+_LEGACY_ROWS = ("comment", "righthanded", "lefthanded", "info", "rigidbody", "frame")
+#: Per tracked rigid body in a format-1.1 frame row: ID, x, y, z, qx, qy, qz, qw, yaw, pitch, roll.
+_LEGACY_BODY = 11
+#: Per marker in a format-1.1 frame row: x, y, z, id, name.
+_LEGACY_MARKER = 5
+
+
+def _read_legacy(path: Path, lines: list[str]) -> MotiveTake:
+    """The row-typed format 1.1 (Motive 1.x before the columnar 1.2 layout); metres, right-handed.
+
+    Rows: ``comment,...``; ``righthanded`` / ``lefthanded``; ``info,version,1.1``,
+    ``info,framecount,N``, ``info,rigidbodycount,K`` followed by K definition rows
+    ``rigidbody,NAME,ID,M,x1,y1,z1,...``; then per frame ``frame,INDEX,TIME,K',`` K' tracked bodies
+    of ``ID,x,y,z,qx,qy,qz,qw,yaw,pitch,roll``, ``M',`` M' markers of ``x,y,z,id,name``; after a
+    frame, optional ``rigidbody,...`` rows of per-body detail (not read). A body missing from a
+    frame (or written with '#' cells) is occluded there. Layout as read by public parsers of the
+    format (docs/data.md), not from OptiTrack documentation.
+    """
+    info: dict[str, str] = {}
+    defs: dict[str, str] = {}  # ID -> name
+    frames: list[int] = []
+    times: list[float] = []
+    poses: list[tuple[int, dict]] = []
+    mk: list[dict] = []
+    i = 0
+    while i < len(lines):
+        cells = [c.strip() for c in lines[i].split(",")]
+        kind = cells[0].lower()
+        ln = i + 1
+        if kind == "lefthanded":
+            raise DataFormatError(path, ln, "left-handed coordinates: export the take right-handed (the reader does "
+                                  "not mirror a frame)")
+        if kind == "info" and len(cells) > 2:
+            info[cells[1].lower()] = cells[2]
+            if cells[1].lower() == "rigidbodycount" and not frames:
+                try:
+                    k_defs = int(cells[2])
+                except ValueError:
+                    raise DataFormatError(path, ln, f"rigidbodycount {cells[2]!r} is not a whole number") from None
+                for k in range(k_defs):
+                    if i + 1 + k >= len(lines):
+                        raise DataFormatError(path, len(lines), f"the file ends inside the {k_defs} rigid-body "
+                                              "definitions (truncated?)")
+                    d = [c.strip() for c in lines[i + 1 + k].split(",")]
+                    if d[0].lower() != "rigidbody" or len(d) < 3:
+                        raise DataFormatError(path, i + 2 + k, f"expected rigid-body definition {k + 1} of {k_defs} "
+                                              "('rigidbody,NAME,ID,...')")
+                    defs[d[2]] = d[1]
+                i += k_defs
+        elif kind == "frame":
+            try:
+                frame, t, nb = int(cells[1]), float(cells[2]), int(cells[3])
+            except (IndexError, ValueError):
+                raise DataFormatError(path, ln, "frame row must start 'frame,INDEX,TIME,BODIES'") from None
+            row: dict[str, np.ndarray] = {}
+            j = 4
+            for _ in range(nb):
+                entry = cells[j:j + _LEGACY_BODY]
+                if len(entry) < _LEGACY_BODY:
+                    raise DataFormatError(path, ln, f"frame {frame}: {nb} rigid bodies announced, the row ends "
+                                          f"after {(j - 4) // _LEGACY_BODY}")
+                j += _LEGACY_BODY
+                if any("#" in c for c in entry):  # an untracked body, as the format marks it
+                    continue
+                if entry[0] not in defs:
+                    raise DataFormatError(path, ln, f"frame {frame}: rigid body ID {entry[0]!r} is not defined "
+                                          f"(defined: {', '.join(defs) or 'none'})")
+                try:
+                    row[defs[entry[0]]] = np.array([float(c) for c in entry[1:8]])
+                except ValueError:
+                    raise DataFormatError(path, ln, f"frame {frame}: rigid body {defs[entry[0]]!r} has a cell that "
+                                          f"is not a number: {entry[1:8]}") from None
+            markers_here: dict[str, np.ndarray] = {}
+            if j < len(cells) and cells[j] != "":
+                try:
+                    nm = int(cells[j])
+                except ValueError:
+                    raise DataFormatError(path, ln, f"frame {frame}: marker count {cells[j]!r} is not a whole "
+                                          "number") from None
+                for k in range(nm):
+                    m = cells[j + 1 + _LEGACY_MARKER * k: j + 1 + _LEGACY_MARKER * (k + 1)]
+                    if len(m) < _LEGACY_MARKER:
+                        raise DataFormatError(path, ln, f"frame {frame}: {nm} markers announced, the row ends "
+                                              f"after {k}")
+                    if any("#" in c for c in m[:3]):
+                        continue
+                    try:
+                        markers_here[m[4] or f"marker {m[3]}"] = np.array([float(c) for c in m[:3]])
+                    except ValueError:
+                        raise DataFormatError(path, ln, f"frame {frame}: marker {m[4]!r}: {m[:3]} are not "
+                                              "numbers") from None
+            frames.append(frame)
+            times.append(t)
+            poses.append((ln, row))
+            mk.append(markers_here)
+        elif kind not in _LEGACY_ROWS and kind != "":
+            raise DataFormatError(path, ln, f"unknown row type {cells[0]!r} in a format-1.1 file (known: "
+                                  f"{', '.join(_LEGACY_ROWS)})")
+        i += 1
+    version = info.get("version")
+    if version is None or not re.fullmatch(r"1\.1\d*", version):
+        raise DataFormatError(path, 1, f"row-typed Motive export of format version {version!r}: only 1.1 is known "
+                              "(an 'info,version,1.1' row)")
+    if not frames:
+        raise DataFormatError(path, len(lines), "no frame rows (truncated file?)")
+    fr = np.asarray(frames, np.int64)
+    tm = np.asarray(times, float)
+    for arr_, label in ((fr, "frame number does not increase"), (tm, "time goes backwards")):
+        bad = np.flatnonzero(np.diff(arr_) <= 0)
+        if bad.size:
+            k = int(bad[0]) + 1
+            raise DataFormatError(path, poses[k][0], f"{label} ({arr_[k - 1]} → {arr_[k]})")
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rate = float((fr[-1] - fr[0]) / (tm[-1] - tm[0])) if len(fr) > 1 else 0.0
+    if not 0 < rate <= MAX_RATE_HZ:
+        raise DataFormatError(path, poses[0][0], "cannot tell the frame rate from the frame numbers and times "
+                              "(one frame, or times that do not advance with the frames)")
+    n = len(fr)
+    bodies = {}
+    for aid, name in defs.items():
+        pq = np.full((n, 7), np.nan)
+        for k, (_, row) in enumerate(poses):
+            if name in row:
+                pq[k] = row[name]
+        bad = first_implausible(pq[:, :3], MAX_COORDINATE_M)
+        if bad is not None:
+            raise DataFormatError(path, poses[bad[0]][0], f"rigid body {name!r}: a position "
+                                  f"{pq[bad[0], bad[1]]:.6g} m from the origin, beyond any capture volume")
+        with np.errstate(invalid="ignore"):
+            norm = np.linalg.norm(pq[:, 3:], axis=1)
+        off = np.flatnonzero(np.abs(norm - 1.0) > 0.05)
+        if off.size:
+            raise DataFormatError(path, poses[int(off[0])][0], f"rigid body {name!r}: rotation (qx, qy, qz, qw) "
+                                  f"{pq[off[0], 3:].tolist()} is not a unit quaternion")
+        q = pq[:, [6, 3, 4, 5]] / norm[:, None]
+        valid = np.isfinite(pq).all(axis=1)
+        bodies[name] = RigidBody(name, aid, pq[:, :3].copy(), q, None, valid)
+    names = sorted({m for row in mk for m in row})
+    markers = {}
+    for mname in names:
+        a = np.full((n, 3), np.nan)
+        for k, row in enumerate(mk):
+            if mname in row:
+                a[k] = row[mname]
+        markers[mname] = a
+    header = {"Format Version": version, **{k: v for k, v in info.items() if k != "version"}}
+    return MotiveTake(path, header, rate, "Meters", "Quaternion", fr, tm, bodies, markers, poses[0][0],
+                      {m: "Marker" for m in markers})
+
+
+def _write_legacy(path: Path, times, bodies, frames, markers) -> Path:
+    """Format 1.1 (row-typed), metres, right-handed: see :func:`_read_legacy` for the layout."""
+    out = ["comment,written by cyclopt (format 1.1 layout)", "righthanded", "info,version,1.1",
+           f"info,framecount,{len(times)}", f"info,rigidbodycount,{len(bodies)}"]
+    for k, b in enumerate(bodies):
+        out.append(f"rigidbody,{b.name},{b.asset_id or k + 1},0")
+    for i in range(len(times)):
+        cells = ["frame", str(int(frames[i])), f"{times[i]:.6f}"]
+        tracked = []
+        for k, b in enumerate(bodies):
+            p, q = np.asarray(b.positions[i], float), np.asarray(b.quaternions[i], float)
+            if np.all(np.isfinite(p)) and np.all(np.isfinite(q)):
+                # yaw, pitch, roll are written as zeros: the reader takes the quaternion.
+                tracked.append([str(b.asset_id or k + 1)] + [f"{v:.6f}" for v in (*p, q[1], q[2], q[3], q[0])]
+                               + ["0", "0", "0"])
+        cells.append(str(len(tracked)))
+        for t_ in tracked:
+            cells += t_
+        here = [(name, pos[i]) for name, pos in (markers or {}).items() if np.all(np.isfinite(pos[i]))]
+        cells.append(str(len(here)))
+        for k, (name, pos) in enumerate(here):
+            cells += [f"{v:.6f}" for v in pos] + [str(k + 1), name]
+        out.append(",".join(cells))
+    return atomic_write_text(path, "\r\n".join(out) + "\r\n", newline="")
+
+
 @dataclass(frozen=True, eq=False)
 class MotiveBody:
     """A rigid body to write: ``positions (N, 3)`` m, ``quaternions (N, 4)`` scalar-first,
@@ -473,7 +654,8 @@ def write_motive(path, times, bodies, *, frames=None, length_unit: str = "Meters
         Default from the median time step.
     version : str
         Format version, one of :data:`MOTIVE_VERSIONS` (``1.21``: unlabelled header rows and ``Time``;
-        ``1.25``: a ``Parent`` row and Motive 3's header keys; ...).
+        ``1.25``: a ``Parent`` row and Motive 3's header keys; ...) or ``1.1`` (the row-typed layout,
+        metres, no rigid-body markers).
     rigid_body_markers : dict, optional
         ``{body name: (N, M, 3) m}``: each body's solved marker positions, written after the body as
         ``Rigid Body Marker`` columns with a ``Marker Quality`` column each.
@@ -485,15 +667,19 @@ def write_motive(path, times, bodies, *, frames=None, length_unit: str = "Meters
     The default output (1.23, no markers) is byte-identical to what earlier versions wrote. The file
     goes to a temporary name, then is renamed into place.
     """
-    if version not in MOTIVE_VERSIONS:
-        raise ValueError(f"version {version!r}: known Motive format versions are {', '.join(MOTIVE_VERSIONS)}")
-    prof = MOTIVE_VERSIONS[version]
+    if version not in MOTIVE_VERSIONS and version != "1.1":
+        raise ValueError(f"version {version!r}: known Motive format versions are 1.1, {', '.join(MOTIVE_VERSIONS)}")
     path = Path(path)
     times = np.asarray(times, dtype=float)
     if frame_rate is None:
         frame_rate = float(1.0 / np.median(np.diff(times))) if len(times) > 1 else 120.0
     if frames is None:
         frames = np.rint(times * frame_rate).astype(np.int64)
+    if version == "1.1":
+        if length_unit != "Meters" or rigid_body_markers or timecode:
+            raise ValueError("format 1.1 is written in metres, without rigid-body markers or a TimeCode")
+        return _write_legacy(path, times, bodies, frames, markers)
+    prof = MOTIVE_VERSIONS[version]
     scale = 1.0 / LENGTH_UNITS[length_unit.lower()]
     n = len(times)
     hdr = ["Format Version", version, "Take Name", take_name, "Take Notes", "", "Capture Frame Rate",
