@@ -70,7 +70,7 @@ def instrument_options(instruments: dict, named: dict[str, str], offsets: dict, 
 def register(app: typer.Typer) -> None:
     @app.command("ingest")
     def ingest_cmd(
-        motive: Path = typer.Option(None, "--motive", help="Motive CSV export (format 1.2-1.25: Motive 1.x-3.x) with "
+        motive: Path = typer.Option(None, "--motive", help="Motive CSV export (format 1.1-1.25: Motive 1.x-3.x) with "
                                     "the instruments' rigid bodies."),
         ft: Path = typer.Option(None, "--ft", help="ATI DAQ F/T or Net F/T log of the load cell (format detected)."),
         from_csv: Path = typer.Option(None, "--from-csv",

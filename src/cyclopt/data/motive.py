@@ -1,4 +1,4 @@
-"""OptiTrack Motive CSV export (format version 1.2x): reader and writer.
+"""OptiTrack Motive CSV export (format versions 1.1 and 1.2-1.25, docs/data.md): reader and writer.
 
 Layout (1-based rows; ``../shared/realdata/README.md``)::
 
@@ -206,7 +206,7 @@ def _header_rows(path: Path, lines: list[str]) -> dict[str, int]:
 
 
 def read_motive(path) -> MotiveTake:
-    """Read a Motive CSV export (format 1.2x) into SI arrays.
+    """Read a Motive CSV export (format 1.2x, any header variant, or the row-typed 1.1) into SI arrays.
 
     Parameters
     ----------
