@@ -110,6 +110,7 @@ def test_old_flags_with_spaces_and_one_side(tmp_path, take):
     out = tmp_path / "t.npz"
     r = CliRunner().invoke(app, ["ingest", "--motive", str(path), "--rigid-body-left", "RH Tool", "--out", str(out)])
     assert r.exit_code == 0, r.output
+    assert "note: no registration" in r.output
     ts = load_taskspace(out)
     assert ts.instruments == ["left"] and ts.meta["ingest"]["instruments"]["left"]["rigid_body"] == "RH Tool"
     # No registration: the tips stay in Motive's world (mm → m).
@@ -180,3 +181,21 @@ def test_place_one_instrument_with_standard_coverage(take):
     placed, report = place_taskspace(ts)
     assert placed.instruments == ["right"]
     assert "right: coverage of the standard configuration" in report.summary()
+
+
+@pytest.mark.parametrize("version", ["1.1", "1.2", "1.21", "1.22", "1.23", "1.24", "1.25"])
+def test_cli_reads_every_motive_version(tmp_path, version):
+    """`cyclopt ingest --motive` on a one-instrument take of each format version, names with spaces."""
+    t, p_s, _, bodies = _scene(60)
+    unit = "Meters" if version == "1.1" else "Millimeters"
+    path = write_motive(tmp_path / f"take {version}.csv", t, bodies, version=version, length_unit=unit,
+                        timecode=version == "1.24")
+    out = tmp_path / "task.npz"
+    r = CliRunner().invoke(app, ["ingest", "--motive", str(path), "--rigid-body", "right=RH Tool",
+                                 "--register-to", "Reference", "--reference-offset-mm",
+                                 ",".join(f"{1e3 * v:g}" for v in OFFSET),
+                                 "--reference-rotation", ",".join(f"{v:.15g}" for v in Q_OFF), "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    ts = load_taskspace(out)
+    assert ts.instruments == ["right"] and ts.meta["tracker"]["format_version"] == version
+    assert np.abs(ts["right"].positions - p_s).max() < 5e-6

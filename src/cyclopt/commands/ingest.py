@@ -291,6 +291,9 @@ def register(app: typer.Typer) -> None:
             print(f"error: {exc}", file=sys.stderr)
             raise typer.Exit(2) from exc
         print(format_report(ts))
+        if str(ts.meta.get("registration", {}).get("note", "")).startswith("identity") and not place:
+            print("note: no registration: the positions are in the tracker's world frame, not in the scaffold frame "
+                  "S; register (--view-axis, --register-to) or place them (--place, or cyclopt place) before a study")
         if place:
             from .place import place_and_print
 
