@@ -244,3 +244,15 @@ def test_format_11_errors_name_the_line(tmp_path, edit, line, pattern):
     with pytest.raises(DataFormatError, match=pattern) as e:
         read_motive(p)
     assert e.value.line == line
+
+
+def test_missing_body_is_named_at_the_line_that_names_the_assets(tmp_path):
+    p = tmp_path / "hand.csv"
+    p.write_text(LEGACY)
+    with pytest.raises(DataFormatError, match="no rigid body named 'LH Tool'; the file has: 'RH Tool', 'Reference'") as e:
+        read_motive(p).rigid_body("LH Tool")
+    assert e.value.line == 5
+    q = write_motive(tmp_path / "n.csv", np.arange(5) / 100, _bodies(5), version="1.25")
+    with pytest.raises(DataFormatError) as e:
+        read_motive(q).rigid_body("LH Tool")
+    assert e.value.line == 4

@@ -117,6 +117,8 @@ class MotiveTake:
     markers: dict
     first_data_line: int
     marker_types: dict = field(default_factory=dict)
+    #: 1-based line that names the assets (the Name row; format 1.1: the rigidbodycount row), for messages.
+    names_line: int | None = 4
 
     def rigid_body(self, name: str) -> RigidBody:
         """The rigid body called ``name``; the error lists the ones present."""
@@ -124,7 +126,8 @@ class MotiveTake:
             return self.rigid_bodies[name]
         except KeyError:
             have = ", ".join(repr(n) for n in self.rigid_bodies) or "none"
-            raise DataFormatError(self.path, 4, f"no rigid body named {name!r}; the file has: {have}") from None
+            raise DataFormatError(self.path, self.names_line,
+                                  f"no rigid body named {name!r}; the file has: {have}") from None
 
     def __len__(self) -> int:
         return self.frames.shape[0]
@@ -410,7 +413,7 @@ def read_motive(path) -> MotiveTake:
                                       f"{1e3 * reach:.3g} mm of the origin (no capture volume is that small): the "
                                       "values look like metres; fix 'Length Units' in line 1 (Meters)")
     return MotiveTake(path, header, rate, unit, rot_type, frames_f.astype(np.int64), times, bodies, markers,
-                      first_data + 1, marker_types)
+                      first_data + 1, marker_types, rows["Name"] + 1)
 
 
 #: First cells of the row-typed format 1.1 (every row says what it is).
@@ -434,6 +437,7 @@ def _read_legacy(path: Path, lines: list[str]) -> MotiveTake:
     """
     info: dict[str, str] = {}
     defs: dict[str, str] = {}  # ID -> name
+    defs_line = None
     frames: list[int] = []
     times: list[float] = []
     poses: list[tuple[int, dict]] = []
@@ -449,6 +453,7 @@ def _read_legacy(path: Path, lines: list[str]) -> MotiveTake:
         if kind == "info" and len(cells) > 2:
             info[cells[1].lower()] = cells[2]
             if cells[1].lower() == "rigidbodycount" and not frames:
+                defs_line = ln
                 try:
                     k_defs = int(cells[2])
                 except ValueError:
@@ -561,7 +566,7 @@ def _read_legacy(path: Path, lines: list[str]) -> MotiveTake:
         markers[mname] = a
     header = {"Format Version": version, **{k: v for k, v in info.items() if k != "version"}}
     return MotiveTake(path, header, rate, "Meters", "Quaternion", fr, tm, bodies, markers, poses[0][0],
-                      {m: "Marker" for m in markers})
+                      {m: "Marker" for m in markers}, defs_line)
 
 
 def _write_legacy(path: Path, times, bodies, frames, markers) -> Path:
