@@ -12,7 +12,7 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
-from typing import Optional
+from typing import NoReturn, Optional
 
 import typer
 
@@ -24,7 +24,7 @@ __all__ = ["register", "format_evaluation"]
 #: The studies' workspace settings are every verb's defaults (one place: WorkspaceConfig).
 _WS = WorkspaceConfig()
 
-def _fail(msg: str) -> None:
+def _fail(msg: str) -> NoReturn:
     typer.echo(f"error: {msg}", err=True)
     raise typer.Exit(2)
 
@@ -55,11 +55,41 @@ def format_evaluation(ev, problem) -> str:
     return "\n".join(lines)
 
 
+def _emit_reference(inputs, ours, as_json: bool) -> None:
+    """Evaluate the reference model and print it beside ``ours`` (our evaluation, or None)."""
+    from ..seedmodel import evaluate as reference_evaluate
+    from .seedref import format_reference, strict_json
+
+    task = inputs.task
+    ref = reference_evaluate(inputs.design, inputs.params, task.positions, task.angles, task.forces).to_dict()
+    approx = [] if inputs.conversion is None else list(inputs.conversion.approximations)
+    if as_json:
+        out = {"model": "seed-reference",
+               "units": "reference: counts and the reference's objective; ours: SI (MODEL.md)",
+               "null": "not computed (e.g. uncovered after a failed geometric check) or not finite",
+               "reference": ref,
+               "ours": None if ours is None else {**ours, "approximations": approx,
+                                                   "origin_x": inputs.conversion.origin_x,
+                                                   "design": inputs.conversion.design.to_dict()},
+               "ours_error": inputs.conversion_error}
+        typer.echo(json.dumps(strict_json(out), indent=2, allow_nan=False))
+    else:
+        typer.echo(format_reference(ref, ours, approx, inputs.conversion_error))
+
+
 def register(app: typer.Typer) -> None:
     @app.command("evaluate")
     def evaluate_cmd(
-        design_file: Path = typer.Argument(..., help="design JSON (SI units, MODEL.md)"),
-        task: Path = typer.Argument(..., help="task-space file (.npz or .csv); use a reduced one for speed"),
+        design_file: Path = typer.Argument(..., help="design JSON (SI units, MODEL.md); with --model "
+                                           "seed-reference: the reference's TP_TYPE task-space file"),
+        task: Optional[Path] = typer.Argument(None, help="task-space file (.npz or .csv); use a reduced one "
+                                              "for speed"),
+        model: str = typer.Option("ours", "--model", help="ours, or seed-reference: the seed's reference "
+                                  "model on its own files (--params, --design-vector; docs/seedmodel.md)"),
+        params_file: Optional[Path] = typer.Option(None, "--params", help="seed-reference: the reference's "
+                                                   "parameter file (input.txt; mm, N, deg)"),
+        vector_file: Optional[Path] = typer.Option(None, "--design-vector", help="seed-reference: a file "
+                                                   "with the reference's 'eaB = [...];' (mm, rad)"),
         instrument: Optional[str] = typer.Option(None, "--instrument",
                                                  help="instrument of the task-space (left, right)"),
         measure: str = typer.Option("area", help="band-3 measure: area (cross-section) or volume"),
@@ -106,10 +136,35 @@ def register(app: typer.Typer) -> None:
         from ..statics import PointLoad
         from .workspace import load_task_track
 
-        try:
-            design = load_design(design_file)
-        except DesignError as exc:
-            _fail(str(exc))
+        inputs = None
+        if model == "seed-reference":
+            from ..data.errors import DataFormatError
+            from .seedref import load_reference_inputs, reference_track
+
+            if params_file is None or vector_file is None:
+                _fail("--model seed-reference needs --params INPUT.txt and --design-vector EAB.txt")
+            if task is not None:
+                _fail("--model seed-reference takes one file argument: the reference's task-space file")
+            task = design_file
+            try:
+                inputs = load_reference_inputs(params_file, vector_file, task)
+            except DataFormatError as exc:
+                _fail(str(exc))
+            misses = False
+            design = inputs.conversion.design if inputs.conversion is not None else None
+        elif model != "ours":
+            _fail(f"--model: expected 'ours' or 'seed-reference', got {model!r}")
+        else:
+            if task is None:
+                _fail("expected two arguments: DESIGN.json TASK")
+            try:
+                design = load_design(design_file)
+            except DesignError as exc:
+                _fail(str(exc))
+        if inputs is not None and design is None:
+            _emit_reference(inputs, None, as_json)
+            return
+        assert design is not None
         if tension_n is not None:
             try:
                 t = [float(v) for v in tension_n.split(",")]
@@ -120,7 +175,7 @@ def register(app: typer.Typer) -> None:
                 _fail(f"--tension-n: expected 'min,max' in N with 0 ≤ min < max, got {tension_n!r}")
             except DesignError as exc:
                 _fail(f"--tension-n: {exc}")
-        track = load_task_track(task, instrument)
+        track = reference_track(inputs) if inputs is not None else load_task_track(task, instrument)
         weights: tuple[PointLoad, ...] = ()
         if weight_n:
             at = design.tool.length / 2 if weight_at_mm is None else weight_at_mm * 1e-3
@@ -143,6 +198,9 @@ def register(app: typer.Typer) -> None:
             ev = problem.evaluate_design(design, full=True)
         except ValueError as exc:
             _fail(str(exc))
+        if inputs is not None:
+            _emit_reference(inputs, ev.to_dict(), as_json)
+            return
         report = None
         if misses:
             from ..diagnose import miss_causes

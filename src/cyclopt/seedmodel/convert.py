@@ -92,7 +92,8 @@ def to_design(rd: ReferenceDesign, params: ReferenceParams, origin_x: float | No
         xi_y, xi_z = bend_ours_from_reference(rd.gamma_y, rd.gamma_z)
         dx = math.cos(rd.gamma_y) * math.cos(rd.gamma_z)
         bend_at = rd.bend - ox
-        tool: dict[str, float | None] = {"length": bend_at + (rd.r_ee_x - rd.bend) / dx, "bend_at": bend_at, "bend_y": xi_y, "bend_z": xi_z}
+        tool: dict[str, float | None] = {"length": bend_at + (rd.r_ee_x - rd.bend) / dx, "bend_at": bend_at,
+                                         "bend_y": xi_y, "bend_z": xi_z}
         approx += _roll_note(rd.gamma_y, rd.gamma_z)
     else:
         tool = {"length": rd.r_ee_x - ox, "bend_at": None, "bend_y": 0.0, "bend_z": 0.0}

@@ -20,8 +20,9 @@ The reference (``Variant()``, every switch at its reference value):
 The switches of :class:`Variant` (each one difference to our model, MODEL.md):
 ``moments="rotated"`` uses ``(R a_i) × û_i``; ``load="true"`` the load's true moment about
 o, ``(p_tip − o) × f`` (and ``(R s) × f_k`` for point loads); ``attach_radius=0`` puts the
-attachments on the axis, and then the dropped moment row is the one about the tool axis
-(rows along ``R e_y``, ``R e_z``: MODEL.md); the tool pose (rigid placement) and the
+attachments on the axis; ``rows="tool"`` drops the moment about the tool axis instead of the
+base-frame x moment (rows along ``R e_y``, ``R e_z``: MODEL.md; with the attachments on the
+axis the tendons cannot hold that moment, so the two go together in the ladder); the tool pose (rigid placement) and the
 "tool inside the scaffold" test are given from outside (:func:`tool_poses`'s ``rigid``,
 :func:`inside_scaffold`).
 """
@@ -58,6 +59,7 @@ class Variant(BaseModel):
     moments: Literal["reference", "rotated"] = "reference"
     load: Literal["reference", "true"] = "reference"
     attach_radius: float | None = Field(default=None, ge=0.0)  # None: the parameter file's r_t
+    rows: Literal["base", "tool"] = "base"
 
 
 REFERENCE = Variant()
@@ -140,10 +142,10 @@ def feeding_points(rd: ReferenceDesign, params: ReferenceParams) -> np.ndarray:
     return np.stack([rd.B_x, r * np.cos(rd.e), r * np.sin(rd.e)], axis=1)
 
 
-def _rows(R, m, on_axis: bool):
-    # The two moment rows kept: base y, z (the reference) or, with the attachments on the
-    # axis, the tool frame's y, z (the moment about the tool axis dropped, MODEL.md).
-    if on_axis:
+def _rows(R, m, tool_rows: bool):
+    # The two moment rows kept: base y, z (the reference) or the tool frame's y, z (the
+    # moment about the tool axis dropped, MODEL.md).
+    if tool_rows:
         return np.stack([np.einsum("...k,...k->...", R[..., :, 1], m), np.einsum("...k,...k->...", R[..., :, 2], m)],
                         axis=-1)
     return m[..., 1:3]
@@ -172,7 +174,7 @@ def equilibrium(rd: ReferenceDesign, params: ReferenceParams, origins, rotations
     o = np.asarray(origins, dtype=float)
     R = np.asarray(rotations, dtype=float)
     radius = params.radius_tool if variant.attach_radius is None else variant.attach_radius
-    on_axis = radius == 0.0
+    on_axis = variant.rows == "tool"
     a = attachment_vectors(rd, radius)                                    # (n, 3) tool frame
     Ra = np.einsum("...jk,ik->...ij", R, a)                               # (N, n, 3) rotated
     l = feeding_points(rd, params)[None] - (Ra + o[..., None, :])
