@@ -388,3 +388,69 @@ def test_task_file_round_trip(tmp_path):
     back = sm.read_task_file(tmp_path / "tp.txt")
     assert back.tp_type == 3 and np.allclose(back.positions, t.positions, rtol=1e-15, atol=0)
     assert np.array_equal(back.angles, t.angles) and np.array_equal(back.forces, t.forces)
+
+
+# -- the ladder (bench/seedladder.py) and its report table -----------------------------------
+
+def _bench_ladder():
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "bench" / "seedladder.py"
+    spec = importlib.util.spec_from_file_location("seedladder_bench", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.mark.parametrize("curved", [False, True])
+def test_ladder_starts_at_the_reference_and_ends_at_ours(curved):
+    """Step 0 is the reference model's own coverage; with every physics switch (step 6) the
+    hybrid reproduces our evaluation's coverage exactly (step 7)."""
+    from cyclopt.data.taskspace import Track
+    from cyclopt.problem import DesignProblem, DesignSpace, ObjectiveOptions
+    from cyclopt.rotations import matrix_from_yaw_pitch_roll
+
+    bench = _bench_ladder()
+    d = cyclopt.standard_design(tool_length=0.1, **({"bend_at": 0.07, "bend_y": 0.25} if curved else {}))
+    rng = np.random.default_rng(4)
+    p0, R0 = cyclopt.home_pose(d)
+    k = 80
+    P = p0 + rng.normal(0, 0.006, (k, 3))
+    R = matrix_from_yaw_pitch_roll(rng.normal(0, 0.2, (k, 3))) @ R0
+    F = rng.normal(0, 0.4, (k, 3))
+    track = Track(np.arange(k, dtype=float), P, R, F)
+    options = ObjectiveOptions(grid_step=0.006, origin="coverage", method="numpy", dexterous_yaw=0.05,
+                               dexterous_pitch=0.05, orientation_step=0.05)
+    problem = DesignProblem(DesignSpace.for_design(d), track, options)
+    rows, conv = bench.ladder(d, track, (), True, problem)
+    assert [r["step"] for r in rows] == [s for s, _ in bench.STEPS]
+    rd = conv.design
+    ref = sm.evaluate(rd, sm.params_for_design(d), P - [L_S, 0, 0], sm.angles_from_rotations(R), F,
+                      always_tier2=True)
+    assert rows[0]["coverage_pct"] == pytest.approx(100 * ref.covered.mean())
+    assert rows[0]["tier2_count"] == ref.tier2
+    assert rows[6]["coverage_pct"] == pytest.approx(rows[7]["coverage_pct"])
+    assert rows[7]["area_cm2"] is not None and rows[0]["area_cm2"] is None
+    # The frame error matters here: some step changes the coverage.
+    assert len({round(r["coverage_pct"], 6) for r in rows}) > 1
+
+
+def test_report_renders_the_ladder_file(tmp_path):
+    from cyclopt.report.seedladder import LadderError, ladder_section_html, load_ladder
+
+    bench = _bench_ladder()
+    steps = [{"step": s, "what": w} for s, w in bench.STEPS]
+    row = {"instrument": "left", "case": "c", "design": "standard",
+           "steps": [{"step": s, "coverage_pct": 10.0 * i, "tier2_count": i if i < 7 else None,
+                      "area_cm2": 1.5 if i == 7 else None, "checks_failed": ["span"] if i == 0 else []}
+                     for i, (s, _) in enumerate(bench.STEPS)]}
+    f = tmp_path / "seedladder.json"
+    f.write_text(json.dumps({"schema": "cyclopt-seedladder", "version": 1, "synthetic": True, "steps": steps,
+                             "rows": [row]}))
+    text = ladder_section_html(load_ladder(f))
+    assert 'id="seed-ladder"' in text and "70.0 %" in text and "1.50 cm²" in text and "synthetic" in text
+    f.write_text(json.dumps({"schema": "cyclopt-seedladder", "version": 1, "synthetic": True, "steps": steps,
+                             "rows": [{**row, "steps": row["steps"][:3]}]}))
+    with pytest.raises(LadderError, match=r"rows\[0\]\.steps: 3 entries"):
+        load_ladder(f)

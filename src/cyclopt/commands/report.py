@@ -20,7 +20,8 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Regenerate report.html (self-contained, offline) and the static figures from RESULTS.json.
 
-        RESULTS.json is validated first; a bad file is reported with the field that is wrong.
+        RESULTS.json is validated first; a bad file is reported with the field that is wrong. A
+        seedladder.json beside it (bench/seedladder.py) is included as the seed-ladder table.
         """
         import sys
 
@@ -36,6 +37,16 @@ def register(app: typer.Typer) -> None:
             print(f"cyclopt report: {exc}", file=sys.stderr)
             raise typer.Exit(2) from None
         out_dir = out if out is not None else results.resolve().parent
+        from ..report.seedladder import LADDER_FILE, LadderError, load_ladder
+
+        ladder_path = results.resolve().parent / LADDER_FILE  # bench/seedladder.py writes it there
+        ladder = None
+        if ladder_path.is_file():
+            try:
+                ladder = load_ladder(ladder_path)
+            except LadderError as exc:
+                print(f"cyclopt report: {exc}", file=sys.stderr)
+                raise typer.Exit(2) from None
         try:
             from ..report.html import write_report
 
@@ -44,7 +55,7 @@ def register(app: typer.Typer) -> None:
                 from ..report.figures import write_figures
 
                 paths = write_figures(res, out_dir)
-            html = write_report(res, out_dir, figures=paths)
+            html = write_report(res, out_dir, figures=paths, ladder=ladder)
         except ModuleNotFoundError as exc:
             print(f"cyclopt report: needs the optional 'report' extra ({exc.name} is not installed): "
                   "pip install 'cyclopt[report]'", file=sys.stderr)

@@ -768,8 +768,10 @@ def _static_section(figures: Iterable[os.PathLike]) -> str:
             'report by <code>cyclopt report</code>.</p><div class="grid2">' + "".join(items) + "</div>")
 
 
-def render_report(results: Results | dict, *, figures: Iterable[os.PathLike] | None = None) -> str:
-    """The report as one HTML string (see :func:`write_report`)."""
+def render_report(results: Results | dict, *, figures: Iterable[os.PathLike] | None = None,
+                  ladder: dict | None = None) -> str:
+    """The report as one HTML string (see :func:`write_report`); ``ladder``: a checked
+    seedladder.json (:func:`cyclopt.report.seedladder.load_ladder`) to include."""
     import plotly.offline
 
     res = validate_results(results)
@@ -810,6 +812,11 @@ def render_report(results: Results | dict, *, figures: Iterable[os.PathLike] | N
         nav.append('<a href="#shape">Seed\'s claims</a>')
     else:
         nav = []
+    if ladder is not None:
+        from .seedladder import ladder_section_html
+
+        nav.append('<a href="#seed-ladder">Seed ladder</a>')
+        body.append(ladder_section_html(ladder))
     if res.baseline is not None:
         nav.append('<a href="#baseline">Baseline</a>')
         body.append(_baseline_section(res, figs))
@@ -846,7 +853,7 @@ def render_report(results: Results | dict, *, figures: Iterable[os.PathLike] | N
 
 
 def write_report(results: Results | dict, out_dir: str | os.PathLike, *,
-                 figures: Iterable[os.PathLike] | None = None) -> Path:
+                 figures: Iterable[os.PathLike] | None = None, ladder: dict | None = None) -> Path:
     """Write ``out_dir/report.html``: self-contained, offline, atomically.
 
     Parameters
@@ -857,11 +864,13 @@ def write_report(results: Results | dict, out_dir: str | os.PathLike, *,
         Created if missing.
     figures : iterable of paths, optional
         Static PNG figures (from :func:`cyclopt.report.write_figures`) to embed.
+    ladder : dict, optional
+        The seed ladder (seedladder.json of bench/seedladder.py) to include.
 
     Returns
     -------
     Path of report.html.
     """
-    text = render_report(results, figures=figures)
+    text = render_report(results, figures=figures, ladder=ladder)
     path = atomic_write_text(Path(out_dir) / "report.html", text)
     return path

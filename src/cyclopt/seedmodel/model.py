@@ -73,12 +73,15 @@ class ReferenceLoads:
     ----------
     tip_forces : (N, 3)
         Tip force of each pose, N.
+    tip_torques : (N, 3) or None
+        Tip torque, N·m: used by ``Variant(load="true")`` only (the reference has none).
     point_forces : tuple of ((3,) force N, tool-frame x m)
         Loads on the tool axis at a tool-frame x (e.g. a weight), applied at every pose.
     """
 
     tip_forces: np.ndarray
     point_forces: tuple[tuple[tuple[float, float, float], float], ...] = field(default=())
+    tip_torques: np.ndarray | None = None  # (N, 3) N·m; only the true load (the reference has none)
 
 
 def rot_zy(angles) -> np.ndarray:
@@ -194,6 +197,8 @@ def equilibrium(rd: ReferenceDesign, params: ReferenceParams, origins, rotations
         F += f
         if variant.load == "true":
             M += np.cross(np.asarray(tips, dtype=float) - o, f)
+            if loads.tip_torques is not None:
+                M += np.asarray(loads.tip_torques, dtype=float)
         else:
             M += np.cross(f, np.array([rd.r_ee_x, 0.0, 0.0]))
         for force, s in loads.point_forces:
@@ -207,29 +212,38 @@ def equilibrium(rd: ReferenceDesign, params: ReferenceParams, origins, rotations
     return A, w
 
 
+def _interval_solve(A5, rhs):
+    # Batched solve; an exactly singular A5 anywhere in the batch makes numpy raise, and
+    # then each pose is solved alone so that only the singular ones become NaN.
+    try:
+        return np.linalg.solve(A5, rhs)
+    except np.linalg.LinAlgError:
+        out = np.full(rhs.shape, np.nan)
+        for k in range(A5.shape[0]):
+            try:
+                out[k] = np.linalg.solve(A5[k], rhs[k])
+            except np.linalg.LinAlgError:  # exactly singular: the reference's NaN
+                pass
+        return out
+
+
 def _interval_feasible(A, w, t_min, t_max):
-    # t_1..5 = M + N t_6 with M = −A5⁻¹ w, N = −A5⁻¹ a6; a singular A5 is infeasible.
-    N_poses = A.shape[0]
-    ok = np.zeros(N_poses, dtype=bool)
-    finite = np.all(np.isfinite(A), axis=(1, 2)) & np.all(np.isfinite(w), axis=1)
-    for k in np.flatnonzero(finite):
-        rhs = -np.stack([w[k], A[k, :, 5]], axis=1)
-        try:
-            sol = np.linalg.solve(A[k, :, :5], rhs)
-        except np.linalg.LinAlgError:  # exactly singular: the reference's NaN, infeasible
-            continue
-        Mv, Nv = sol[:, 0], sol[:, 1]
-        if not np.all(np.isfinite(sol)):
-            continue
-        lo, hi = t_min, t_max
-        for Mi, Ni in zip(Mv, Nv):
-            if Ni == 0.0:
-                if not t_min <= Mi <= t_max:
-                    lo, hi = 1.0, 0.0
-                continue
-            a, b = (t_min - Mi) / Ni, (t_max - Mi) / Ni
-            lo, hi = max(lo, min(a, b)), min(hi, max(a, b))
-        ok[k] = lo <= hi
+    # t_1..5 = M + N t_6 with M = −A5⁻¹ w, N = −A5⁻¹ a6; a singular A5 (NaN) is infeasible.
+    ok = np.zeros(A.shape[0], dtype=bool)
+    idx = np.flatnonzero(np.all(np.isfinite(A), axis=(1, 2)) & np.all(np.isfinite(w), axis=1))
+    if idx.size == 0:
+        return ok
+    rhs = -np.stack([w[idx], A[idx, :, 5]], axis=-1)               # (m, 5, 2)
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        sol = _interval_solve(A[idx, :, :5], rhs)
+        Mv, Nv = sol[..., 0], sol[..., 1]
+        a, b = (t_min - Mv) / Nv, (t_max - Mv) / Nv
+        flat = Nv == 0.0
+        lo = np.where(flat, np.where((Mv >= t_min) & (Mv <= t_max), -np.inf, np.inf), np.minimum(a, b))
+        hi = np.where(flat, np.where((Mv >= t_min) & (Mv <= t_max), np.inf, -np.inf), np.maximum(a, b))
+        lo = np.maximum(lo.max(axis=1), t_min)
+        hi = np.minimum(hi.min(axis=1), t_max)
+        ok[idx] = np.all(np.isfinite(sol), axis=(1, 2)) & (lo <= hi)
     return ok
 
 
