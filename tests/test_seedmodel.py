@@ -310,8 +310,12 @@ def test_cli_text_output_and_errors(tmp_path):
     _write_files(tmp_path, d, rd, P, np.zeros((1, 2)))
     r = runner.invoke(app, ["evaluate", "--model", "seed-reference", "--params", str(tmp_path / "input.txt"),
                             "--design-vector", str(tmp_path / "eab.txt"), str(tmp_path / "task.txt"),
-                            "--step-mm", "6"])
+                            "--step-mm", "6", "--save-design", str(tmp_path / "ours.json")])
     assert r.exit_code == 0 and "tier 2" in r.output and "ours" in r.output
+    from cyclopt.design import load_design
+
+    ours = load_design(tmp_path / "ours.json")  # the converted design, ours, SI
+    assert np.allclose(ours.attach, d.attach - d.attach.min()) and np.allclose(ours.feed_x, d.feed_x)
     (tmp_path / "eab.txt").write_text("eaB = [1; 2; 3];\n")
     r = runner.invoke(app, ["evaluate", "--model", "seed-reference", "--params", str(tmp_path / "input.txt"),
                             "--design-vector", str(tmp_path / "eab.txt"), str(tmp_path / "task.txt")])

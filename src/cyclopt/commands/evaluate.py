@@ -90,6 +90,8 @@ def register(app: typer.Typer) -> None:
                                                    "parameter file (input.txt; mm, N, deg)"),
         vector_file: Optional[Path] = typer.Option(None, "--design-vector", help="seed-reference: a file "
                                                    "with the reference's 'eaB = [...];' (mm, rad)"),
+        save_design_file: Optional[Path] = typer.Option(None, "--save-design", help="seed-reference: write the "
+                                                        "converted design JSON (ours, SI) to this file"),
         instrument: Optional[str] = typer.Option(None, "--instrument",
                                                  help="instrument of the task-space (left, right)"),
         measure: str = typer.Option("area", help="band-3 measure: area (cross-section) or volume"),
@@ -152,6 +154,14 @@ def register(app: typer.Typer) -> None:
                 _fail(str(exc))
             misses = False
             design = inputs.conversion.design if inputs.conversion is not None else None
+            if save_design_file is not None:
+                if design is None:
+                    _fail(f"--save-design: the design cannot be converted to ours: {inputs.conversion_error}")
+                from ..design import save_design
+
+                save_design(design, save_design_file)
+        elif save_design_file is not None:
+            _fail("--save-design is for --model seed-reference")
         elif model != "ours":
             _fail(f"--model: expected 'ours' or 'seed-reference', got {model!r}")
         else:
