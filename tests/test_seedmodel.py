@@ -458,3 +458,17 @@ def test_report_renders_the_ladder_file(tmp_path):
                              "rows": [{**row, "steps": row["steps"][:3]}]}))
     with pytest.raises(LadderError, match=r"rows\[0\]\.steps: 3 entries"):
         load_ladder(f)
+
+
+def test_cli_geometry_failure_and_no_counterpart_in_ours(tmp_path):
+    """Bend 5 mm from the reference point, attachments at 10 mm: the reference scores −1.5
+    (no coverage computed: null), and our design JSON cannot hold an attachment beyond the bend."""
+    d = cyclopt.standard_design(bend_at=0.07, bend_y=0.3)
+    rd = sm.ReferenceDesign.from_vector([1.57, 3.66, 5.76] * 2 + [10.0] * 3 + [-10.0] * 3 + [-10.0, -70.0, 60.0,
+                                        0.3, 0.0, 5.0], 6, True)
+    P = np.array([[0.02, 0.0, 0.0]])
+    _write_files(tmp_path, d, rd, P, np.zeros((1, 2)))
+    out = _cli(tmp_path)
+    assert out["reference"]["objective"] == -1.5 and out["reference"]["uncovered"] is None
+    assert any("5 mm" in f for f in out["reference"]["geometry_failures"])
+    assert out["ours"] is None and "lies beyond the bend" in out["ours_error"]
