@@ -177,8 +177,9 @@ def main(argv=None):
     from cyclopt._atomic import atomic_write_text
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--results", type=Path, default=Path("/tmp/seedref-quick/results.json"),
-                    help="results.json of a `cyclopt run` (its config.resolved.toml beside it)")
+    ap.add_argument("--results", type=Path, default=ROOT / "out" / "results.json",
+                    help="results.json of a `cyclopt run` (its config.resolved.toml beside it; default: out/, "
+                    "where `cyclopt run` writes)")
     ap.add_argument("--out", type=Path, default=HERE / "seedladder-results.json")
     ap.add_argument("--every", type=int, default=1, help="use every K-th task sample (1: all)")
     args = ap.parse_args(argv)
