@@ -55,7 +55,27 @@ def _task(preset: str, key: str, seed: int) -> dict:
     area = cp.full.workspace(design, "area")[0]
     return {"case": key, "seed": seed, "coverage_pct": 100.0 * float(cov), "area_cm2": 1e4 * float(area),
             "full_f": float(cp.full_obj(x)), "nfev": int(sum(r.nfev for _, r in rounds)),
-            "wall_s": time.perf_counter() - t}
+            "wall_s": time.perf_counter() - t, "x": [float(v) for v in x]}
+
+
+def store_bestknown(preset: str, rows: list[dict], keys: list[str], command: str, out_dir: Path) -> None:
+    """Offer each case's best run to ``bench/bestknown/`` (kept only if better than the stored entry),
+    through ``bench/bestknown.py``'s own store, so the spread's runs count as searched budget."""
+    import numpy as np
+    from bestknown import build_case_problems, store, write_index
+
+    from cyclopt.study.config import load_preset
+
+    cfg = load_preset(preset)
+    for cp in build_case_problems(cfg, keys):
+        mine = [r for r in rows if r["case"] == cp.key]
+        tried = [{"method": "portfolio", "max_evals": cfg.optimiser.max_evals, "kept_standard": False,
+                  **{k: r[k] for k in ("seed", "nfev", "wall_s", "coverage_pct", "full_f", "area_cm2")}} for r in mine]
+        i = int(np.argmin([r["full_f"] for r in mine]))
+        store(cp, {"x": np.asarray(mine[i]["x"]), "best": tried[i], "tried": tried,
+                   "wall_s": sum(r["wall_s"] for r in mine), "initial": "fitted standard (the run's pipeline)"},
+              cfg, command=command, out_dir=out_dir, keep=True, echo=print)
+    write_index(out_dir)
 
 
 def summarise(rows: list[dict], keys: list[str]) -> dict[str, dict]:
@@ -88,6 +108,9 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4], help="optimiser seeds (0 = the run's)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", type=Path, default=OUT)
+    ap.add_argument("--store-bestknown", action="store_true",
+                    help="offer each case's best run to bench/bestknown/ (kept if better than the stored entry)")
+    ap.add_argument("--bestknown-out", type=Path, default=HERE / "bestknown", help="the best-known folder (tests)")
     args = ap.parse_args(argv)
 
     from cyclopt._atomic import atomic_write_text
@@ -111,12 +134,15 @@ def main(argv=None) -> int:
     print(f"\n% of the full task-space reached and dexterous area, optimiser seeds {args.seeds} "
           f"(preset {args.preset}; the task-space is synthetic)")
     print(table(summary))
-    command = "python bench/spread.py " + " ".join(argv if argv is not None else sys.argv[1:])
+    command = ("python bench/spread.py " + " ".join(argv if argv is not None else sys.argv[1:])).strip()
     atomic_write_text(args.out, json.dumps({
         "preset": args.preset, "task": task_tag(base.task), "synthetic": base.task.source != "file",
-        "seeds": args.seeds, "max_evals_per_start": base.optimiser.max_evals, "command": command.strip(),
-        "wall_s": time.perf_counter() - t0, "cases": summary, "rows": rows}, indent=1) + "\n")
+        "seeds": args.seeds, "max_evals_per_start": base.optimiser.max_evals, "command": command,
+        "wall_s": time.perf_counter() - t0, "cases": summary,
+        "rows": [{k: v for k, v in r.items() if k != "x"} for r in rows]}, indent=1) + "\n")
     print(f"wrote {args.out}")
+    if args.store_bestknown:
+        store_bestknown(args.preset, rows, keys, command, args.bestknown_out)
     return 0
 
 

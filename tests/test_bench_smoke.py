@@ -82,8 +82,12 @@ def test_spread_summary_median_and_range():
 def test_spread_bench_runs_two_seeds_of_one_case(tmp_path):
     out = tmp_path / "spread.json"
     text = _bench("bench/spread.py", "--preset", "quick", "--seeds", "0", "1", "--workers", "1",
-                  "--cases", "left/double curvature, 70 mm", "--out", str(out))
+                  "--cases", "left/double curvature, 70 mm", "--out", str(out), "--store-bestknown",
+                  "--bestknown-out", str(tmp_path / "bk"))
     data = json.loads(out.read_text())
     case = data["cases"]["left/double curvature, 70 mm"]
     assert case["seeds"] == [0, 1] and len(case["coverage_pct"]) == 2
     assert data["task"].startswith("synthetic-esd/") and "synthetic" in text
+    index = json.loads((tmp_path / "bk" / "index.json").read_text())
+    entry = index["left/double curvature, 70 mm"]
+    assert entry["task_tag"] == data["task"] and entry["coverage_pct"] == max(case["coverage_pct"])
