@@ -63,7 +63,8 @@ def register(app: typer.Typer) -> None:
                                                "(default 10 mm to the attachment limit in 5 mm)"),
         l_entry_mm: Optional[str] = typer.Option(None, "--l-entry-mm", help="L_entry grid, mm "
                                                  "(default 10 mm to L_s in 5 mm)"),
-        x_front_mm: Optional[float] = typer.Option(None, "--x-front-mm", help="front feeding x, mm (default L_s)"),
+        x_front_mm: Optional[float] = typer.Option(None, "--x-front-mm", help="front feeding x, mm (default: the "
+                                                   "printable band's distal end, L_s − 6.58 mm)"),
         weight_n: float = typer.Option(0.0, "--weight-n", help="weight on the tool (acts along −z), N"),
         weight_at_mm: Optional[float] = typer.Option(None, "--weight-at-mm", help="where it acts, mm "
                                                      "(default: half the tool length)"),

@@ -42,12 +42,14 @@ from .._atomic import atomic_path, atomic_write_bytes, atomic_write_text
 from ..design import Design
 from .checks import RULES, check_export
 from .holes import Hole, holes_from_designs
+from ..manufacturing import DEFAULT_RULES, ManufacturingRules
 from .options import ExportCheckError, ExportError, ExportOptions, Violation, WindowSpec
 from .plan import plan_csv, plan_dict, plan_svg
 from .scaffold import Layout, analytic_volume, build_scaffold, mesh_mm, scaffold_layout
 from .tendons import TendonStats, tendon_stats
 
-__all__ = ["ExportOptions", "WindowSpec", "ExportError", "ExportCheckError", "Violation", "ExportResult",
+__all__ = ["ManufacturingRules", "DEFAULT_RULES", "ExportOptions", "WindowSpec", "ExportError", "ExportCheckError",
+           "Violation", "ExportResult",
            "RULES", "TendonStats", "export_design", "export_case", "check_designs", "slugify", "STL_HEADER"]
 
 #: The binary STL's 80-byte header (STL has no unit field: this is where we declare it).

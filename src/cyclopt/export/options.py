@@ -22,7 +22,9 @@ from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-__all__ = ["ExportOptions", "WindowSpec", "ExportError", "ExportCheckError", "Violation"]
+from ..manufacturing import DEFAULT_RULES, ManufacturingRules
+
+__all__ = ["ManufacturingRules", "ExportOptions", "WindowSpec", "ExportError", "ExportCheckError", "Violation"]
 
 Pos = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 NonNeg = Annotated[float, Field(ge=0, allow_inf_nan=False)]
@@ -59,8 +61,10 @@ class ExportOptions(_Frozen):
     wall spans radii [R_s − wall_thickness, R_s].
     """
 
-    wall_thickness: Pos = 1.5e-3
-    hole_diameter: Pos = 1.0e-3
+    # The rules' numbers come from one place, cyclopt.manufacturing (the design space and the
+    # standard fit read the same defaults there).
+    wall_thickness: Pos = DEFAULT_RULES.wall_thickness
+    hole_diameter: Pos = DEFAULT_RULES.hole_diameter
     hole_axis: Literal["tendon", "radial"] = "tendon"
     #: Solid end rings at x ∈ [0, ring_width] and [L_s − ring_width, L_s].
     ring_width: NonNeg = 5.0e-3
@@ -76,10 +80,10 @@ class ExportOptions(_Frozen):
     #: Angle of the first strut's centre (auto windows), rad.
     strut_phase: float = 0.0
     # -- rules ---------------------------------------------------------------
-    min_edge_distance: NonNeg = 1.0e-3
-    material_min_wall: Pos = 0.5e-3
-    min_hole_diameter: Pos = 0.5e-3
-    max_hole_angle: Annotated[float, Field(gt=0, lt=math.pi / 2)] = math.radians(70.0)
+    min_edge_distance: NonNeg = DEFAULT_RULES.min_edge_distance
+    material_min_wall: Pos = DEFAULT_RULES.material_min_wall
+    min_hole_diameter: Pos = DEFAULT_RULES.min_hole_diameter
+    max_hole_angle: Annotated[float, Field(gt=0, lt=math.pi / 2)] = DEFAULT_RULES.max_hole_angle
     max_tendon_length: Pos | None = None
     max_peak_tension: Pos | None = None
     #: "error": any violated rule raises ExportCheckError and nothing is written;
@@ -95,6 +99,12 @@ class ExportOptions(_Frozen):
     max_task_samples_lp: Annotated[int, Field(ge=1)] = 300
     step: bool = False
     pdf: bool = False
+
+    @property
+    def rules(self) -> ManufacturingRules:
+        """The manufacturing rules of these options (for the design space, the standard fit and
+        the bimanual hole spacing: :class:`cyclopt.manufacturing.ManufacturingRules`)."""
+        return ManufacturingRules(**{k: getattr(self, k) for k in ManufacturingRules.model_fields})
 
 
 class ExportError(ValueError):

@@ -33,6 +33,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, model_validator
 
 from ..design import Design
+from ..manufacturing import DEFAULT_RULES, ManufacturingRules
 
 __all__ = ["DesignSpace", "Parameter", "EXTRA_PARAMETERS"]
 
@@ -87,6 +88,12 @@ class DesignSpace(BaseModel):
         "per_tendon" is the seed's p_1..p_6; "shared" has one attachment point per
         triad, as in the standard configuration: p_front (tendons 1-3) and p_back
         (4-6). Tendons 7.. always have their own p_i.
+    printable : ManufacturingRules or None
+        The manufacturing rules whose printable band bounds every feeding x:
+        ``[edge_margin, L_s − edge_margin]`` (:mod:`cyclopt.manufacturing`; 6.58 mm
+        from either end by default), so every design of the space has its holes'
+        edges inside the tube. None: the seed's ``[0, L_s]``. With ``L_s`` free the
+        band's distal end is taken from L_s's upper bound.
     free : tuple of str
         Extra parameters to free, from :data:`EXTRA_PARAMETERS` ("R_s", "L_s").
     fixed : dict
@@ -108,6 +115,7 @@ class DesignSpace(BaseModel):
     tension: tuple[FiniteFloat, FiniteFloat] = (1.0, 60.0)
     feed: Literal["shared", "per_tendon"] = "shared"
     attach: Literal["per_tendon", "shared"] = "per_tendon"
+    printable: ManufacturingRules | None = DEFAULT_RULES
     free: tuple[str, ...] = ()
     fixed: dict[str, FiniteFloat] = {}
     bounds: dict[str, tuple[FiniteFloat, FiniteFloat]] = {}
@@ -154,6 +162,9 @@ class DesignSpace(BaseModel):
             x_hi = self.bounds.get("L_s", (0.5 * L_s, 1.5 * L_s))[1]
         else:
             x_hi = L_s
+        x_lo = 0.0
+        if self.printable is not None:
+            x_lo, x_hi = self.printable.feed_band(x_hi)
         rows: list[Parameter] = []
         add = rows.append
         for i in range(1, 7):
@@ -165,16 +176,16 @@ class DesignSpace(BaseModel):
             for i in range(1, 7):
                 add(Parameter(f"p_{i}", 0.0, L_hi))
         if self.feed == "shared":
-            add(Parameter("x_front", 0.0, x_hi))
-            add(Parameter("x_back", 0.0, x_hi))
+            add(Parameter("x_front", x_lo, x_hi))
+            add(Parameter("x_back", x_lo, x_hi))
         else:
             for i in range(1, 7):
-                add(Parameter(f"x_{i}", 0.0, x_hi))
+                add(Parameter(f"x_{i}", x_lo, x_hi))
         add(Parameter("L_tool", L_lo, L_hi))
         for i in range(7, n + 1):
             add(Parameter(f"theta_{i}", 0.0, _TWO_PI, periodic=True))
             add(Parameter(f"p_{i}", 0.0, L_hi))
-            add(Parameter(f"x_{i}", 0.0, x_hi))
+            add(Parameter(f"x_{i}", x_lo, x_hi))
         if self.curvature != "straight":
             add(Parameter("xi_y", -ang, ang))
             add(Parameter("xi_z", -ang, ang, value=0.0 if self.curvature == "single" else None))
@@ -400,7 +411,8 @@ class DesignSpace(BaseModel):
     @classmethod
     def for_design(cls, design: Design, **options) -> "DesignSpace":
         """A space that holds ``design``: same n, curvature ("double" if curved),
-        scaffold, tension limits, feeding layout; bounds widened to contain it.
+        scaffold, tension limits, feeding layout; bounds widened to contain it (the
+        seed's feeding bounds ``[0, L_s]`` when a feeding point lies outside the printable band).
 
         Examples
         --------
@@ -411,7 +423,7 @@ class DesignSpace(BaseModel):
         """
         fx = design.feed_x
         shared = bool(np.all(fx[0:3] == fx[0]) and np.all(fx[3:6] == fx[3]))
-        kw = dict(
+        kw: dict[str, object] = dict(
             n_tendons=design.n_tendons,
             curvature="double" if design.tool.curved else "straight",
             scaffold_radius=design.scaffold.radius,
@@ -425,5 +437,9 @@ class DesignSpace(BaseModel):
         kw["tool_length"] = (min(lo, 0.5 * L), max(hi, L, float(design.attach.max()) + 1e-3))
         if design.tool.curved:
             kw["bend_angle"] = min(math.pi, max(math.radians(60), abs(design.tool.bend_y), abs(design.tool.bend_z)))
+        band = DEFAULT_RULES.feed_band(design.scaffold.length) if design.scaffold.length > 2 * DEFAULT_RULES.edge_margin \
+            else (math.inf, -math.inf)
+        if not (band[0] <= fx.min() and fx.max() <= band[1]):
+            kw["printable"] = None  # a feeding point outside the printable band: the seed's [0, L_s] holds it
         kw.update(options)
         return cls(**kw)

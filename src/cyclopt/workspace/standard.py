@@ -61,6 +61,7 @@ import numpy as np
 from ..data.taskspace import TaskSpace, Track
 from ..design import Design, DesignError, standard_design
 from ..kinematics import tool_pose_from_tip_pose
+from ..manufacturing import DEFAULT_RULES, ManufacturingRules
 from ..rotations import yaw_pitch_roll_from_matrix
 from ..statics import PointLoad
 from .analysis import reach_region, workspace
@@ -140,7 +141,8 @@ def standard_bend(rotation, curvature: str) -> tuple[float, float]:
 def place_standard(track: Track, l_att: float, l_entry: float, *, scaffold_radius: float = 0.035,
                    scaffold_length: float = 0.10, tool_length: float = 0.10, bend_at: float | None = None,
                    bend_y: float = 0.0, bend_z: float = 0.0, t_min: float = 1.0, t_max: float = 60.0,
-                   x_front: float | None = None, curvature: str | None = None) -> tuple[Design, dict]:
+                   x_front: float | None = None, curvature: str | None = None,
+                   printable: ManufacturingRules | None = DEFAULT_RULES) -> tuple[Design, dict]:
     """The standard design for (L_att, L_entry) placed at the task's centre pose.
 
     ``curvature=None`` (or "straight") uses the tool as given (``bend_at``,
@@ -158,6 +160,12 @@ def place_standard(track: Track, l_att: float, l_entry: float, *, scaffold_radiu
     the overtube axis at the centre pose and the scaffold axis). Raises
     :class:`cyclopt.DesignError` when the parameters give no valid design
     (e.g. ``x_front − L_entry < 0``).
+
+    ``printable`` (default :data:`cyclopt.manufacturing.DEFAULT_RULES`): the feeding
+    points must lie in the rules' printable band (``ManufacturingRules.feed_band``), so
+    the part can be made: ``x_front`` defaults to the band's distal end (L_s − 6.58 mm
+    by default) and a back row ``x_front − L_entry`` outside the band is a DesignError.
+    ``printable=None`` is the seed's standard: ``x_front`` defaults to L_s, the rim.
     """
     c, R = _centre_pose(track)
     if curvature not in CURVATURES:
@@ -171,7 +179,19 @@ def place_standard(track: Track, l_att: float, l_entry: float, *, scaffold_radiu
     curved = bend_at is not None or seed_curved
     from ..design import Tool
 
-    xf = scaffold_length if x_front is None else float(x_front)
+    if printable is None:
+        xf = scaffold_length if x_front is None else float(x_front)
+    else:
+        try:
+            band = printable.feed_band(scaffold_length)
+        except ValueError as exc:
+            raise DesignError(str(exc)) from None
+        xf = band[1] if x_front is None else float(x_front)
+        for name, x in (("x_front", xf), ("x_back = x_front − L_entry", xf - l_entry)):
+            if not band[0] - 1e-12 <= x <= band[1] + 1e-12:
+                raise DesignError(f"{name} = {x * 1e3:.2f} mm lies outside the printable band "
+                                  f"[{band[0] * 1e3:.2f}, {band[1] * 1e3:.2f}] mm (manufacturing rules: a hole's "
+                                  f"edge must stay inside the tube)")
 
     def balanced(a_L):
         tool = Tool(length=tool_length, bend_at=a_L, bend_y=bend_y if curved else 0.0,
@@ -299,7 +319,8 @@ def fit_standard(task, *, instrument: str | None = None, scaffold_radius: float 
                  weights: PointLoad | list[PointLoad] | None = None, loads: str = "measured",
                  dexterous_range: float = math.radians(15), orientation_step: float = math.radians(5),
                  workspace_step: float = 0.002, measure: str = "area", enforce_x_distance: bool = True,
-                 method: str = "numba", threads: int | None = None, curvature: str | None = None) -> StandardFit:
+                 method: str = "numba", threads: int | None = None, curvature: str | None = None,
+                 printable: ManufacturingRules | None = DEFAULT_RULES) -> StandardFit:
     """Fit the standard configuration to a task by a grid search over L_att and L_entry.
 
     Parameters
@@ -313,7 +334,8 @@ def fit_standard(task, *, instrument: str | None = None, scaffold_radius: float 
     l_att, l_entry : sequence of float, optional
         The grid, m (default :func:`default_standard_grid`: 10 mm to the limit in 5 mm).
     x_front : float, optional
-        Front feeding x, m (default: L_s, the scaffold's distal rim).
+        Front feeding x, m (default: the printable band's distal end, L_s − 6.58 mm with the
+        default rules; L_s, the scaffold's distal rim, with ``printable=None``).
     weights : PointLoad or list, optional
         Point loads on the tool for coverage and the workspace (e.g. its weight).
     loads : {"measured", "zero"}
@@ -334,6 +356,9 @@ def fit_standard(task, *, instrument: str | None = None, scaffold_radius: float 
         for a curved case, the bend set from the task's mean rotation
         (:func:`standard_bend`, see :func:`place_standard`); ``bend_y``/``bend_z``
         must then stay 0.
+    printable : ManufacturingRules or None
+        Feeding points within the rules' printable band (:func:`place_standard`); None:
+        the seed's standard (x_front at the rim).
 
     Returns
     -------
@@ -392,7 +417,8 @@ def fit_standard(task, *, instrument: str | None = None, scaffold_radius: float 
                     design, info = place_standard(track, la, le, scaffold_radius=scaffold_radius,
                                                   scaffold_length=scaffold_length, tool_length=tool_length,
                                                   bend_at=bend_at, bend_y=bend_y, bend_z=bend_z, t_min=t_min,
-                                                  t_max=t_max, x_front=x_front, curvature=curvature)
+                                                  t_max=t_max, x_front=x_front, curvature=curvature,
+                                                  printable=printable)
                 except DesignError as exc:
                     reason = str(exc).splitlines()[-1].strip()
             if design is None:
