@@ -9,6 +9,7 @@ from hypothesis import strategies as st
 from pydantic import ValidationError
 
 import cyclopt
+from cyclopt.manufacturing import DEFAULT_RULES
 from cyclopt.problem import DesignSpace
 
 CURVATURES = ("straight", "single", "double")
@@ -135,7 +136,14 @@ def test_bounds_come_from_scaffold_and_tool():
     space = DesignSpace(curvature="double", bowel_diameter=0.06, scaffold_length=0.12,
                         tool_length=(0.05, 0.14), bend_angle=0.5)
     b = dict(zip(space.names, space.bounds_array.tolist()))
-    assert b["x_front"] == [0.0, 0.12] and b["x_back"] == [0.0, 0.12]
+    # feeding x within the printable band of the default manufacturing rules (6.58 mm from either end)
+    e = DEFAULT_RULES.edge_margin
+    assert b["x_front"] == pytest.approx([e, 0.12 - e]) and b["x_back"] == pytest.approx([e, 0.12 - e])
+    assert 6.5e-3 < e < 6.6e-3
+    seed_space = DesignSpace(scaffold_length=0.12, printable=None)  # the seed's [0, L_s]
+    assert seed_space.bounds_array[seed_space.index("x_front")].tolist() == [0.0, 0.12]
+    with pytest.raises(ValueError, match="no printable band"):
+        DesignSpace(scaffold_length=0.012)
     assert b["L_tool"] == [0.05, 0.14] and b["p_3"] == [0.0, 0.14] and b["a_L"] == [0.0, 0.14]
     assert b["xi_y"] == [-0.5, 0.5] and b["theta_2"] == [0.0, 2 * math.pi]
     assert space.to_design(space.center()).scaffold.radius == 0.03

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from cyclopt.data.taskspace import Track
+from cyclopt.manufacturing import DEFAULT_RULES
 from cyclopt.kinematics import tip_pose_from_tool_pose, tool_pose_from_tip_pose
 from cyclopt.rotations import matrix_from_yaw_pitch_roll, yaw_pitch_roll_from_matrix
 from cyclopt.workspace import fit_standard, mean_rotation, place_standard
@@ -43,10 +44,12 @@ def test_tip_at_centroid_with_the_mean_yaw_and_pitch(curvature):
     np.testing.assert_allclose(p_tip[0], c, atol=1e-12)
     ypr = yaw_pitch_roll_from_matrix(R_tip[0])
     np.testing.assert_allclose(ypr[:2], [YAW, PITCH], atol=1e-9)  # the task's mean yaw and pitch
-    # the overtube keeps the standard layout: triads at 90/210/330°, the front at the distal rim,
-    # the attachment centroid in the plane of the feeding centroid
+    # the overtube keeps the standard layout: triads at 90/210/330°, the front at the printable band's
+    # distal end (the seed's rim less the manufacturing rules' edge margin), the attachment centroid
+    # in the plane of the feeding centroid
     np.testing.assert_allclose(np.degrees(d.theta) % 360, [90, 210, 330] * 2, atol=1e-9)
-    assert np.allclose(d.feed_x[:3], 0.10) and np.allclose(d.feed_x[3:], 0.05)
+    x_f = 0.10 - DEFAULT_RULES.edge_margin
+    assert np.allclose(d.feed_x[:3], x_f) and np.allclose(d.feed_x[3:], x_f - 0.05)
     a = o + d.attach[:, None] * R_T[:, 0]
     assert info["balanced"]
     assert math.isclose(a[:, 0].mean(), d.feed_x.mean(), abs_tol=1e-9)

@@ -8,6 +8,8 @@ import numpy as np
 import pytest
 
 import cyclopt
+from cyclopt.design import DesignError
+from cyclopt.manufacturing import DEFAULT_RULES
 from cyclopt.data.taskspace import TaskSpace, Track
 from cyclopt.kinematics import tool_pose_from_tip_pose
 from cyclopt.rotations import matrix_from_yaw_pitch_roll, yaw_pitch_roll_from_matrix
@@ -34,7 +36,8 @@ def test_placement_is_the_balanced_standard_geometry(bend_at):
     a = o[0] + d.attach[:, None] * R_T[0][:, 0]
     assert info["balanced"]
     assert math.isclose(a[:, 0].mean(), d.feed_x.mean(), abs_tol=1e-12)  # attachment centroid in feed plane
-    assert math.isclose(d.feed_x[0], 0.10) and math.isclose(d.feed_x[0] - d.feed_x[3], 0.04)
+    # the front row at the printable band's distal end (manufacturing rules), not the rim
+    assert math.isclose(d.feed_x[0], 0.10 - DEFAULT_RULES.edge_margin) and math.isclose(d.feed_x[0] - d.feed_x[3], 0.04)
     assert math.isclose(d.attach[0] - d.attach[3], 0.01)
 
 
@@ -103,3 +106,16 @@ def test_cli_standard(tmp_path):
     assert r.exit_code == 2 and "inverted" in r.output
     r = CliRunner().invoke(app, ["standard", str(tmp_path / "missing.npz")])
     assert r.exit_code == 2 and "missing.npz" in r.output
+
+
+def test_the_seed_standard_at_the_rim_and_the_printable_band():
+    """printable=None is the seed's standard (front row at x = L_s); the default keeps both rows
+    inside the printable band and refuses an L_entry that puts the back row outside it."""
+    tr = task(np.random.default_rng(0))
+    seed, _ = place_standard(tr, 0.01, 0.04, tool_length=0.06, printable=None)
+    assert math.isclose(seed.feed_x[0], 0.10)
+    lo, hi = DEFAULT_RULES.feed_band(0.10)
+    with pytest.raises(DesignError, match="outside the printable band"):
+        place_standard(tr, 0.01, hi - lo + 1e-3, tool_length=0.06)
+    with pytest.raises(DesignError, match="x_front = 100.00 mm lies outside"):
+        place_standard(tr, 0.01, 0.04, tool_length=0.06, x_front=0.10)

@@ -353,6 +353,9 @@ def export_design(designs: Mapping[str, Design], out_dir, *, options: ExportOpti
     if options.pdf:
         files["sheet_pdf"] = _print_pdf(files["sheet_html"], out / "sheet.pdf")
     timings["total"] = time.perf_counter() - t_start
+    # A hole whose edge crosses an end of the tube (only with on_violation="report") is an open
+    # slot, not a hole through the wall: it adds no handle to the part, so it is not counted as one.
+    slots = [h.label for h in holes if h.inner is not None and _open_slot(h, layout)]
     manifest = {
         "units": {"mesh": "mm", "length": "mm", "angle": "deg", "tension": "N"},
         "instruments": list(map(str, designs)),
@@ -363,7 +366,8 @@ def export_design(designs: Mapping[str, Design], out_dir, *, options: ExportOpti
         "violations": [v.model_dump() for v in violations],
         "mesh": {"volume_mm3": vol, "analytic_volume_mm3": ideal, "watertight": bool(mesh.is_watertight),
                  "faces": int(len(mesh.faces)), "genus": int(solid.genus()),
-                 "windows": len(layout.windows), "holes": len(holes)},
+                 "windows": len(layout.windows), "holes": len(holes) - len(slots), "open_slots": slots,
+                 "genus_expected": 1 + len(holes) - len(slots) + len(layout.windows)},
         "files": {k: p.name for k, p in files.items()},
         "timings_s": timings,
     }
@@ -371,6 +375,11 @@ def export_design(designs: Mapping[str, Design], out_dir, *, options: ExportOpti
     return ExportResult(out_dir=out, files=files, holes=tuple(holes), violations=tuple(violations), volume_mm3=vol,
                         analytic_volume_mm3=ideal, stats=stats, layout=layout, timings_s=timings,
                         preview_vertices=preview.vertices * 1e-3, preview_faces=np.asarray(preview.faces))
+
+
+def _open_slot(hole: Hole, layout: Layout) -> bool:
+    lo, hi = hole.x_extent(layout.inner_radius)
+    return lo < 0.0 or hi > layout.length
 
 
 #: Where the sheet's PDF printer looks for chromium (Debian's package: ``make browser``).

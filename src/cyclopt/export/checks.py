@@ -101,8 +101,11 @@ def check_export(layout: Layout, holes: list[Hole], options: ExportOptions,
             continue
         lo, hi = h.x_extent(layout.inner_radius)
         if lo < e or hi > layout.length - e:
+            excess = max(e - lo, hi - (layout.length - e))
             add("hole-outside-tube", f"hole {h.label}: spans x {lo * 1e3:.2f}..{hi * 1e3:.2f} mm; its edge must stay "
-                f"{_mm(e)} inside the tube x ∈ [0, {layout.length * 1e3:.2f}] mm")
+                f"{_mm(e)} inside the tube x ∈ [0, {layout.length * 1e3:.2f}] mm ({excess * 1e3:.2f} mm too far "
+                f"{'proximal' if e - lo >= hi - (layout.length - e) else 'distal'}"
+                + (", an open slot in the tube's end" if lo < 0 or hi > layout.length else "") + ")")
         t0, t1 = h.theta_extent(layout.inner_radius)
         margin_th = e / layout.inner_radius  # the edge distance as an arc at the bore (the smaller radius)
         for w in layout.windows:
