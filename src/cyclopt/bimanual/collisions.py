@@ -21,7 +21,7 @@ same time) four checks, each a *gap* that must reach a clearance:
     Pose-independent: the arc (geodesic) distance on the scaffold cylinder
     between two feeding holes, ``sqrt((R_s Δθ)² + Δx²)`` with Δθ wrapped to
     [0, π], over every pair of holes of the scaffold (both hands, and within a
-    hand); must be ≥ ``min_hole_spacing`` (a design rule, default 2 mm).
+    hand); must be ≥ ``min_hole_spacing`` (a design rule: ``cyclopt.manufacturing.DEFAULT_RULES.hole_spacing``, 2 mm).
 
 A sample *collides* when any of the first three gaps is below its clearance.
 Violation amounts (m, ≥ 0), like :func:`cyclopt.problem.check_constraints`:
@@ -54,6 +54,7 @@ from typing import Annotated, Any
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from ..manufacturing import DEFAULT_RULES
 from ..problem.constraints import design_arrays, segment_distances, tool_origins
 from .design import BimanualDesign
 
@@ -82,7 +83,8 @@ class CollisionOptions(BaseModel):
 
     clearance: Annotated[float, Field(ge=0, lt=0.1, allow_inf_nan=False)] = 1e-3
     tube_clearance: Annotated[float, Field(ge=0, lt=0.1, allow_inf_nan=False)] = 0.0
-    min_hole_spacing: Annotated[float, Field(ge=0, lt=0.1, allow_inf_nan=False)] = 2e-3
+    # the manufacturing rules' spacing (hole diameter + edge distance: 2 mm by default), from one place
+    min_hole_spacing: Annotated[float, Field(ge=0, lt=0.1, allow_inf_nan=False)] = DEFAULT_RULES.hole_spacing
 
 
 @dataclass(frozen=True)

@@ -65,6 +65,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from ..design import Design, DesignError
 from ..feasibility import tension_margin
+from ..manufacturing import DEFAULT_RULES
 from ..problem.constraints import tool_origins
 from ..problem.objective import (
     BAND_COVERED,
@@ -113,7 +114,8 @@ class BimanualOptions(BaseModel):
     instrument_radius: Annotated[float, Field(gt=0, lt=0.05, allow_inf_nan=False)] = DEFAULT_INSTRUMENT_RADIUS
     clearance: Annotated[float, Field(ge=0, lt=0.1, allow_inf_nan=False)] = 1e-3
     tube_clearance: Annotated[float, Field(ge=0, lt=0.1, allow_inf_nan=False)] = 0.0
-    min_hole_spacing: Annotated[float, Field(ge=0, lt=0.1, allow_inf_nan=False)] = 2e-3
+    # the manufacturing rules' spacing (hole diameter + edge distance: 2 mm by default), from one place
+    min_hole_spacing: Annotated[float, Field(ge=0, lt=0.1, allow_inf_nan=False)] = DEFAULT_RULES.hole_spacing
 
     def collision_options(self) -> CollisionOptions:
         return CollisionOptions(clearance=self.clearance, tube_clearance=self.tube_clearance,

@@ -38,6 +38,9 @@ def register(app: typer.Typer) -> None:
         force: bool = typer.Option(False, "--force", help="replace the results already in --out"),
         dask: str = typer.Option(None, "--dask", help="evaluate on Dask: 'local:N' or 'tcp://scheduler:8786'"),
         report: bool = typer.Option(True, "--report/--no-report", help="write report.html and figures"),
+        export_violations: bool = typer.Option(False, "--export-violations",
+                                               help="also write the parts of designs that break a printing rule "
+                                               "(by default only parts that can be made are written)"),
     ) -> None:
         """Run the seed's baseline comparison and the ESD case study on the embedded
         synthetic recording; print Tables I and II; write out/ (report.html,
@@ -54,4 +57,8 @@ def register(app: typer.Typer) -> None:
         with study_errors(f"cyclopt run --resume --out {out}"):
             settled = settle("run", out, resume=resume, preset=preset, config=config, dask=dask,
                              default_preset="full", build=build, load_resolved=load_config)
+        if export_violations:
+            import dataclasses
+
+            settled = dataclasses.replace(settled, cfg=settled.cfg.model_copy(update={"export_violations": True}))
         execute("run", settled, out, resume=resume, force=force, report=report)

@@ -637,8 +637,12 @@ def _case_section(i: int, case: CaseResult, figs: _Figures) -> str:
                            for k, v in part.files.items() if k.startswith("plan_svg:"))
         broken = (f' <span class="warn">Breaks {len(part.violations)} printing rule(s): '
                   f'{_e("; ".join(part.violations))}</span>') if part.violations else " Passes every printing rule."
-        out.append(f'<p><b>Printable part of the optimised design</b> (cyclopt export, mm): {links}'
-                   f'{" · " + plans if plans else ""}.{broken}</p>')
+        if part.written:
+            out.append(f'<p><b>Printable part of the optimised design</b> (cyclopt export, mm): {links}'
+                       f'{" · " + plans if plans else ""}.{broken}</p>')
+        else:
+            out.append(f'<p><b>No part written for the optimised design</b>: it cannot be made as designed.{broken} '
+                       f'(<code>export_violations = true</code> writes it anyway.)</p>')
     out.append('<div class="grid2"><div>')
     out.append('<h4>3-D view at a task pose</h4>')
     out.append(figs.add(_fig_3d(case), f"case{i}-3d", height=520, css="plot3d"))

@@ -264,6 +264,8 @@ class PartExport(_Model):
 
     files: dict[str, str] = Field(description="kind (stl, 3mf, sheet_html, picture, ...) → path relative to out/")
     violations: list[str] = Field(default_factory=list, description="pre-export rules the part breaks (reported, not fatal)")
+    written: bool = Field(True, description="whether the part's files were written: a part that breaks a rule is "
+                                            "not, unless export_violations asks")
     volume_mm3: NonNeg | None = Field(None, description="the part's mesh volume, mm³")
     preview_vertices_m: list[Vec3] | None = Field(None, description="(V, 3) coarse mesh of the part in S, m, for the 3-D view")
     preview_faces: list[tuple[int, int, int]] | None = Field(None, description="(F, 3) triangles of the preview mesh")

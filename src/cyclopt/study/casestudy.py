@@ -378,7 +378,11 @@ def run_case(cfg: StudyConfig, ts_full: TaskSpace, ts_red: TaskSpace, instrument
         with timer.stage(f"{label}/export"):
             result["optimised"]["export"] = export_part(out, slug, {instrument: d_opt}, track,
                                                         {"task": cfg.task.label, "case": case.name,
-                                                         "instrument": instrument, "design": "optimised"})
+                                                         "instrument": instrument, "design": "optimised"},
+                                                        write_violations=cfg.export_violations)
+            for v in result["optimised"]["export"]["violations"]:
+                echo(f"  {label}: the optimised part breaks a printing rule: {v}"
+                     + ("" if cfg.export_violations else " (no mesh written; export_violations = true writes it)"))
     save_design(fit.design, _designs(out) / f"{slug}-standard.json")
     save_design(d_opt, _designs(out) / f"{slug}-optimised.json")
     atomic_write_json(done, result)
@@ -441,18 +445,26 @@ def what_it_takes_for(cfg: StudyConfig, key: str) -> dict[str, Any] | None:
 
 
 def export_part(out: Path, slug: str, designs: dict[str, Design], track: Track | None,
-                provenance: dict[str, Any]) -> dict[str, Any]:
-    """Write the printable part of ``designs`` to ``out/export/<slug>/`` (a rule the part breaks is
-    listed, not fatal, so one unprintable design does not stop the run); the schema's ``PartExport``."""
-    from ..export import ExportOptions, export_case
+                provenance: dict[str, Any], *, write_violations: bool = False) -> dict[str, Any]:
+    """Write the printable part of ``designs`` to ``out/export/<slug>/``; the schema's ``PartExport``.
+
+    The rules are checked first: a design that breaks one is reported (``violations``, the
+    console and the report say which rule) and no part is written for it, so everything in
+    ``out/export/`` can be made; ``write_violations`` writes it anyway, listed on its sheet."""
+    from ..export import ExportOptions, check_designs, export_case
     from ..report.schema import array_to_list
 
-    r = export_case(designs, out, slug=slug, task=track, provenance=provenance,
-                    options=ExportOptions(on_violation="report"),
+    options = ExportOptions(on_violation="report")
+    if not write_violations:
+        *_, violations = check_designs(designs, options=options, task=track)
+        if violations:
+            return {"files": {}, "violations": [str(v) for v in violations], "volume_mm3": None,
+                    "written": False}
+    r = export_case(designs, out, slug=slug, task=track, provenance=provenance, options=options,
                     title=f"{provenance.get('instrument', '')} · {provenance.get('case', '')}")
     assert r.preview_vertices is not None and r.preview_faces is not None  # export_case always sets the preview
     return {"files": {k: str(Path(v).relative_to(out)) for k, v in r.files.items()},
-            "violations": [str(v) for v in r.violations], "volume_mm3": float(r.volume_mm3),
+            "violations": [str(v) for v in r.violations], "volume_mm3": float(r.volume_mm3), "written": True,
             "preview_vertices_m": array_to_list(np.round(r.preview_vertices, 6)),
             "preview_faces": np.asarray(r.preview_faces, int).tolist()}
 

@@ -336,6 +336,9 @@ class StudyConfig(StudyBase):
     bimanual: BimanualConfig = BimanualConfig()
     export_parts: bool = Field(True, description="write each optimised design's printable part, attachment plan "
                                                  "and design sheet to out/export/ (needs the 'export' extra)")
+    export_violations: bool = Field(False, description="also write the part of a design that breaks a printing "
+                                                       "rule (listed on its sheet); by default only what can be made "
+                                                       "is written and the broken rules are reported")
 
 
 def format_validation_error(exc: ValidationError, source: str) -> str:
