@@ -130,35 +130,39 @@ def test_files_declare_millimetres(exported):
 
 
 def _check_holes_in_mesh(designs, options, res):
-    (name, d), = designs.items()
+    """Every instrument's holes (in instrument then tendon order, one scaffold) found in the mesh."""
     mesh = trimesh.load(res.files["stl"], force="mesh")
-    R = d.scaffold.radius * 1e3
-    if options.hole_axis == "tendon":
-        intended = _intended_axes(d)
-    else:
-        intended = np.stack([np.zeros(d.n_tendons), np.cos(d.theta), np.sin(d.theta)], axis=1)
     labels = json.loads(res.files["holes_json"].read_text())["holes"]
-    # one hole per tendon in the labels, in tendon order
-    assert [h["label"] for h in labels] == [f"{name}:{i + 1}" for i in range(d.n_tendons)]
-    r_mm = options.hole_diameter / 2 * 1e3
-    for i, t in enumerate(d.tendons):
-        b = np.array([t.feed_x, d.scaffold.radius * math.cos(t.theta), d.scaffold.radius * math.sin(t.theta)]) * 1e3
-        cos_a = intended[i] @ np.array([0.0, math.cos(t.theta), math.sin(t.theta)])
-        depth = options.wall_thickness * 1e3 / cos_a
-        c, a, r, pts = _fit_hole(mesh.vertices, b, intended[i], r_mm, depth + r_mm / cos_a + 0.3)
-        assert len(pts) >= options.hole_segments  # both loops of the hole were found
-        # the hole's edges in the mesh span the x the checks use
-        lo, hi = res.holes[i].x_extent(d.scaffold.radius - options.wall_thickness)
-        assert abs(pts[:, 0].min() - lo * 1e3) < 0.01 and abs(pts[:, 0].max() - hi * 1e3) < 0.01
-        assert abs(r - r_mm) < 0.02 * r_mm
-        a = a if a @ intended[i] > 0 else -a
-        centre = _axis_meets_cylinder(c, a, R)
-        assert np.linalg.norm(centre - b) < 0.05, f"hole {i + 1}: centre {centre} vs b_i {b}"
-        angle = math.degrees(math.acos(min(1.0, float(a @ intended[i]))))
-        assert angle < 0.5, f"hole {i + 1}: axis {angle:.3f}° off"
-        assert np.allclose(labels[i]["centre_mm"], b, atol=1e-6)
+    # one hole per tendon in the labels, in instrument then tendon order
+    assert [h["label"] for h in labels] == [f"{n}:{i + 1}" for n, d in designs.items() for i in range(d.n_tendons)]
+    k = 0
+    for name, d in designs.items():
+        R = d.scaffold.radius * 1e3
+        if options.hole_axis == "tendon":
+            intended = _intended_axes(d)
+        else:
+            intended = np.stack([np.zeros(d.n_tendons), np.cos(d.theta), np.sin(d.theta)], axis=1)
+        r_mm = options.hole_diameter / 2 * 1e3
+        for i, t in enumerate(d.tendons):
+            b = np.array([t.feed_x, d.scaffold.radius * math.cos(t.theta),
+                          d.scaffold.radius * math.sin(t.theta)]) * 1e3
+            cos_a = intended[i] @ np.array([0.0, math.cos(t.theta), math.sin(t.theta)])
+            depth = options.wall_thickness * 1e3 / cos_a
+            c, a, r, pts = _fit_hole(mesh.vertices, b, intended[i], r_mm, depth + r_mm / cos_a + 0.3)
+            assert len(pts) >= options.hole_segments  # both loops of the hole were found
+            # the hole's edges in the mesh span the x the checks use
+            lo, hi = res.holes[k + i].x_extent(d.scaffold.radius - options.wall_thickness)
+            assert abs(pts[:, 0].min() - lo * 1e3) < 0.01 and abs(pts[:, 0].max() - hi * 1e3) < 0.01
+            assert abs(r - r_mm) < 0.02 * r_mm
+            a = a if a @ intended[i] > 0 else -a
+            centre = _axis_meets_cylinder(c, a, R)
+            assert np.linalg.norm(centre - b) < 0.05, f"hole {name}:{i + 1}: centre {centre} vs b_i {b}"
+            angle = math.degrees(math.acos(min(1.0, float(a @ intended[i]))))
+            assert angle < 0.5, f"hole {name}:{i + 1}: axis {angle:.3f}° off"
+            assert np.allclose(labels[k + i]["centre_mm"], b, atol=1e-6)
+        k += d.n_tendons
     # every hole is a through-hole of its own: genus = 1 + holes + windows
-    assert (2 - mesh.euler_number) // 2 == 1 + d.n_tendons + len(res.layout.windows)
+    assert (2 - mesh.euler_number) // 2 == 1 + k + len(res.layout.windows)
 
 
 @pytest.mark.parametrize("key", ["standard", "curved", "eight", "radial"])
@@ -459,3 +463,50 @@ def test_pdf_without_chromium_is_an_error_before_writing(tmp_path, monkeypatch):
     with pytest.raises(ExportError, match="needs chromium"):
         export_design({"tool": standard_design()}, tmp_path / "o", options=ExportOptions(pdf=True))
     assert not (tmp_path / "o").exists()
+
+
+def test_cli_exports_a_bimanual_design_as_one_scaffold(tmp_path):
+    """A bimanual design JSON (``hands``) → one watertight single-body scaffold with all twelve holes,
+    an attachment plan per overtube and the sheet, checked like the single-instrument part."""
+    from types import SimpleNamespace
+
+    from cyclopt.bimanual.design import BimanualDesign, save_bimanual
+    from cyclopt.export.holes import holes_from_designs
+    from cyclopt.export.scaffold import scaffold_layout
+
+    left = standard_design()
+    d = left.to_dict()
+    for t in d["tendons"]:
+        t["theta"] += math.radians(60.0)
+    right = Design.from_dict(d)
+    path = tmp_path / "bimanual.json"
+    save_bimanual(BimanualDesign.from_designs({"left": left, "right": right}), path)
+    assert "hands" in json.loads(path.read_text())
+    out = tmp_path / "part"
+    run = subprocess.run([sys.executable, "-m", "cyclopt.cli", "export", str(path), "--out", str(out)],
+                         capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    assert "12 holes" in run.stdout
+    for f in ("scaffold.3mf", "scaffold.stl", "sheet.html", "sheet.svg", "plan-left.svg", "plan-right.svg",
+              "plan-left.csv", "plan-right.json", "holes.csv"):
+        assert (out / f).exists(), f
+    manifest = json.loads((out / "export.json").read_text())
+    assert manifest["instruments"] == ["left", "right"] and manifest["mesh"]["holes"] == 12
+    assert not manifest["violations"] and manifest["mesh"]["open_slots"] == []
+    designs = {"left": left, "right": right}
+    options = ExportOptions()
+    holes = holes_from_designs(designs, options)
+    mesh = trimesh.load(out / "scaffold.stl", force="mesh")
+    assert mesh.is_watertight and mesh.body_count == 1
+    # tube − windows − holes with true circles (windows as the exporter lays them out, as above)
+    layout = scaffold_layout(left.scaffold.radius, left.scaffold.length, holes, options)
+    assert len(layout.windows) == manifest["mesh"]["windows"]
+    R, t, L = left.scaffold.radius * 1e3, options.wall_thickness * 1e3, left.scaffold.length * 1e3
+    r = R - t
+    v = math.pi * (R**2 - r**2) * L
+    v -= sum(0.5 * (w.theta_end - w.theta_start) * (R**2 - r**2) * (w.x_end - w.x_start) * 1e3 for w in layout.windows)
+    v -= sum(math.pi * (h.radius * 1e3) ** 2 * h.depth * 1e3 for h in holes)
+    assert abs(mesh.volume - v) / v < 0.01
+    res = SimpleNamespace(files={"stl": out / "scaffold.stl", "holes_json": out / "holes.json"}, holes=holes,
+                          layout=layout)
+    _check_holes_in_mesh(designs, options, res)
