@@ -77,7 +77,7 @@ def register(app: typer.Typer) -> None:
         except DesignError as exc:
             _fail(str(exc))
         bimanual = "hands" in _top_keys(design_file)
-        designs = bim.designs
+        designs = bim.designs()
         try:
             options = ExportOptions(
                 wall_thickness=wall_mm * 1e-3, hole_diameter=hole_mm * 1e-3, hole_axis=hole_axis, windows=windows,

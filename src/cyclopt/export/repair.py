@@ -125,11 +125,11 @@ def repair_design(designs: Mapping[str, Design], options: ExportOptions = Export
     for name in designs:
         old, new = original[name], np.asarray(current[name].feed_x, float)
         done = np.zeros(len(old), bool)
-        for i in np.flatnonzero(old != new):
-            if done[i]:
+        for j in np.flatnonzero(old != new):
+            if done[j]:
                 continue
-            group = (old == old[i]) & (new == new[i])
+            group = (old == old[j]) & (new == new[j])
             done |= group
-            moves.append(FeedMove(str(name), tuple(int(k) + 1 for k in np.flatnonzero(group)), float(old[i]),
-                                  float(new[i])))
+            moves.append(FeedMove(str(name), tuple(int(k) + 1 for k in np.flatnonzero(group)), float(old[j]),
+                                  float(new[j])))
     return current, moves
