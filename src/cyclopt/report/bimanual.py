@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["bimanual_section", "fig_bimanual_3d"]
+__all__ = ["bimanual_section", "fig_bimanual_3d", "measured_claims"]
 
 HAND_COLOURS = {"left": "#0072B2", "right": "#D55E00"}
 COLLISION_COLOUR = "#e0002a"
@@ -239,6 +239,7 @@ def bimanual_section(results: dict[str, Any] | None, figs=None) -> str:
            'clearance of a tendon of the other, a tendon touches the other overtube, or the overtubes touch. '
            '"Both, no collision": samples where both hands are feasible with their loads and nothing collides. '
            'The overtube is a capsule of the stated radius (an assumption, see docs/bimanual.md).</p>']
+    out.append(measured_claims(results))
     rows = []
     for i, row in enumerate(results.get("compatibility") or []):
         for kind in ("optimised", "standard"):
@@ -276,6 +277,55 @@ def bimanual_section(results: dict[str, Any] | None, figs=None) -> str:
     if figs is not None and joint:
         out.append(f"<script>{ADD_FRAMES}</script>")
     return "".join(out)
+
+
+def _pairs(results: dict[str, Any]):
+    """Every pair the results checked: ``(case, label, report, field)``."""
+    for i, row in enumerate(results.get("compatibility") or []):
+        for kind in ("optimised", "standard"):
+            if kind in row:
+                yield row["case"], f"{kind} pair (separately)", row[kind], f"bimanual.compatibility[{i}].{kind}"
+    for i, jc in enumerate(results.get("joint") or []):
+        if "joint" in jc:
+            yield jc["case"], "jointly optimised", jc["joint"], f"bimanual.joint[{i}].joint"
+
+
+def measured_claims(results: dict[str, Any] | None) -> str:
+    """What "both instruments in one scaffold" achieves, as the run measured it: per case the best
+    share of synchronised samples with both hands reached and nothing colliding
+    (``coverage.joint_pct``), and the share the recording itself makes impossible
+    (``collisions.unavoidable_samples`` / ``n_samples``; "not measured" where a report lacks it).
+
+    Examples
+    --------
+    >>> rep = {"n_samples": 200, "coverage": {"joint_pct": 35.0}, "collisions": {"unavoidable_samples": 4}}
+    >>> "35.0 %" in measured_claims({"compatibility": [{"case": "c", "optimised": rep}]})
+    True
+    >>> "not measured" in measured_claims({"compatibility": [{"case": "c", "optimised": {"coverage": {}}}]})
+    True
+    """
+    from .html import _e
+
+    best: dict[str, tuple] = {}
+    for case, label, rep, field in _pairs(results or {}):
+        pct = (rep.get("coverage") or {}).get("joint_pct")
+        if pct is not None and (case not in best or pct > best[case][0]):
+            best[case] = (pct, label, rep, field)
+        best.setdefault(case, (None, label, rep, field))
+    if not best:
+        return ""
+    items = []
+    for case, (pct, label, rep, field) in best.items():
+        both = ("not measured" if pct is None else
+                f'<b data-field="{_e(field)}.coverage.joint_pct">{pct:.1f} %</b> ({_e(label)})')
+        n, unav = rep.get("n_samples"), (rep.get("collisions") or {}).get("unavoidable_samples")
+        imp = ("not measured" if unav is None or not n else
+               f'<b data-field="{_e(field)}.collisions.unavoidable_samples">{100.0 * unav / n:.1f} %</b> '
+               f"({unav} of {n})")
+        items.append(f"<li>{_e(case)}: both hands reached and nothing colliding at best in {both} of the "
+                     f"synchronised samples; the recording itself makes {imp} impossible for any design.</li>")
+    return ('<p>Measured in this run (not a design goal taken as met):</p><ul class="claims">'
+            + "".join(items) + "</ul>")
 
 
 def _dumps(obj) -> str:
