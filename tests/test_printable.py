@@ -6,8 +6,6 @@ from __future__ import annotations
 
 import json
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -99,7 +97,15 @@ def task(tmp_path_factory):
 
 
 def _cli(*args):
-    return subprocess.run([sys.executable, "-m", "cyclopt.cli", *map(str, args)], capture_output=True, text=True)
+    """The command line in this process (the compiled kernels are shared with the other tests)."""
+    from types import SimpleNamespace
+
+    from typer.testing import CliRunner
+
+    from cyclopt.cli import app
+
+    r = CliRunner().invoke(app, [str(a) for a in args])
+    return SimpleNamespace(returncode=r.exit_code, stdout=r.stdout, stderr=r.stderr)
 
 
 def test_standard_then_export_succeeds_on_the_default_task(task, tmp_path):
