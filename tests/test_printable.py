@@ -180,3 +180,48 @@ def test_the_run_writes_no_part_that_breaks_a_rule(tmp_path):
 
     assert PartExport.model_validate(skipped).written is False
     assert math.isfinite(good["volume_mm3"])
+
+
+@pytest.mark.parametrize("arc_mm,cut", [(1.5, True), (2.3, True), (4.0, False)])
+def test_the_holes_constraint_is_at_least_as_strict_as_the_export_rule(arc_mm, cut):
+    """Tendon 2's hole moved ``arc_mm`` along the rim from tendon 1's: the problem's ``holes``
+    constraint is positive wherever the export's ``hole-edge-distance`` fires (the constraint pads
+    the stretches, so it may fire a little earlier), and its compiled loop gives the same number."""
+    from cyclopt.design import Design
+    from cyclopt.problem.constraints import design_arrays, hole_deficit
+
+    d = standard_design().to_dict()
+    d["tendons"][1]["theta"] = d["tendons"][0]["theta"] + arc_mm * 1e-3 / d["scaffold"]["radius"]
+    design = Design.from_dict(d)
+    g = design_arrays(design)
+    amount = hole_deficit(g, DEFAULT_RULES)
+    assert amount == pytest.approx(hole_deficit(g, DEFAULT_RULES, method="numba"), abs=1e-15)
+    *_, v = check_designs({"t": design})
+    fires = "hole-edge-distance" in {x.rule for x in v}
+    assert fires is cut and (amount > 0) is cut
+    assert hole_deficit(g, None) == 0.0
+
+
+def test_random_designs_the_constraint_passes_export_without_cut_holes():
+    """Over the quick preset's spaces: no buildable design with a zero ``holes`` amount has holes
+    that the export finds cutting each other (the constraint is the stricter)."""
+    from cyclopt.design import DesignError
+    from cyclopt.problem.constraints import design_arrays, hole_deficit
+    from cyclopt.study.build import design_space
+    from cyclopt.study.config import load_preset
+
+    cfg = load_preset("quick")
+    checked = fired = 0
+    for case in cfg.cases:
+        sp = design_space(cfg, case)
+        for x in sp.random(2, size=1500):
+            try:
+                d = sp.to_design(x)
+            except DesignError:
+                continue
+            *_, v = check_designs({"t": d}, options=ExportOptions(windows="none"))
+            cut = "hole-edge-distance" in {r.rule for r in v}
+            fired += cut
+            checked += 1
+            assert not cut or hole_deficit(design_arrays(d), DEFAULT_RULES) > 0
+    assert checked > 50 and fired > 3

@@ -56,6 +56,9 @@ def _constraints() -> None:
     o, d = np.zeros((1, 3)), np.ones((1, 3))
     constraint_amounts(attach, attach.copy(), b, 0.1, 0.1, 0.03, 0.05, True, 0.001, o, d, 0.001, 0.005, True,
                        np.empty(6))
+    from ..problem._numba_constraints import hole_deficit_kernel
+
+    hole_deficit_kernel(attach.copy(), attach.copy(), attach.copy(), 0.03, 0.0015, 0.0005, 0.001, 1e-4)
 
 
 def _block_kernel() -> None:

@@ -191,3 +191,51 @@ def constraint_amounts(attach, feed_x, b, L_tool, L_s, R_s, bend_at, curved, min
         out[4] = worst
     deficits = crossing_deficits(o, d, b, attach, clearance, near)
     out[5] = pairwise_sum(deficits, 0, deficits.shape[0])
+
+
+@njit(cache=True)
+def hole_deficit_kernel(theta, feed_x, attach, R, wall, radius, min_edge, pad):
+    """The ``holes`` constraint (:func:`cyclopt.problem.constraints.hole_deficit`), compiled:
+    the same stretches, pair filter and sum, m."""
+    n = theta.shape[0]
+    bx = np.empty(n)
+    by = np.empty(n)
+    bz = np.empty(n)
+    sx = np.empty((n, 3))
+    ex = np.empty((n, 3))
+    reach = np.empty(n)
+    x_o = 0.0
+    for i in range(n):
+        x_o += feed_x[i] - attach[i]
+    x_o /= n
+    for i in range(n):
+        c, s = math.cos(theta[i]), math.sin(theta[i])
+        bx[i], by[i], bz[i] = feed_x[i], R * c, R * s
+        ux, uy, uz = bx[i] - (x_o + attach[i]), by[i], bz[i]
+        norm = max(math.sqrt(ux * ux + uy * uy + uz * uz), 1e-300)
+        ux, uy, uz = ux / norm, uy / norm, uz / norm
+        dot = uy * c + uz * s
+        cos_a = min(max(dot, 1e-6), 1.0)
+        tan_a = math.sqrt(1.0 - cos_a * cos_a) / cos_a
+        A = uy * uy + uz * uz
+        B = R * dot
+        disc = max(B * B - A * (R * R - (R - wall) ** 2), 0.0)
+        depth = (B - math.sqrt(disc)) / max(A, 1e-300) if A > 0 else math.inf
+        depth = min(depth, 1.0)
+        ext = radius * tan_a + pad
+        sx[i, 0], sx[i, 1], sx[i, 2] = bx[i] + ext * ux, by[i] + ext * uy, bz[i] + ext * uz
+        back = depth + ext
+        ex[i, 0], ex[i, 1], ex[i, 2] = bx[i] - back * ux, by[i] - back * uy, bz[i] - back * uz
+        reach[i] = max(ext, back)
+    need = min_edge + 2 * radius
+    total = 0.0
+    for i in range(n):
+        for j in range(i + 1, n):
+            dx, dy, dz = bx[i] - bx[j], by[i] - by[j], bz[i] - bz[j]
+            if math.sqrt(dx * dx + dy * dy + dz * dz) >= reach[i] + reach[j] + need:
+                continue
+            gap = _segment_distance(sx[i, 0], sx[i, 1], sx[i, 2], ex[i, 0], ex[i, 1], ex[i, 2],
+                                    sx[j, 0], sx[j, 1], sx[j, 2], ex[j, 0], ex[j, 1], ex[j, 2]) - 2 * radius
+            if gap < min_edge:
+                total += min_edge - gap
+    return total

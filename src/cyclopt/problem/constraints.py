@@ -16,6 +16,13 @@ what the geometry itself demands):
 ``origin``
     Largest distance, over the task poses, of the tool origin o outside the
     scaffold cylinder (radially beyond R_s, or axially outside [0, L_s]).
+``holes``
+    The manufacturing rules' hole spacing (:mod:`cyclopt.manufacturing`): Σ over pairs of
+    feeding holes of ``max(0, min_edge_distance − gap)``, the gap between two holes within
+    the wall measured as :func:`cyclopt.export` measures it (the distance between the stretches
+    of their axes that their edges span, minus both radii), with each stretch padded by
+    :data:`HOLE_PAD` so the constraint is the stricter of the two. The hole axes are the
+    tendons' directions at the home pose. 0 without rules (``printable=None``).
 ``crossing``
     Σ over tendon pairs of the largest clearance deficit
     ``max(0, clearance − d_ij)`` over the task poses, d_ij being the distance
@@ -45,10 +52,13 @@ from __future__ import annotations
 import numpy as np
 
 from ..design import Design
+from ..manufacturing import DEFAULT_RULES, ManufacturingRules
 from ..rotations import rot_y, rot_z
 
 __all__ = [
     "CONSTRAINTS",
+    "HOLE_PAD",
+    "hole_gaps",
     "segment_distances",
     "design_arrays",
     "tool_origins",
@@ -57,7 +67,7 @@ __all__ = [
 ]
 
 #: The constraint names, in the order they are reported.
-CONSTRAINTS = ("bounds", "attachments", "bend", "feeding", "x_distance", "origin", "crossing")
+CONSTRAINTS = ("bounds", "attachments", "bend", "feeding", "x_distance", "origin", "crossing", "holes")
 
 
 def segment_distances(p0, p1, q0, q1) -> np.ndarray:
@@ -197,6 +207,7 @@ def check_constraints(
     near: float = 5e-3,
     min_distal_length: float = 1e-3,
     method: str = "numpy",
+    printable: ManufacturingRules | None = DEFAULT_RULES,
 ) -> dict[str, float]:
     """Violation amount (m, ≥ 0) of each constraint; all zero when admissible.
 
@@ -214,6 +225,8 @@ def check_constraints(
     method : {"numpy", "numba"}
         The crossing check's implementation: the NumPy reference
         (:func:`tendon_distances`) or a compiled loop (same numbers, ~10× faster).
+    printable : ManufacturingRules or None
+        The rules of the ``holes`` constraint (None: not checked).
 
     Returns
     -------
@@ -242,6 +255,7 @@ def check_constraints(
         a_L = g["bend_at"]
         out["bend"] = float(max(0.0, -a_L) + max(0.0, a_L - (L - min_distal_length)))
     out["feeding"] = float(np.sum(np.maximum(0.0, -fx) + np.maximum(0.0, fx - L_s)))
+    out["holes"] = hole_deficit(g, printable, method="numba" if method == "numba" else "numpy")
     x_front, x_back = float(np.min(fx[0:3])), float(np.max(fx[3:6]))
     out["x_distance"] = float(max(0.0, (p.max() - p.min()) - (x_front - x_back)))
     pos = np.asarray(tip_positions, dtype=float)
@@ -267,3 +281,74 @@ def check_constraints(
     else:
         raise ValueError(f"method must be 'numpy' or 'numba', got {method!r}")
     return out
+
+
+#: m: each hole's axis stretch is padded by this at both ends in the ``holes`` constraint, so
+#: that it is stricter than the export's check, which follows the exact edge curves (the
+#: cylinder's curvature moves them by ≈ r² / (2 R cos α), 0.01 mm at 70°).
+HOLE_PAD = 1e-4
+
+
+def _hole_stretches(g, rules: ManufacturingRules):
+    """Each hole's padded axis stretch ``(start (n, 3), end (n, 3))`` and centre b ``(n, 3)``, m."""
+    th = np.asarray(g["theta"], dtype=float)
+    fx = np.asarray(g["feed_x"], dtype=float)
+    p = np.asarray(g["attach"], dtype=float)
+    R, w, r = float(g["R_s"]), rules.wall_thickness, rules.hole_diameter / 2
+    c, s = np.cos(th), np.sin(th)
+    b = np.stack([fx, R * c, R * s], axis=1)
+    u = b.copy()
+    u[:, 0] -= fx.mean() - p.mean() + p  # b − a, a on the axis at the home pose
+    u /= np.maximum(np.linalg.norm(u, axis=1, keepdims=True), 1e-300)
+    dot = u[:, 1] * c + u[:, 2] * s  # cos α: the axis against the wall's normal
+    cos_a = np.clip(dot, 1e-6, 1.0)
+    tan_a = np.sqrt(1.0 - cos_a**2) / cos_a
+    # where b − s u reaches the inner surface: A s² − 2 B s + R² − (R − w)² = 0, B = b_yz · u_yz = R cos α
+    A = u[:, 1] ** 2 + u[:, 2] ** 2
+    B = R * dot
+    disc = np.maximum(B * B - A * (R * R - (R - w) ** 2), 0.0)
+    depth = np.where(A > 0, (B - np.sqrt(disc)) / np.maximum(A, 1e-300), np.inf)
+    depth = np.minimum(depth, 1.0)  # a grazing hole: a long stretch, so it collides with its neighbours
+    ext = r * tan_a + HOLE_PAD
+    return b + ext[:, None] * u, b - (depth + ext)[:, None] * u, b
+
+
+def hole_gaps(g, rules: ManufacturingRules) -> np.ndarray:
+    """Gaps between every pair of feeding holes within the wall, ``(n (n − 1) / 2,)`` m (pairs in
+    ``np.triu_indices(n, 1)`` order; negative when they cut each other).
+
+    ``g`` is :func:`design_arrays`' form. A hole is centred on b_i, its axis the tendon's
+    direction at the home pose (tool on the scaffold axis, the attachment centroid at the
+    feeding centroid's x: :func:`cyclopt.home_pose`; the attachments lie on the axis since they
+    are before any bend), and it spans the stretch of its axis from ``HOLE_PAD + r tan α`` outside
+    b_i to ``HOLE_PAD + r tan α`` past the inner surface (radius R_s − wall).
+    """
+    start, end, _ = _hole_stretches(g, rules)
+    i, j = np.triu_indices(len(start), 1)
+    return segment_distances(start[i], end[i], start[j], end[j]) - rules.hole_diameter
+
+
+def hole_deficit(g, rules: ManufacturingRules | None, method: str = "numpy") -> float:
+    """The ``holes`` constraint, m: Σ over hole pairs of ``max(0, min_edge_distance − gap)``
+    (:func:`hole_gaps`; pairs whose stretches cannot come that close are not measured).
+    ``method="numba"``: the compiled loop (about 50× faster for six tendons)."""
+    if rules is None:
+        return 0.0
+    if method == "numba":
+        from ._numba_constraints import hole_deficit_kernel
+
+        return float(hole_deficit_kernel(np.ascontiguousarray(g["theta"], dtype=float),
+                                         np.ascontiguousarray(g["feed_x"], dtype=float),
+                                         np.ascontiguousarray(g["attach"], dtype=float), float(g["R_s"]),
+                                         rules.wall_thickness, rules.hole_diameter / 2, rules.min_edge_distance,
+                                         HOLE_PAD))
+    start, end, b = _hole_stretches(g, rules)
+    reach = np.maximum(np.linalg.norm(start - b, axis=1), np.linalg.norm(end - b, axis=1))
+    i, j = np.triu_indices(len(b), 1)
+    need = rules.min_edge_distance + rules.hole_diameter
+    near = np.linalg.norm(b[i] - b[j], axis=1) < reach[i] + reach[j] + need
+    if not near.any():
+        return 0.0
+    i, j = i[near], j[near]
+    gaps = segment_distances(start[i], end[i], start[j], end[j]) - rules.hole_diameter
+    return float(np.sum(np.maximum(0.0, rules.min_edge_distance - gaps)))

@@ -58,7 +58,7 @@ from ..design import Design, DesignError
 from ..feasibility import tension_margin
 from ..rotations import rot_y, rot_z
 from ..statics import PointLoad
-from .constraints import CONSTRAINTS, check_constraints, tool_origins
+from .constraints import CONSTRAINTS, check_constraints, hole_deficit, tool_origins
 from .space import DesignSpace
 
 __all__ = [
@@ -571,6 +571,7 @@ class DesignProblem(SpaceView):
                            float(self.options.near), self.options.origin != "coverage", amounts)
         for name, v in zip(CONSTRAINTS[1:], amounts.tolist()):
             out[name] = v
+        out["holes"] = hole_deficit(g, self.space.printable, method=self.options.method)  # as the reference path
         tmin, tmax = self.space.tension
         # design_arrays(design) of the design these numbers make (Design.feeding_points is b)
         kernel = (b, g["attach"], g["L_tool"], g["bend_at"] if curved else 0.0, np.ascontiguousarray(R_b), curved,
@@ -659,7 +660,7 @@ class DesignProblem(SpaceView):
         out = {"bounds": float(np.sum(np.where(per, 0.0, np.maximum(0.0, lo - x) + np.maximum(0.0, x - hi))))}
         out.update(check_constraints(sp.arrays(x), self._P, self._R, clearance=self.options.clearance,
                                      near=self.options.near, min_distal_length=sp.min_distal_length,
-                                     method=self.options.method))
+                                     method=self.options.method, printable=sp.printable))
         if self.options.origin == "coverage":
             out["origin"] = 0.0  # counted by the coverage instead (tool outside: sample uncovered)
         return out
