@@ -182,7 +182,7 @@ def test_the_run_writes_no_part_that_breaks_a_rule(tmp_path):
     assert math.isfinite(good["volume_mm3"])
 
 
-@pytest.mark.parametrize("arc_mm,cut", [(1.5, True), (2.3, True), (4.0, False)])
+@pytest.mark.parametrize("arc_mm,cut", [(1.5, True), (2.0, True), (2.3, False), (4.0, False)])
 def test_the_holes_constraint_is_at_least_as_strict_as_the_export_rule(arc_mm, cut):
     """Tendon 2's hole moved ``arc_mm`` along the rim from tendon 1's: the problem's ``holes``
     constraint is positive wherever the export's ``hole-edge-distance`` fires (the constraint pads

@@ -255,13 +255,15 @@ def check_constraints(
         a_L = g["bend_at"]
         out["bend"] = float(max(0.0, -a_L) + max(0.0, a_L - (L - min_distal_length)))
     out["feeding"] = float(np.sum(np.maximum(0.0, -fx) + np.maximum(0.0, fx - L_s)))
-    out["holes"] = hole_deficit(g, printable, method="numba" if method == "numba" else "numpy")
+    # reported last (CONSTRAINTS' order: the objective sums the amounts in that order)
+    holes = hole_deficit(g, printable, method="numba" if method == "numba" else "numpy")
     x_front, x_back = float(np.min(fx[0:3])), float(np.max(fx[3:6]))
     out["x_distance"] = float(max(0.0, (p.max() - p.min()) - (x_front - x_back)))
     pos = np.asarray(tip_positions, dtype=float)
     if pos.shape[0] == 0:
         out["origin"] = 0.0
         out["crossing"] = 0.0
+        out["holes"] = holes
         return out
     o, d = tool_origins(g, pos, tip_rotations)
     radial = np.hypot(o[:, 1], o[:, 2])
@@ -280,6 +282,7 @@ def check_constraints(
         out["crossing"] = float(deficit.max(axis=0).sum())
     else:
         raise ValueError(f"method must be 'numpy' or 'numba', got {method!r}")
+    out["holes"] = holes
     return out
 
 
