@@ -225,3 +225,15 @@ def test_random_designs_the_constraint_passes_export_without_cut_holes():
             checked += 1
             assert not cut or hole_deficit(design_arrays(d), DEFAULT_RULES) > 0
     assert checked > 50 and fired > 3
+
+
+def test_a_space_for_a_design_outside_the_band_holds_it():
+    """DesignSpace.for_design widens only the bounds of a feeding x outside the printable band."""
+    from cyclopt.problem import DesignSpace
+
+    d = standard_design(x_front=0.10, l_entry=0.05)
+    sp = DesignSpace.for_design(d)
+    b = dict(zip(sp.names, sp.bounds_array.tolist()))
+    lo, hi = DEFAULT_RULES.feed_band(0.10)
+    assert b["x_front"] == pytest.approx([lo, 0.10]) and b["x_back"] == pytest.approx([lo, hi])
+    assert sp.to_design(sp.from_design(d)) == d and sp.printable == DEFAULT_RULES

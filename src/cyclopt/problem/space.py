@@ -411,8 +411,9 @@ class DesignSpace(BaseModel):
     @classmethod
     def for_design(cls, design: Design, **options) -> "DesignSpace":
         """A space that holds ``design``: same n, curvature ("double" if curved),
-        scaffold, tension limits, feeding layout; bounds widened to contain it (the
-        seed's feeding bounds ``[0, L_s]`` when a feeding point lies outside the printable band).
+        scaffold, tension limits, feeding layout; bounds widened to contain it (a feeding
+        x outside the printable band widens that parameter's bounds to hold it; the
+        ``holes`` constraint still applies).
 
         Examples
         --------
@@ -437,9 +438,18 @@ class DesignSpace(BaseModel):
         kw["tool_length"] = (min(lo, 0.5 * L), max(hi, L, float(design.attach.max()) + 1e-3))
         if design.tool.curved:
             kw["bend_angle"] = min(math.pi, max(math.radians(60), abs(design.tool.bend_y), abs(design.tool.bend_z)))
-        band = DEFAULT_RULES.feed_band(design.scaffold.length) if design.scaffold.length > 2 * DEFAULT_RULES.edge_margin \
-            else (math.inf, -math.inf)
-        if not (band[0] <= fx.min() and fx.max() <= band[1]):
-            kw["printable"] = None  # a feeding point outside the printable band: the seed's [0, L_s] holds it
-        kw.update(options)
+        rules = options.get("printable", DEFAULT_RULES)
+        if rules is not None:
+            L_s = design.scaffold.length
+            band = rules.feed_band(L_s) if L_s > 2 * rules.edge_margin else (0.0, L_s)
+            names = (["x_front"] * 3 + ["x_back"] * 3 if shared else [f"x_{i}" for i in range(1, 7)]) + \
+                [f"x_{i}" for i in range(7, design.n_tendons + 1)]
+            wide: dict[str, tuple[float, float]] = {}
+            for name, x in zip(names, fx.tolist()):
+                if not band[0] <= x <= band[1]:  # a feeding point outside the printable band: widen to hold it
+                    lo, hi = wide.get(name, band)
+                    wide[name] = (min(lo, x), max(hi, x))
+            if wide:
+                kw["bounds"] = {**wide, **dict(options.get("bounds", {}))}
+        kw.update({k: v for k, v in options.items() if k != "bounds" or "bounds" not in kw})
         return cls(**kw)
