@@ -28,6 +28,8 @@ __all__ = [
     "quaternion_slerp",
     "random_rotations",
     "check_rotations",
+    "rotation_deviation",
+    "nearest_rotations",
 ]
 
 
@@ -214,3 +216,31 @@ def check_rotations(R, name: str = "rotations", atol: float = 1e-6) -> np.ndarra
         i = int(np.flatnonzero(bad)[0])
         raise ValueError(f"{name}[{i}] is not a rotation matrix (orthogonality error {err[i]:.2e}, det {det[i]:.3f})")
     return R
+
+
+def rotation_deviation(R) -> tuple[np.ndarray, np.ndarray]:
+    """How far each of ``R : (N, 3, 3)`` is from a rotation: ``(error (N,), det (N,))``.
+
+    ``error`` is ``max |R Rᵀ − I|`` (0 for an orthonormal matrix; 3 for a rotation
+    scaled by 2), ``det`` the determinant (−1 for a reflection). Non-finite
+    matrices give ``nan`` in both.
+    """
+    flat = np.asarray(R, dtype=float).reshape(-1, 3, 3)
+    finite = np.all(np.isfinite(flat), axis=(1, 2))
+    safe = np.where(finite[:, None, None], flat, np.eye(3))
+    err = np.abs(safe @ np.swapaxes(safe, 1, 2) - np.eye(3)).max(axis=(1, 2))
+    det = np.linalg.det(safe)
+    return np.where(finite, err, np.nan), np.where(finite, det, np.nan)
+
+
+def nearest_rotations(R) -> np.ndarray:
+    """The proper rotation nearest (Frobenius) to each of ``R : (N, 3, 3)`` (SVD projection) → ``(N, 3, 3)``.
+
+    A matrix with a negative determinant maps to a proper rotation too (the
+    smallest singular direction flipped): refuse reflections before calling this
+    if they must not be repaired.
+    """
+    U, _, Vt = np.linalg.svd(np.asarray(R, dtype=float))
+    D = np.ones((len(U), 3))
+    D[:, 2] = np.sign(np.linalg.det(U @ Vt))
+    return (U * D[:, None, :]) @ Vt

@@ -1,7 +1,8 @@
 """How the study verbs (run, optimise, study) turn expected failures into messages and exit codes.
 
 - 2: bad input the user can fix (configuration, output folder, ``--dask`` value,
-  an unreachable scheduler, a damaged checkpoint);
+  an unreachable scheduler, a damaged checkpoint, a recording that cannot be read or a task
+  no scaffold of the study can hold: refused before any computation);
 - 3: the Dask scheduler went away during the run (resume later);
 - 130: interrupted (Ctrl-C); 143: stopped by SIGTERM (a scheduler's or a
   container's stop) — handled exactly like Ctrl-C: checkpoints are kept and the
@@ -50,11 +51,13 @@ def study_errors(resume_command: str) -> Iterator[None]:
     ``resume_command`` is the command line that continues the run, shown after a
     lost scheduler.
     """
+    from ..data.errors import DataFormatError
     from ..optim.checkpoint import CheckpointError
     from ..parallel import DaskConnectionError, DaskSpecError, SchedulerLostError
     from ..study.casestudy import StudyInterrupted
     from ..study.config import ConfigError
     from ..study.outdir import OutDirError
+    from ..workspace.coverage import TaskFrameError
 
     with sigterm_as_interrupt() as term:
         try:
@@ -62,7 +65,8 @@ def study_errors(resume_command: str) -> Iterator[None]:
         except SchedulerLostError as exc:  # before DaskConnectionError: it is one
             typer.echo(f"error: {exc}\ncontinue later with `{resume_command}`", err=True)
             raise typer.Exit(3) from None
-        except (OutDirError, ConfigError, DaskSpecError, DaskConnectionError, CheckpointError) as exc:
+        except (OutDirError, ConfigError, DaskSpecError, DaskConnectionError, CheckpointError, DataFormatError,
+                TaskFrameError) as exc:
             typer.echo(f"error: {exc}", err=True)
             raise typer.Exit(2) from None
         except StudyInterrupted as exc:

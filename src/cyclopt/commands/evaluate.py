@@ -186,6 +186,13 @@ def register(app: typer.Typer) -> None:
             except DesignError as exc:
                 _fail(f"--tension-n: {exc}")
         track = reference_track(inputs) if inputs is not None else load_task_track(task, instrument)
+        if inputs is None:
+            from ..workspace import TaskFrameError, check_task_frame
+
+            try:  # before any computation: a task no tool of this design can reach is a mistake, not a 0 %
+                check_task_frame(track, design, name=str(task))
+            except TaskFrameError as exc:
+                _fail(f"{exc}; place it with `cyclopt place {task} --out placed.npz`")
         weights: tuple[PointLoad, ...] = ()
         if weight_n:
             at = design.tool.length / 2 if weight_at_mm is None else weight_at_mm * 1e-3

@@ -31,13 +31,15 @@ def register(app: typer.Typer) -> None:
         """What it takes to reach the target share of the task, per case: the
         smallest lever found (or the best within the limits)."""
         from .._atomic import atomic_write_text
+        from ..data.errors import DataFormatError
         from ..study.config import ConfigError
+        from ..workspace.coverage import TaskFrameError
         from ..study.explore import format_explore, load_explore_config, run_explore
 
         try:
             ecfg = load_explore_config(config, evals=evals, cases=cases)
             result = run_explore(ecfg, echo=(lambda s: None) if as_json else None)
-        except ConfigError as exc:
+        except (ConfigError, DataFormatError, TaskFrameError) as exc:
             typer.echo(f"error: {exc}", err=True)
             raise typer.Exit(2) from None
         if out is not None:

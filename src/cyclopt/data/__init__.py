@@ -4,6 +4,7 @@ See ``docs/data.md``. The embedded default task-space is
 :func:`cyclopt.data.synth.default_taskspace` (imported lazily: it pulls in scipy).
 """
 
+from .checks import TaskSpaceError, check_taskspace
 from .errors import DataFormatError
 from .reduce import coverage_error, reduce_taskspace
 from .taskspace import TaskSpace, Track, load_taskspace, read_taskspace, read_taskspace_csv, save_taskspace, write_taskspace_csv
@@ -11,7 +12,9 @@ from .taskspace import TaskSpace, Track, load_taskspace, read_taskspace, read_ta
 __all__ = [
     "DataFormatError",
     "TaskSpace",
+    "TaskSpaceError",
     "Track",
+    "check_taskspace",
     "coverage_error",
     "default_taskspace",
     "ingest",

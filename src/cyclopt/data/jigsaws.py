@@ -47,6 +47,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..rotations import nearest_rotations as _nearest_rotations
 from .errors import DataFormatError
 from .taskspace import TaskSpace, Track, jsonable
 
@@ -145,13 +146,6 @@ def axis_permutation(axis_column: str) -> np.ndarray:
     P[(k + 1) % 3, 1] = 1.0
     P[(k + 2) % 3, 2] = sign
     return P
-
-
-def _nearest_rotations(R):
-    U, _, Vt = np.linalg.svd(R)
-    D = np.ones((len(R), 3))
-    D[:, 2] = np.sign(np.linalg.det(U @ Vt))
-    return (U * D[:, None, :]) @ Vt
 
 
 def read_jigsaws(path, *, manipulators="psm1,psm2", axis_column: str = "+z", subsample: int = 1,
@@ -275,7 +269,10 @@ def read_jigsaws(path, *, manipulators="psm1,psm2", axis_column: str = "+z", sub
                     "rotation_tolerance": rotation_tolerance, "bad_rotations": bad_rotations,
                     "length_unit": "m", "instruments": per},
     }
-    return TaskSpace(tracks, jsonable(meta))
+    from .checks import check_taskspace
+
+    # Positions implausible for any room (a 1e308 cell) are refused here, as in the other readers.
+    return check_taskspace(TaskSpace(tracks, jsonable(meta)), source=path)
 
 
 def _is_float(s: str) -> bool:

@@ -30,7 +30,7 @@ from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationEr
 from ..design import FiniteFloat
 from ..rotations import matrix_from_quaternion
 from .ati import ForceLog, read_ft
-from .checks import MAX_TIP_EXTENT_M, check_taskspace_finite
+from .checks import MAX_TIP_EXTENT_M, check_taskspace
 from .errors import DataFormatError
 from .motive import MotiveTake, read_motive
 from .processing import (STATUS_CUT, STATUS_FILLED, Registration, fill_uniform, estimate_time_offset,
@@ -447,10 +447,9 @@ def ingest(motive, ft=None, options: IngestOptions | dict | None = None, *, base
         "options": json.loads(options.model_dump_json()),
         "frame": "S",
     }
-    ts = TaskSpace(tracks, jsonable(meta))
-    # The readers screen their cells; this is the guard that nothing non-finite got through a step.
-    check_taskspace_finite(ts, motive)
-    return ts
+    # The readers screen their cells; this is the guard that nothing non-finite, implausible or
+    # not a rotation got through a step (docs/data.md "Every task-space validated in one place").
+    return check_taskspace(TaskSpace(tracks, jsonable(meta)), source=motive)
 
 
 def _trim_mask(grid, trim):

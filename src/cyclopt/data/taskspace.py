@@ -228,11 +228,14 @@ def save_taskspace(taskspace: TaskSpace, path) -> Path:
     return atomic_write_bytes(Path(path), buf.getvalue())
 
 
-def load_taskspace(path) -> TaskSpace:
+def load_taskspace(path, *, rotations: str = "repair") -> TaskSpace:
     """Load a task-space saved by :func:`save_taskspace`.
 
     Raises :class:`DataFormatError` (naming the file) for a file that is not
-    a cyclopt task-space, a newer format version, or missing arrays.
+    a cyclopt task-space, a newer format version, or missing arrays, and
+    (:func:`cyclopt.data.checks.check_taskspace`, with ``rotations``) for an
+    empty track, a non-finite or implausible value, or a tip rotation that is
+    not one (naming the instrument and the sample).
     """
     path = Path(path)
     try:
@@ -242,12 +245,12 @@ def load_taskspace(path) -> TaskSpace:
     except Exception as exc:  # zipfile/ValueError: not an npz at all
         raise DataFormatError(path, None, f"not a cyclopt task-space .npz file ({exc})") from None
     try:
-        return _load_npz(path, z)
+        return _load_npz(path, z, rotations)
     except (zipfile.BadZipFile, zlib.error, EOFError, OSError) as exc:  # a damaged member
         raise DataFormatError(path, None, f"damaged .npz archive ({type(exc).__name__}: {exc})") from None
 
 
-def _load_npz(path, z) -> TaskSpace:
+def _load_npz(path, z, rotations: str) -> TaskSpace:
     with z:
         if "header" not in z.files:
             raise DataFormatError(path, None, "no 'header' entry: not a cyclopt task-space .npz file")
@@ -269,11 +272,9 @@ def _load_npz(path, z) -> TaskSpace:
                 tracks[name] = Track(*(z[f"{name}.{f}"] for f in _FIELDS))
             except ValueError as exc:
                 raise DataFormatError(path, None, f"instrument {name!r}: {exc}") from None
-    from .checks import check_taskspace_finite
+    from .checks import check_taskspace
 
-    ts = TaskSpace(tracks, header.get("meta", {}))
-    check_taskspace_finite(ts, path)
-    return ts
+    return check_taskspace(TaskSpace(tracks, header.get("meta", {})), source=path, rotations=rotations)
 
 
 # --------------------------------------------------------------------------- CSV
@@ -463,12 +464,16 @@ def read_taskspace_csv(path, *, instrument: str = "left", instruments=KNOWN_INST
     if ignored:
         meta = dict(meta)
         meta.setdefault("csv_ignored_columns", ignored)
-    return TaskSpace(tracks, meta)
+    from .checks import check_taskspace
+
+    return check_taskspace(TaskSpace(tracks, meta), source=path)
 
 
-def read_taskspace(path) -> TaskSpace:
-    """Read a task-space file, ``.npz`` or ``.csv`` by extension."""
+def read_taskspace(path, *, rotations: str = "repair") -> TaskSpace:
+    """Read a task-space file, ``.npz`` or ``.csv`` by extension, validated
+    (:func:`cyclopt.data.checks.check_taskspace`; ``rotations``: ``"repair"`` or ``"refuse"``
+    a rotation off by more than the tolerance; the CSV's quaternions are normalised on reading)."""
     path = Path(path)
     if path.suffix.lower() == ".csv":
         return read_taskspace_csv(path)
-    return load_taskspace(path)
+    return load_taskspace(path, rotations=rotations)

@@ -42,6 +42,9 @@ from .config import CaseConfig, ConfigError, InstrumentConfig, RecordingConfig, 
 
 __all__ = [
     "load_recording",
+    "load_study_task",
+    "check_study_task",
+    "studied_config",
     "reduce_for_optimisation",
     "point_loads",
     "load_label",
@@ -120,6 +123,119 @@ def load_recording(rc: RecordingConfig, *, out_dir: Path | None = None,
     if rc.synthetic:
         prov["seed"] = rc.seed
     return TaskSpace(ts.tracks, dict(ts.meta, provenance=prov))
+
+
+def _place_hint(rc: RecordingConfig) -> str:
+    """The command (or configuration key) that puts ``rc``'s task into the scaffold frame."""
+    if rc.source == "file" and rc.path:
+        p = Path(rc.path)
+        placed = p.with_name(p.stem + "-placed.npz")
+        return (f"fix: `cyclopt place {p} --out {placed}` (add --each to place each instrument on its own), then "
+                f"name {placed} as the path in the configuration; or set place = 'each' in its table")
+    if rc.source == "recording":
+        return ("fix: register the recording to the scaffold with `cyclopt ingest --motive ... --place` and name the "
+                "task-space it writes (source = 'file'), or check the ingest options' registration")
+    return "fix: set place = 'each' (or 'together') in the recording's table, as `cyclopt place` does"
+
+
+def _source_of(rc: RecordingConfig) -> str:
+    files = [p for p in (rc.path, rc.motive) if p]
+    return files[0] if files else rc.label
+
+
+def check_study_task(cfg: StudyBase, ts: TaskSpace, rc: RecordingConfig) -> list[str]:
+    """Refuse, before any computation, a task-space that no scaffold of the study can hold.
+
+    Checked (docs/configuration.md "What is refused at load"): at least one of the
+    configuration's instruments has a track; each such track is a valid task-space
+    (:func:`cyclopt.data.checks.check_taskspace`: samples, finite and plausible values,
+    rotations); the task is not left in its recording's frame (``meta["frame"]``, a
+    JIGSAWS file read without placement); positions in metres in S, not behind the scaffold,
+    loads plausible (:func:`cyclopt.workspace.check_task_frame`); and each instrument's tip
+    centroid within reach of the scaffold of at least one case
+    (:func:`cyclopt.workspace.task_reach_problem`, the longest tool of ``[design]``).
+
+    Parameters
+    ----------
+    cfg : StudyConfig or CohortStudyConfig
+    ts : TaskSpace
+        As :func:`load_recording` returns it (placed, if the table says so).
+    rc : RecordingConfig
+        Where it came from (named in the messages, with the command that fixes it).
+
+    Returns
+    -------
+    list of str
+        The configuration's instruments the task-space has, in the configuration's order.
+
+    Raises
+    ------
+    ConfigError
+        None of the configuration's instruments is in the task-space.
+    TaskSpaceError
+        An empty track or a bad value (names the file, instrument and sample).
+    TaskFrameError
+        A task no scaffold of the study can hold; the message ends with the fix.
+    """
+    from ..data.checks import check_taskspace
+    from ..workspace.coverage import TaskFrameError, check_task_frame, task_reach_problem
+
+    src = _source_of(rc)
+    present = [k for k in cfg.instruments if k in ts.tracks]
+    if not present:
+        raise ConfigError(f"{src}: the task-space has instruments {sorted(ts.tracks)}, none of the configuration's "
+                          f"[instruments] ({', '.join(cfg.instruments)}); name the ones it holds")
+    check_taskspace(ts, source=src, instruments=present)
+    hint = _place_hint(rc)
+    frame = str(ts.meta.get("frame", "S"))
+    if frame.startswith("recording"):
+        raise TaskFrameError(f"{src}: the task-space is in its recording's frame, not the scaffold frame S "
+                             f"({frame}); {hint}")
+    length, tool = cfg.design.scaffold_length_mm / 1000.0, cfg.design.tool_length_max_mm / 1000.0
+    for inst in present:
+        track = ts[inst]
+        name = f"{src}, instrument {inst!r}"
+        try:
+            check_task_frame(track, name=name)
+        except TaskFrameError as exc:
+            fix = ("fix: convert the task-space to SI (metres, newtons), e.g. a CSV whose columns name their unit, "
+                   "'x (mm)', read by `cyclopt ingest --from-csv`" if exc.kind == "units" else hint)
+            raise TaskFrameError(f"{exc}; {fix}", exc.kind) from None
+        problems = [task_reach_problem(track, radius=c.scaffold_radius_si, scaffold_length=length, tool_length=tool)
+                    for c in cfg.cases]
+        if all(problems):
+            raise TaskFrameError(f"{name}: no scaffold of the study can hold this task: {problems[0]}"
+                                 + (f" (and likewise in the other {len(problems) - 1} cases)" if len(problems) > 1
+                                    else "") + f"; is it placed in the scaffold frame S? {hint}")
+    return present
+
+
+def load_study_task(cfg: StudyBase, rc: RecordingConfig, *, out_dir: Path | None = None,
+                    echo: Callable[[str], Any] | None = None) -> TaskSpace:
+    """:func:`load_recording`, then :func:`check_study_task`: the task-space of a study, refused before any
+    computation if it cannot be used (the errors of both)."""
+    ts = load_recording(rc, out_dir=out_dir, echo=echo)
+    check_study_task(cfg, ts, rc)
+    return ts
+
+
+def studied_config(cfg, tasks: list[TaskSpace], echo: Callable[[str], Any] | None = None):
+    """``cfg`` with ``instruments`` cut to those every task-space of ``tasks`` has.
+
+    A hand the recording does not hold (a one-instrument Motive take) is skipped with
+    a printed note: its cases are not run, and with one hand left there is no bimanual
+    stage. :func:`check_study_task` has refused a task holding none of them.
+    """
+    keep = {k: v for k, v in cfg.instruments.items() if all(k in ts.tracks for ts in tasks)}
+    if not keep:
+        raise ConfigError(f"no instrument of [instruments] ({', '.join(cfg.instruments)}) is in every recording")
+    if len(keep) == len(cfg.instruments):
+        return cfg
+    missing = [k for k in cfg.instruments if k not in keep]
+    if echo is not None:
+        echo(f"note: the recording has no track for {', '.join(missing)}: "
+             f"{'its' if len(missing) == 1 else 'their'} cases are skipped; the study runs {', '.join(keep)} only")
+    return cfg.model_copy(update={"instruments": keep})
 
 
 def reduce_for_optimisation(ts: TaskSpace, max_samples: int) -> TaskSpace:

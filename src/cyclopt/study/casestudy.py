@@ -43,10 +43,11 @@ from .build import (
     build_baseline,
     case_problems,
     load_label,
-    load_recording,
+    load_study_task,
     optimise,
     reduce_for_optimisation,
     seed_for,
+    studied_config,
     track_of,
     vector_of,
 )
@@ -624,16 +625,21 @@ def run_study(cfg: StudyConfig, out: str | Path = "out", *, resume: bool = False
     cyclopt.report.schema.Results
     """
     command = command or " ".join(["cyclopt", *sys.argv[1:]])
+    echo = echo or (lambda s: print(s, flush=True))
+    # A recording read from files is loaded and checked before anything is written to ``out``
+    # (no lock, no run.json, no deleted results on bad input); a synthetic one is generated
+    # into out/recording (kept as evidence), so it is checked once it is made.
+    task = None if cfg.task.synthetic else load_study_task(cfg, cfg.task, echo=echo)
     with run_lock(out, command):
         return _run_study(cfg, Path(out), resume=resume, force=force, executor_spec=executor_spec, echo=echo,
-                          command=command, report=report, resume_hint=resume_hint, manifest=manifest)
+                          command=command, report=report, resume_hint=resume_hint, manifest=manifest, task=task)
 
 
 def _run_study(cfg: StudyConfig, out: Path, *, resume: bool, force: bool, executor_spec: str | None, echo,
-               command: str, report: bool, resume_hint: str | None, manifest: dict[str, Any] | None):
+               command: str, report: bool, resume_hint: str | None, manifest: dict[str, Any] | None,
+               task: TaskSpace | None):
     from ..report.schema import Results, collect_meta, save_results
 
-    echo = echo or (lambda s: print(s, flush=True))
     _check_export_extra(cfg)
     out = prepare_out_dir(out, resume=resume, force=force)
     hint = resume_hint or f"cyclopt run --resume --out {out}"
@@ -648,7 +654,9 @@ def _run_study(cfg: StudyConfig, out: Path, *, resume: bool, force: bool, execut
     try:
         t = time.perf_counter()
         with timer.stage("task-space preparation"):
-            ts = load_recording(cfg.task, out_dir=out / "recording", echo=echo)
+            ts = task if task is not None else load_study_task(cfg, cfg.task, out_dir=out / "recording", echo=echo)
+            # A hand the recording lacks is skipped (with a note): its cases, and the bimanual stage.
+            cfg = studied_config(cfg, [ts], echo)
             red = reduce_for_optimisation(ts, cfg.task.max_samples)
         counts = {k: f"{len(ts[k])} → {len(red[k])}" for k in ts.instruments}
         echo(f"task-space: samples per instrument (full → reduced for optimisation): {counts}")

@@ -251,7 +251,7 @@ def load_recordings(cfg: "CohortStudyConfig", out_dir: str | os.PathLike, *, reu
                     echo: Callable[[str], Any] | None = None) -> list[CohortRecording]:
     """The study's recordings: the ``[[recordings]]`` named (each through
     :func:`cyclopt.study.build.load_recording`), else the synthetic ``[cohort]``."""
-    from .build import load_recording
+    from .build import load_study_task
 
     if not cfg.recordings:
         return make_cohort(cfg.cohort, out_dir, reuse=reuse, echo=echo)
@@ -260,11 +260,7 @@ def load_recordings(cfg: "CohortStudyConfig", out_dir: str | os.PathLike, *, reu
     recs = []
     for k, rc in enumerate(cfg.recordings):
         d = out / f"rec{k + 1}"
-        ts = load_recording(rc, out_dir=d if rc.synthetic else None, echo=echo)
-        for inst in cfg.instruments:
-            from .build import track_of
-
-            track_of(ts, inst, rc.label)
+        ts = load_study_task(cfg, rc, out_dir=d if rc.synthetic else None, echo=echo)
         recs.append(CohortRecording(rc.label, rc.label, 1, d, ts))
         echo(f"  {rc.label}: {', '.join(f'{n} {len(ts[n])} samples' for n in ts.instruments)}")
     return recs
@@ -427,19 +423,33 @@ def run_cohort_study(cfg: CohortStudyConfig, out: str | os.PathLike = "out-study
         On Ctrl-C; checkpoints are kept for ``resume=True``.
     """
     command = command or " ".join(["cyclopt", *sys.argv[1:]])
+    echo = echo or (lambda s: print(s, flush=True))
+    # Recordings read from files are loaded and checked before anything is written to ``out``
+    # (no lock, no run.json on a bad recording); synthetic ones are generated into out/recording.
+    preloaded = None
+    if cfg.recordings and not any(r.synthetic for r in cfg.recordings):
+        preloaded = load_recordings(cfg, Path(out) / "recording", echo=echo)
     with run_lock(out, command):
         return _run_cohort_study(cfg, Path(out), resume=resume, force=force, dask=dask, echo=echo, command=command,
-                                 report=report, on_fold=on_fold, resume_hint=resume_hint, manifest=manifest)
+                                 report=report, on_fold=on_fold, resume_hint=resume_hint, manifest=manifest,
+                                 preloaded=preloaded)
 
 
 def _run_cohort_study(cfg, out: Path, *, resume, force, dask, echo, command, report, on_fold, resume_hint,
-                      manifest):
+                      manifest, preloaded):
     from ..design import save_design
     from ..report.schema import Results, collect_meta, save_results
-    from .build import design_space, fit_standard_for, objective_options, reduce_for_optimisation, seed_for, vector_of
+    from .build import (
+        design_space,
+        fit_standard_for,
+        objective_options,
+        reduce_for_optimisation,
+        seed_for,
+        studied_config,
+        vector_of,
+    )
     from .casestudy import StudyInterrupted
 
-    echo = echo or (lambda s: print(s, flush=True))
     if dask is not None:
         from ..parallel import parse_dask_option
 
@@ -455,7 +465,9 @@ def _run_cohort_study(cfg, out: Path, *, resume, force, dask, echo, command, rep
     methods = ["standard", *cfg.cohort.aggregations]
     try:
         t = time.perf_counter()
-        cohort = load_recordings(cfg, out / "recording", reuse=resume, echo=echo)
+        cohort = preloaded or load_recordings(cfg, out / "recording", reuse=resume, echo=echo)
+        # A hand the recordings lack is skipped (with a note), as in the case study.
+        cfg = studied_config(cfg, [r.taskspace for r in cohort], echo)
         names = [r.name for r in cohort]
         reduced = [reduce_for_optimisation(r.taskspace, cfg.cohort.max_samples) for r in cohort]
         timings["cohort"] = time.perf_counter() - t

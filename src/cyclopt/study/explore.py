@@ -181,7 +181,8 @@ def run_explore(ecfg: ExploreConfig, *, echo: Callable[[str], Any] | None = None
     if unknown:  # before the first computation
         raise ConfigError(f"explore: unknown case {unknown[0]!r}; the study has {keys}")
     t_all = time.perf_counter()
-    ts = cb.load_recording(cfg.task, out_dir=Path(tempfile.mkdtemp(prefix="explore-")), echo=echo)
+    # Refused here, before any optimisation, if no scaffold of the study can hold it.
+    ts = cb.load_study_task(cfg, cfg.task, out_dir=Path(tempfile.mkdtemp(prefix="explore-")), echo=echo)
     red = cs.reduce_for_optimisation(ts, cfg.task.max_samples)
     levers = [Lever(name="none")] + list(ecfg.levers)
     out_cases = []

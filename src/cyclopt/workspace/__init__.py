@@ -19,7 +19,7 @@ from .analysis import (
     reachable_workspace,
     workspace,
 )
-from .coverage import CoverageResult, TaskFrameError, check_task_frame, task_coverage
+from .coverage import CoverageResult, TaskFrameError, check_task_frame, task_coverage, task_reach_problem
 from .evaluate import (
     WORKSPACE_METHODS,
     dexterous_feasible,
@@ -53,6 +53,7 @@ __all__ = [
     "TaskFrameError",
     "Workspace",
     "check_task_frame",
+    "task_reach_problem",
     "constant_orientation_workspace",
     "dexterous_area",
     "dexterous_volume",

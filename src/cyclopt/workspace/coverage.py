@@ -31,7 +31,7 @@ from ..statics import PointLoad, weight_terms
 from .evaluate import _attachments_inside_wall, inside_scaffold as _inside, writable
 from .grids import GridError
 
-__all__ = ["CoverageResult", "task_coverage", "check_task_frame", "TaskFrameError"]
+__all__ = ["CoverageResult", "task_coverage", "check_task_frame", "task_reach_problem", "TaskFrameError"]
 
 #: A task sample farther than this from the scaffold's origin (m) is implausible in metres.
 _MAX_PLAUSIBLE_DISTANCE = 1.0
@@ -40,7 +40,15 @@ _MAX_PLAUSIBLE_FORCE = 200.0
 
 
 class TaskFrameError(GridError):
-    """The task-space is not plausibly in the scaffold frame S in SI units."""
+    """The task-space is not plausibly in the scaffold frame S in SI units.
+
+    ``kind`` says which, so a caller can name the fix: ``"units"`` (positions or
+    forces not in SI), ``"frame"`` (not placed in S), ``"empty"``, ``"values"`` (non-finite).
+    """
+
+    def __init__(self, message: str, kind: str = "frame"):
+        self.kind = kind
+        super().__init__(message)
 
 
 def check_task_frame(track: Track, design: Design | None = None, name: str = "task-space") -> None:
@@ -54,16 +62,16 @@ def check_task_frame(track: Track, design: Design | None = None, name: str = "ta
     """
     P = np.asarray(track.positions)
     if P.shape[0] == 0:
-        raise TaskFrameError(f"{name}: the track has no samples")
+        raise TaskFrameError(f"{name}: the track has no samples", "empty")
     if not np.all(np.isfinite(P)):
         i = int(np.flatnonzero(~np.all(np.isfinite(P), axis=1))[0])
-        raise TaskFrameError(f"{name}: sample {i} has a non-finite tip position")
+        raise TaskFrameError(f"{name}: sample {i} has a non-finite tip position", "values")
     far = float(np.abs(P).max())
     if far > _MAX_PLAUSIBLE_DISTANCE:
         raise TaskFrameError(
             f"{name}: tip positions reach {far:g} m from the scaffold origin, which is implausible; "
             f"positions must be in metres (SI) in the scaffold frame S: were they given in millimetres "
-            f"(that would be {far / 1000:g} m)?"
+            f"(that would be {far / 1000:g} m)?", "units"
         )
     if np.all(P[:, 0] < 0):
         raise TaskFrameError(
@@ -75,7 +83,7 @@ def check_task_frame(track: Track, design: Design | None = None, name: str = "ta
     fmax = float(np.linalg.norm(F, axis=1).max()) if F.size else 0.0
     if not math.isfinite(fmax) or fmax > _MAX_PLAUSIBLE_FORCE:
         raise TaskFrameError(
-            f"{name}: tip forces reach {fmax:g} N, implausible for flexible endoscopy; forces must be in N (SI)"
+            f"{name}: tip forces reach {fmax:g} N, implausible for flexible endoscopy; forces must be in N (SI)", "units"
         )
     if design is not None:
         reach = design.scaffold.radius + design.tool.length
@@ -90,6 +98,32 @@ def check_task_frame(track: Track, design: Design | None = None, name: str = "ta
                 f"{name}: every sample is beyond x = {design.scaffold.length + design.tool.length:.4g} m "
                 f"(L_s + L_tool), out of the tool's reach: is the task-space registered to the scaffold frame S?"
             )
+
+
+def task_reach_problem(track: Track, *, radius: float, scaffold_length: float, tool_length: float) -> str | None:
+    """Why no tool can reach the task's tip centroid from inside the scaffold, or None if one can.
+
+    A tool's origin lies inside the scaffold (x ∈ [0, L_s], ≤ R_s from the axis)
+    and its tip at most ``tool_length`` from the origin, straight or bent; so a
+    centroid farther than ``tool_length`` from the scaffold's cylinder is out of
+    every design's reach, whatever the tendons.
+
+    Parameters
+    ----------
+    track : Track
+        Positions (N, 3) m in S.
+    radius, scaffold_length, tool_length : float
+        R_s, L_s and the longest tool, m.
+    """
+    c = np.asarray(track.positions).mean(axis=0)
+    r = float(np.hypot(c[1], c[2]))
+    dx = max(-float(c[0]), float(c[0]) - scaffold_length, 0.0)
+    dist = math.hypot(max(r - radius, 0.0), dx)
+    if dist <= tool_length:
+        return None
+    return (f"the tip centroid ({c[0] * 1e3:.4g}, {c[1] * 1e3:.4g}, {c[2] * 1e3:.4g}) mm is {dist * 1e3:.4g} mm "
+            f"from the scaffold (R_s {radius * 1e3:.4g} mm, L_s {scaffold_length * 1e3:.4g} mm), beyond the "
+            f"longest tool ({tool_length * 1e3:.4g} mm)")
 
 
 @dataclass(frozen=True, eq=False)
