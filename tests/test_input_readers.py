@@ -341,7 +341,7 @@ def test_cli_from_csv_exit_2_naming_the_file(tmp_path, body):
 def test_npz_with_nan_is_refused(tmp_path):
     tr = Track(np.arange(2.0), np.array([[0.1, 0, 0], [np.nan, 0, 0]]), np.tile(np.eye(3), (2, 1, 1)), np.zeros((2, 3)))
     p = save_taskspace(TaskSpace({"left": tr}), tmp_path / "t.npz")
-    with pytest.raises(DataFormatError, match=r"t\.npz: instrument 'left': positions of sample 1 is not finite"):
+    with pytest.raises(DataFormatError, match=r"t\.npz: instrument 'left', sample 1: positions not finite"):
         load_taskspace(p)
 
 

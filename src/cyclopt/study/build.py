@@ -219,22 +219,27 @@ def load_study_task(cfg: StudyBase, rc: RecordingConfig, *, out_dir: Path | None
     return ts
 
 
-def studied_config(cfg, tasks: list[TaskSpace], echo: Callable[[str], Any] | None = None):
-    """``cfg`` with ``instruments`` cut to those every task-space of ``tasks`` has.
+def studied_config(cfg, tasks: dict[str, TaskSpace], echo: Callable[[str], Any] | None = None):
+    """``cfg`` with ``instruments`` cut to those every task-space of ``tasks`` (label → TaskSpace) has.
 
     A hand the recording does not hold (a one-instrument Motive take) is skipped with
-    a printed note: its cases are not run, and with one hand left there is no bimanual
-    stage. :func:`check_study_task` has refused a task holding none of them.
+    a printed note (``echo``): its cases are not run, and with one hand left there is
+    no bimanual stage. With ``missing_instrument = "error"`` it is a :class:`ConfigError`
+    instead, naming the recording. :func:`check_study_task` has refused a task holding none.
     """
-    keep = {k: v for k, v in cfg.instruments.items() if all(k in ts.tracks for ts in tasks)}
-    if not keep:
-        raise ConfigError(f"no instrument of [instruments] ({', '.join(cfg.instruments)}) is in every recording")
+    keep = {k: v for k, v in cfg.instruments.items() if all(k in ts.tracks for ts in tasks.values())}
     if len(keep) == len(cfg.instruments):
         return cfg
     missing = [k for k in cfg.instruments if k not in keep]
+    lacking = [label for label, ts in tasks.items() if any(k not in ts.tracks for k in missing)]
+    if not keep or cfg.missing_instrument == "error":
+        raise ConfigError(f"{', '.join(lacking)}: no track for instrument {', '.join(map(repr, missing))} of "
+                          f"[instruments]" + (" (missing_instrument = 'error')" if keep else "")
+                          + "; name only the instruments the recordings hold, or set missing_instrument = 'skip'")
     if echo is not None:
-        echo(f"note: the recording has no track for {', '.join(missing)}: "
-             f"{'its' if len(missing) == 1 else 'their'} cases are skipped; the study runs {', '.join(keep)} only")
+        echo(f"note: {', '.join(lacking)} has no track for {', '.join(missing)}: "
+             f"{'its' if len(missing) == 1 else 'their'} cases are skipped; the study runs {', '.join(keep)} only "
+             "(missing_instrument = 'skip')")
     return cfg.model_copy(update={"instruments": keep})
 
 

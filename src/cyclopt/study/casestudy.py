@@ -629,7 +629,10 @@ def run_study(cfg: StudyConfig, out: str | Path = "out", *, resume: bool = False
     # A recording read from files is loaded and checked before anything is written to ``out``
     # (no lock, no run.json, no deleted results on bad input); a synthetic one is generated
     # into out/recording (kept as evidence), so it is checked once it is made.
-    task = None if cfg.task.synthetic else load_study_task(cfg, cfg.task, echo=echo)
+    task = None
+    if not cfg.task.synthetic:
+        task = load_study_task(cfg, cfg.task, echo=echo)
+        studied_config(cfg, {cfg.task.label: task})  # a hand the configuration requires: refused here
     with run_lock(out, command):
         return _run_study(cfg, Path(out), resume=resume, force=force, executor_spec=executor_spec, echo=echo,
                           command=command, report=report, resume_hint=resume_hint, manifest=manifest, task=task)
@@ -656,7 +659,7 @@ def _run_study(cfg: StudyConfig, out: Path, *, resume: bool, force: bool, execut
         with timer.stage("task-space preparation"):
             ts = task if task is not None else load_study_task(cfg, cfg.task, out_dir=out / "recording", echo=echo)
             # A hand the recording lacks is skipped (with a note): its cases, and the bimanual stage.
-            cfg = studied_config(cfg, [ts], echo)
+            cfg = studied_config(cfg, {cfg.task.label: ts}, echo)
             red = reduce_for_optimisation(ts, cfg.task.max_samples)
         counts = {k: f"{len(ts[k])} → {len(red[k])}" for k in ts.instruments}
         echo(f"task-space: samples per instrument (full → reduced for optimisation): {counts}")

@@ -429,6 +429,9 @@ def run_cohort_study(cfg: CohortStudyConfig, out: str | os.PathLike = "out-study
     preloaded = None
     if cfg.recordings and not any(r.synthetic for r in cfg.recordings):
         preloaded = load_recordings(cfg, Path(out) / "recording", echo=echo)
+        from .build import studied_config
+
+        studied_config(cfg, {r.name: r.taskspace for r in preloaded})  # a required hand missing: refused here
     with run_lock(out, command):
         return _run_cohort_study(cfg, Path(out), resume=resume, force=force, dask=dask, echo=echo, command=command,
                                  report=report, on_fold=on_fold, resume_hint=resume_hint, manifest=manifest,
@@ -467,7 +470,7 @@ def _run_cohort_study(cfg, out: Path, *, resume, force, dask, echo, command, rep
         t = time.perf_counter()
         cohort = preloaded or load_recordings(cfg, out / "recording", reuse=resume, echo=echo)
         # A hand the recordings lack is skipped (with a note), as in the case study.
-        cfg = studied_config(cfg, [r.taskspace for r in cohort], echo)
+        cfg = studied_config(cfg, {r.name: r.taskspace for r in cohort}, echo)
         names = [r.name for r in cohort]
         reduced = [reduce_for_optimisation(r.taskspace, cfg.cohort.max_samples) for r in cohort]
         timings["cohort"] = time.perf_counter() - t

@@ -268,6 +268,9 @@ class StudyBase(FrozenModel):
     tension_max_N: float = Field(60.0, gt=0, le=MAX_TENSION_N)
     cases: list[CaseConfig] = Field(min_length=1)
     instruments: dict[str, InstrumentConfig] = Field(min_length=1)
+    missing_instrument: Literal["skip", "error"] = Field(
+        "skip", description="an instrument of [instruments] the recording has no track for (a one-instrument "
+                            "take): skip its cases with a printed note, or refuse the study at load")
     design: DesignSpaceConfig = DesignSpaceConfig()
     workspace: WorkspaceConfig = WorkspaceConfig()
     standard: StandardFitConfig = StandardFitConfig()
