@@ -124,6 +124,9 @@ def test_optimise_runs_end_to_end_on_a_right_hand_recording(tmp_path):
     heads = [re.sub("<[^>]+>", "", h) for h in re.findall(r"<h[1-4][^>]*>(.*?)</h[1-4]>", html)]
     assert any(h.startswith("Right instrument") for h in heads), heads
     assert not any("Left" in h or "imanual" in h for h in heads), heads
-    # No empty section: every heading is followed by some content before the next heading.
+    # No empty section: a heading is followed by content, or by a deeper heading (its subsections).
+    levels = [int(k) for k in re.findall(r"<h([1-4])[^>]*>.*?</h[1-4]>", html)]
     bodies = re.split(r"<h[1-4][^>]*>.*?</h[1-4]>", html)[1:]
-    assert all(re.sub(r"<[^>]+>|\s", "", b) for b in bodies)
+    for k, (level, body) in enumerate(zip(levels, bodies)):
+        deeper_next = k + 1 < len(levels) and levels[k + 1] > level
+        assert re.sub(r"<[^>]+>|\s", "", body) or deeper_next, heads[k]
