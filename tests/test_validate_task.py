@@ -295,3 +295,19 @@ def test_study_refuses_a_damaged_npz_recording_at_load(tmp_path):
     out = tmp_path / "out"
     r = runner.invoke(app, ["study", str(cfg), "--quick", "--out", str(out)])
     _refused(r, out, "task.npz")
+
+
+def test_reference_format_reader_validates(tmp_path, monkeypatch):
+    """The reference TP_TYPE reader ends with the same check (its own cell limits come first)."""
+    from cyclopt.data import reference_taskspace as ref
+
+    p = ref.write_reference_taskspace(tmp_path / "task.txt", TaskSpace({"left": _track(n=5)}), 1, 0.1, lossy=True)
+    seen = []
+
+    def spy(ts, **kw):
+        seen.append(kw["source"])
+        return check_taskspace(ts, **kw)
+
+    monkeypatch.setattr(ref, "check_taskspace", spy)
+    assert len(ref.read_reference_taskspace(p, 0.1)["left"]) == 5
+    assert seen == [p]

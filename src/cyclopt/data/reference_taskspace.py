@@ -39,7 +39,7 @@ import numpy as np
 
 from .._atomic import atomic_write_text
 from ..rotations import rot_y, rot_z
-from .checks import MAX_FORCE_N, read_text
+from .checks import MAX_FORCE_N, check_taskspace, read_text
 from .errors import DataFormatError
 from .taskspace import TaskSpace, Track
 
@@ -151,7 +151,8 @@ def read_reference_taskspace(path, scaffold_length: float, *, instrument: str = 
                 "loads": ("per-sample tip force from the file (N, base frame = S axes); torques zero" if tp == 3 else
                           "not in the file: zeros (the reference applies its parameter file's end-effector forces)"),
                 "times": "none in the file: sample i at i s"}}
-    return TaskSpace({instrument: Track(np.arange(n, dtype=float), p_s, R, f)}, meta)
+    # The one validation every reader ends with (docs/data.md "Every task-space validated in one place").
+    return check_taskspace(TaskSpace({instrument: Track(np.arange(n, dtype=float), p_s, R, f)}, meta), source=path)
 
 
 def write_reference_taskspace(path, taskspace: TaskSpace, tp_type: int, scaffold_length: float, *,
