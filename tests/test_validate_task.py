@@ -311,3 +311,16 @@ def test_reference_format_reader_validates(tmp_path, monkeypatch):
     monkeypatch.setattr(ref, "check_taskspace", spy)
     assert len(ref.read_reference_taskspace(p, 0.1)["left"]) == 5
     assert seen == [p]
+
+
+@pytest.mark.parametrize("verb", ["evaluate", "standard"])
+def test_single_task_verbs_refuse_a_task_left_in_its_recording_frame(tmp_path, verb):
+    """`ingest --jigsaws` without --place writes meta.frame = 'recording ...': the verbs that read one
+    task file say so, with the `cyclopt place` command, instead of computing on it."""
+    meta = {"frame": "recording (JIGSAWS camera/robot frame, not S): place it in the scaffold before use"}
+    task = _save(tmp_path, "suturing.npz", {"left": _track()}, meta)
+    cyclopt.save_design(cyclopt.standard_design(), tmp_path / "d.json")
+    args = ["evaluate", str(tmp_path / "d.json"), str(task)] if verb == "evaluate" else ["standard", str(task)]
+    r = runner.invoke(app, args)
+    assert r.exit_code == 2, r.output
+    assert "suturing.npz" in r.output and "recording's frame" in r.output and "cyclopt place" in r.output

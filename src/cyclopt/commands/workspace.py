@@ -52,6 +52,10 @@ def load_task_track(path: Path, instrument: Optional[str]):
         _fail(f"{path}: no such task-space file")
     except ValueError as exc:  # DataFormatError is a ValueError naming the file
         _fail(str(exc))
+    frame = str(ts.meta.get("frame", "S"))
+    if frame.startswith("recording"):  # as `ingest --jigsaws` without --place writes it
+        _fail(f"{path}: the task-space is in its recording's frame, not the scaffold frame S ({frame}); "
+              f"place it first: `cyclopt place {path} --out placed.npz`")
     try:
         return task_track(ts, instrument)
     except (KeyError, ValueError) as exc:
