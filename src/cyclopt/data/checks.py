@@ -19,6 +19,7 @@ True
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -192,8 +193,6 @@ def check_taskspace(taskspace, *, source=None, instruments=None, rotations: str 
     ...     print(exc)
     task.npz: instrument 'left', sample 1 (t = 1 s): tip rotation is a reflection (det -1), not a rotation
     """
-    from .taskspace import TaskSpace, Track
-
     if rotations not in ("repair", "refuse"):
         raise ValueError(f"rotations must be 'repair' or 'refuse', got {rotations!r}")
     if not (0 < tolerance <= repair_limit):
@@ -252,11 +251,12 @@ def check_taskspace(taskspace, *, source=None, instruments=None, rotations: str 
                                  instrument=name, sample=i)
         R = np.array(tr.rotations)
         R[off] = nearest_rotations(R[off])
-        new_tracks[name] = Track(tr.times, tr.positions, R, tr.forces, tr.torques)
+        # dataclasses.replace, not the classes: this module is below taskspace (no import cycle).
+        new_tracks[name] = dataclasses.replace(tr, rotations=R)
         repaired[name] = int(off.sum())
     if not repaired:
         return taskspace
     meta = dict(taskspace.meta)
     meta["validation"] = {"rotations_repaired": repaired, "rotation_tolerance": tolerance,
                           "rotation_repair_limit": repair_limit}
-    return TaskSpace(new_tracks, meta)
+    return dataclasses.replace(taskspace, tracks=new_tracks, meta=meta)
