@@ -183,6 +183,7 @@ def run_explore(ecfg: ExploreConfig, *, echo: Callable[[str], Any] | None = None
     t_all = time.perf_counter()
     # Refused here, before any optimisation, if no scaffold of the study can hold it.
     ts = cb.load_study_task(cfg, cfg.task, out_dir=Path(tempfile.mkdtemp(prefix="explore-")), echo=echo)
+    cfg = cb.studied_config(cfg, {cfg.task.label: ts}, echo)  # a hand the recording lacks: skipped, with a note
     red = cs.reduce_for_optimisation(ts, cfg.task.max_samples)
     levers = [Lever(name="none")] + list(ecfg.levers)
     out_cases = []
