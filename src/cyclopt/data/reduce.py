@@ -35,7 +35,7 @@ import numpy as np
 from ..rotations import yaw_pitch_roll_from_matrix
 from .taskspace import TaskSpace, Track
 
-__all__ = ["reduce_track", "reduce_taskspace", "coverage_error", "CoverageComparison"]
+__all__ = ["reduce_track", "reduce_taskspace", "representation", "coverage_error", "CoverageComparison"]
 
 
 def reduce_track(track: Track, *, voxel: float = 0.002, angle_bin: float = np.radians(10.0),
@@ -99,6 +99,53 @@ def reduce_taskspace(taskspace: TaskSpace, *, voxel: float = 0.002, angle_bin: f
                          "voxel_m": voxel, "angle_bin_rad": float(angle_bin), "load_fraction": load_fraction,
                          "keep_extremes": keep_extremes, "counts": counts}
     return taskspace.subset(idx, meta)
+
+
+def _pose_features(track: Track, voxel: float, angle_bin: float) -> np.ndarray:
+    """``(N, 12)`` pose features in cell units: the tip position / ``voxel`` and the rotation
+    matrix / ``angle_bin`` (the chordal distance between two rotations is ≈ √2 × their angle for
+    small angles; no wrap-around, unlike yaw/pitch/roll)."""
+    return np.column_stack([track.positions / voxel, track.rotations.reshape(-1, 9) / (np.sqrt(2.0) * angle_bin)])
+
+
+def representation(full: Track, kept: Track, *, voxel: float = 0.002,
+                   angle_bin: float = np.radians(10.0)) -> tuple[np.ndarray, np.ndarray]:
+    """Which kept sample stands for each full-task sample, and how many each stands for.
+
+    Every sample of ``full`` is represented by its nearest sample of ``kept`` in pose
+    space (tip position in ``voxel`` cells, orientation in ``angle_bin`` cells, the
+    reduction's own scales; ties go to the lower index), so a kept sample's weight is the
+    number of full-task samples in its Voronoi cell: the weights sum to ``len(full)`` and
+    ``Σ weight · covered / len(full)`` estimates the full task's coverage from the kept
+    samples alone.
+
+    Parameters
+    ----------
+    full : Track
+        ``N`` samples.
+    kept : Track
+        ``K`` samples (normally a subset of ``full``; any track works).
+    voxel : float
+        m, the position scale.
+    angle_bin : float
+        rad, the orientation scale.
+
+    Returns
+    -------
+    owner : (N,) int
+        Index into ``kept`` of each full sample's representative.
+    weights : (K,) int
+        Full samples each kept sample represents (≥ 1 for a kept sample that is in ``full``).
+    """
+    from scipy.spatial import cKDTree
+
+    if len(kept) == 0:
+        raise ValueError("representation: the kept track has no samples")
+    f_kept = _pose_features(kept, voxel, angle_bin)
+    f_full = _pose_features(full, voxel, angle_bin)
+    _, owner = cKDTree(f_kept).query(f_full, k=1)
+    owner = np.asarray(owner, np.int64).reshape(-1)
+    return owner, np.bincount(owner, minlength=len(kept)).astype(np.int64)
 
 
 @dataclass(frozen=True)

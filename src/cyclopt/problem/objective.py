@@ -105,14 +105,31 @@ def value_covered(workspace: float) -> float:
     return -w / (1.0 + w)
 
 
-def coverage_summary(margins: np.ndarray, design: Design) -> tuple[float, float, float, int]:
+def coverage_summary(margins: np.ndarray, design: Design,
+                     weights: np.ndarray | None = None) -> tuple[float, float, float, int]:
     """``(share covered, min margin, mean normalised miss, n covered)`` from per-sample margins ``(K,)`` N.
 
     The one definition both evaluation paths use (band 2's miss: ``δ / (δ + r)`` per
     uncovered sample, ``r = (t_max − t_min)/2``, 1 where the margin is not finite).
+    With ``weights (K,)`` (integers ≥ 0: the full-task samples each kept sample stands
+    for, :func:`cyclopt.data.reduce.representation`) the share, the count and the mean
+    miss are weighted: the share then estimates the full task's coverage, and the count is
+    in full-task samples (out of ``weights.sum()``).
     """
     m = margins
     covered = m >= 0.0
+    if weights is not None:
+        w = weights
+        n_cov = int(w[covered].sum())
+        total = int(w.sum())
+        miss = 0.0
+        if n_cov < total:
+            r = 0.5 * (design.tension.max - design.tension.min)
+            deficit = -m[~covered]
+            with np.errstate(invalid="ignore"):
+                q = np.where(np.isfinite(deficit), deficit / (deficit + r), 1.0)
+            miss = float(np.average(q, weights=w[~covered]))
+        return n_cov / total, float(m.min()), miss, n_cov
     n_cov = int(covered.sum())
     K = m.size
     miss = 0.0
@@ -205,7 +222,8 @@ class Evaluation:
         Amount per constraint (m; "bounds" mixes m and rad), all zero when admissible.
     total_violation : float
     coverage : float or None
-        Fraction of task samples feasible (band ≥ 2).
+        Fraction of task samples feasible (band ≥ 2); weighted by the problem's
+        ``sample_weights`` when it has them (then an estimate of the full task's coverage).
     min_margin : float or None
         N, smallest tension margin over the task samples.
     miss : float or None
@@ -284,6 +302,13 @@ class DesignProblem(SpaceView):
         The instrument's task samples (tip poses in S with their loads); use a
         reduced task-space: every sample is evaluated at every call.
     options : ObjectiveOptions, optional
+    sample_weights : (K,) int, optional
+        How many full-task samples each task sample stands for
+        (:func:`cyclopt.data.reduce.representation`; integers ≥ 0, not all 0). With
+        them the coverage is the weighted share (an estimate of the full task's
+        coverage) and band 2 counts uncovered full-task samples, so one more
+        represented sample covered still beats any miss distance. A design is in band
+        3 when every sample of positive weight is covered. None: every sample counts 1.
 
     Attributes
     ----------
@@ -292,12 +317,22 @@ class DesignProblem(SpaceView):
     names : tuple of str
     """
 
-    def __init__(self, space: DesignSpace, track, options: ObjectiveOptions | None = None):
+    def __init__(self, space: DesignSpace, track, options: ObjectiveOptions | None = None, *,
+                 sample_weights=None):
         self.space = space
         self.track = track
         self.options = ObjectiveOptions() if options is None else options
         if len(track) == 0:
             raise ValueError("the task track has no samples")
+        self.sample_weights = None
+        if sample_weights is not None:
+            w = np.asarray(sample_weights)
+            if w.shape != (len(track),) or not np.issubdtype(w.dtype, np.integer) or np.any(w < 0) or w.sum() == 0:
+                raise ValueError(f"sample_weights: expected ({len(track)},) integers >= 0, not all 0; "
+                                 f"got shape {w.shape}, dtype {w.dtype}")
+            self.sample_weights = np.ascontiguousarray(w, dtype=np.int64)
+        #: The count band 2 is out of: the samples, or the full-task samples they stand for.
+        self.n_represented = len(track) if self.sample_weights is None else int(self.sample_weights.sum())
         self._prepare()
 
     # -- set-up: everything that does not depend on the design ----------------------
@@ -502,7 +537,7 @@ class DesignProblem(SpaceView):
             coverage, min_margin, miss, n_cov = self._fast_coverage(design, frame)
         t2 = time.perf_counter()
         times["coverage"] = t2 - t1
-        K = len(self._P)
+        K = self.n_represented
         ev = Evaluation(0.0, BAND_COVERED, violations, 0.0, coverage=coverage, min_margin=min_margin)
         if n_cov < K:
             ev.band = BAND_UNCOVERED
@@ -616,7 +651,7 @@ class DesignProblem(SpaceView):
                 m = out
             else:
                 m[ok] = out
-        return coverage_summary(m, design)
+        return coverage_summary(m, design, self.sample_weights)
 
     def _fast_workspace(self, design: Design, measure: str, frame):
         """:meth:`workspace` calling the compiled loop directly with the prepared arrays."""
@@ -681,7 +716,7 @@ class DesignProblem(SpaceView):
         if np.any(ok):
             m[ok] = tension_margin(design, P[ok], R[ok], self._F[ok], self._T[ok], weights=self._cov_weights,
                                    method=opt.method, threads=opt.threads)
-        return coverage_summary(m, design)
+        return coverage_summary(m, design, self.sample_weights)
 
     def workspace(self, design: Design, measure: str | None = None):
         """Dexterous workspace of ``design``: ``(size, normalised)`` with size in m²

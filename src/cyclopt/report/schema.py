@@ -49,6 +49,7 @@ __all__ = [
     "StandardGrid",
     "TaskData",
     "DesignResult",
+    "ReducedCheck",
     "CaseResult",
     "BaselineDesign",
     "Baseline",
@@ -313,6 +314,25 @@ class DesignResult(_HasDesign):
         return self
 
 
+class ReducedCheck(_Model):
+    """Whether the reduced task the optimiser saw stood for the full one (issue 22 item 7): the
+    optimised design's coverage as the objective it was optimised on predicted it (each kept sample
+    weighted by the full-task samples it stands for) and as the full task gives it."""
+
+    predicted_coverage_pct: Pct = Field(description="the objective's (weighted, reduced-task) coverage, %")
+    full_coverage_pct: Pct = Field(description="coverage of the full task, %")
+    gap_points: Finite = Field(description="full − predicted, percentage points")
+    kept_samples: int = Field(ge=1, description="samples of the objective's task (after the verification rounds)")
+    full_samples: int = Field(ge=1, description="samples of the full task")
+    rounds: int = Field(ge=1, description="optimisation rounds (1 + verification rounds that grew the set)")
+    added_samples: int = Field(ge=0, description="full-task samples the verification rounds added")
+    bound_points: NonNeg = Field(description="the bound |gap| is checked against, points")
+
+    @property
+    def holds(self) -> bool:
+        return abs(self.gap_points) <= self.bound_points + 1e-9
+
+
 class CaseResult(_Model):
     """One instrument × case of the ESD study (a cell pair of Tables I and II)."""
 
@@ -329,6 +349,8 @@ class CaseResult(_Model):
     what_it_takes: dict[str, Any] | None = Field(
         None, description="what it takes to reach target_pct of the task (cyclopt explore): the answer and each "
                           "lever's coverage_pct at evals_per_lever evaluations")
+    reduced_check: ReducedCheck | None = Field(
+        None, description="the optimised design's full-task coverage against the objective's prediction")
 
     @model_validator(mode="after")
     def _rows(self):
@@ -370,6 +392,8 @@ class Baseline(_Model):
     task_positions_m: list[Vec3] | None = Field(None, description="(N, 3) the mock-up task, m")
     best_known: dict[str, Any] | None = Field(
         None, description="the best baseline design known (bench/bestknown: volume_cm3, method, evaluations_used, command)")
+    reduced_check: ReducedCheck | None = Field(
+        None, description="the optimised design's full-task coverage against the objective's prediction")
 
     @property
     def ratio(self) -> float:

@@ -136,6 +136,18 @@ def reduce_for_optimisation(ts: TaskSpace, max_samples: int) -> TaskSpace:
     return red
 
 
+def representation_weights(full: Track, reduced: TaskSpace, instrument: str) -> np.ndarray:
+    """``(K,)`` int: how many samples of ``full`` each of ``reduced[instrument]``'s samples stands for
+    (:func:`cyclopt.data.reduce.representation` at the reduction's own voxel and angle bin); they sum
+    to ``len(full)``, so the objective's weighted coverage estimates the full task's."""
+    from ..data.reduce import representation
+
+    how = reduced.meta.get("reduction", {})
+    _, w = representation(full, track_of(reduced, instrument), voxel=float(how.get("voxel_m", 0.002)),
+                          angle_bin=float(how.get("angle_bin_rad", math.radians(10.0))))
+    return w
+
+
 def track_of(ts: TaskSpace, instrument: str, source: str = "task-space") -> Track:
     """``ts[instrument]``, or a ConfigError naming the instruments the task-space has."""
     if instrument not in ts.tracks:
@@ -208,7 +220,7 @@ def design_space(cfg: StudyBase, case: CaseConfig | None = None, *, curvature: s
 
 
 def build_problem(cfg: StudyBase, instrument: str, case: CaseConfig, track: Track, *, measure: str = "area",
-                  position_weight: float | None = None, space=None):
+                  position_weight: float | None = None, space=None, sample_weights=None):
     """The design problem of ``instrument`` in ``case`` over ``track``: the one place a study builds it.
 
     Parameters
@@ -224,13 +236,16 @@ def build_problem(cfg: StudyBase, instrument: str, case: CaseConfig, track: Trac
         Override of ``cfg.workspace.position_weight`` (0: the pure dexterous measure used for scoring).
     space : DesignSpace, optional
         Default :func:`design_space` of the case.
+    sample_weights : (n,) int, optional
+        Full-task samples each sample of ``track`` stands for (:func:`representation_weights`).
     """
     from ..problem import DesignProblem
 
     if instrument not in cfg.instruments:
         raise ConfigError(f"instrument {instrument!r} is not in the configuration's [instruments]")
     options = objective_options(cfg, cfg.instruments[instrument], measure=measure, position_weight=position_weight)
-    return DesignProblem(space if space is not None else design_space(cfg, case), track, options)
+    return DesignProblem(space if space is not None else design_space(cfg, case), track, options,
+                         sample_weights=sample_weights)
 
 
 def studied_area(design: Design, track: Track, *, weights: tuple[PointLoad, ...] = (), workspace=None) -> float:
@@ -302,12 +317,14 @@ def build_baseline(cfg, track: Track | None = None):
 
     track = baseline_track(cfg) if track is None else track
     icfg = InstrumentConfig(loads="zero")
-    red = reduce_for_optimisation(TaskSpace({"left": track}), cfg.task.max_samples)["left"]
+    red_ts = reduce_for_optimisation(TaskSpace({"left": track}), cfg.task.max_samples)
     fit = fit_standard_for(cfg, track, icfg, BASELINE_RADIUS, measure="volume", tool_length=BASELINE_TOOL_LENGTH)
     space = design_space(cfg, curvature="straight", bowel_diameter=2 * BASELINE_RADIUS,
                          fixed={"L_tool": BASELINE_TOOL_LENGTH})
     options = objective_options(cfg, icfg, measure="volume", position_weight=0.0)
-    return DesignProblem(space, red, options), DesignProblem(space, track, options), fit, track
+    reduced = DesignProblem(space, red_ts["left"], options,
+                            sample_weights=representation_weights(track, red_ts, "left"))
+    return reduced, DesignProblem(space, track, options), fit, track
 
 
 def as_space_design(design: Design, space) -> Design:
@@ -372,7 +389,8 @@ def case_problems(cfg: StudyBase, instrument: str, case: CaseConfig, ts_full: Ta
     with stage():
         fit = fit_standard_for(cfg, track, icfg, radius, measure="area", curvature=case.curvature)
     space = design_space(cfg, case)
-    reduced = build_problem(cfg, instrument, case, track_of(ts_red, instrument), space=space)
+    reduced = build_problem(cfg, instrument, case, track_of(ts_red, instrument), space=space,
+                            sample_weights=representation_weights(track, ts_red, instrument))
     full_obj = build_problem(cfg, instrument, case, track, space=space)
     full = build_problem(cfg, instrument, case, track, space=space, position_weight=0.0)
     straight = None

@@ -170,10 +170,51 @@ def _history(rounds, method: str = "hybrid") -> dict[str, Any]:
 
 
 # -------------------------------------------------------------- optimisation
-#: Share of the budget of the first round; the rest goes to the verification round, if needed.
+#: Share of the budget of the first round; the rest goes to the verification rounds, if needed.
 FIRST_ROUND = 0.75
-#: Most full-task samples added to the optimisation set in the verification round.
+#: Share of the rest (1 − FIRST_ROUND) kept for the last round on the full task (see optimise_verified).
+FULL_ROUND = 0.2
+#: Shares of what is left of the rest for each verification round that grows the set; budget a round
+#: does not need is not spent.
+GROW_ROUNDS = (0.75, 0.25)
+#: Most full-task samples added to the optimisation set in each verification round.
 MAX_ADDED = 120
+#: Points. The optimised design's full-task coverage must be within this of the prediction of the
+#: objective it was optimised on; the rounds go on (budget left) until it is.
+GAP_POINTS = 0.5
+
+
+def _prediction(problem, full, x) -> dict[str, Any]:
+    """What the objective ``problem`` predicts for ``x`` against what the full task gives: coverage %
+    (the weighted share, :class:`cyclopt.problem.DesignProblem` ``sample_weights``), the gap in points
+    (full − predicted) and the sizes of the two tasks."""
+    pred = 100.0 * float(problem.evaluate(x).coverage or 0.0)
+    fullc = 100.0 * float(full.evaluate(x).coverage or 0.0)
+    return {"predicted_coverage_pct": pred, "full_coverage_pct": fullc, "gap_points": fullc - pred,
+            "kept_samples": len(problem.track), "full_samples": len(full.track)}
+
+
+def _disagreeing(problem, full, design: Design) -> np.ndarray:
+    """Indices of the full task's samples whose verdict for ``design`` (covered or not) differs from
+    that of the kept sample that stands for them in ``problem``: what makes the prediction wrong."""
+    from ..data.reduce import representation
+
+    owner, _ = representation(full.track, problem.track)
+    miss_full = np.zeros(len(full.track), bool)
+    miss_full[_missed_samples(full, design)] = True
+    miss_kept = np.zeros(len(problem.track), bool)
+    miss_kept[_missed_samples(problem, design)] = True
+    return np.flatnonzero(miss_full != miss_kept[owner])
+
+
+def _grown(problem, full, add: np.ndarray):
+    """``problem`` with the full-task samples ``add`` joined to its task, re-weighted."""
+    from ..data.reduce import representation
+    from ..problem import DesignProblem
+
+    track = _merge_tracks(problem.track, full.track.subset(add))
+    _, w = representation(full.track, track)
+    return DesignProblem(problem.space, track, problem.options, sample_weights=w)
 
 
 def optimise_verified(reduced, full, x_std, *, cfg: StudyConfig, max_evals: int, seed: int, ckpt: Path,
@@ -184,17 +225,19 @@ def optimise_verified(reduced, full, x_std, *, cfg: StudyConfig, max_evals: int,
     standard — in the first swarm), once per start with different seeds and each start's method
     (:func:`cyclopt.study.config.start_methods`: ``portfolio``, else ``starts`` × ``method``);
     the start whose best design scores best on the full task-space goes on.
-    If its best design scores worse on the full task-space than on the reduced
-    one (samples the reduction dropped are missed), round 2 adds up to
-    :data:`MAX_ADDED` of the missed samples to the set (constraint generation)
-    and continues from round 1's best with that start's method. The design kept
-    is the round's best with the better objective value on the full task-space.
+    A verification round follows (constraint generation, an active set that grows) when that design
+    scores worse on the full task-space than on the reduced one (samples the reduction dropped are
+    missed), or when its full-task coverage is more than :data:`GAP_POINTS` from the coverage the
+    objective predicted: up to :data:`MAX_ADDED` of the full-task samples whose verdict differs from
+    their representative's join the set, the weights are recomputed, and the optimisation continues
+    from the best design with that start's method. Rounds repeat (:data:`GROW_ROUNDS`) while the
+    gap is over :data:`GAP_POINTS`. The design kept is the one with the best objective value on the
+    full task-space; ``info["check"]`` is what the objective it was optimised on predicted for it
+    (:func:`_prediction`).
 
     Returns ``(x, rounds, info)``: ``rounds`` lists ``(tag, OptimizeResult)`` of
     every start and round, in the order they ran.
     """
-    from ..problem import DesignProblem
-
     rows = [x for x in (x_std, extra_initial) if x is not None]
     init = np.vstack(rows) if rows else None
     n1 = max(1, int(round(max_evals * FIRST_ROUND)))
@@ -213,26 +256,58 @@ def optimise_verified(reduced, full, x_std, *, cfg: StudyConfig, max_evals: int,
     f_red = float(res1.fun)
     f_full = f_fulls[best]
     best_x, best_f = np.asarray(res1.x), f_full
+    check = _prediction(reduced, full, best_x)
     info: dict[str, Any] = {"rounds": 1, "starts": len(rounds), "best_start": best, "reduced_f": f_red, "full_f": f_full,
-            "added_samples": 0}
-    if f_full > f_red + 1e-12 and max_evals - n1 > 0:
-        design = reduced.space.to_design(res1.x)
-        missed = _missed_samples(full, design)
-        if missed.size:
-            pick = missed[np.unique(np.linspace(0, missed.size - 1, min(MAX_ADDED, missed.size)).round().astype(int))]
-            track = _merge_tracks(reduced.track, full.track.subset(pick))
-            second = DesignProblem(reduced.space, track, reduced.options)
-            echo(f"  {label}: the best design misses {missed.size} full-task samples the reduction dropped; "
-                 f"round 2 adds {pick.size} of them")
-            start = np.vstack([res1.x] + ([] if x_std is None else [x_std]))
-            res2 = optimise(second, start, cfg=cfg, max_evals=max_evals - n1, seed=seed + 1,
-                             checkpoint=ckpt.with_name(ckpt.stem + ".r2" + ckpt.suffix), resume=resume,
-                             executor=executor, label=label + " (round 2)", echo=echo, method=res1["method"])
-            rounds.append(("round 2", res2))
-            f2 = float(full(res2.x))
-            info.update(rounds=len(rounds), added_samples=int(pick.size), full_f_round2=f2)
-            if f2 < best_f:
-                best_x, best_f = np.asarray(res2.x), f2
+            "added_samples": 0, "gap_points_round1": check["gap_points"]}
+    problem, x_cur, f_cur_red, f_cur_full = reduced, best_x, f_red, f_full
+    rest = max_evals - n1
+    full_budget = int(round(rest * FULL_ROUND))
+    grow_budget = rest - full_budget
+    for r, share in enumerate(GROW_ROUNDS, start=2):
+        budget = int(round(grow_budget * share))
+        off = abs(_prediction(problem, full, x_cur)["gap_points"]) > GAP_POINTS
+        worse = r == 2 and f_cur_full > f_cur_red + 1e-12
+        if budget <= 0 or not (off or worse):
+            break
+        add = _disagreeing(problem, full, problem.space.to_design(x_cur))
+        if not add.size:
+            break
+        pick = add[np.unique(np.linspace(0, add.size - 1, min(MAX_ADDED, add.size)).round().astype(int))]
+        problem = _grown(problem, full, pick)
+        echo(f"  {label}: the best design's verdict differs from its representative's at {add.size} full-task "
+             f"samples; round {r} adds {pick.size} of them ({len(problem.track)} samples)")
+        start = np.vstack([x_cur] + ([] if x_std is None else [x_std]))
+        res = optimise(problem, start, cfg=cfg, max_evals=budget, seed=seed + r - 1,
+                       checkpoint=ckpt.with_name(ckpt.stem + f".r{r}" + ckpt.suffix), resume=resume,
+                       executor=executor, label=label + f" (round {r})", echo=echo, method=res1["method"])
+        rounds.append((f"round {r}", res))
+        x_cur, f_cur_red, f_cur_full = np.asarray(res.x), float(res.fun), float(full(res.x))
+        info.update(rounds=len(rounds) - len(start_methods(cfg.optimiser)) + 1,
+                    added_samples=info["added_samples"] + int(pick.size), **{f"full_f_round{r}": f_cur_full})
+        if f_cur_full < best_f:
+            best_x, best_f = x_cur, f_cur_full
+            check = _prediction(problem, full, best_x)
+    if x_std is not None and float(full(x_std)) < best_f:
+        check = _prediction(reduced, full, x_std)  # the standard is kept below: round 1 predicted it
+    info["gap_points_grown"] = check["gap_points"]
+    if abs(check["gap_points"]) > GAP_POINTS and full_budget > 0:
+        # The reduced set still does not stand for the full task at this design (an optimiser finds the
+        # designs whose kept samples happen to be reachable, so their prediction is biased upwards): the
+        # last round optimises on the full task itself, from the best design and the standard, so the
+        # design kept is scored by the objective it was optimised on. It costs ~100× a reduced evaluation
+        # (docs/objective.md), hence a small share of the budget.
+        echo(f"  {label}: the prediction is {check['gap_points']:+.2f} points off the full task; the last "
+             f"round ({full_budget} evaluations) optimises on the full task ({len(full.track)} samples)")
+        start = np.vstack([best_x] + ([] if x_std is None else [x_std]))
+        t = time.perf_counter()
+        res = optimise(full, start, cfg=cfg, max_evals=full_budget, seed=seed + 10,
+                       checkpoint=ckpt.with_name(ckpt.stem + ".full" + ckpt.suffix), resume=resume,
+                       executor=executor, label=label + " (full task)", echo=echo, method=res1["method"])
+        rounds.append(("full task", res))
+        info.update(rounds=info["rounds"] + 1, full_round_s=time.perf_counter() - t, full_round_evals=int(res.nfev))
+        if float(res.fun) <= best_f:
+            best_x, best_f = np.asarray(res.x), float(res.fun)
+            check = _prediction(full, full, best_x)
     if x_std is not None:
         f_std = float(full(x_std))
         info["standard_full_f"] = f_std
@@ -242,8 +317,21 @@ def optimise_verified(reduced, full, x_std, *, cfg: StudyConfig, max_evals: int,
                  "the standard is kept as the result")
             best_x, best_f = np.asarray(x_std), f_std
             info["kept"] = "standard"
+            check = _prediction(reduced, full, best_x)  # the standard was in round 1's first swarm
     info["kept_full_f"] = best_f
+    check.update(rounds=info["rounds"], added_samples=info["added_samples"], bound_points=GAP_POINTS)
+    info["check"] = check
+    echo(f"  {label}: the objective predicted {check['predicted_coverage_pct']:.2f} % of the full task, the full "
+         f"task gives {check['full_coverage_pct']:.2f} % (gap {check['gap_points']:+.2f} points; "
+         f"{check['kept_samples']} samples standing for {check['full_samples']})")
     return best_x, rounds, info
+
+
+def _check_entry(check: dict[str, Any]) -> dict[str, Any]:
+    """``info["check"]`` of :func:`optimise_verified` as results.json stores it (schema ``ReducedCheck``)."""
+    keys = ("predicted_coverage_pct", "full_coverage_pct", "gap_points", "kept_samples", "full_samples", "rounds",
+            "added_samples", "bound_points")
+    return {k: check[k] for k in keys}
 
 
 def _missed_samples(problem, design: Design) -> np.ndarray:
@@ -359,6 +447,7 @@ def run_case(cfg: StudyConfig, ts_full: TaskSpace, ts_red: TaskSpace, instrument
             "optimised": entry(s_opt, history=_history(rounds, cfg.optimiser.method), wall_time_s=time.perf_counter() - t0,
                                seed_coverage_pct=seedvals.get("optimised_pct"),
                                seed_area_cm2=seedvals.get("optimised_cm2"), **seed_extras(full, s_opt.design)),
+            "reduced_check": _check_entry(info["check"]),
             "_seed": seed,
             "_optimiser": {"nfev": [int(r.nfev) for _, r in rounds], "stop": [str(r.stop) for _, r in rounds], **info},
         }
@@ -494,7 +583,7 @@ def run_baseline(cfg: StudyConfig, *, out: Path, resume: bool, executor, echo, t
     seed = seed_for(cfg.optimiser.seed, "baseline")
     _take(executor)
     with timer.stage("baseline/optimisation") as st:
-        x_best, _, _ = optimise_verified(
+        x_best, _, info = optimise_verified(
             problem, full, x_std, cfg=cfg, max_evals=cfg.baseline_max_evals or cfg.optimiser.max_evals, seed=seed,
             ckpt=out / "checkpoints" / "baseline.ckpt", resume=resume, executor=executor, label="baseline", echo=echo)
     _record_optimisation(timer, "baseline/optimisation", executor, st.elapsed, full)
@@ -508,6 +597,7 @@ def run_baseline(cfg: StudyConfig, *, out: Path, resume: bool, executor, echo, t
         "optimised": {"design": d_opt.to_dict(), "dexterous_volume_cm3": s_opt.volume_cm3,
                       "task_coverage_pct": s_opt.coverage_pct},
         "orientation_range_deg": cfg.workspace.yaw_deg,
+        "reduced_check": _check_entry(info["check"]),
         "task_positions_m": track.positions[_subsample_index(len(track), 400)].tolist(),
         **({"best_known": known} if (known := best_known_for(cfg, "baseline")) is not None else {}),
         "_seed": seed,

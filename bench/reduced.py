@@ -1,0 +1,77 @@
+"""Benchmark: does the reduced task the optimiser sees stand for the full task? (issue 22 item 7)
+
+For every case of a finished run (``--run OUT``: its ``config.resolved.toml`` and
+``designs/*-optimised.json``), the optimised design is evaluated, with the study's own
+problems (:func:`cyclopt.study.build.case_problems`), on
+
+- the reduced task as every sample counting 1 (the objective before issue 22, "plain"),
+- the reduced task with each kept sample weighted by the full-task samples it stands for
+  (:func:`cyclopt.data.reduce.representation`, "weighted"),
+- the full task ("full"),
+
+and the gaps (points) between each prediction and the full coverage are printed, with the
+cost of one coverage term on each task (fast path, one thread, best of ``--repeat``).
+The task-space is the run's (SYNTHETIC for the presets).
+
+Run: .venv/bin/python bench/reduced.py --run out-quick [--only "right/double curvature, 60 mm"]
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+
+def _coverage_ms(problem, x, repeat: int) -> float:
+    best = float("inf")
+    for _ in range(repeat):
+        ev = problem.evaluate(x)
+        best = min(best, ev.times["coverage"])
+    return 1e3 * best
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--run", required=True, type=Path, help="a finished run's output folder")
+    ap.add_argument("--only", default="", help="';'-separated case labels")
+    ap.add_argument("--repeat", type=int, default=5)
+    args = ap.parse_args(argv)
+
+    from cyclopt.design import load_design
+    from cyclopt.problem import DesignProblem
+    from cyclopt.study import build
+    from cyclopt.study.casestudy import case_slug
+    from cyclopt.study.config import load_config
+
+    cfg = load_config(args.run / "config.resolved.toml")
+    only = {s for s in args.only.split(";") if s}
+    ts = build.load_recording(cfg.task, out_dir=None, echo=lambda s: None)
+    red = build.reduce_for_optimisation(ts, cfg.task.max_samples)
+    print(f"task: {cfg.task.label}; reduced to max {cfg.task.max_samples} samples per instrument")
+    print(f"{'case':34s} {'K':>4s} {'N':>6s} {'plain %':>8s} {'weighted %':>10s} {'full %':>8s} "
+          f"{'gap plain':>9s} {'gap wtd':>8s} {'cov ms K':>8s} {'cov ms N':>8s}")
+    for instrument in cfg.instruments:
+        for case in cfg.cases:
+            label = f"{instrument}/{case.name}"
+            if only and label not in only:
+                continue
+            path = args.run / "designs" / f"{case_slug(instrument, case.name)}-optimised.json"
+            if not path.exists():
+                continue
+            cp = build.case_problems(cfg, instrument, case, ts, red)
+            d = load_design(path)
+            x = cp.reduced.space.from_design(d)
+            plain = DesignProblem(cp.reduced.space, cp.reduced.track, cp.reduced.options)
+            c_plain = 100 * plain.evaluate(x).coverage
+            c_w = 100 * cp.reduced.evaluate(x).coverage
+            c_full = 100 * cp.full_obj.evaluate(x).coverage
+            ms_k = _coverage_ms(cp.reduced, x, args.repeat)
+            ms_n = _coverage_ms(cp.full_obj, x, args.repeat)
+            print(f"{label:34s} {len(cp.reduced.track):4d} {len(cp.full_obj.track):6d} {c_plain:8.2f} {c_w:10.2f} "
+                  f"{c_full:8.2f} {c_plain - c_full:+9.2f} {c_w - c_full:+8.2f} {ms_k:8.2f} {ms_n:8.2f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
