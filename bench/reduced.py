@@ -9,8 +9,10 @@ problems (:func:`cyclopt.study.build.case_problems`), on
   (:func:`cyclopt.data.reduce.representation`, "weighted"),
 - the full task ("full"),
 
-and the gaps (points) between each prediction and the full coverage are printed, with the
-cost of one coverage term on each task (fast path, one thread, best of ``--repeat``).
+and the gaps (points, full − prediction) between each prediction and the full coverage are printed, with the
+cost of one coverage term on each task (fast path, one thread, best of ``--repeat``), and,
+for a run that stored it (issue 22 item 7), the run's own ``reduced_check``: the prediction
+of the objective the design was really optimised on (after the verification rounds).
 The task-space is the run's (SYNTHETIC for the presets).
 
 Run: .venv/bin/python bench/reduced.py --run out-quick [--only "right/double curvature, 60 mm"]
@@ -69,7 +71,20 @@ def main(argv=None) -> int:
             ms_k = _coverage_ms(cp.reduced, x, args.repeat)
             ms_n = _coverage_ms(cp.full_obj, x, args.repeat)
             print(f"{label:34s} {len(cp.reduced.track):4d} {len(cp.full_obj.track):6d} {c_plain:8.2f} {c_w:10.2f} "
-                  f"{c_full:8.2f} {c_plain - c_full:+9.2f} {c_w - c_full:+8.2f} {ms_k:8.2f} {ms_n:8.2f}")
+                  f"{c_full:8.2f} {c_full - c_plain:+9.2f} {c_full - c_w:+8.2f} {ms_k:8.2f} {ms_n:8.2f}")
+    from cyclopt.report.schema import load_results
+
+    if (args.run / "results.json").exists():
+        res = load_results(args.run / "results.json")
+        rows = [("baseline", res.baseline.reduced_check)] if res.baseline is not None else []
+        rows += [(f"{c.instrument}/{c.case}", c.reduced_check) for c in res.cases]
+        if any(rc is not None for _, rc in rows):
+            print("\nthe run's own check (results.json reduced_check):")
+            print(f"{'case':34s} {'kept':>6s} {'rounds':>6s} {'predicted %':>11s} {'full %':>8s} {'gap':>7s}")
+            for label, rc in rows:
+                if rc is not None and (not only or label in only):
+                    print(f"{label:34s} {rc.kept_samples:6d} {rc.rounds:6d} {rc.predicted_coverage_pct:11.2f} "
+                          f"{rc.full_coverage_pct:8.2f} {rc.gap_points:+7.2f}")
     return 0
 
 

@@ -84,6 +84,21 @@ def test_optimised_reaches_at_least_as_much_as_the_standard(tiny_run):
     assert b.optimised.task_coverage_pct >= b.standard.task_coverage_pct
 
 
+def test_every_optimised_design_is_within_the_gap_bound_of_its_prediction(tiny_run):
+    """Issue 22 item 7: results.json stores, per case and for the baseline, what the objective the
+    design was optimised on predicted and what the full task gives; the gap is within the bound."""
+    _, _, results = tiny_run
+    for c in results.cases:
+        rc = c.reduced_check
+        assert rc is not None and rc.bound_points == 0.5
+        assert rc.full_coverage_pct == pytest.approx(c.optimised.task_coverage_pct)
+        assert rc.gap_points == pytest.approx(rc.full_coverage_pct - rc.predicted_coverage_pct)
+        assert rc.holds, f"{c.label}: gap {rc.gap_points:+.2f} points"
+        assert rc.full_samples == c.task.n_samples_total
+    rb = results.baseline.reduced_check
+    assert rb is not None and rb.holds
+
+
 def test_tables_hold_the_numbers(tiny_run):
     _, _, results = tiny_run
     text = format_tables(results)

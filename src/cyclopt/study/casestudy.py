@@ -172,8 +172,10 @@ def _history(rounds, method: str = "hybrid") -> dict[str, Any]:
 # -------------------------------------------------------------- optimisation
 #: Share of the budget of the first round; the rest goes to the verification rounds, if needed.
 FIRST_ROUND = 0.75
-#: Share of the rest (1 − FIRST_ROUND) kept for the last round on the full task (see optimise_verified).
+#: Share of the rest (1 − FIRST_ROUND) kept for the last round on the full task (see optimise_verified),
+#: and the most evaluations it gets: a full-task evaluation costs ~100× a reduced one (docs/objective.md).
 FULL_ROUND = 0.2
+FULL_ROUND_MAX = 300
 #: Shares of what is left of the rest for each verification round that grows the set; budget a round
 #: does not need is not spent.
 GROW_ROUNDS = (0.75, 0.25)
@@ -261,8 +263,8 @@ def optimise_verified(reduced, full, x_std, *, cfg: StudyConfig, max_evals: int,
             "added_samples": 0, "gap_points_round1": check["gap_points"]}
     problem, x_cur, f_cur_red, f_cur_full = reduced, best_x, f_red, f_full
     rest = max_evals - n1
-    full_budget = int(round(rest * FULL_ROUND))
-    grow_budget = rest - full_budget
+    full_budget = min(FULL_ROUND_MAX, int(round(rest * FULL_ROUND)))
+    grow_budget = rest - int(round(rest * FULL_ROUND))
     for r, share in enumerate(GROW_ROUNDS, start=2):
         budget = int(round(grow_budget * share))
         off = abs(_prediction(problem, full, x_cur)["gap_points"]) > GAP_POINTS
