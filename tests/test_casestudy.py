@@ -97,6 +97,8 @@ def test_every_optimised_design_is_within_the_gap_bound_of_its_prediction(tiny_r
         assert rc.full_samples == c.task.n_samples_total
     rb = results.baseline.reduced_check
     assert rb is not None and rb.holds
+    html = (tiny_run[1] / "report.html").read_text()
+    assert 'id="reduced-check"' in html and 'data-field="cases[0].reduced_check.gap_points"' in html
 
 
 def test_tables_hold_the_numbers(tiny_run):

@@ -466,6 +466,33 @@ def _table_best_known(res: Results) -> str:
             '<th>gap, pts</th><th>found by</th><th>command</th></tr></thead><tbody>' + "".join(rows) + "</tbody></table>")
 
 
+def _table_reduced_check(res: Results) -> str:
+    """Per case: the optimised design's coverage as its objective predicted it and as the full task gives it."""
+    rows = []
+    entries = [("baseline", "", "baseline.reduced_check", res.baseline.reduced_check)] if res.baseline else []
+    entries += [(c.instrument, c.case, f"cases[{i}].reduced_check", c.reduced_check) for i, c in enumerate(res.cases)]
+    for inst, case, f, rc in entries:
+        if rc is None:
+            continue
+        rows.append(f"<tr><td>{_e(inst)}</td><td>{_e(case)}</td>"
+                    + _num(rc.predicted_coverage_pct, "pct", f"{f}.predicted_coverage_pct")
+                    + _num(rc.full_coverage_pct, "pct", f"{f}.full_coverage_pct")
+                    + f'<td class="num" data-field="{_e(f)}.gap_points">{rc.gap_points:+.2f}</td>'
+                    + f"<td>{rc.kept_samples} of {rc.full_samples}</td><td>{rc.rounds}</td>"
+                    + f"<td>{'yes' if rc.holds else 'no'}</td></tr>")
+    if not rows:
+        return ""
+    b = next(rc for *_, rc in entries if rc is not None).bound_points
+    return ('<h3 id="reduced-check">Reduced task vs full task</h3><p>The optimiser scores designs on a reduced '
+            'task (each kept sample weighted by the full-task samples it stands for; verification rounds grow it '
+            'and, where it is still off, a last round runs on the full task: docs/objective.md). Predicted: the '
+            'coverage the objective the design was optimised on gave it; full: its coverage of the full task; '
+            f'gap = full − predicted, percentage points (bound ±{b:g}).</p>'
+            '<table class="data"><thead><tr><th>Instrument</th><th>Case</th><th>predicted %</th><th>full %</th>'
+            '<th>gap, pts</th><th>samples</th><th>rounds</th><th>within bound</th></tr></thead><tbody>'
+            + "".join(rows) + "</tbody></table>")
+
+
 def _table_what_it_takes(res: Results) -> str:
     """Per case: the smallest change found that reaches the target, and every lever's coverage."""
     found = [(c, c.what_it_takes) for c in res.cases if c.what_it_takes]
@@ -800,6 +827,10 @@ def render_report(results: Results | dict, *, figures: Iterable[os.PathLike] | N
         if best:
             nav.append('<a href="#best-known">Best known</a>')
             body.append(best)
+        check = _table_reduced_check(res)
+        if check:
+            nav.append('<a href="#reduced-check">Reduced vs full</a>')
+            body.append(check)
         takes = _table_what_it_takes(res)
         if takes:
             nav.append('<a href="#what-it-takes">What it takes</a>')
