@@ -15,12 +15,18 @@ for a run that stored it (issue 22 item 7), the run's own ``reduced_check``: the
 of the objective the design was really optimised on (after the verification rounds).
 The task-space is the run's (SYNTHETIC for the presets).
 
+``--ranking CASE --preset quick --seeds 11,12``: instead, round 1 of one case (0.75 × the
+preset's ``max_evals``, the case study's first swarm) once per seed on the unweighted and on
+the weighted reduced objective, and the full-task coverage each reaches.
+
 Run: .venv/bin/python bench/reduced.py --run out-quick [--only "right/double curvature, 60 mm"]
+     .venv/bin/python bench/reduced.py --ranking "left/single curvature, 70 mm" --preset quick --seeds 11,12
 """
 
 from __future__ import annotations
 
 import argparse
+import time
 from pathlib import Path
 
 
@@ -33,12 +39,48 @@ def _coverage_ms(problem, x, repeat: int) -> float:
     return 1e3 * best
 
 
+def _ranking(label: str, preset: str, seeds: list[int], evals: int | None = None) -> int:
+    import numpy as np
+
+    from cyclopt.problem import DesignProblem
+    from cyclopt.study import build
+    from cyclopt.study.casestudy import FIRST_ROUND
+    from cyclopt.study.config import load_preset
+
+    cfg = load_preset(preset)
+    instrument, name = label.split("/", 1)
+    case = next(c for c in cfg.cases if c.name == name)
+    ts = build.load_recording(cfg.task, out_dir=None, echo=lambda s: None)
+    red = build.reduce_for_optimisation(ts, cfg.task.max_samples)
+    cp = build.case_problems(cfg, instrument, case, ts, red)
+    plain = DesignProblem(cp.reduced.space, cp.reduced.track, cp.reduced.options)
+    init = np.vstack([x for x in (cp.x_std, cp.x_straight) if x is not None])
+    n1 = evals or int(round(cfg.optimiser.max_evals * FIRST_ROUND))
+    print(f"{label}, preset {preset}, round 1 only ({n1} evaluations, {cfg.optimiser.method}); task: {cfg.task.label}")
+    for seed in seeds:
+        for kind, p in (("plain", plain), ("weighted", cp.reduced)):
+            t = time.perf_counter()
+            res = build.optimise(p, init, cfg=cfg, max_evals=n1, seed=seed, checkpoint=None, resume=False,
+                                 executor=None, label=kind, echo=lambda s: None)
+            print(f"  seed {seed:3d} {kind:8s}: predicted {100 * p.evaluate(res.x).coverage:6.2f} %, full "
+                  f"{100 * cp.full_obj.evaluate(res.x).coverage:6.2f} %  ({time.perf_counter() - t:.0f} s)")
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--run", required=True, type=Path, help="a finished run's output folder")
+    ap.add_argument("--run", type=Path, help="a finished run's output folder")
+    ap.add_argument("--ranking", default="", help="a case label: compare the plain and weighted rankings")
+    ap.add_argument("--preset", default="quick")
+    ap.add_argument("--seeds", default="11,12")
+    ap.add_argument("--evals", type=int, default=None, help="--ranking: round 1's budget (default 0.75 × max_evals)")
     ap.add_argument("--only", default="", help="';'-separated case labels")
     ap.add_argument("--repeat", type=int, default=5)
     args = ap.parse_args(argv)
+    if args.ranking:
+        return _ranking(args.ranking, args.preset, [int(v) for v in args.seeds.split(",")], args.evals)
+    if args.run is None:
+        ap.error("give --run OUT or --ranking CASE")
 
     from cyclopt.design import load_design
     from cyclopt.problem import DesignProblem

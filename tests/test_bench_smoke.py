@@ -57,6 +57,13 @@ def test_objective_bench_runs_on_one_case_and_compares_a_run(tmp_path):
 
 
 @pytest.mark.slow
+def test_reduced_bench_compares_the_rankings():
+    out = _bench("bench/reduced.py", "--ranking", "right/double curvature, 60 mm", "--preset", "quick", "--seeds",
+                 "3", "--evals", "84")
+    assert "seed   3 plain" in out and "seed   3 weighted" in out and "full" in out
+
+
+@pytest.mark.slow
 def test_bestknown_search_stores_an_entry(tmp_path):
     out = _bench("bench/bestknown.py", "--preset", "quick", "--cases", "right/double curvature, 60 mm", "--evals",
                  "200", "--hybrid-seeds", "1", "--cma-seeds", "0", "--portfolio-seeds", "1", "--out", str(tmp_path))
