@@ -76,8 +76,16 @@ def test_same_seed_same_files(tmp_path):
     assert hashlib.sha256(rec.motive.read_bytes()).hexdigest() != a[0]
 
 
-def test_esd_geometry_and_loads(tmp_path):
-    rec = esd_recording(0, tmp_path, preset="esd", duration=60.0)
+@pytest.mark.parametrize("preset", ["esd", "esd-legacy"])
+def test_esd_geometry_and_loads(tmp_path, preset):
+    rec = esd_recording(0, tmp_path, preset=preset, duration=60.0)
+    from cyclopt.data.ati import read_ft
+    log = read_ft(rec.ft)
+    peak = log.forces[np.argmax(np.linalg.norm(log.forces, axis=1) * (log.times > rec.tap_time + 2 - rec.time_offset))]
+    assert 1.0 < np.linalg.norm(peak) < 4.0 and peak[0] < 0 and peak[2] < 0  # like the seed's [-1.66, 0.09, -1.16] N
+    if preset == "esd":
+        return  # its geometry: tests/test_synth_esd.py
+    # The legacy generator's geometry (issue 22 replaced it as the default).
     for k in ("left", "right"):
         p = rec.truth[k].positions
         assert 0.095 < p[:, 0].min() and p[:, 0].max() < 0.145
@@ -87,10 +95,6 @@ def test_esd_geometry_and_loads(tmp_path):
     assert rec.truth["right"].positions[:, 1].min() < -0.01 < 0.01 < rec.truth["right"].positions[:, 1].max()
     ypr_span = np.ptp(np.degrees(np.arccos(np.clip(rec.truth["right"].rotations[:, 0, 0], -1, 1))))
     assert ypr_span > 10  # orientation changes of tens of degrees
-    from cyclopt.data.ati import read_ft
-    log = read_ft(rec.ft)
-    peak = log.forces[np.argmax(np.linalg.norm(log.forces, axis=1) * (log.times > rec.tap_time + 2 - rec.time_offset))]
-    assert 1.0 < np.linalg.norm(peak) < 4.0 and peak[0] < 0 and peak[2] < 0  # like the seed's [-1.66, 0.09, -1.16] N
 
 
 def test_pivot_calibration_with_noise():

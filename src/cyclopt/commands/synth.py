@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
-from typing import Literal, cast
+from typing import cast
 
 import typer
 
@@ -12,27 +12,37 @@ import typer
 def register(app: typer.Typer) -> None:
     @app.command("synth")
     def synth(
-        preset: str = typer.Argument("esd", help="esd (about 150 s: tap, marking, incision, dissection) or mockup (about 30 s)."),
+        preset: str = typer.Argument("esd", help="esd (about 150 s: tap, marking, incision, dissection; calibrated to the "
+                                     "seed's recorded ESD figures), esd-legacy (the ESD generator before issue 22, "
+                                     "to reproduce earlier results) or mockup (about 30 s)."),
         out: Path = typer.Option(Path("recording"), "--out",
             help="Folder for take.csv, ft.csv, pivot_*.csv, ingest.json, truth.npz."),
         seed: int = typer.Option(0, "--seed", help="Random seed (same seed, same files)."),
         duration: float = typer.Option(None, "--duration", help="Target length of the recording, s."),
+        legacy: bool = typer.Option(False, "--legacy", help="With esd: the legacy generator (same as esd-legacy)."),
     ) -> None:
         """Write a synthetic recording: Motive CSV (LeftGrasper, RightKnife, 120 Hz), ATI DAQ F/T CSV
         (1 kHz, grasper), pivot takes, the rig as ingest options, and the ground truth in S."""
-        from cyclopt.data.synth import PRESETS, esd_recording
+        from cyclopt.data.synth import PRESETS, Preset, esd_recording
 
+        if legacy:
+            if preset not in ("esd", "esd-legacy"):
+                print(f"error: --legacy goes with the esd preset, not {preset!r}", file=sys.stderr)
+                raise typer.Exit(2)
+            preset = "esd-legacy"
         if preset not in PRESETS:
             print(f"error: preset must be one of {', '.join(PRESETS)}, got {preset!r}", file=sys.stderr)
             raise typer.Exit(2)
         if duration is not None and duration <= 5:
             print(f"error: --duration must be more than 5 s, got {duration}", file=sys.stderr)
             raise typer.Exit(2)
-        rec = esd_recording(seed, out, preset=cast(Literal["esd", "mockup"], preset), duration=duration)  # checked above
+        rec = esd_recording(seed, out, preset=cast(Preset, preset), duration=duration)  # checked above
         n = len(rec.truth["left"])
         print(f"wrote {rec.motive}, {rec.ft}, {', '.join(str(p) for p in rec.pivots.values())}, "
               f"{out / 'ingest.json'}, {out / 'truth.npz'}")
-        print(f"{preset}: {rec.truth.meta['duration_s']:.1f} s, {n} task samples per instrument, "
+        label = " (legacy generator: tools along the axis, shafts that pass through each other)" \
+            if preset == "esd-legacy" else ""
+        print(f"{preset}{label}: {rec.truth.meta['duration_s']:.1f} s, {n} task samples per instrument, "
               f"load-cell offset {rec.time_offset:.4f} s (to be estimated from the tap at {rec.tap_time:.2f} s)")
         print(f"ingest with: cyclopt ingest --motive {rec.motive} --ft {rec.ft} --options {out / 'ingest.json'} "
               f"--out {out / 'task.npz'}")

@@ -43,6 +43,8 @@ from pydantic import BaseModel, ConfigDict, Field
 from .._atomic import atomic_write_text
 from ..rotations import matrix_from_yaw_pitch_roll, quaternion_from_matrix, rot_x, rot_y, rot_z
 from .ati import write_ati_daq
+from .contact import impossible_poses
+from .esdfacts import ESD_FACTS, DirectionMap, PositionMap, yaw_pitch_of
 from .motive import MotiveBody, write_motive
 from .pipeline import IngestOptions, InstrumentOptions, LoadCellOptions, RegistrationOptions, ingest
 from .taskspace import TaskSpace, Track, save_taskspace
@@ -51,10 +53,21 @@ __all__ = ["SurgeonProfile", "Rig", "SynthRecording", "esd_recording", "default_
            "cohort_recordings", "PRESETS", "SEED_GRASPER_LOAD"]
 
 Vec3 = tuple[float, float, float]
-PRESETS = ("esd", "mockup")
+PRESETS = ("esd", "esd-legacy", "mockup")
+Preset = Literal["esd", "esd-legacy", "mockup"]
 #: One instant of the seed's grasper load, load-cell frame, N.
 SEED_GRASPER_LOAD = (-1.66, 0.09, -1.16)
-_NOMINAL = {"esd": 150.0, "mockup": 30.0}
+#: The default profile's lesion centre, m in S: the calibration boxes below move with a profile's lesion.
+_LESION0 = (0.125, 0.0, -0.008)
+#: Preset "esd": where each instrument's tips go (bounding box, m in S, for the default lesion). Extents
+#: as the facts (:data:`cyclopt.data.esdfacts.ESD_FACTS`): left 24 x 26 x 23 mm, right 31 x 28 x 25 mm;
+#: left at y < -1.6 mm, right at y > +1.7 mm (0.4 mm inside, for the tracker noise); 5-36 mm distal of
+#: the 100 mm scaffold. The grasper works higher (it lifts the flap), the knife lower, beneath it.
+_BOXES = {"left": ((0.108, -0.028, 0.0), (0.132, -0.002, 0.023)),
+          "right": ((0.1052, 0.0021, -0.021), (0.1358, 0.0301, 0.004))}
+#: Each box is inset by this much per side before the tracker's noise (about 0.2 mm RMS at the tip)
+#: widens the ingested extents again (measured: +0.9-1.1 mm per axis on seed 0).
+_NOISE_INSET = 0.0005
 
 
 class _Frozen(BaseModel):
@@ -80,6 +93,9 @@ class SurgeonProfile(_Frozen):
         Physiological tremor, m RMS per axis, band ``tremor_hz`` ± 2 Hz.
     grasp_force : float
         Scale of the grasper's retraction load (1: peak ≈ the seed's [−1.66, 0.09, −1.16] N).
+    yaw_bias_deg, spread_scale : float
+        Preset ``"esd"`` only: added to both instruments' mean yaw (posture), and the factor on the
+        spread of the tool direction about its mean (steadiness); 0 and 1 give the facts' figures.
     """
 
     name: str = "surgeon-0"
@@ -93,6 +109,8 @@ class SurgeonProfile(_Frozen):
     tremor_rms: float = Field(30e-6, ge=0, le=1e-3)
     tremor_hz: float = Field(10.0, ge=4, le=14)
     grasp_force: float = Field(1.0, ge=0, le=3)
+    yaw_bias_deg: float = Field(0.0, ge=-15, le=15)
+    spread_scale: float = Field(1.0, gt=0.3, lt=3)
 
 
 class Rig(_Frozen):
@@ -400,7 +418,55 @@ def _occlusions(rng, n, rate_hz, per_s, long_span=None):
 
 # --------------------------------------------------------------------------- public API
 
-def esd_recording(rng=None, out_dir=".", *, preset: Literal["esd", "mockup"] = "esd", duration: float | None = None,
+def _calibration(prof: SurgeonProfile, name: str, pos, Rt):
+    """Preset "esd": the maps that take the smooth motion ``pos (N, 3)``, ``Rt (N, 3, 3)`` (task window,
+    tracker frames) onto the facts' figures, moved by the profile's lesion, yaw bias and spread scale."""
+    f = ESD_FACTS[name]
+    shift = np.asarray(prof.lesion_center, float) - np.asarray(_LESION0)
+    lo, hi = _BOXES[name]
+    pmap = PositionMap.fit(pos, np.asarray(lo) + shift + _NOISE_INSET, np.asarray(hi) + shift - _NOISE_INSET)
+    k = prof.spread_scale
+    spread = tuple(k * v for v in f["spread"])
+    b = prof.yaw_bias_deg
+    pitch = (f["pitch_range"][0] + prof.pitch_bias_deg, f["pitch_range"][1] + prof.pitch_bias_deg)
+    yaw_range = (f["yaw_range"][0] + b, f["yaw_range"][1] + b)
+    dmap = DirectionMap.fit(Rt[:, :, 0], f["yaw_mean"] + b, pitch, yaw_range, spread)
+    return pmap, dmap
+
+
+#: Preset "esd": the truth keeps the instruments' axes at least this far beyond touching (m), so that
+#: the tracker's noise does not bring them into contact in the ingested task.
+_CONTACT_MARGIN = 0.8e-3
+
+
+def _lift(truth_of, cals, t, rounds: int = 8):
+    """The grasper's lift ``(t, h)`` (s, m; added to its z) that keeps the two instruments apart.
+
+    ``truth_of(cals)`` gives both tracks at times ``t`` for the calibrations ``cals``. Where the
+    instruments' axes (tip back to the scaffold's distal plane, :func:`~cyclopt.data.contact.
+    impossible_poses`) come closer than their radii plus :data:`_CONTACT_MARGIN`, the grasper is
+    lifted by the deficit, spread smoothly over ±1 s (it lifts the flap higher while the knife
+    passes beneath); repeated until no sample is short. Returns None when nothing needs lifting.
+    """
+    from scipy.ndimage import gaussian_filter1d, maximum_filter1d
+
+    h = np.zeros(t.size)
+    dt = float(np.median(np.diff(t)))
+    w = max(1, int(round(1.0 / dt)))
+    for _ in range(rounds):
+        c = dict(cals)
+        c["left"] = (*cals["left"][:2], (t, h))
+        rep = impossible_poses(truth_of(c))
+        deficit = np.maximum(0.0, _CONTACT_MARGIN - rep.gap)
+        if not deficit.any():
+            return (t, h) if h.any() else None
+        bump = maximum_filter1d(deficit, 2 * w + 1)
+        h = h + 1.5 * gaussian_filter1d(bump, w / 2.0) + deficit
+    raise RuntimeError(f"synthetic ESD: the instruments still touch at {int((deficit > 0).sum())} samples after "
+                       f"{rounds} lifts")
+
+
+def esd_recording(rng=None, out_dir=".", *, preset: Preset = "esd", duration: float | None = None,
                   profile: SurgeonProfile | None = None, rig: Rig | None = None, write_truth: bool = True) -> SynthRecording:
     """Write a synthetic ESD (or mock-up) recording to ``out_dir``, deterministic for ``rng``.
 
@@ -429,7 +495,7 @@ def esd_recording(rng=None, out_dir=".", *, preset: Literal["esd", "mockup"] = "
         raise ValueError(f"preset must be one of {PRESETS}, got {preset!r}")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    make = _esd_keys if preset == "esd" else _mockup_keys
+    make = _mockup_keys if preset == "mockup" else _esd_keys
     # First pass at nominal scale to measure the length, then rescale to the target duration.
     nominal_scale = 1.0 / prof.speed
     if duration is not None:
@@ -447,24 +513,45 @@ def esd_recording(rng=None, out_dir=".", *, preset: Literal["esd", "mockup"] = "
     tremor_r = _bandlimited(rng, master, prof.tremor_hz - 2, prof.tremor_hz + 2, prof.tremor_rms, 3)
     fluct = _bandlimited(rng, master, 0.0, 3.0, 0.05, 3)  # ±5 % slow grasp-force fluctuation
 
-    def evaluate(keys, base, tremor, t, with_fluct):
+    def evaluate(keys, base, tremor, t, with_fluct, cal=None):
         f, t0, t1 = keys.interpolant()
         tc = np.clip(t, t0, t1)
         a = f(tc)
         pos = a[:, :3] + np.column_stack([np.interp(t, master, tremor[:, i]) for i in range(3)])
         yaw, pitch = _base_direction_angles(a[:, :3], base)
         Rt = matrix_from_yaw_pitch_roll(np.column_stack([yaw + a[:, 3], pitch + a[:, 4], a[:, 5]]))
+        if cal is not None:  # preset "esd": the smooth motion calibrated onto the facts' figures
+            pmap, dmap, lift = cal
+            pos = pmap(pos)
+            if lift is not None:  # the grasper lifted clear of the knife's shaft (see _lift)
+                pos[:, 2] += np.interp(t, lift[0], lift[1])
+            yp = yaw_pitch_of(dmap(Rt[:, :, 0]))
+            R_new = matrix_from_yaw_pitch_roll(np.column_stack([yp, a[:, 5]]))
+            # The load turns with the tool: in the tip frame (so at the load cell) it stays the
+            # legacy generator's, i.e. the seed's measured grasper load.
+            a[:, 6:9] = np.einsum("nij,nkj,nk->ni", R_new, Rt, a[:, 6:9])
+            Rt = R_new
         force = a[:, 6:9]
         if with_fluct:
             force = force * (1 + np.column_stack([np.interp(t, master, fluct[:, i]) for i in range(3)]))
         return pos, Rt, force
+
+    cals: dict = {"left": None, "right": None}
+    if preset == "esd":
+        win0 = t_cam >= t_task - 1e-9
+        for name, keys, trem in (("left", L, tremor_l), ("right", R, tremor_r)):
+            pos0, Rt0, _ = evaluate(keys, bases[name], trem, t_cam[win0], False)
+            cals[name] = (*_calibration(prof, name, pos0, Rt0), None)
+        cals["left"] = (*cals["left"][:2], _lift(lambda c: {
+            n: Track(t_cam[win0], *evaluate(k, bases[n], tr, t_cam[win0], False, c[n])) for n, k, tr in
+            (("left", L, tremor_l), ("right", R, tremor_r))}, cals, t_cam[win0]))
 
     truth_tracks, pivots = {}, {}
     bodies: list[MotiveBody] = []
     names = {"left": "LeftGrasper", "right": "RightKnife"}
     offsets = {}
     for name, keys, trem in (("left", L, tremor_l), ("right", R, tremor_r)):
-        pos, Rt, force = evaluate(keys, bases[name], trem, t_cam, name == "left")
+        pos, Rt, force = evaluate(keys, bases[name], trem, t_cam, name == "left", cals[name])
         if name == "right":
             force = np.zeros_like(force)  # the knife's light contact is not measured (no load cell)
         win = t_cam >= t_task - 1e-9  # the same tolerance as the pipeline's trim
@@ -501,14 +588,14 @@ def esd_recording(rng=None, out_dir=".", *, preset: Literal["esd", "mockup"] = "
         Rp = Rp @ _small_rotations(rng, tp.size, rig.rotation_noise)
         pivots[name] = write_motive(out / f"pivot_{name}.csv", tp, [MotiveBody(names[name], pp, quaternion_from_matrix(Rp))],
                                     take_name=f"pivot_{names[name]}", frame_rate=rig.camera_rate)
-    motive = write_motive(out / "take.csv", t_cam, bodies, take_name=f"synthetic_{preset}_{prof.name}",
+    motive = write_motive(out / "take.csv", t_cam, bodies, take_name=f"synthetic_{preset.removesuffix('-legacy')}_{prof.name}",
                           frame_rate=rig.camera_rate)
 
     # Load cell on the grasper: starts δ after the tracker, on its own clock.
     delta = float(rng.uniform(*rig.ft_delay))
     n_ft = int(np.floor((t_end + 0.3 - delta) * rig.ft_rate))
     t_ft = np.arange(n_ft) / rig.ft_rate
-    pos, Rt, f_s = evaluate(L, bases["left"], tremor_l, t_ft + delta, True)
+    pos, Rt, f_s = evaluate(L, bases["left"], tremor_l, t_ft + delta, True, cals["left"])
     f_tip = np.einsum("nji,nj->ni", Rt, f_s)  # R_tip^T f_S
     r = np.array([-rig.sensor_lever, 0.0, 0.0])  # tip point in the sensor frame (sensor x points proximally)
     f_sensor = f_tip @ R_ts  # R_TS^T f_tip
@@ -534,7 +621,7 @@ def esd_recording(rng=None, out_dir=".", *, preset: Literal["esd", "mockup"] = "
     return SynthRecording(motive, ft, pivots, opts, truth, delta, t_tap, out)
 
 
-def default_taskspace(seed: int = 0, *, preset: Literal["esd", "mockup"] = "esd", duration: float | None = None,
+def default_taskspace(seed: int = 0, *, preset: Preset = "esd", duration: float | None = None,
                       out_dir=None, profile: SurgeonProfile | None = None) -> TaskSpace:
     """The embedded default: generate the synthetic recording, write its files, ingest them.
 

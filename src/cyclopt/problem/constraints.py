@@ -44,6 +44,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..data.contact import segment_distances
 from ..design import Design
 from ..rotations import rot_y, rot_z
 
@@ -58,50 +59,6 @@ __all__ = [
 
 #: The constraint names, in the order they are reported.
 CONSTRAINTS = ("bounds", "attachments", "bend", "feeding", "x_distance", "origin", "crossing")
-
-
-def segment_distances(p0, p1, q0, q1) -> np.ndarray:
-    """Shortest distance between segments p0→p1 and q0→q1, batched.
-
-    Robust for parallel, collinear, touching and zero-length segments
-    (Ericson, *Real-Time Collision Detection*, §5.1.9, vectorised).
-
-    Parameters
-    ----------
-    p0, p1, q0, q1 : (..., 3)
-        Segment end points (broadcast together).
-
-    Returns
-    -------
-    d : (...)
-    """
-    p0, p1, q0, q1 = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (p0, p1, q0, q1)))
-    d1 = p1 - p0
-    d2 = q1 - q0
-    r = p0 - q0
-    a = np.einsum("...k,...k->...", d1, d1)
-    e = np.einsum("...k,...k->...", d2, d2)
-    f = np.einsum("...k,...k->...", d2, r)
-    c = np.einsum("...k,...k->...", d1, r)
-    b = np.einsum("...k,...k->...", d1, d2)
-    scale = np.maximum(np.maximum(a, e), 1e-300)
-    eps = 1e-24 * scale  # squared lengths below this are points
-    p_pt = a <= eps
-    q_pt = e <= eps
-    a_s = np.where(p_pt, 1.0, a)
-    e_s = np.where(q_pt, 1.0, e)
-    denom = a * e - b * b
-    parallel = denom <= 1e-12 * a * e
-    with np.errstate(divide="ignore", invalid="ignore"):
-        s = np.where(parallel, 0.0, np.clip((b * f - c * e) / np.where(parallel, 1.0, denom), 0.0, 1.0))
-        t = (b * s + f) / e_s
-        s = np.where(t < 0.0, np.clip(-c / a_s, 0.0, 1.0), np.where(t > 1.0, np.clip((b - c) / a_s, 0.0, 1.0), s))
-        t = np.clip(t, 0.0, 1.0)
-    # degenerate cases: one or both segments are points
-    s = np.where(p_pt, 0.0, np.where(q_pt, np.clip(-c / a_s, 0.0, 1.0), s))
-    t = np.where(q_pt, 0.0, np.where(p_pt, np.clip(f / e_s, 0.0, 1.0), t))
-    diff = (p0 + s[..., None] * d1) - (q0 + t[..., None] * d2)
-    return np.sqrt(np.einsum("...k,...k->...", diff, diff))
 
 
 def design_arrays(design: Design) -> dict:

@@ -31,7 +31,7 @@ import hashlib
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Literal
+from typing import Any, Callable
 
 import numpy as np
 
@@ -105,9 +105,11 @@ def load_recording(rc: RecordingConfig, *, out_dir: Path | None = None,
                                 ("subsample", rc.subsample)) if v is not None}
         ts = read_jigsaws(rc.path, **kw)
     else:
-        from ..data.synth import default_taskspace
+        from ..data.synth import Preset, default_taskspace
 
-        preset: Literal["esd", "mockup"] = "esd" if rc.source == "synthetic-esd" else "mockup"
+        presets: dict[str, Preset] = {"synthetic-esd": "esd", "synthetic-esd-legacy": "esd-legacy",
+                                      "synthetic-mockup": "mockup"}
+        preset = presets[rc.source]
         echo(f"task-space: synthetic {preset} recording (seed {rc.seed}) → Motive + ATI files → ingest")
         ts = default_taskspace(rc.seed, preset=preset, duration=rc.duration_s, out_dir=out_dir)
     if rc.place != "none":

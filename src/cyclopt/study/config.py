@@ -66,7 +66,7 @@ class FrozenModel(BaseModel):
 MAX_EVALS = 100_000_000
 MAX_TENSION_N = 1000.0
 
-TaskSource = Literal["synthetic-esd", "synthetic-mockup", "file", "recording", "jigsaws"]
+TaskSource = Literal["synthetic-esd", "synthetic-esd-legacy", "synthetic-mockup", "file", "recording", "jigsaws"]
 
 
 def _check_file(path: str | None, key: str) -> None:
@@ -79,6 +79,8 @@ class RecordingConfig(FrozenModel):
 
     - ``synthetic-esd`` / ``synthetic-mockup``: the synthetic recording of ``seed``
       (Motive CSV + ATI CSV written and read back through the real pipeline);
+      ``synthetic-esd-legacy``: the ESD generator before issue 22 (axial tools, shafts that pass
+      through each other), kept to reproduce earlier results;
     - ``file``: a task-space file, ``.npz`` (lossless) or ``.csv`` (cyclopt's plain format);
     - ``recording``: a Motive CSV export (``motive``) and optionally an ATI F/T log
       (``ft``), ingested with the options of ``ingest_options`` (a JSON file as
@@ -145,7 +147,7 @@ class RecordingConfig(FrozenModel):
             return Path(self.path or "").name
         if self.source == "recording":
             return Path(self.motive or "").name + (f" + {Path(self.ft).name}" if self.ft else "")
-        kind = "ESD" if self.source == "synthetic-esd" else "mock-up"
+        kind = {"synthetic-esd": "ESD", "synthetic-esd-legacy": "ESD (legacy generator)"}.get(self.source, "mock-up")
         return f"synthetic {kind} recording (seed {self.seed})"
 
 
