@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from ..data.contact import impossible_poses
 from ..data.taskspace import TaskSpace, Track
 from ..design import Design
 from ..rotations import quaternion_from_matrix
@@ -102,8 +103,10 @@ def compatibility(designs: Mapping[str, Design] | BimanualDesign, taskspace: Tas
         JSON-ready: ``hands``, ``n_samples``, ``overtube_radius_m``, ``instrument_radius_m``, ``clearances_m``,
         ``holes`` {``n_conflicts``, ``min_spacing_m``, ``conflicts`` (first
         :data:`MAX_LISTED`)}, ``collisions`` {``n_samples``, ``share``, ``by_kind``
-        {kind: {``n_samples``, ``share``, ``min_gap_m``}}, ``unavoidable_samples`` (the
-        recorded tips closer than the sum of the tips' radii: no design avoids these)}, ``worst`` {``kind``,
+        {kind: {``n_samples``, ``share``, ``min_gap_m``}}, ``unavoidable_samples`` (no design avoids
+        these: the recorded instruments through each other in front of the scaffold,
+        :func:`cyclopt.data.contact.impossible_poses`, or the tips closer than the sum of the tips'
+        radii), ``impossible_poses`` (that test's summary)}, ``worst`` {``kind``,
         ``sample``, ``time_s``, ``gap_m``, ``clearance_m``, ``elements``,
         ``tip_positions_m``}, ``violations_m``, ``coverage`` (with ``objective``:
         ``hand_pct``, ``joint_pct``, ``joint_without_collisions_pct``),
@@ -138,11 +141,16 @@ def compatibility(designs: Mapping[str, Design] | BimanualDesign, taskspace: Tas
         worst["time_s"] = float(tracks[hands[0]].times[s])
         worst["tip_positions_m"] = {h: tracks[h].positions[s].tolist() for h in hands}
     worst.pop("slack_m", None)
-    # Where the recorded tips themselves are closer than the sum of the tips' radii, no
-    # design avoids the tool–tool collision (the task fixes the tips).
+    # No design avoids a collision where the recording itself puts the instruments through each
+    # other: the shafts in front of the scaffold (tip back to its distal plane) closer than the
+    # instruments' radii (the same test as `cyclopt ingest` and results.json,
+    # cyclopt.data.contact.impossible_poses), or the tips closer than the sum of the tips' radii
+    # (the overtube's for a straight tool) and the tube clearance.
+    imp = impossible_poses(tracks, hands, instrument_radius=bd.instrument_radius,
+                           distal_plane_x=bd.scaffold.length)
     tips = [tracks[h].positions for h in hands]
     r_tip = [bd.instrument_radius if bd[h].tool.curved else bd.overtube_radius for h in hands]
-    close = np.zeros(N, bool)
+    close = imp.impossible.copy()  # the tracks are synchronised: one entry per sample
     for i in range(len(tips)):
         for j in range(i + 1, len(tips)):
             close |= np.linalg.norm(tips[i] - tips[j], axis=1) < r_tip[i] + r_tip[j] + opt.tube_clearance
@@ -154,7 +162,7 @@ def compatibility(designs: Mapping[str, Design] | BimanualDesign, taskspace: Tas
         "holes": {"n_conflicts": len(res.holes["conflicts"]), "min_spacing_m": res.holes["min_spacing_m"],
                   "conflicts": res.holes["conflicts"][:MAX_LISTED]},
         "collisions": {"n_samples": res.n_colliding, "share": share, "by_kind": by_kind,
-                       "unavoidable_samples": int(close.sum())},
+                       "unavoidable_samples": int(close.sum()), "impossible_poses": imp.to_dict()},
         "worst": worst,
         "violations_m": dict(res.violations),
         "compatible": bool(not res.holes["conflicts"] and res.n_colliding == 0),

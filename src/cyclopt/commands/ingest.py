@@ -148,6 +148,13 @@ def register(app: typer.Typer) -> None:
 
                 ts = place_and_print(ts, centroid=_vec(centroid, "--centroid") or (0.12, 0.0, 0.0),
                                      up="+z" if view_axis is not None else up_axis)
+            from cyclopt.data.contact import impossible_poses
+            from cyclopt.data.pipeline import format_impossible
+
+            if jigsaws is not None and view_axis is None and not place:
+                print("impossible poses: not counted (the task is not in the scaffold frame S)")
+            else:
+                print(format_impossible(impossible_poses(ts).to_dict()))
             ts.save(out)
             print(f"wrote {out} ({ts.n_samples} samples)")
             return

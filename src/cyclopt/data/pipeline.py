@@ -31,6 +31,7 @@ from ..design import FiniteFloat
 from ..rotations import matrix_from_quaternion
 from .ati import ForceLog, read_ft
 from .checks import MAX_TIP_EXTENT_M, check_taskspace_finite
+from .contact import impossible_poses
 from .errors import DataFormatError
 from .motive import MotiveTake, read_motive
 from .processing import (STATUS_CUT, STATUS_FILLED, Registration, fill_uniform, estimate_time_offset,
@@ -38,7 +39,7 @@ from .processing import (STATUS_CUT, STATUS_FILLED, Registration, fill_uniform, 
 from .taskspace import TaskSpace, Track, jsonable
 
 __all__ = ["InstrumentOptions", "LoadCellOptions", "RegistrationOptions", "IngestOptions", "ingest",
-           "format_report", "load_options"]
+           "format_report", "format_impossible", "load_options"]
 
 # Numbers as JSON numbers (no "0.035", no true), finite.
 Vec3 = tuple[FiniteFloat, FiniteFloat, FiniteFloat]
@@ -423,6 +424,8 @@ def ingest(motive, ft=None, options: IngestOptions | dict | None = None, *, base
     ts = TaskSpace(tracks, jsonable(meta))
     # The readers screen their cells; this is the guard that nothing non-finite got through a step.
     check_taskspace_finite(ts, motive)
+    # Poses no surgeon can make (instruments through each other), counted for every recording.
+    ts.meta["ingest"]["impossible_poses"] = impossible_poses(ts).to_dict()
     return ts
 
 
@@ -434,6 +437,20 @@ def _trim_mask(grid, trim):
     if hi is not None:
         m &= grid <= hi + 1e-9
     return m
+
+
+def format_impossible(imp: dict) -> str:
+    """One line on :func:`~cyclopt.data.contact.impossible_poses`' summary (its ``to_dict()``)."""
+    if len(imp.get("hands", [])) < 2:
+        return "impossible poses: one instrument, nothing to check"
+    r = imp["instrument_radius_m"]
+    radii = "/".join(f"{1e3 * v:g}" for v in r.values())
+    share = f" ({100 * imp['share']:.1f} %)" if imp.get("share") is not None else ""
+    worst = (f"; closest {1e3 * imp['min_gap_m']:+.2f} mm from touching at {imp['worst_time_s']:.2f} s"
+             if imp.get("min_gap_m") is not None and imp.get("worst_time_s") is not None else "")
+    return (f"impossible poses (instruments through each other, radii {radii} mm, tip back to "
+            f"x = {1e3 * imp['distal_plane_x_m']:g} mm): {imp['n_impossible']} of {imp['n_synchronised']} "
+            f"synchronised samples{share}{worst}")
 
 
 def format_report(taskspace: TaskSpace) -> str:
@@ -453,6 +470,10 @@ def format_report(taskspace: TaskSpace) -> str:
                                 if "rms_residual_m" in inst[n]["tip"] else "") for n in inst]))
     w = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
     out = ["  ".join(c.ljust(w[i]) for i, c in enumerate(r)) for r in rows]
+    imp = ing.get("impossible_poses")
+    if imp:
+        out.append("")
+        out.append(format_impossible(imp))
     lc = ing.get("load_cell")
     if lc:
         ta = lc["time_alignment"]

@@ -653,7 +653,8 @@ def default_taskspace(seed: int = 0, *, preset: Preset = "esd", duration: float 
 def cohort_profiles(rng=None, n_surgeons: int = 5) -> list[SurgeonProfile]:
     """``n_surgeons`` profiles around the default: lesion position (±6 mm lateral, ±5 mm axial,
     ±3 mm vertical), tilt 20-40°, roll ±15°, pitch ±5°, speed 0.75-1.3, tremor 15-60 µm at
-    8-12 Hz, grasp force 0.7-1.4. Deterministic for ``rng``."""
+    8-12 Hz, grasp force 0.7-1.4; for preset ``"esd"`` also a yaw bias ±5° (posture) and a spread
+    scale 0.8-1.25 (steadiness). Deterministic for ``rng``."""
     rng = np.random.default_rng(rng)
     out = []
     for i in range(n_surgeons):
@@ -665,7 +666,9 @@ def cohort_profiles(rng=None, n_surgeons: int = 5) -> list[SurgeonProfile]:
             pitch_bias_deg=float(rng.uniform(-5, 5)), speed=float(rng.uniform(0.75, 1.3)),
             tremor_rms=float(rng.uniform(15e-6, 60e-6)), tremor_hz=float(rng.uniform(8, 12)),
             grasp_force=float(rng.uniform(0.7, 1.4))))
-    return out
+    # Drawn after the others, so the fields above are the same as before these two existed.
+    return [p.model_copy(update={"yaw_bias_deg": float(rng.uniform(-5, 5)),
+                                 "spread_scale": float(rng.uniform(0.8, 1.25))}) for p in out]
 
 
 def cohort_recordings(rng=None, out_dir=".", *, n_surgeons: int = 3, n_repeats: int = 2, preset="esd",

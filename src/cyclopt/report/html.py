@@ -731,6 +731,28 @@ def _study_section(res: Results, figs: _Figures) -> str:
     return "".join(out)
 
 
+def _task_summary(res: Results) -> str:
+    """A paragraph on the full task-space: samples per instrument and its impossible poses."""
+    ts = res.meta.task_summary
+    if not ts:
+        return ""
+    n = ", ".join(f"{_e(k)} {v}" for k, v in ts.get("samples", {}).items())
+    imp = ts.get("impossible_poses") or {}
+    if len(imp.get("hands", [])) < 2:
+        tail = "one instrument: no impossible pose to count."
+    else:
+        share = imp.get("share")
+        pct = f" ({100 * share:.1f} %)" if share is not None else ""
+        where = (f" at {imp['worst_time_s']:.2f} s" if imp.get("worst_time_s") is not None else "")
+        gap = (f"; closest approach {1e3 * imp['min_gap_m']:+.2f} mm from touching{where}"
+               if imp.get("min_gap_m") is not None else "")
+        tail = (f'impossible poses: <b data-field="meta.task_summary.impossible_poses.n_impossible">'
+                f'{imp["n_impossible"]}</b> of {imp["n_synchronised"]} synchronised samples{pct} have the recorded '
+                f'instruments closer than their radii allow (tip back to the scaffold\'s distal plane){gap}.'
+                + (" No design can meet those samples with both hands." if imp["n_impossible"] else ""))
+    return f'<p class="task-summary">Task-space samples: {n}; {tail}</p>'
+
+
 def _provenance(res: Results) -> str:
     m = res.meta
     rows: list[tuple[str, Any]] = [("cyclopt", m.cyclopt_version), ("Python", m.python_version), ("NumPy", m.numpy_version),
@@ -787,7 +809,8 @@ def render_report(results: Results | dict, *, figures: Iterable[os.PathLike] | N
         body.append(f'<h2 id="tables">Case study on {_e(res.meta.task_label or "the task-space")}: Tables I and II</h2>'
                     '<p>Each instrument and case with tensions limited to the design\'s t<sub>min</sub>…t<sub>max</sub>. '
                     '<span style="color:var(--seed)">Seed</span> columns hold the seed\'s published values; '
-                    'bold: the optimised design reaches at least as much as the standard configuration.</p>')
+                    'bold: the optimised design reaches at least as much as the standard configuration.</p>'
+                    + _task_summary(res))
         body.append('<div class="grid2"><div>'
                     + _table_cases(res, "task_coverage_pct", "seed_coverage_pct", "pct",
                                    "Table I — task-space reached (% of task samples)")

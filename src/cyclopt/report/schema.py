@@ -132,6 +132,10 @@ class Meta(_Model):
     task_label: str | None = Field(None, description="what the task-space is: 'synthetic ESD recording (seed 0)', "
                                                      "a file name, ...")
     task_files: list[str] = Field(default_factory=list, description="the files the task-space was read from")
+    task_summary: dict[str, Any] | None = Field(
+        None, description="the full task-space: samples per instrument and its impossible poses (the recorded "
+                          "instruments closer than their radii allow at a synchronised sample; "
+                          "cyclopt.data.contact.ContactReport.to_dict)")
     breakdown: dict[str, Any] = Field(
         default_factory=dict, description="where the run's time went: per stage and case, s (cyclopt.problem.timing)")
     notes: list[str] = Field(default_factory=list, description="free-text remarks shown in the report")

@@ -36,6 +36,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from ..data.pipeline import format_impossible
 from ..data.taskspace import TaskSpace, Track
 from ..design import Design, save_design
 from ..reference import seed_cases
@@ -403,20 +404,27 @@ def _record_optimisation(timer, name: str, executor, wall_s: float, full_obj) ->
                  {"wall_s": float(full_obj.times.get("total", 0.0))})
 
 
+#: The task the stored best-known designs and "what it takes" runs were measured on (bench/bestknown,
+#: bench/explore-results): the ESD generator before issue 22, now the legacy source.
+_STORED_TASK_SOURCE = "synthetic-esd-legacy"
+
+
 def best_known_for(cfg: StudyConfig, key: str) -> dict[str, Any] | None:
     """The stored best-known design of a case (``bench/bestknown``), when this study's task is the one
-    it was found on (the default synthetic ESD recording, seed 0); None otherwise."""
+    it was found on (the synthetic ESD recording, seed 0, of the generator before issue 22: source
+    ``synthetic-esd-legacy``; issue 22 item 8 recomputes them on the new default); None otherwise."""
     from .bestknown import load_bestknown
 
     t = cfg.task
-    if not (t.source == "synthetic-esd" and t.seed == 0 and t.duration_s is None):
+    if not (t.source == _STORED_TASK_SOURCE and t.seed == 0 and t.duration_s is None):
         return None
     entry = load_bestknown(missing_ok=True).get(key)
     if entry is None:
         return None
     keep = ("coverage_pct", "area_cm2", "volume_cm3", "method", "seed", "evaluations_used", "ratio_to_default",
             "command", "design_file")
-    return {k: entry[k] for k in keep if k in entry} | {"source": "bench/bestknown (synthetic ESD recording, seed 0)"}
+    return {k: entry[k] for k in keep if k in entry} | {
+        "source": "bench/bestknown (synthetic ESD recording, seed 0, legacy generator)"}
 
 
 def what_it_takes_for(cfg: StudyConfig, key: str) -> dict[str, Any] | None:
@@ -425,7 +433,7 @@ def what_it_takes_for(cfg: StudyConfig, key: str) -> dict[str, Any] | None:
     from .bestknown import bestknown_dir
 
     t = cfg.task
-    if not (t.source == "synthetic-esd" and t.seed == 0 and t.duration_s is None):
+    if not (t.source == _STORED_TASK_SOURCE and t.seed == 0 and t.duration_s is None):
         return None
     path = bestknown_dir().parent / "explore-results" / f"{key.split('/', 1)[0]}.json"
     if not path.exists():
@@ -599,6 +607,16 @@ def _make_executor(cfg: StudyConfig, executor_spec: str | None):
     return None
 
 
+def task_summary_of(ts: TaskSpace, scaffold_length: float) -> dict[str, Any]:
+    """results.json's ``meta.task_summary``: samples per instrument and the impossible poses
+    (:func:`cyclopt.data.contact.impossible_poses`, instruments checked back to the scaffold's
+    distal plane ``x = scaffold_length``, m)."""
+    from ..data.contact import impossible_poses
+
+    return {"samples": {k: len(ts[k]) for k in ts.instruments},
+            "impossible_poses": impossible_poses(ts, distal_plane_x=scaffold_length).to_dict()}
+
+
 def run_study(cfg: StudyConfig, out: str | Path = "out", *, resume: bool = False, force: bool = False,
               executor_spec: str | None = None, echo: Callable[[str], Any] | None = None,
               command: str | None = None, report: bool = True, resume_hint: str | None = None,
@@ -655,6 +673,8 @@ def _run_study(cfg: StudyConfig, out: Path, *, resume: bool, force: bool, execut
             red = reduce_for_optimisation(ts, cfg.task.max_samples)
         counts = {k: f"{len(ts[k])} → {len(red[k])}" for k in ts.instruments}
         echo(f"task-space: samples per instrument (full → reduced for optimisation): {counts}")
+        task_summary = task_summary_of(ts, cfg.design.scaffold_length_mm * 1e-3)
+        echo(format_impossible(task_summary["impossible_poses"]))
         timings["task-space"] = time.perf_counter() - t
         from .caseruns import bimanual_on, case_jobs, run_jobs
 
@@ -691,6 +711,7 @@ def _run_study(cfg: StudyConfig, out: Path, *, resume: bool, force: bool, execut
         command=command,
         title=study_title(cfg), task_label=cfg.task.label,
         task_files=[Path(p).name for p in (cfg.task.path, cfg.task.motive, cfg.task.ft) if p],
+        task_summary=task_summary,
         breakdown=timer.as_dict(),
         # The report states that the task-space is synthetic from ``synthetic`` itself.
     )
