@@ -173,3 +173,15 @@ def test_ctrl_c_stops_cleanly_and_resume_finishes_with_the_uninterrupted_result(
     assert got.cases[0].optimised.design == ref.cases[0].optimised.design
     assert got.cases[0].optimised.task_coverage_pct == ref.cases[0].optimised.task_coverage_pct
     assert isinstance(got, Results) and json.loads((out / "results.json").read_text())["units"]
+
+
+def test_results_and_report_state_the_impossible_poses(tiny_run):
+    _, out, results = tiny_run
+    summary = results.meta.task_summary
+    assert summary is not None and set(summary["samples"]) == {"left", "right"}
+    imp = summary["impossible_poses"]
+    assert imp["n_synchronised"] > 1000 and imp["n_impossible"] == 0  # the new generator: none (issue 22)
+    assert imp["distal_plane_x_m"] == pytest.approx(0.10)  # the study's scaffold length
+    html = (out / "report.html").read_text()
+    assert 'data-field="meta.task_summary.impossible_poses.n_impossible">0</b>' in html
+    assert f"of {imp['n_synchronised']} synchronised samples" in html

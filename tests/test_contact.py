@@ -107,3 +107,14 @@ def test_bimanual_unavoidable_uses_the_same_test():
     c = rep["collisions"]
     assert c["unavoidable_samples"] == 1 and c["impossible_poses"]["n_impossible"] == 1
     assert c["impossible_poses"]["distal_plane_x_m"] == pytest.approx(d.scaffold.length)
+
+
+def test_report_paragraph_states_a_nonzero_count():
+    from cyclopt.report.html import _task_summary
+    from cyclopt.report.schema import Results, collect_meta
+
+    rep = impossible_poses(crossed(0.0)).to_dict()
+    res = Results(meta=collect_meta(synthetic=True, task_summary={"samples": {"left": 1, "right": 1},
+                                                                  "impossible_poses": rep}))
+    text = _task_summary(res)
+    assert '>1</b> of 1 synchronised samples (100.0 %)' in text and "No design can meet" in text
