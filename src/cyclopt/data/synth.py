@@ -14,11 +14,19 @@ posture, speed, tremor, grasp force); the apparatus is a :class:`Rig`.
 :func:`cohort_profiles` / :func:`cohort_recordings` give several surgeons ×
 repeats. Every modelling choice and its source: ``docs/data.md``.
 
-Geometry in S (MODEL.md; scaffold radius 35 mm, length 100 mm): x along the
-scaffold axis, distal; z up; y to the left as seen from the endoscope. The
-lesion (20 mm) lies on a tissue surface tilted 30° toward the endoscope, at
-x ≈ 125 mm, z ≈ −8 mm; the left grasper works at y > 0, the right knife
-around the lesion; both tips stay within x ≈ 0.10-0.14 m and ±20 mm of the axis.
+Preset ``"esd"`` (the default) is true to the seed's recorded ESD task: the
+smooth ESD motion is calibrated (:mod:`cyclopt.data.esdfacts`) so that the
+ingested task-space has the published figures (triangulating tools at −40° /
++46° yaw, their spread about the mean, extents, each hand's side of the axis,
+5-36 mm distal of the 100 mm scaffold), the grasper above the knife, lifted
+clear wherever the two would touch (0 impossible poses,
+:func:`cyclopt.data.contact.impossible_poses`). Preset ``"esd-legacy"`` is
+the generator before issue 22, byte for byte (tools along the axis, shafts
+through each other in 7.5 % of the samples), kept to reproduce earlier
+results. Geometry in S (MODEL.md): x along the scaffold axis, distal; z up;
+y to the left as seen from the endoscope. Both ESD presets share the lesion
+(20 mm, on a tissue surface tilted 30° toward the endoscope, x ≈ 125 mm,
+z ≈ −8 mm) and the steps.
 
 Examples
 --------
@@ -478,7 +486,9 @@ def esd_recording(rng=None, out_dir=".", *, preset: Preset = "esd", duration: fl
         ``pivot_right.csv``, ``ingest.json`` (the rig as ingest options) and,
         with ``write_truth``, ``truth.npz``.
     preset : ``"esd"`` (about 150 s: tap, 8 marking dots, circumferential
-        incision, submucosal dissection) or ``"mockup"`` (about 30 s).
+        incision, submucosal dissection; calibrated to the seed's recorded ESD
+        figures), ``"esd-legacy"`` (the same steps, the generator before issue 22)
+        or ``"mockup"`` (about 30 s).
     duration : float, optional
         Target length of the recording, s (phases are scaled).
     profile : SurgeonProfile, optional
