@@ -1,15 +1,22 @@
-"""Issue 17: the speed-ups change no result. The quick preset's tables and designs are those
-recorded before them (tests/data/quick_tables.json, `cyclopt run --quick` at b1bd248)."""
+"""The quick preset's tables and designs do not change unnoticed.
+
+tests/data/quick_tables.json: `cyclopt run --quick` on the default synthetic ESD task (issue 22's
+generator), recorded with the command in its ``recorded_by``. tests/data/quick_tables_legacy.json:
+the same run on the generator before issue 22 (source synthetic-esd-legacy), recorded at b1bd248
+before issue 17's speed-ups: the legacy source reproduces those results bit for bit."""
 
 from __future__ import annotations
 
 import json
 from pathlib import Path
 
+import pytest
+
 from cyclopt.study.casestudy import run_study
 from cyclopt.study.config import load_preset
 
 GOLDEN = Path(__file__).parent / "data" / "quick_tables.json"
+GOLDEN_LEGACY = Path(__file__).parent / "data" / "quick_tables_legacy.json"
 
 
 def tables_of_dict(r: dict) -> dict:
@@ -26,7 +33,7 @@ def tables_of_dict(r: dict) -> dict:
     return out
 
 
-def test_quick_preset_gives_the_tables_recorded_before_the_speed_work(tmp_path):
+def test_quick_preset_gives_the_recorded_tables(tmp_path):
     res = run_study(load_preset("quick"), tmp_path / "out", echo=lambda s: None, report=False)
     got = tables_of_dict(json.loads((tmp_path / "out" / "results.json").read_text()))
     want = json.loads(GOLDEN.read_text())["tables"]
@@ -34,3 +41,15 @@ def test_quick_preset_gives_the_tables_recorded_before_the_speed_work(tmp_path):
     for key in want:  # one case at a time, so a failure names it
         assert got[key] == want[key], key
     assert res.meta.breakdown["all jobs, 2 side by side"]["evaluations"] > 0  # the run's default executor ran
+
+
+@pytest.mark.slow
+def test_quick_preset_on_the_legacy_task_gives_the_tables_recorded_before_the_speed_work(tmp_path):
+    cfg = load_preset("quick")
+    cfg = cfg.model_copy(update={"task": cfg.task.model_copy(update={"source": "synthetic-esd-legacy"})})
+    run_study(cfg, tmp_path / "out", echo=lambda s: None, report=False)
+    got = tables_of_dict(json.loads((tmp_path / "out" / "results.json").read_text()))
+    want = json.loads(GOLDEN_LEGACY.read_text())["tables"]
+    assert got.keys() == want.keys()
+    for key in want:
+        assert got[key] == want[key], key
