@@ -173,7 +173,9 @@ def test_method_rules():
 def esd():
     from cyclopt.data.synth import default_taskspace
 
-    ts = default_taskspace(0, preset="esd", duration=12.0)
+    # The generator before issue 22: its axial tools give the standard design tension-limited misses to
+    # compare; on the new default (triangulating tools) the misses are geometric (origin outside).
+    ts = default_taskspace(0, preset="esd-legacy", duration=12.0)
     return {k: ts[k].subset(np.arange(0, len(ts[k]), 3)) for k in ts.instruments}
 
 

@@ -21,7 +21,9 @@ from cyclopt.statics import equilibrium_system
 def esd():
     from cyclopt.data.synth import default_taskspace
 
-    ts = default_taskspace(0, preset="esd", duration=12.0)
+    # The generator before issue 22: its axial tools give the standard design tension-limited misses to
+    # compare; on the new default (triangulating tools) the misses are geometric (origin outside).
+    ts = default_taskspace(0, preset="esd-legacy", duration=12.0)
     # every 6th sample keeps the test fast and still spans the whole task
     return {k: ts[k].subset(np.arange(0, len(ts[k]), 6)) for k in ts.instruments}
 
