@@ -205,13 +205,13 @@ def test_cli_ingest_jigsaws_place(recording, tmp_path):
 
 
 def esd_in_jigsaws_layout(path, camera_ypr=(2.0, -0.6, 1.1), camera_offset=(0.02, -0.05, 0.15)):
-    """The synthetic ESD task (seed 0, 120 Hz → 30 Hz, loads dropped) written in the JIGSAWS
+    """The synthetic ESD task (legacy generator, seed 0, 120 Hz → 30 Hz, loads dropped) written in the JIGSAWS
     layout in a made-up camera frame; returns ``(path, {track: original Track at 30 Hz})``."""
     from cyclopt.data.synth import default_taskspace
     from cyclopt.data.taskspace import Track
     from cyclopt.rotations import matrix_from_yaw_pitch_roll
 
-    ts = default_taskspace(0)
+    ts = default_taskspace(0, preset="esd-legacy")  # the task docs/data.md's placement numbers were measured on
     n = min(len(t) for t in ts.tracks.values())
     idx = np.arange(0, n, 4)
     Q0, t0 = matrix_from_yaw_pitch_roll(list(camera_ypr)), np.asarray(camera_offset)
