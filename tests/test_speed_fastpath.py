@@ -31,7 +31,9 @@ def study():
     from cyclopt.data.synth import default_taskspace
 
     cfg = load_preset("quick")
-    ts = default_taskspace(cfg.task.seed, preset="esd", duration=12.0)
+    # The generator before issue 22: its standard designs cover some samples, so band 3 (the workspace)
+    # occurs; on the new default's 12 s the standards cover none (measured: bands 1 and 2 only, all equal).
+    ts = default_taskspace(cfg.task.seed, preset="esd-legacy", duration=12.0)
     red = cs.reduce_for_optimisation(ts, 60)
     return cfg, ts, red
 
