@@ -36,6 +36,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from ..data.pipeline import format_impossible
 from ..data.taskspace import TaskSpace, Track
 from ..design import Design, save_design
 from ..reference import seed_cases
@@ -701,6 +702,16 @@ def _make_executor(cfg: StudyConfig, executor_spec: str | None):
     return None
 
 
+def task_summary_of(ts: TaskSpace, scaffold_length: float) -> dict[str, Any]:
+    """results.json's ``meta.task_summary``: samples per instrument and the impossible poses
+    (:func:`cyclopt.data.contact.impossible_poses`, instruments checked back to the scaffold's
+    distal plane ``x = scaffold_length``, m)."""
+    from ..data.contact import impossible_poses
+
+    return {"samples": {k: len(ts[k]) for k in ts.instruments},
+            "impossible_poses": impossible_poses(ts, distal_plane_x=scaffold_length).to_dict()}
+
+
 def run_study(cfg: StudyConfig, out: str | Path = "out", *, resume: bool = False, force: bool = False,
               executor_spec: str | None = None, echo: Callable[[str], Any] | None = None,
               command: str | None = None, report: bool = True, resume_hint: str | None = None,
@@ -767,6 +778,8 @@ def _run_study(cfg: StudyConfig, out: Path, *, resume: bool, force: bool, execut
             red = reduce_for_optimisation(ts, cfg.task.max_samples)
         counts = {k: f"{len(ts[k])} → {len(red[k])}" for k in ts.instruments}
         echo(f"task-space: samples per instrument (full → reduced for optimisation): {counts}")
+        task_summary = task_summary_of(ts, cfg.design.scaffold_length_mm * 1e-3)
+        echo(format_impossible(task_summary["impossible_poses"]))
         timings["task-space"] = time.perf_counter() - t
         from .caseruns import bimanual_on, case_jobs, run_jobs
 
@@ -803,6 +816,7 @@ def _run_study(cfg: StudyConfig, out: Path, *, resume: bool, force: bool, execut
         command=command,
         title=study_title(cfg), task_label=cfg.task.label,
         task_files=[Path(p).name for p in (cfg.task.path, cfg.task.motive, cfg.task.ft) if p],
+        task_summary=task_summary,
         breakdown=timer.as_dict(),
         # The report states that the task-space is synthetic from ``synthetic`` itself.
     )
