@@ -7,6 +7,7 @@ in ``out/checkpoints/`` and are what ``--resume`` continues from.
 
 from __future__ import annotations
 
+import fcntl
 import json
 import os
 import shutil
@@ -69,6 +70,8 @@ def atomic_write_json(path: str | os.PathLike, data: Any) -> Path:
 
 # ------------------------------------------------------------------ lock
 def _alive(pid: int) -> bool:
+    if pid <= 0:
+        return False
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
@@ -80,54 +83,120 @@ def _alive(pid: int) -> bool:
 
 def _holder(path: Path) -> dict | None:
     try:
-        return json.loads(path.read_text())
+        h = json.loads(path.read_text())
     except (OSError, ValueError):
         return None
+    return h if isinstance(h, dict) else None
+
+
+def _pid(h: dict | None) -> int:
+    try:
+        return int((h or {}).get("pid", 0))
+    except (TypeError, ValueError):
+        return 0
+
+
+def _in_use(out: Path, h: dict | None) -> OutDirError:
+    who = f"PID {h.get('pid')}: {h.get('command', '?')}" if h else "a process that has not yet written its PID"
+    return OutDirError(f"{out} is in use by a live run ({who}); "
+                       "wait for it to finish, or stop it (Ctrl-C keeps its checkpoints) and --resume")
+
+
+def _legacy_holder_alive(h: dict | None) -> bool:
+    """A holder named in the file that lives on this host (and is not us) although no OS lock is held.
+
+    A lock file written by a version of cyclopt without the OS lock, or a reused PID: the holder is
+    not *provably* gone, so the folder is refused rather than taken over.
+    """
+    return bool(h) and h.get("host") == socket.gethostname() and _pid(h) != os.getpid() and _alive(_pid(h))
+
+
+#: Lock files this process holds (path → open descriptor carrying the ``flock``).
+_HELD: dict[Path, int] = {}
+
+
+def _try_flock(path: Path) -> int | None:
+    """An open descriptor of ``path`` holding its exclusive ``flock``, or None if another holds it.
+
+    The descriptor is checked to still name the file at ``path`` (a holder that finished unlinks the
+    file while holding the lock; a descriptor of the unlinked file proves nothing), else it retries.
+    """
+    while True:
+        fd = os.open(path, os.O_CREAT | os.O_RDWR, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
+            return None
+        try:
+            same = os.path.samestat(os.fstat(fd), os.stat(path))
+        except FileNotFoundError:
+            same = False
+        if same:
+            return fd
+        os.close(fd)  # the file was replaced or removed under us: lock the one that is there now
 
 
 def check_not_locked(out: Path) -> None:
     """Raise OutDirError if a live run holds ``out`` (a stale lock of a dead process is left for the taker)."""
-    h = _holder(out / LOCK_NAME)
-    if h and h.get("host") == socket.gethostname() and h.get("pid") != os.getpid() and _alive(int(h.get("pid", 0))):
-        raise OutDirError(f"{out} is in use by a live run (PID {h['pid']}: {h.get('command', '?')}); "
-                          "wait for it to finish, or stop it (Ctrl-C keeps its checkpoints) and --resume")
+    path = Path(out) / LOCK_NAME
+    if path.resolve() in _HELD or not path.exists():
+        return
+    h = _holder(path)
+    fd = _try_flock(path)
+    if fd is None:
+        raise _in_use(Path(out), h)
+    try:
+        if _legacy_holder_alive(h):
+            raise _in_use(Path(out), h)
+    finally:
+        os.close(fd)
 
 
 @contextmanager
 def run_lock(out: str | os.PathLike, command: str | None = None) -> Iterator[Path]:
     """Hold ``out/.cyclopt.lock`` for the duration of a run.
 
-    A second run or resume into the same folder is refused with the holder's PID
-    and command while the holder lives; a lock left by a dead process (kill -9,
-    a crash) is taken over, with a line on stderr saying so.
+    The lock is an OS lock (``fcntl.flock``, exclusive) on that file, held on an open descriptor for
+    the run's life, so two processes entering at the same moment cannot both hold it, and the OS
+    releases it when the holder dies however it dies. The file also names the holder (PID, host,
+    command) for the message that refuses a second run or resume into the same folder. A lock file
+    whose OS lock is free belongs to a holder that is gone (kill -9, a crash) and is taken over, with
+    a line on stderr saying so -- unless it names a live process on this host (a lock of an older
+    cyclopt, or a reused PID: not provably gone, so refused).
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     path = out / LOCK_NAME
+    key = path.resolve()
+    if key in _HELD:
+        raise OutDirError(f"{out}: this process holds its lock already (a run inside a run)")
     me = {"pid": os.getpid(), "host": socket.gethostname(), "command": command or " ".join(sys.argv)}
-    for _ in range(2):
-        try:
-            fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
-        except FileExistsError:
-            h = _holder(path)
-            if h and h.get("host") == socket.gethostname() and _alive(int(h.get("pid", 0))) \
-                    and h.get("pid") != os.getpid():
-                raise OutDirError(f"{out} is in use by a live run (PID {h['pid']}: {h.get('command', '?')}); "
-                                  "wait for it to finish, or stop it (Ctrl-C keeps its checkpoints) and --resume") \
-                    from None
-            print(f"note: {path}: taking over the lock of a run that is gone "
-                  f"(PID {h.get('pid') if h else '?'})", file=sys.stderr)
-            path.unlink(missing_ok=True)
-            continue
-        with os.fdopen(fd, "w") as f:
-            json.dump(me, f)
-        break
+    fd = _try_flock(path)
+    if fd is None:
+        raise _in_use(out, _holder(path))
+    try:
+        h = _holder(path)
+        if _legacy_holder_alive(h):
+            raise _in_use(out, h)
+        if h is not None:
+            print(f"note: {path}: taking over the lock of a run that is gone (PID {h.get('pid', '?')})",
+                  file=sys.stderr)
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, json.dumps(me).encode(), 0)
+    except BaseException:
+        os.close(fd)
+        raise
+    _HELD[key] = fd
     try:
         yield path
     finally:
-        h = _holder(path)
-        if h is not None and h.get("pid") == os.getpid():
+        # Unlinked while still locked, so nobody can lock this file after us (see _try_flock).
+        _HELD.pop(key, None)
+        try:
             path.unlink(missing_ok=True)
+        finally:
+            os.close(fd)
 
 
 # -------------------------------------------------------------- manifest
