@@ -108,7 +108,9 @@ def _legacy_holder_alive(h: dict | None) -> bool:
     A lock file written by a version of cyclopt without the OS lock, or a reused PID: the holder is
     not *provably* gone, so the folder is refused rather than taken over.
     """
-    return bool(h) and h.get("host") == socket.gethostname() and _pid(h) != os.getpid() and _alive(_pid(h))
+    if h is None:
+        return False
+    return h.get("host") == socket.gethostname() and _pid(h) != os.getpid() and _alive(_pid(h))
 
 
 #: Lock files this process holds (path → open descriptor carrying the ``flock``).
