@@ -60,3 +60,128 @@ def test_many_processes_racing_for_the_lock_give_exactly_one_holder_per_round(tm
     assert not errs, errs
     assert counts == [1] * rounds, counts
     assert not (Path(out) / ".cyclopt.lock").exists()
+
+
+# ------------------------------------------------------------ a tiny study, run in-process
+import json  # noqa: E402
+import signal  # noqa: E402
+
+import pytest  # noqa: E402
+
+from cyclopt._json import loads_strict  # noqa: E402
+from cyclopt.cli import run as cli  # noqa: E402
+
+
+def _tiny(folder):
+    from test_study_layer import TINY, _write_task
+
+    _write_task(folder / "study")
+    toml = folder / "study" / "study.toml"
+    toml.write_text(TINY.format(path="suture.csv"))
+    return toml
+
+
+@pytest.fixture()
+def tiny(tmp_path):
+    """A tiny study TOML (one case, 120 evaluations, no baseline) beside its task CSV."""
+    return _tiny(tmp_path)
+
+
+@pytest.fixture(scope="module")
+def _finished_once(tmp_path_factory):
+    base = tmp_path_factory.mktemp("finished")
+    toml = _tiny(base)
+    assert _optimise(toml, base / "out", "--no-report") == 0
+    return base
+
+
+def _optimise(toml, out, *extra):
+    return cli(["optimise", str(toml), "--preset", "quick", "--out", str(out), *extra])
+
+
+@pytest.fixture()
+def finished(_finished_once, tmp_path):
+    """A finished tiny run (no report): a copy of one made once for the module, in tmp_path."""
+    import shutil
+
+    out = tmp_path / "out"
+    shutil.copytree(_finished_once / "out", out)
+    # The copy is of the same study: resumed with the original configuration file (its paths).
+    return _finished_once / "study" / "study.toml", out
+
+
+def test_every_json_the_run_writes_is_strict(finished):
+    _, out = finished
+    files = [*out.glob("*.json"), *out.glob("checkpoints/*.json"), *out.glob("designs/*.json")]
+    assert {"results.json", "run.json"} <= {f.name for f in files}
+    assert any(f.name.endswith(".case.json") for f in files)
+    for f in files:
+        loads_strict(f.read_text())
+
+
+def test_a_damaged_case_checkpoint_on_resume_is_recomputed_and_said(finished, capsys):
+    toml, out = finished
+    before = json.loads((out / "results.json").read_text())["cases"][0]["optimised"]["task_coverage_pct"]
+    (out / "results.json").unlink()  # so that --resume rebuilds from the checkpoints
+    case = next(out.glob("checkpoints/*.case.json"))
+    case.write_bytes(b"\x00\x82{ not json")
+    capsys.readouterr()
+    assert _optimise(toml, out, "--resume", "--no-report") == 0
+    cap = capsys.readouterr()
+    err = cap.err + cap.out
+    assert f"{out / 'results.json'}: missing" in err
+    assert f"{case}: damaged" in err and "recomputing it" in err
+    assert case.with_name(case.name + ".damaged").read_bytes() == b"\x00\x82{ not json"
+    after = json.loads((out / "results.json").read_text())["cases"][0]["optimised"]["task_coverage_pct"]
+    assert after == before  # recomputed from its optimiser checkpoint: the same result
+
+
+def test_a_damaged_results_json_of_a_finished_run_is_rebuilt_on_resume(finished, capsys):
+    toml, out = finished
+    good = json.loads((out / "results.json").read_text())
+    (out / "results.json").write_text('{"meta": ')
+    capsys.readouterr()
+    assert _optimise(toml, out, "--resume", "--no-report") == 0
+    err = capsys.readouterr().err
+    assert f"{out / 'results.json'}: damaged" in err and "rebuilt" in err
+    assert (out / "results.json.damaged").read_text() == '{"meta": '
+    assert json.loads((out / "results.json").read_text())["cases"] == good["cases"]
+
+
+def test_sigterm_in_the_report_stage_exits_143_with_the_resume_command(tiny, tmp_path, monkeypatch, capsys):
+    import cyclopt.report as report
+
+    def stopped(*a, **k):
+        os.kill(os.getpid(), signal.SIGTERM)  # the handler raises here, as a real SIGTERM would
+        raise AssertionError("SIGTERM was not handled")
+
+    monkeypatch.setattr(report, "write_report", stopped)
+    out = tmp_path / "out"
+    assert _optimise(tiny, out) == 143
+    err = capsys.readouterr().err
+    assert "stopped (SIGTERM)" in err and f"cyclopt optimise {tiny} --preset quick --resume --out {out}" in err
+    assert not (out / ".cyclopt.lock").exists()
+
+
+def test_a_full_disk_is_a_named_error_with_the_path_and_the_space_needed(tiny, tmp_path, monkeypatch, capsys):
+    import errno
+
+    import cyclopt.report.schema as schema
+
+    real = schema.atomic_write_text
+
+    def full(path, text, **kw):
+        from cyclopt._atomic import atomic_path
+
+        with atomic_path(path, needed=len(text.encode())) as tmp:
+            tmp.write_text(text[:10])
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real(path, text, **kw)
+
+    monkeypatch.setattr(schema, "atomic_write_text", full)
+    out = tmp_path / "out"
+    assert _optimise(tiny, out, "--no-report") == 2
+    err = capsys.readouterr().err
+    assert f"error: {out / 'results.json'}: cannot write it, no space left on device (" in err
+    assert "bytes needed" in err and "Traceback" not in err
+    assert not (out / "results.json").exists() and not list(out.glob(".*.tmp*"))

@@ -13,21 +13,52 @@ Examples
 
 from __future__ import annotations
 
+import errno
 import os
+import shutil
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterator
 
-__all__ = ["atomic_path", "atomic_write_text", "atomic_write_bytes"]
+__all__ = ["atomic_path", "atomic_write_text", "atomic_write_bytes", "DiskFullError"]
+
+#: The errors of a write that ran out of room: no space, a file-size limit (``ulimit -f``), a quota.
+_FULL = {errno.ENOSPC, errno.EFBIG, errno.EDQUOT}
+
+
+class DiskFullError(OSError):
+    """A file could not be written for lack of room; the message names the file and the space needed."""
+
+    def __str__(self) -> str:
+        return str(self.args[0]) if self.args else ""
+
+
+def _full(path: Path, tmp: Path, exc: OSError, needed: int | None) -> DiskFullError:
+    try:
+        written = tmp.stat().st_size
+    except OSError:
+        written = 0
+    try:
+        free = f"{shutil.disk_usage(path.parent).free} bytes free there"
+    except OSError:
+        free = "free space unknown"
+    need = f"{needed} bytes needed" if needed is not None else f"more than the {written} bytes written needed"
+    err = DiskFullError(f"{path}: cannot write it, {os.strerror(exc.errno or 0).lower()} ({need}, {free}); "
+                        "free some space (or raise the file-size limit) and run again: the previous file, "
+                        "if any, is left as it was")
+    err.errno, err.filename = exc.errno, str(path)  # one-argument OSError: str() is the message alone
+    return err
 
 
 @contextmanager
-def atomic_path(path: str | os.PathLike, *, suffix: str = "") -> Iterator[Path]:
+def atomic_path(path: str | os.PathLike, *, suffix: str = "", needed: int | None = None) -> Iterator[Path]:
     """Yield a temporary path next to ``path``; on success it is renamed to ``path``.
 
     ``suffix`` is appended to the temporary name for writers that choose the
     format by extension (e.g. ``".npz"``, ``".png"``). On an exception the
-    temporary file is removed and the exception propagates.
+    temporary file is removed and the exception propagates; a write that ran out of
+    room (ENOSPC, EFBIG, EDQUOT) becomes a :class:`DiskFullError` naming ``path`` and
+    the space needed (``needed`` bytes when the caller knows it).
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -35,6 +66,13 @@ def atomic_path(path: str | os.PathLike, *, suffix: str = "") -> Iterator[Path]:
     try:
         yield tmp
         os.replace(tmp, path)
+    except OSError as exc:
+        if exc.errno in _FULL and not isinstance(exc, DiskFullError):
+            err = _full(path, tmp, exc, needed)
+            tmp.unlink(missing_ok=True)
+            raise err from None
+        tmp.unlink(missing_ok=True)
+        raise
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
@@ -43,7 +81,7 @@ def atomic_path(path: str | os.PathLike, *, suffix: str = "") -> Iterator[Path]:
 def atomic_write_text(path: str | os.PathLike, text: str, *, newline: str | None = None,
                       encoding: str = "utf-8") -> Path:
     """Write ``text`` to ``path`` atomically; returns the path."""
-    with atomic_path(path) as tmp:
+    with atomic_path(path, needed=len(text.encode(encoding, "replace"))) as tmp:
         with open(tmp, "w", encoding=encoding, newline=newline) as fh:
             fh.write(text)
     return Path(path)
@@ -51,6 +89,6 @@ def atomic_write_text(path: str | os.PathLike, text: str, *, newline: str | None
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
     """Write ``data`` to ``path`` atomically; returns the path."""
-    with atomic_path(path) as tmp:
+    with atomic_path(path, needed=len(data)) as tmp:
         tmp.write_bytes(data)
     return Path(path)

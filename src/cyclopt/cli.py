@@ -44,8 +44,31 @@ def _register_all() -> None:
 _register_all()
 
 
+def run(argv: list[str] | None = None) -> int:
+    """Run the command line on ``argv`` (default: ``sys.argv[1:]``) in this process; returns the exit code.
+
+    A backstop for the project's named errors a verb did not map itself (e.g. a full disk while
+    writing its output): ``error: MESSAGE`` on stderr and exit 2, never a traceback.
+    """
+    import sys
+
+    try:
+        app(args=argv, prog_name="cyclopt", standalone_mode=True)
+    except SystemExit as exc:
+        code = exc.code
+        return code if isinstance(code, int) else (0 if code is None else 1)
+    except Exception as exc:
+        from .commands._errors import named_errors
+
+        if not isinstance(exc, named_errors()):
+            raise
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
 def main() -> None:
-    app()
+    raise SystemExit(run())
 
 
 if __name__ == "__main__":

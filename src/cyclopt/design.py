@@ -25,6 +25,7 @@ import numpy as np
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, field_validator, model_validator
 from pydantic_core import PydanticCustomError
 
+from . import _json as strict_json
 from ._atomic import atomic_write_text
 
 __all__ = [
@@ -246,7 +247,7 @@ class Design(_Frozen):
 
     def to_json(self, indent: int | None = 2) -> str:
         """The design JSON of MODEL.md (SI units); floats round-trip exactly."""
-        return json.dumps(self.to_dict(), indent=indent)
+        return strict_json.dumps(self.to_dict(), indent=indent)
 
     @classmethod
     def from_dict(cls, data: Any, source: str = "design") -> "Design":

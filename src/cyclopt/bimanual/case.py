@@ -16,7 +16,6 @@ number these functions produce depends on it.
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from collections.abc import Mapping, Sequence
@@ -25,6 +24,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from .._json import read_finished
 from ..data.reduce import reduce_track
 from ..data.taskspace import TaskSpace, Track
 from ..design import Design
@@ -251,9 +251,10 @@ def run_bimanual_case(cfg, taskspace: TaskSpace, case, *, separate: Mapping[str,
         (out / "checkpoints").mkdir(parents=True, exist_ok=True)
         done = out / "checkpoints" / f"{slug}.case.json"
         ckpt = out / "checkpoints" / f"{slug}.ckpt"
-        if resume and done.exists():
+        kept = read_finished(done, echo) if resume else None
+        if kept is not None:
             echo(f"bimanual/{case.name}: finished earlier, kept ({done.name})")
-            return json.loads(done.read_text())
+            return kept
     t0 = time.perf_counter()
     reduced, full = build_bimanual_problem(cfg, taskspace, case, options=options, max_samples=max_samples)
     starts, labels = [], []

@@ -37,6 +37,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from .. import _json as strict_json
 from .._atomic import atomic_write_text
 from ..design import Design, DesignError, Scaffold
 
@@ -174,7 +175,7 @@ class BimanualDesign:
                 "overtube_radius": self._radius, "instrument_radius": self._r_instrument, "hands": hands}
 
     def to_json(self, indent: int | None = 2) -> str:
-        return json.dumps(self.to_dict(), indent=indent)
+        return strict_json.dumps(self.to_dict(), indent=indent)
 
     @classmethod
     def from_dict(cls, data: Any, source: str = "bimanual design", *, hand: str = "left",

@@ -50,11 +50,8 @@ def study_errors(resume_command: str) -> Iterator[None]:
     ``resume_command`` is the command line that continues the run, shown after a
     lost scheduler.
     """
-    from ..optim.checkpoint import CheckpointError
-    from ..parallel import DaskConnectionError, DaskSpecError, SchedulerLostError
+    from ..parallel import DaskConnectionError, SchedulerLostError
     from ..study.casestudy import StudyInterrupted
-    from ..study.config import ConfigError
-    from ..study.outdir import OutDirError
 
     with sigterm_as_interrupt() as term:
         try:
@@ -62,9 +59,35 @@ def study_errors(resume_command: str) -> Iterator[None]:
         except SchedulerLostError as exc:  # before DaskConnectionError: it is one
             typer.echo(f"error: {exc}\ncontinue later with `{resume_command}`", err=True)
             raise typer.Exit(3) from None
-        except (OutDirError, ConfigError, DaskSpecError, DaskConnectionError, CheckpointError) as exc:
+        except (*named_errors(), DaskConnectionError) as exc:
             typer.echo(f"error: {exc}", err=True)
             raise typer.Exit(2) from None
         except StudyInterrupted as exc:
             typer.echo(f"\n{'stopped (SIGTERM)' if term.received else 'interrupted'}: {exc}", err=True)
             raise typer.Exit(143 if term.received else 130) from None
+        except KeyboardInterrupt:
+            # Outside the stages that checkpoint (results written, report or figures being made):
+            # the same exit and the same command that continues (it rebuilds what is missing).
+            typer.echo(f"\n{'stopped (SIGTERM)' if term.received else 'interrupted'}: "
+                       f"continue with `{resume_command}`", err=True)
+            raise typer.Exit(143 if term.received else 130) from None
+
+
+def named_errors() -> tuple[type[BaseException], ...]:
+    """The project's named errors: bad input or a state the user can fix (exit 2, the message says what).
+
+    Imported when asked, so the command line's ``--help`` stays fast.
+    """
+    from .._atomic import DiskFullError
+    from ..data.errors import DataFormatError
+    from ..design import DesignError
+    from ..export.options import ExportError
+    from ..optim.checkpoint import CheckpointError
+    from ..parallel import DaskSpecError
+    from ..report.schema import ResultsError
+    from ..study.config import ConfigError
+    from ..study.outdir import OutDirError
+    from ..workspace.grids import GridError
+
+    return (OutDirError, ConfigError, DaskSpecError, CheckpointError, DataFormatError, DesignError, ResultsError,
+            ExportError, GridError, DiskFullError)

@@ -76,12 +76,28 @@ class Settled:
         """``run()``'s results, or, when ``--resume`` finds the ``noun`` (run, study) finished,
         the stored ``out/results.json`` untouched (said on the console)."""
         if resume and self.finished:
+            import os
+
             import typer
 
-            from ..report.schema import load_results
+            from ..report.schema import ResultsError, load_results
 
+            path = out / "results.json"
+            try:
+                results = load_results(path)
+            except ResultsError as exc:
+                # The run's pieces are in checkpoints/ (or are recomputed): rebuild results.json from
+                # them rather than refuse; the damaged file is kept beside it, nothing is lost.
+                if path.exists():
+                    os.replace(path, path.with_name(path.name + ".damaged"))
+                    why = f"damaged ({exc}); kept as {path.name}.damaged"
+                else:
+                    why = "missing"
+                typer.echo(f"note: {path}: {why}; this {noun} finished earlier, so its results are rebuilt "
+                           "from its checkpoints (cases without one are recomputed)", err=True)
+                return run()
             typer.echo(f"{out}: this {noun} finished earlier; nothing to resume (results left as they are)")
-            return load_results(out / "results.json")
+            return results
         return run()
 
 

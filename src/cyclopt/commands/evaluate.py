@@ -9,13 +9,13 @@ tendon pairs (:mod:`cyclopt.diagnose`; ``--json`` key ``misses``).
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 from typing import Optional
 
 import typer
 
+from .. import _json as strict_json
 from ..study.config import WorkspaceConfig
 
 __all__ = ["register", "format_evaluation"]
@@ -152,7 +152,7 @@ def register(app: typer.Typer) -> None:
             out = ev.to_dict()
             if report is not None:
                 out["misses"] = report.to_dict()
-            typer.echo(json.dumps(out, indent=2))
+            typer.echo(strict_json.dumps(out, indent=2))
         else:
             typer.echo(f"{design_file} on {task}" + (f" ({instrument})" if instrument else ""))
             typer.echo(format_evaluation(ev, problem))

@@ -9,11 +9,11 @@ Prints a table per case and the answer line; ``--out`` writes ``explore.json``.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Optional
 
 import typer
+from .. import _json as strict_json
 
 __all__ = ["register"]
 
@@ -42,5 +42,5 @@ def register(app: typer.Typer) -> None:
             raise typer.Exit(2) from None
         if out is not None:
             out.mkdir(parents=True, exist_ok=True)
-            atomic_write_text(out / "explore.json", json.dumps(result, indent=1) + "\n")
-        typer.echo(json.dumps(result, indent=1) if as_json else format_explore(result))
+            atomic_write_text(out / "explore.json", strict_json.dumps(result, indent=1) + "\n")
+        typer.echo(strict_json.dumps(result, indent=1) if as_json else format_explore(result))

@@ -32,7 +32,6 @@ Examples
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
@@ -40,6 +39,7 @@ from typing import Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from .. import _json as strict_json
 from .._atomic import atomic_write_text
 from ..rotations import matrix_from_yaw_pitch_roll, quaternion_from_matrix, rot_x, rot_y, rot_z
 from .ati import write_ati_daq
@@ -604,5 +604,5 @@ def cohort_recordings(rng=None, out_dir=".", *, n_surgeons: int = 3, n_repeats: 
             recs.append(rec)
             index.append({"surgeon": prof.name, "repeat": k + 1, "dir": str(d.relative_to(out))})
     out.mkdir(parents=True, exist_ok=True)
-    (out / "index.json").write_text(json.dumps(index, indent=2) + "\n")
+    atomic_write_text(out / "index.json", strict_json.dumps(index, indent=2) + "\n")
     return recs

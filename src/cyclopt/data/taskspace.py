@@ -43,6 +43,7 @@ from typing import Any
 
 import numpy as np
 
+from .. import _json as strict_json
 from .._atomic import atomic_write_bytes
 from ..rotations import matrix_from_quaternion, quaternion_from_matrix
 from .errors import DataFormatError
@@ -217,7 +218,7 @@ def save_taskspace(taskspace: TaskSpace, path) -> Path:
     header = {"format": FORMAT_NAME, "version": FORMAT_VERSION, "units": UNITS,
               "instruments": list(taskspace.tracks), "meta": jsonable(taskspace.meta)}
     # Any: numpy's stub for savez has a typed allow_pickle keyword that **arrays would otherwise clash with.
-    arrays: dict[str, Any] = {"header": np.array(json.dumps(header))}
+    arrays: dict[str, Any] = {"header": np.array(strict_json.dumps(header))}
     for name, track in taskspace.tracks.items():
         if "." in name or not name:
             raise ValueError(f"instrument name {name!r} must be non-empty and contain no '.'")
@@ -304,7 +305,7 @@ def write_taskspace_csv(taskspace: TaskSpace, path) -> Path:
     out.write(f"# {FORMAT_NAME} csv, version {FORMAT_VERSION}\n")
     out.write("# frame: S (scaffold frame); quaternion scalar-first (w, x, y, z), tip frame in S; "
               "force/torque: external load on the tip, in S, torque about the tip\n")
-    out.write("# meta: " + json.dumps(jsonable(taskspace.meta)) + "\n")
+    out.write("# meta: " + strict_json.dumps(jsonable(taskspace.meta)) + "\n")
     w = csv.writer(out, lineterminator="\n")
     w.writerow(_CSV_COLUMNS)
     for name, t in taskspace.tracks.items():

@@ -38,6 +38,7 @@ from typing import Mapping
 
 import numpy as np
 
+from .. import _json as strict_json
 from .._atomic import atomic_path, atomic_write_bytes, atomic_write_text
 from ..design import Design
 from .checks import RULES, check_export
@@ -305,7 +306,7 @@ def export_design(designs: Mapping[str, Design], out_dir, *, options: ExportOpti
 
     files["3mf"] = atomic_write_bytes(out / "scaffold.3mf", trimesh.exchange.threemf.export_3MF(mesh))
     records = _hole_records(holes)
-    files["holes_json"] = atomic_write_text(out / "holes.json", json.dumps(
+    files["holes_json"] = atomic_write_text(out / "holes.json", strict_json.dumps(
         {"units": {"length": "mm", "angle": "deg"}, "frame": "scaffold S (MODEL.md)",
          "centre": "the feeding point b_i, on the outer surface (radius R_s)",
          "axis": "unit, outward" + (" (tendon direction at the home pose)" if options.hole_axis == "tendon"
@@ -317,7 +318,7 @@ def export_design(designs: Mapping[str, Design], out_dir, *, options: ExportOpti
         plans[n] = plan_svg(d, str(n))
         files[f"plan_svg:{n}"] = atomic_write_text(out / f"plan-{slug}.svg", plans[n] + "\n")
         files[f"plan_csv:{n}"] = atomic_write_text(out / f"plan-{slug}.csv", plan_csv(d))
-        files[f"plan_json:{n}"] = atomic_write_text(out / f"plan-{slug}.json", json.dumps(plan_dict(d), indent=2) + "\n")
+        files[f"plan_json:{n}"] = atomic_write_text(out / f"plan-{slug}.json", strict_json.dumps(plan_dict(d), indent=2) + "\n")
     timings["files"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     from .render import render_png
@@ -365,7 +366,7 @@ def export_design(designs: Mapping[str, Design], out_dir, *, options: ExportOpti
         "files": {k: p.name for k, p in files.items()},
         "timings_s": timings,
     }
-    files["manifest"] = atomic_write_text(out / "export.json", json.dumps(manifest, indent=2) + "\n")
+    files["manifest"] = atomic_write_text(out / "export.json", strict_json.dumps(manifest, indent=2) + "\n")
     return ExportResult(out_dir=out, files=files, holes=tuple(holes), violations=tuple(violations), volume_mm3=vol,
                         analytic_volume_mm3=ideal, stats=stats, layout=layout, timings_s=timings,
                         preview_vertices=preview.vertices * 1e-3, preview_faces=np.asarray(preview.faces))

@@ -42,6 +42,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from .. import _json as strict_json
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "CheckpointError", "CheckpointMismatch", "previous_path", "save_checkpoint",
            "load_checkpoint", "read_checkpoint"]
@@ -112,7 +113,7 @@ def save_checkpoint(path, solver, problem_id: str | None = None) -> None:
     meta = {"format": FORMAT, "version": FORMAT_VERSION, "method": solver.method,
             "fingerprint": solver.fingerprint(problem_id), "state": scalars}
     buf = io.BytesIO()
-    np.savez(buf, __meta__=np.array(json.dumps(meta)), **arrays)
+    np.savez(buf, __meta__=np.array(strict_json.dumps(meta)), **arrays)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
     try:

@@ -20,10 +20,10 @@ Examples
 
 from __future__ import annotations
 
-import json
 from typing import Any
 
 import numpy as np
+from .. import _json as strict_json
 
 __all__ = ["bimanual_section", "fig_bimanual_3d"]
 
@@ -279,4 +279,4 @@ def bimanual_section(results: dict[str, Any] | None, figs=None) -> str:
 
 
 def _dumps(obj) -> str:
-    return json.dumps(obj, separators=(",", ":"))
+    return strict_json.dumps(obj, separators=(",", ":"))

@@ -31,6 +31,7 @@ from typing import Any, Iterable
 
 import numpy as np
 
+from .. import _json as strict_json
 from .._atomic import atomic_write_text
 from ..design import Design
 from ..kinematics import attachment_points, home_pose, tool_pose_from_tip_pose
@@ -101,12 +102,12 @@ class _Figures:
                           paper_bgcolor="rgba(0,0,0,0)")
         spec = json.loads(fig.to_json())
         spec["layout"].pop("template", None)
-        payload = json.dumps(spec, separators=(",", ":")).replace("</", "<\\/")
+        payload = strict_json.dumps(spec, separators=(",", ":")).replace("</", "<\\/")
         self.blocks.append(f'<script type="application/json" id="{fid}-data">{payload}</script>')
         return f'<div class="plot {css}" id="{fid}" data-figure="{_e(name)}" style="height:{height}px"></div>'
 
     def template_block(self) -> str:
-        payload = json.dumps(self.template, separators=(",", ":"), default=_json_default).replace("</", "<\\/")
+        payload = strict_json.dumps(self.template, separators=(",", ":"), default=_json_default).replace("</", "<\\/")
         return f'<script type="application/json" id="plotly-template">{payload}</script>'
 
 
@@ -747,7 +748,7 @@ def _provenance(res: Results) -> str:
         + (f'<table class="data"><caption>Timings</caption><thead><tr><th>stage</th><th>wall time (s)</th></tr></thead>'
            f'<tbody>{timing}</tbody></table>' if timing else "")
         + f'</div><div><table class="data"><caption>Units of results.json</caption><tbody>{units}</tbody></table></div></div>'
-        f'<h4>Resolved configuration</h4><pre>{_e(json.dumps(m.config, indent=2, sort_keys=True))}</pre>'
+        f'<h4>Resolved configuration</h4><pre>{_e(strict_json.dumps(m.config, indent=2, sort_keys=True))}</pre>'
     )
 
 

@@ -567,6 +567,9 @@ def load_results(path: str | os.PathLike) -> Results:
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise ResultsError(f"{path}: cannot read results: {exc.strerror}") from None
+    except UnicodeDecodeError as exc:
+        raise ResultsError(f"{path}: not a results.json (not UTF-8 text: byte {exc.start} is "
+                           f"{exc.object[exc.start:exc.start + 1]!r})") from None
     try:
         data = json.loads(text, parse_constant=lambda c: None)
     except json.JSONDecodeError as exc:

@@ -51,7 +51,7 @@ from .build import (
     vector_of,
 )
 from .config import CaseConfig, StudyConfig, dump_config, start_methods
-from .outdir import RESULTS_NAME, atomic_write_json, prepare_out_dir, run_lock, write_manifest
+from .outdir import RESULTS_NAME, atomic_write_json, prepare_out_dir, read_finished, run_lock, write_manifest
 
 __all__ = ["run_study", "StudyInterrupted", "case_slug", "format_tables", "SEED_TABLES"]
 
@@ -305,9 +305,10 @@ def run_case(cfg: StudyConfig, ts_full: TaskSpace, ts_red: TaskSpace, instrument
     label = f"{instrument}/{case.name}"
     slug = case_slug(instrument, case.name)
     done = out / "checkpoints" / f"{slug}.case.json"
-    if resume and done.exists():
+    kept = read_finished(done, echo) if resume else None
+    if kept is not None:
         echo(f"{label}: finished earlier, kept ({done.name})")
-        return json.loads(done.read_text())
+        return kept
     t0 = time.perf_counter()
     icfg = cfg.instruments[instrument]
     echo(f"{label}: fitting the standard configuration ({len(cfg.standard.l_att_mm)}×{len(cfg.standard.l_entry_mm)} grid)")
@@ -481,9 +482,10 @@ def run_baseline(cfg: StudyConfig, *, out: Path, resume: bool, executor, echo, t
     timer = timer or StageTimer()
 
     done = out / "checkpoints" / "baseline.case.json"
-    if resume and done.exists():
+    kept = read_finished(done, echo) if resume else None
+    if kept is not None:
         echo("baseline: finished earlier, kept")
-        return json.loads(done.read_text())
+        return kept
     t0 = time.perf_counter()
     echo("baseline (seed §II-C): mock-up simple task, standard vs optimised, dexterous volume")
     with timer.stage("baseline/standard fit"):

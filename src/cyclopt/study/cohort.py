@@ -71,7 +71,7 @@ from .config import (
     format_validation_error,
     read_config_data,
 )
-from .outdir import RESULTS_NAME, atomic_write_json, prepare_out_dir, run_lock, write_manifest
+from .outdir import RESULTS_NAME, atomic_write_json, prepare_out_dir, read_finished, run_lock, write_manifest
 
 __all__ = [
     "STUDY_PRESETS",
@@ -337,9 +337,9 @@ def _fold_path(out: Path, instrument: str, case: str, method: str, fold: str) ->
 
 
 def _load_fold(path: Path, key: str) -> dict | None:
-    if not path.exists():
+    data = read_finished(path)
+    if data is None:
         return None
-    data = json.loads(path.read_text())
     if data.get("config_key") != key:
         raise ConfigError(f"{path}: this fold was computed with another configuration; "
                           "start afresh with --force (or resume with the configuration it was made with)")

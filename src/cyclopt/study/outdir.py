@@ -17,10 +17,12 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Iterator
 
+from .. import _json as strict_json
 from .._atomic import atomic_write_text
+from .._json import read_finished
 
 __all__ = ["OutDirError", "prepare_out_dir", "atomic_write_text", "atomic_write_json", "RESULTS_NAME",
-           "LOCK_NAME", "MANIFEST_NAME", "run_lock", "read_manifest", "write_manifest"]
+           "LOCK_NAME", "MANIFEST_NAME", "run_lock", "read_manifest", "write_manifest", "read_finished"]
 
 RESULTS_NAME = "results.json"
 #: One live run per folder: holds the PID, host and command of the run that uses it.
@@ -65,7 +67,7 @@ def prepare_out_dir(out: str | os.PathLike, *, resume: bool = False, force: bool
 
 
 def atomic_write_json(path: str | os.PathLike, data: Any) -> Path:
-    return atomic_write_text(path, json.dumps(data, indent=1, allow_nan=False) + "\n")
+    return atomic_write_text(path, strict_json.dumps(data, indent=1) + "\n")
 
 
 # ------------------------------------------------------------------ lock

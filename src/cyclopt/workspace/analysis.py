@@ -35,6 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import _json as strict_json
 from .._atomic import atomic_path
 from ..design import Design
 from ..kinematics import tool_pose_from_tip_pose
@@ -161,7 +162,7 @@ class Workspace:
                 tmp, mask=self.mask, margins=self.margins, evaluated=self.evaluated, domain=self.grid.domain,
                 origin=self.grid.origin, step=np.float64(self.grid.step), dims=np.int64(self.grid.dims),
                 orientations=self.orientations, forces=self.wrenches.forces, torques=self.wrenches.torques,
-                meta=np.array(json.dumps(meta)),
+                meta=np.array(strict_json.dumps(meta)),
             )
         return path
 
