@@ -282,3 +282,27 @@ def test_cli_ingest_jigsaws_registration(recording, tmp_path):
     reg = registration_from_view("+z", allp.mean(axis=0), [0.11, 0.0, 0.0], "-y")
     np.testing.assert_allclose(ts["left"].positions, reg.points(truth["psm1"][0]), atol=1e-8)
     assert ts.meta["registration"]["method"] == "view-axis" and ts.meta["frame"] == "S"
+
+
+def test_an_implausible_position_is_refused_like_the_motive_reader(recording, tmp_path):
+    """1e308 m used to be accepted (and placed at ~1e307 m); the Motive reader's 100 m limit applies."""
+    from cyclopt.data.checks import MAX_COORDINATE_M
+
+    _, a, _ = recording
+    a = a.copy()
+    a[4, BLOCKS["psm2"] - 1 + 1] = 1e308
+    p = write_frames(tmp_path / "far.txt", a, fmt="%.8g")
+    with pytest.raises(DataFormatError, match=rf"far\.txt, line 5: psm2 column 59: position 1e\+308 m is beyond "
+                                              rf"any plausible workspace \({MAX_COORDINATE_M:g} m"):
+        read_jigsaws(p)
+
+
+def test_a_binary_file_given_to_ingest_jigsaws_is_named(tmp_path):
+    from cyclopt.cli import app
+
+    p = tmp_path / "kinematics.txt"
+    p.write_bytes(b"0.1 0.2\n\x82\x83\xff binary\n")
+    r = CliRunner().invoke(app, ["ingest", "--jigsaws", str(p), "--out", str(tmp_path / "t.npz")])
+    assert r.exit_code == 2, r.output
+    assert f"{p}, line 2: not UTF-8 text (byte 0x82 at offset 8)" in r.output
+    assert not (tmp_path / "t.npz").exists()

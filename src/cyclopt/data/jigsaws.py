@@ -47,6 +47,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .checks import MAX_COORDINATE_M, first_implausible, read_text
 from .errors import DataFormatError
 from .taskspace import TaskSpace, Track, jsonable
 
@@ -209,7 +210,7 @@ def read_jigsaws(path, *, manipulators="psm1,psm2", axis_column: str = "+z", sub
     chosen = [_Manip(t, m, MANIPULATORS[m]) for t, m in parse_manipulators(manipulators).items()]
     P = axis_permutation(axis_column)
 
-    text = path.read_text(encoding="utf-8-sig")
+    text = read_text(path, strict=True)  # a binary or non-UTF-8 file: named, with the line and the byte
     rows, line_no = [], []
     raw = text.splitlines()
     for i, line in enumerate(raw, start=1):
@@ -235,6 +236,15 @@ def read_jigsaws(path, *, manipulators="psm1,psm2", axis_column: str = "+z", sub
         cell = raw[lines_at[r] - 1].split()[c]
         raise DataFormatError(path, int(lines_at[r]), f"column {c + 1}: {cell!r} is not finite")
 
+    for m in chosen:
+        # The Motive reader's limit: a position beyond any capture volume is a corrupt cell or a unit slip.
+        c0 = m.first - 1
+        far = first_implausible(a[:, c0:c0 + 3], MAX_COORDINATE_M)
+        if far is not None:
+            r, c = far
+            raise DataFormatError(path, int(lines_at[r]), f"{m.name} column {c0 + c + 1}: position "
+                                  f"{a[r, c0 + c]:.6g} m is beyond any plausible workspace ({MAX_COORDINATE_M:g} m "
+                                  "from the origin): a corrupt cell, or not metres")
     frames = np.arange(len(a))
     keep = frames[::subsample]
     tracks, per = {}, {}
