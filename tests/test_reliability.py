@@ -185,3 +185,36 @@ def test_a_full_disk_is_a_named_error_with_the_path_and_the_space_needed(tiny, t
     assert f"error: {out / 'results.json'}: cannot write it, no space left on device (" in err
     assert "bytes needed" in err and "Traceback" not in err
     assert not (out / "results.json").exists() and not list(out.glob(".*.tmp*"))
+
+
+# ------------------------------------------------------------------ duplicates in a study
+def test_the_same_recording_twice_in_a_study_is_refused_by_content(tmp_path, capsys):
+    """rec1.csv and a copy of its samples as other.npz: the "held-out" score would be in-sample."""
+    from test_study_layer import _write_task
+
+    from cyclopt.data.taskspace import read_taskspace
+
+    data = tmp_path / "data"
+    _write_task(data, "rec1.csv", seed=0)
+    _write_task(data, "rec2.csv", seed=1)
+    read_taskspace(data / "rec1.csv").save(data / "other.npz")
+    recs = "".join(f'[[recordings]]\nsource = "file"\npath = "{n}"\n' for n in ("rec1.csv", "rec2.csv", "other.npz"))
+    (data / "s.toml").write_text(recs + """
+[cohort]
+aggregations = ["pooled"]
+max_samples = 30
+[[cases]]
+name = "straight, 70 mm"
+curvature = "straight"
+bowel_diameter_mm = 70.0
+[instruments.left]
+loads = "zero"
+[optimiser]
+max_evals = 60
+swarm_size = 12
+workers = 1
+""")
+    assert cli(["study", str(data / "s.toml"), "--quick", "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "recordings[2] ('other.npz') is the same recording as recordings[0] ('rec1.csv')" in err
+    assert "Traceback" not in err

@@ -258,6 +258,7 @@ def load_recordings(cfg: "CohortStudyConfig", out_dir: str | os.PathLike, *, reu
     echo = echo or (lambda s: None)
     out = Path(out_dir)
     recs = []
+    seen: dict[str, str] = {}
     for k, rc in enumerate(cfg.recordings):
         d = out / f"rec{k + 1}"
         ts = load_recording(rc, out_dir=d if rc.synthetic else None, echo=echo)
@@ -265,9 +266,28 @@ def load_recordings(cfg: "CohortStudyConfig", out_dir: str | os.PathLike, *, reu
             from .build import track_of
 
             track_of(ts, inst, rc.label)
+        # The same recording twice (under two names, or as .csv and .npz) would make a "held-out"
+        # score an in-sample one: refused, by the content of the tracks the study uses.
+        digest = recording_digest(ts, sorted(cfg.instruments))
+        if digest in seen:
+            raise ConfigError(f"recordings[{k}] ({rc.label!r}) is the same recording as {seen[digest]} "
+                              f"(identical {', '.join(sorted(cfg.instruments))} samples, sha256 {digest[:12]}): "
+                              "a study needs distinct recordings; remove one")
+        seen[digest] = f"recordings[{k}] ({rc.label!r})"
         recs.append(CohortRecording(rc.label, rc.label, 1, d, ts))
         echo(f"  {rc.label}: {', '.join(f'{n} {len(ts[n])} samples' for n in ts.instruments)}")
     return recs
+
+
+def recording_digest(ts: TaskSpace, instruments: Sequence[str]) -> str:
+    """sha256 of the samples (times, positions, rotations, forces, torques) of ``instruments`` in ``ts``."""
+    h = hashlib.sha256()
+    for name in instruments:
+        t = ts[name]
+        h.update(name.encode() + b"\0")
+        for a in (t.times, t.positions, t.rotations, t.forces, t.torques):
+            h.update(np.ascontiguousarray(a, dtype=np.float64).tobytes())
+    return h.hexdigest()
 
 
 @dataclass(frozen=True)
