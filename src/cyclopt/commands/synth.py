@@ -8,6 +8,9 @@ from typing import Literal, cast
 
 import typer
 
+#: The longest synthetic recording written (s): two hours, about 860k Motive frames.
+MAX_DURATION_S = 7200.0
+
 
 def register(app: typer.Typer) -> None:
     @app.command("synth")
@@ -25,8 +28,10 @@ def register(app: typer.Typer) -> None:
         if preset not in PRESETS:
             print(f"error: preset must be one of {', '.join(PRESETS)}, got {preset!r}", file=sys.stderr)
             raise typer.Exit(2)
-        if duration is not None and duration <= 5:
-            print(f"error: --duration must be more than 5 s, got {duration}", file=sys.stderr)
+        # NaN passes a "<= 5" test and 1e308 s overflows the frame count: both refused here.
+        if duration is not None and not (5 < duration <= MAX_DURATION_S):
+            print(f"error: --duration must be more than 5 s and at most {MAX_DURATION_S:g} s, got {duration}",
+                  file=sys.stderr)
             raise typer.Exit(2)
         rec = esd_recording(seed, out, preset=cast(Literal["esd", "mockup"], preset), duration=duration)  # checked above
         n = len(rec.truth["left"])
