@@ -36,7 +36,7 @@ from hypothesis import strategies as st
 from cyclopt.cli import run as cli
 
 #: What the ``validate`` branch (issue 29 item 1) refuses and this one may still accept.
-PENDING = {"reflected", "scaled", "empty-track"}
+PENDING = {"reflected", "scaled"}
 PENDING_REASON = "issue 29 item 1, validate branch"
 
 COUNTS: Counter = Counter()

@@ -112,8 +112,8 @@ def finished(_finished_once, tmp_path):
 
 def test_every_json_the_run_writes_is_strict(finished):
     _, out = finished
-    files = [*out.glob("*.json"), *out.glob("checkpoints/*.json"), *out.glob("designs/*.json")]
-    assert {"results.json", "run.json"} <= {f.name for f in files}
+    files = list(out.rglob("*.json"))
+    assert {"results.json", "run.json", "export.json"} <= {f.name for f in files}, files
     assert any(f.name.endswith(".case.json") for f in files)
     for f in files:
         loads_strict(f.read_text())
@@ -218,3 +218,35 @@ workers = 1
     err = capsys.readouterr().err
     assert "recordings[2] ('other.npz') is the same recording as recordings[0] ('rec1.csv')" in err
     assert "Traceback" not in err
+
+
+def test_evaluate_json_is_strict_when_a_value_is_not_finite(tmp_path, capsys):
+    """A task far from the design: nothing is reached, a band value is -inf; it used to print -Infinity."""
+    from test_study_layer import _write_task
+
+    from cyclopt.design import standard_design
+
+    task = _write_task(tmp_path, "far.csv", shift=(0.3, 0.0, 0.0))
+    design = tmp_path / "d.json"
+    design.write_text(standard_design().to_json())
+    assert cli(["evaluate", str(design), str(task), "--instrument", "left", "--json"]) == 0
+    text = capsys.readouterr().out
+    data = loads_strict(text)  # raises on NaN / Infinity / -Infinity
+    assert None in _leaves(data)  # the non-finite value is there, as null
+
+
+def _leaves(obj):
+    if isinstance(obj, dict):
+        return [x for v in obj.values() for x in _leaves(v)]
+    if isinstance(obj, list):
+        return [x for v in obj for x in _leaves(v)]
+    return [obj]
+
+
+def test_the_strict_writer_converts_non_finite_and_numpy_values():
+    import numpy as np
+
+    from cyclopt._json import dumps
+
+    text = dumps({"a": -np.inf, "b": np.array([1.0, np.nan]), "c": np.int64(3), "d": (float("inf"),)})
+    assert loads_strict(text) == {"a": None, "b": [1.0, None], "c": 3, "d": [None]}
