@@ -53,13 +53,14 @@ def study_errors(resume_command: str) -> Iterator[None]:
     from ..parallel import DaskConnectionError, SchedulerLostError
     from ..study.casestudy import StudyInterrupted
 
+    named: tuple[type[BaseException], ...] = (*named_errors(), DaskConnectionError)
     with sigterm_as_interrupt() as term:
         try:
             yield
         except SchedulerLostError as exc:  # before DaskConnectionError: it is one
             typer.echo(f"error: {exc}\ncontinue later with `{resume_command}`", err=True)
             raise typer.Exit(3) from None
-        except (*named_errors(), DaskConnectionError) as exc:
+        except named as exc:
             typer.echo(f"error: {exc}", err=True)
             raise typer.Exit(2) from None
         except StudyInterrupted as exc:
