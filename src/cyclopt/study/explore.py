@@ -86,9 +86,14 @@ def load_explore_config(path, *, evals: int | None = None, cases: list[str] | No
     file's and are validated with it. Errors name the file and the key."""
     p = Path(path)
     try:
-        data = tomllib.loads(p.read_text())
-    except (OSError, tomllib.TOMLDecodeError) as exc:
-        raise ConfigError(f"{p}: {exc}") from None
+        data = tomllib.loads(p.read_bytes().decode("utf-8"))
+    except OSError as exc:
+        raise ConfigError(f"{p}: cannot read: {exc.strerror}") from None
+    except UnicodeDecodeError as exc:  # a binary file: found by the harness (a traceback before)
+        raise ConfigError(f"{p}: not a UTF-8 text file (byte {exc.start}): an explore configuration is TOML") \
+            from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{p}: invalid TOML: {exc}") from None
     if evals is not None:
         data["evals"] = evals
     if cases:
