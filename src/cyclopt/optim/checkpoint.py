@@ -42,7 +42,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from .. import _json as strict_json
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "CheckpointError", "CheckpointMismatch", "previous_path", "save_checkpoint",
            "load_checkpoint", "read_checkpoint"]
@@ -113,7 +112,9 @@ def save_checkpoint(path, solver, problem_id: str | None = None) -> None:
     meta = {"format": FORMAT, "version": FORMAT_VERSION, "method": solver.method,
             "fingerprint": solver.fingerprint(problem_id), "state": scalars}
     buf = io.BytesIO()
-    np.savez(buf, __meta__=np.array(strict_json.dumps(meta)), **arrays)
+    # Not strict JSON on purpose: this string lives inside the .npz and must round-trip the solver's
+    # state exactly, where ±inf is a real value (e.g. no best value yet); no browser or jq reads it.
+    np.savez(buf, __meta__=np.array(json.dumps(meta)), **arrays)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
     try:
