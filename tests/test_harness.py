@@ -57,7 +57,17 @@ def _task(rng, k=40):
     return TaskSpace({"left": Track(np.arange(k) / 30.0, P, Rs, np.zeros((k, 3)))})
 
 
-def _damage_bytes(kind: str, data: bytes, rng) -> bytes:
+def _damage_bytes(kind: str, data: bytes, rng, *, lines: bool = False) -> bytes:
+    """``data`` truncated, emptied or replaced by random bytes.
+
+    ``lines``: a line-based text format (CSV, TOML), where a cut at a line's end can leave a valid
+    file; the cut then falls two characters into a line (a key or a first field cut short), so the
+    truncated file is invalid for certain.
+    """
+    if kind == "truncated" and lines:
+        starts = [0, *[k + 1 for k, b in enumerate(data) if b == 0x0A]]
+        ok = [k for k in starts if len(data[k:].split(b"\n", 1)[0]) >= 4 and data[k:k + 1] not in (b"#", b"[")]
+        return data[: ok[int(rng.integers(0, len(ok)))] + 2]
     if kind == "truncated":
         return data[: max(1, int(len(data) * rng.uniform(0.1, 0.9)))]
     if kind == "empty":
@@ -83,7 +93,7 @@ def write_task(folder: Path, kind: str, rng, suffix: str) -> Path:
     value = {"huge": float(rng.choice([1e308, -1e30, 1e6])),
              "nonfinite": float(rng.choice([np.nan, np.inf, -np.inf]))}.get(kind)
     if kind in ("truncated", "empty", "binary"):
-        path.write_bytes(_damage_bytes(kind, path.read_bytes(), rng))
+        path.write_bytes(_damage_bytes(kind, path.read_bytes(), rng, lines=suffix == ".csv"))
     elif kind != "valid" and suffix == ".npz":
         with np.load(path, allow_pickle=False) as z:
             arrays = {k: z[k] for k in z.files}
@@ -161,7 +171,7 @@ def write_config(folder: Path, kind: str, rng, task: Path) -> Path:
         text = text.replace(task.name, "nowhere.csv")
     path.write_text(text)
     if kind in ("truncated", "empty", "binary"):
-        path.write_bytes(_damage_bytes(kind, path.read_bytes(), rng))
+        path.write_bytes(_damage_bytes(kind, path.read_bytes(), rng, lines=True))
         if kind == "empty":
             path.write_bytes(b"\x00")  # an empty TOML is a valid (default) one: binary instead
     return path
