@@ -9,13 +9,13 @@ tendon pairs (:mod:`cyclopt.diagnose`; ``--json`` key ``misses``).
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 from typing import NoReturn, Optional
 
 import typer
 
+from .. import _json as strict_json
 from ..study.config import WorkspaceConfig
 
 __all__ = ["register", "format_evaluation"]
@@ -58,7 +58,7 @@ def format_evaluation(ev, problem) -> str:
 def _emit_reference(inputs, ours, as_json: bool) -> None:
     """Evaluate the reference model and print it beside ``ours`` (our evaluation, or None)."""
     from ..seedmodel import evaluate as reference_evaluate
-    from .seedref import format_reference, strict_json
+    from .seedref import format_reference
 
     task = inputs.task
     ref = reference_evaluate(inputs.design, inputs.params, task.positions, task.angles, task.forces).to_dict()
@@ -72,7 +72,7 @@ def _emit_reference(inputs, ours, as_json: bool) -> None:
                                                    "origin_x": inputs.conversion.origin_x,
                                                    "design": inputs.conversion.design.to_dict()},
                "ours_error": inputs.conversion_error}
-        typer.echo(json.dumps(strict_json(out), indent=2, allow_nan=False))
+        typer.echo(strict_json.dumps(out, indent=2))
     else:
         typer.echo(format_reference(ref, ours, approx, inputs.conversion_error))
 
@@ -227,7 +227,7 @@ def register(app: typer.Typer) -> None:
             out = ev.to_dict()
             if report is not None:
                 out["misses"] = report.to_dict()
-            typer.echo(json.dumps(out, indent=2))
+            typer.echo(strict_json.dumps(out, indent=2))
         else:
             typer.echo(f"{design_file} on {task}" + (f" ({instrument})" if instrument else ""))
             typer.echo(format_evaluation(ev, problem))

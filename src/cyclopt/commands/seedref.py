@@ -5,18 +5,16 @@ task-space file (mm, rad, N), evaluates the reference's objective
 (:mod:`cyclopt.seedmodel`), converts design and task to ours (SI, frame S; the
 attachments moved to the axis, reported), and returns what ``evaluate`` prints.
 The JSON is strict: a value that is not a finite number is ``null`` (see
-:func:`strict_json`).
+:func:`cyclopt._json.strict`).
 """
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
-__all__ = ["ReferenceInputs", "load_reference_inputs", "reference_track", "strict_json", "format_reference"]
+__all__ = ["ReferenceInputs", "load_reference_inputs", "reference_track", "format_reference"]
 
 
 class ReferenceInputs:
@@ -70,23 +68,6 @@ def reference_track(inputs: ReferenceInputs):
         P, R = np.tile(P, (K, 1)), np.tile(R, (K, 1, 1))
         F = np.repeat(params.force_array, len(task), axis=0)
     return Track(np.arange(P.shape[0], dtype=float), P, R, F)
-
-
-def strict_json(obj: Any) -> Any:
-    """Replace every non-finite float (NaN, ±inf) by None, recursively: the JSON then has
-    no NaN/Infinity tokens. ``null`` means "not computed" or "not finite" (e.g. the
-    smallest tension margin is −inf when a sample is singular)."""
-    if isinstance(obj, dict):
-        return {k: strict_json(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [strict_json(v) for v in obj]
-    if isinstance(obj, (float, np.floating)):
-        return float(obj) if math.isfinite(obj) else None
-    if isinstance(obj, np.integer):
-        return int(obj)
-    if isinstance(obj, np.ndarray):
-        return strict_json(obj.tolist())
-    return obj
 
 
 def format_reference(ref: dict, ours: dict | None, approximations: list[str], error: str | None) -> str:

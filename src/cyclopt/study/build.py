@@ -259,6 +259,12 @@ def reduce_for_optimisation(ts: TaskSpace, max_samples: int) -> TaskSpace:
     return red
 
 
+def reduced_weights(cfg, full: Track, reduced: TaskSpace, instrument: str) -> np.ndarray | None:
+    """The weights the reduced problem of ``cfg`` (a StudyConfig) counts its samples with, as ``[task] reduced_weights`` says:
+    None (each kept sample counts 1) or :func:`representation_weights`."""
+    return representation_weights(full, reduced, instrument) if cfg.task.reduced_weights == "representation" else None
+
+
 def representation_weights(full: Track, reduced: TaskSpace, instrument: str) -> np.ndarray:
     """``(K,)`` int: how many samples of ``full`` each of ``reduced[instrument]``'s samples stands for
     (:func:`cyclopt.data.reduce.representation` at the reduction's own voxel and angle bin); they sum
@@ -446,7 +452,7 @@ def build_baseline(cfg, track: Track | None = None):
                          fixed={"L_tool": BASELINE_TOOL_LENGTH})
     options = objective_options(cfg, icfg, measure="volume", position_weight=0.0)
     reduced = DesignProblem(space, red_ts["left"], options,
-                            sample_weights=representation_weights(track, red_ts, "left"))
+                            sample_weights=reduced_weights(cfg, track, red_ts, "left"))
     return reduced, DesignProblem(space, track, options), fit, track
 
 
@@ -513,7 +519,7 @@ def case_problems(cfg: StudyBase, instrument: str, case: CaseConfig, ts_full: Ta
         fit = fit_standard_for(cfg, track, icfg, radius, measure="area", curvature=case.curvature)
     space = design_space(cfg, case)
     reduced = build_problem(cfg, instrument, case, track_of(ts_red, instrument), space=space,
-                            sample_weights=representation_weights(track, ts_red, instrument))
+                            sample_weights=reduced_weights(cfg, track, ts_red, instrument))
     full_obj = build_problem(cfg, instrument, case, track, space=space)
     full = build_problem(cfg, instrument, case, track, space=space, position_weight=0.0)
     straight = None

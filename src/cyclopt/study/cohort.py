@@ -71,7 +71,7 @@ from .config import (
     format_validation_error,
     read_config_data,
 )
-from .outdir import RESULTS_NAME, atomic_write_json, prepare_out_dir, run_lock, write_manifest
+from .outdir import RESULTS_NAME, atomic_write_json, prepare_out_dir, read_finished, run_lock, write_manifest
 
 __all__ = [
     "STUDY_PRESETS",
@@ -258,12 +258,33 @@ def load_recordings(cfg: "CohortStudyConfig", out_dir: str | os.PathLike, *, reu
     echo = echo or (lambda s: None)
     out = Path(out_dir)
     recs = []
+    seen: dict[str, str] = {}
     for k, rc in enumerate(cfg.recordings):
         d = out / f"rec{k + 1}"
         ts = load_study_task(cfg, rc, out_dir=d if rc.synthetic else None, echo=echo)
+        # The same recording twice (under two names, or as .csv and .npz) would make a "held-out"
+        # score an in-sample one: refused, by the content of the tracks the study uses.
+        used = [i for i in sorted(cfg.instruments) if i in ts.instruments]
+        digest = recording_digest(ts, used)
+        if digest in seen:
+            raise ConfigError(f"recordings[{k}] ({rc.label!r}) is the same recording as {seen[digest]} "
+                              f"(identical {', '.join(used)} samples, sha256 {digest[:12]}): "
+                              "a study needs distinct recordings; remove one")
+        seen[digest] = f"recordings[{k}] ({rc.label!r})"
         recs.append(CohortRecording(rc.label, rc.label, 1, d, ts))
         echo(f"  {rc.label}: {', '.join(f'{n} {len(ts[n])} samples' for n in ts.instruments)}")
     return recs
+
+
+def recording_digest(ts: TaskSpace, instruments: Sequence[str]) -> str:
+    """sha256 of the samples (times, positions, rotations, forces, torques) of ``instruments`` in ``ts``."""
+    h = hashlib.sha256()
+    for name in instruments:
+        t = ts[name]
+        h.update(name.encode() + b"\0")
+        for a in (t.times, t.positions, t.rotations, t.forces, t.torques):
+            h.update(np.ascontiguousarray(a, dtype=np.float64).tobytes())
+    return h.hexdigest()
 
 
 @dataclass(frozen=True)
@@ -333,9 +354,9 @@ def _fold_path(out: Path, instrument: str, case: str, method: str, fold: str) ->
 
 
 def _load_fold(path: Path, key: str) -> dict | None:
-    if not path.exists():
+    data = read_finished(path)
+    if data is None:
         return None
-    data = json.loads(path.read_text())
     if data.get("config_key") != key:
         raise ConfigError(f"{path}: this fold was computed with another configuration; "
                           "start afresh with --force (or resume with the configuration it was made with)")

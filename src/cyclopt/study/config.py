@@ -155,6 +155,10 @@ class TaskConfig(RecordingConfig):
     """The task-space of a case study: a recording, and how far it is reduced for optimisation."""
 
     max_samples: int = Field(300, gt=0, le=100_000, description="samples kept per instrument after reduction")
+    reduced_weights: Literal["none", "representation"] = Field(
+        "none", description="how the optimiser counts the kept samples: 'none' (each counts 1, the ranking that "
+        "reaches more of the task, measured in docs/objective.md) or 'representation' (each weighted by the "
+        "full-task samples it stands for: an estimate of the full coverage)")
 
 
 Curvature = Literal["straight", "single", "double"]
