@@ -88,7 +88,7 @@ def test_bad_weights_are_refused():
             DesignProblem(space, tr, ObjectiveOptions(**QUICK), sample_weights=bad)
 
 
-def _verified(tmp_path, tag, evals=240):
+def _verified(tmp_path, tag, evals=240, weighted=True):
     from cyclopt.study.build import reduce_for_optimisation
     from cyclopt.study.casestudy import optimise_verified
     from cyclopt.study.config import config_from_dict, load_preset
@@ -98,7 +98,8 @@ def _verified(tmp_path, tag, evals=240):
     _, w = representation(tr, red)
     space = DesignSpace.for_design(d)
     opts = ObjectiveOptions(**QUICK)
-    reduced, full = DesignProblem(space, red, opts, sample_weights=w), DesignProblem(space, tr, opts)
+    reduced = DesignProblem(space, red, opts, sample_weights=w if weighted else None)
+    full = DesignProblem(space, tr, opts)
     base = load_preset("quick").model_dump()
     base["optimiser"].update(max_evals=evals, swarm_size=12, workers=1, checkpoint_every=1)
     cfg = config_from_dict(base)
@@ -126,3 +127,22 @@ def test_optimised_design_is_within_the_gap_bound_and_the_result_is_deterministi
     x2, info2, _, _ = _verified(tmp_path, "b")
     np.testing.assert_array_equal(x, x2)
     assert info2["check"] == check
+
+
+def test_unweighted_ranking_the_default_also_ends_within_the_gap_bound(tmp_path):
+    """``[task] reduced_weights = "none"`` (the default): each kept sample counts once, and the grown
+    rounds and the last full-task round still bring the kept design within the bound."""
+    from cyclopt.study.build import reduced_weights
+    from cyclopt.study.casestudy import GAP_POINTS
+    from cyclopt.study.config import load_preset
+
+    cfg = load_preset("quick")
+    assert cfg.task.reduced_weights == "none"
+    _, tr = _track()
+    red = TaskSpace({"left": tr.subset(np.arange(0, len(tr), 20))})
+    assert reduced_weights(cfg, tr, red, "left") is None
+    w_cfg = cfg.model_copy(update={"task": cfg.task.model_copy(update={"reduced_weights": "representation"})})
+    assert reduced_weights(w_cfg, tr, red, "left").sum() == len(tr)
+    x, info, full, _ = _verified(tmp_path, "plain", weighted=False)
+    assert abs(info["check"]["gap_points"]) <= GAP_POINTS
+    assert info["check"]["full_coverage_pct"] == pytest.approx(100 * full.evaluate(x).coverage)

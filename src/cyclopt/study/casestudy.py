@@ -304,9 +304,13 @@ def optimise_verified(reduced, full, x_std, *, cfg: StudyConfig, max_evals: int,
              f"round ({full_budget} evaluations) optimises on the full task ({len(full.track)} samples)")
         start = np.vstack([best_x] + ([] if x_std is None else [x_std]))
         t = time.perf_counter()
+        # Always the hybrid: its first swarm evaluates the start rows as they are, so its best is never
+        # worse than the best design so far and the design kept is this round's (a CMA-ES start samples
+        # around its mean and, in 300 evaluations, can end worse: measured on the full preset, right
+        # double 70 and 60 mm kept the grown round's design 10.6 and 22.6 points off its prediction).
         res = optimise(full, start, cfg=cfg, max_evals=full_budget, seed=seed + 10,
                        checkpoint=ckpt.with_name(ckpt.stem + ".full" + ckpt.suffix), resume=resume,
-                       executor=executor, label=label + " (full task)", echo=echo, method=res1["method"])
+                       executor=executor, label=label + " (full task)", echo=echo, method="hybrid")
         rounds.append(("full task", res))
         info.update(rounds=info["rounds"] + 1, full_round_s=time.perf_counter() - t, full_round_evals=int(res.nfev))
         if float(res.fun) <= best_f:
