@@ -2,8 +2,9 @@
 
 tests/data/quick_tables.json: `cyclopt run --quick` on the default synthetic ESD task (issue 22's
 generator), recorded with the command in its ``recorded_by``. tests/data/quick_tables_legacy.json:
-the same run on the generator before issue 22 (source synthetic-esd-legacy), recorded at b1bd248
-before issue 17's speed-ups: the legacy source reproduces those results bit for bit."""
+the same run on the generator before issue 22 (source synthetic-esd-legacy; the task itself is the old
+one bit for bit, tests/test_synth_esd.py), re-recorded when the pipeline changed (the printable band of
+issue 25, the grown and full-task rounds of issue 22 item 7)."""
 
 from __future__ import annotations
 
@@ -44,7 +45,7 @@ def test_quick_preset_gives_the_recorded_tables(tmp_path):
 
 
 @pytest.mark.slow
-def test_quick_preset_on_the_legacy_task_gives_the_tables_recorded_before_the_speed_work(tmp_path):
+def test_quick_preset_on_the_legacy_task_gives_the_recorded_tables(tmp_path):
     cfg = load_preset("quick")
     cfg = cfg.model_copy(update={"task": cfg.task.model_copy(update={"source": "synthetic-esd-legacy"})})
     run_study(cfg, tmp_path / "out", echo=lambda s: None, report=False)
