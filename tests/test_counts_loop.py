@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import pytest
 
@@ -12,9 +14,19 @@ from cyclopt.workspace._numba_loops import counts_loop, positions_loop
 from cyclopt.workspace.evaluate import _NUMBA_CHUNK
 
 
+@functools.lru_cache(maxsize=1)
+def _legacy_task():
+    """The legacy synthetic ESD task (source synthetic-esd-legacy): around its standard design the two
+    counts differ at many designs; on the new default (issue 22) the standard's workspace counts are
+    mostly zero near it, which would leave nothing to compare."""
+    from cyclopt.data.synth import default_taskspace
+
+    return default_taskspace(0, preset="esd-legacy")
+
+
 @pytest.mark.parametrize("instrument, case", [("left", "single"), ("right", "double")])
 def test_counts_equal_the_per_position_loop_in_both_modes(instrument, case):
-    p = default_esd_problem(instrument, case)
+    p = default_esd_problem(instrument, case, taskspace=_legacy_task())
     x0 = p.space.from_design(as_space_design(cyclopt.standard_design(), p.space))
     rng = np.random.default_rng(0)
     seen = 0

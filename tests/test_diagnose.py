@@ -163,7 +163,8 @@ def test_evaluate_cli_prints_and_carries_misses(tmp_path):
     d = cyclopt.standard_design()
     p, R = cyclopt.home_pose(d)
     P = np.stack([p, p + [0, 0.04, 0], p - [0.2, 0, 0], p])
-    F = np.array([[0, 0, 0], [0, 0, 0], [0, 0, 0], [-500.0, 0, 0]])
+    # 190 N: beyond what 1-60 N tendons hold, below the 200 N the task check calls implausible
+    F = np.array([[0, 0, 0], [0, 0, 0], [0, 0, 0], [-190.0, 0, 0]])
     TaskSpace({"left": Track(np.arange(4.0), P, np.broadcast_to(R, (4, 3, 3)), F)}).save(tmp_path / "t.npz")
     cyclopt.save_design(d, tmp_path / "d.json")
     args = ["evaluate", str(tmp_path / "d.json"), str(tmp_path / "t.npz"), "--method", "numpy", "--step-mm", "8",

@@ -26,9 +26,9 @@ from cyclopt.study.config import ConfigError, load_config, load_preset
 runner = CliRunner()
 
 
-def _one_hand(path: Path, hand: str, n: int = 60) -> Path:
+def _one_hand(path: Path, hand: str, n: int = 60, seed: int = 0) -> Path:
     """A task of ``hand`` only, in S: tips within ±4 mm of (120, 0, 0) mm, tool along +x within ~3°, no load."""
-    rng = np.random.default_rng(0)
+    rng = np.random.default_rng(seed)
     P = np.array([0.12, 0.0, 0.0]) + rng.uniform(-0.004, 0.004, (n, 3))
     R = matrix_from_yaw_pitch_roll(rng.uniform(-0.05, 0.05, (n, 3)))
     TaskSpace({hand: Track(np.arange(n) * 0.01, P, R, np.zeros((n, 3)))}, {"frame": "S"}).save(path)
@@ -93,7 +93,8 @@ def test_a_recording_with_none_of_the_configured_hands_is_refused_at_load(tmp_pa
 def test_cohort_recordings_of_one_hand_skip_the_other(tmp_path):
     from cyclopt.study.cohort import load_recordings, load_study_config, load_study_preset
 
-    recs = [_one_hand(tmp_path / f"r{k}.npz", "right") for k in (1, 2)]
+    # two different recordings (the same one twice is refused, issue 29)
+    recs = [_one_hand(tmp_path / f"r{k}.npz", "right", seed=k) for k in (1, 2)]
     toml = tmp_path / "cohort.toml"
     toml.write_text("".join(f'[[recordings]]\nsource = "file"\npath = "{p}"\n' for p in recs)
                     + '[instruments.left]\nloads = "zero"\n[instruments.right]\nloads = "zero"\n')

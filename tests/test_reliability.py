@@ -221,26 +221,19 @@ workers = 1
 
 
 def test_evaluate_json_is_strict_when_a_value_is_not_finite(tmp_path, capsys):
-    """A task far from the design: nothing is reached, a band value is -inf; it used to print -Infinity."""
+    """A task at the edge of the tool's reach: nothing is reached, the smallest margin is -inf; it used to
+    print -Infinity. (Farther away, 0.3 m, the task is now refused before any computation: issue 22.)"""
     from test_study_layer import _write_task
 
     from cyclopt.design import standard_design
 
-    task = _write_task(tmp_path, "far.csv", shift=(0.3, 0.0, 0.0))
+    task = _write_task(tmp_path, "far.csv", shift=(0.08, 0.0, 0.0))
     design = tmp_path / "d.json"
     design.write_text(standard_design().to_json())
     assert cli(["evaluate", str(design), str(task), "--instrument", "left", "--json"]) == 0
     text = capsys.readouterr().out
     data = loads_strict(text)  # raises on NaN / Infinity / -Infinity
-    assert None in _leaves(data)  # the non-finite value is there, as null
-
-
-def _leaves(obj):
-    if isinstance(obj, dict):
-        return [x for v in obj.values() for x in _leaves(v)]
-    if isinstance(obj, list):
-        return [x for v in obj for x in _leaves(v)]
-    return [obj]
+    assert data["coverage"] == 0.0 and data["min_margin"] is None  # the non-finite value is there, as null
 
 
 def test_the_strict_writer_converts_non_finite_and_numpy_values():

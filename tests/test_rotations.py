@@ -12,7 +12,11 @@ quat = arrays(np.float64, 4, elements=st.floats(-1, 1)).filter(lambda q: np.lina
 def test_quaternion_round_trip(q):
     q = q / np.linalg.norm(q)
     q2 = r.quaternion_from_matrix(r.matrix_from_quaternion(q))
-    assert np.allclose(q2, q * np.sign(q[0] if q[0] != 0 else 1), atol=1e-9) or np.allclose(q2, -q, atol=1e-9)
+    # the same rotation (q and -q are one); where w is not ~0 the scalar-positive one. (With w ~ 0,
+    # e.g. -1e-262 as hypothesis found, the sign of w says nothing and either quaternion is right.)
+    assert np.allclose(q2, q, atol=1e-9) or np.allclose(q2, -q, atol=1e-9)
+    if abs(q[0]) > 1e-9:
+        assert q2[0] > 0
 
 
 @given(st.floats(-3.1, 3.1), st.floats(-1.55, 1.55), st.floats(-3.1, 3.1))

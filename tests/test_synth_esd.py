@@ -7,6 +7,7 @@ in docs/data.md (:data:`cyclopt.data.esdfacts.TOLERANCES`). The task is syntheti
 """
 
 import hashlib
+import json
 import tempfile
 from pathlib import Path
 
@@ -76,7 +77,15 @@ def test_legacy_preset_reproduces_the_old_generator():
     d = Path(tempfile.mkdtemp(prefix="cyclopt-legacy-"))
     rec = esd_recording(0, d, preset="esd-legacy", write_truth=False)
     for name, digest in LEGACY_SHA256.items():
-        assert hashlib.sha256((d / name).read_bytes()).hexdigest() == digest, name
+        data = (d / name).read_bytes()
+        if name == "ingest.json":
+            # The ingest options gained three registration keys since (a reference body, issue 22 item 4),
+            # written at their defaults; without them the file is the old one byte for byte.
+            opts = json.loads(data)
+            assert {k: opts["registration"].pop(k) for k in ("reference", "reference_offset", "reference_rotation")} \
+                == {"reference": None, "reference_offset": [0.0, 0.0, 0.0], "reference_rotation": [1.0, 0.0, 0.0, 0.0]}
+            data = (json.dumps(opts, indent=2) + "\n").encode()
+        assert hashlib.sha256(data).hexdigest() == digest, name
     for h, (n, p, r, f) in LEGACY_TRUTH.items():
         t = rec.truth[h]
         assert (len(t), float(t.positions.sum()), float(t.rotations.sum()), float(t.forces.sum())) == (n, p, r, f)

@@ -113,13 +113,14 @@ def test_every_reader_validates(tmp_path):
     tr = _track()
     write_taskspace_csv(TaskSpace({"left": tr}), tmp_path / "t.csv")
     assert len(read_taskspace(tmp_path / "t.csv")["left"]) == len(tr)  # a clean CSV passes
-    # JIGSAWS: a position of 1e308 m was accepted (issue 29); now refused at its sample.
+    # JIGSAWS: a position of 1e308 m was accepted (issue 29); now refused at its line by the reader's own
+    # plausibility limit (the Motive reader's), before the task-space check would refuse it at its sample.
     row = ["0"] * 38 + (["0.01", "0.02", "0.03"] + "1 0 0 0 1 0 0 0 1".split() + ["0"] * 7) * 2
     rows = [list(row) for _ in range(4)]
     rows[2][38] = "1e308"
     p = tmp_path / "Suturing_B001.txt"
     p.write_text("".join(" ".join(r) + "\n" for r in rows))
-    with pytest.raises(TaskSpaceError, match=r"Suturing_B001\.txt: instrument 'left', sample 2"):
+    with pytest.raises(DataFormatError, match=r"Suturing_B001\.txt, line 3: psm1 column 39: position 1e\+308 m"):
         read_jigsaws(p)
 
 
