@@ -191,3 +191,29 @@ def test_cli_report(results, tmp_path):
     assert "cases[0].instrument" in r.output and "Traceback" not in r.output
     r = CliRunner().invoke(app, ["report", "--help"])
     assert r.exit_code == 0 and "RESULTS" in r.output
+
+
+def test_the_stored_seed_spread_is_rendered_and_matched_to_its_task(results):
+    """bench/spread.py's stored spread (issue 22) reaches the report through results.json, and only for
+    the task and budget it was measured with."""
+    from cyclopt.study.bestknown import load_spread, task_tag
+    from cyclopt.study.casestudy import seed_spread_for
+    from cyclopt.study.config import load_preset
+
+    data = _data(results)
+    spread = {"seeds": [0, 1, 2], "coverage_pct": [61.6, 61.2, 85.5], "median_pct": 61.6, "min_pct": 61.2,
+              "max_pct": 85.5, "range_pp": 24.3, "source": "bench/spread-results.json (test)"}
+    data["cases"][0]["seed_spread"] = spread
+    html = render_report(validate_results(data))
+    assert 'id="seed-spread"' in html and "61.2–85.5" in html and "24.3" in html
+    assert 'id="seed-spread"' not in render_report(results)  # nothing stored: no section
+    stored = load_spread()
+    if stored is None:
+        pytest.skip("no bench/spread-results.json in this checkout")
+    cfg = load_preset("full")
+    key = next(iter(stored["cases"]))
+    if stored["task"] == task_tag(cfg.task):
+        got = seed_spread_for(cfg, key)
+        assert got is not None and got["median_pct"] == stored["cases"][key]["median_pct"]
+    other = cfg.model_copy(update={"task": cfg.task.model_copy(update={"seed": 7})})
+    assert seed_spread_for(other, key) is None  # another recording: not this task's spread

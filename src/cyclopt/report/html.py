@@ -445,6 +445,28 @@ def _table_cases(res: Results, attr: str, seed_attr: str, kind: str, caption: st
     return f'<table class="data" data-table="{_e(attr)}"><caption>{caption}</caption>{head}<tbody>{"".join(rows)}</tbody></table>'
 
 
+def _table_seed_spread(res: Results) -> str:
+    """Per case: the default pipeline's coverage at several optimiser seeds (bench/spread.py), stored."""
+    rows = []
+    for i, c in enumerate(res.cases):
+        sp = c.seed_spread
+        if not sp:
+            continue
+        rows.append(f"<tr><td>{_e(c.instrument)}</td><td>{_e(c.case)}</td>"
+                    + _num(c.optimised.task_coverage_pct, "pct", f"cases[{i}].optimised.task_coverage_pct")
+                    + _num(sp["median_pct"], "pct", f"cases[{i}].seed_spread.median_pct")
+                    + f"<td>{sp['min_pct']:.1f}–{sp['max_pct']:.1f}</td><td>{sp['range_pp']:.1f}</td>"
+                    + f"<td>{_e(', '.join(f'{v:.1f}' for v in sp['coverage_pct']))}</td></tr>")
+    if not rows:
+        return ""
+    src = next(c.seed_spread for c in res.cases if c.seed_spread)["source"]
+    return ('<h3 id="seed-spread">Seed to seed</h3><p>The default pipeline at several optimiser seeds, same task and '
+            f'budget (stored: <code>{_e(src)}</code>; not run by this run; synthetic task): % of the full task '
+            'reached.</p><table class="data"><thead><tr><th>Instrument</th><th>Case</th><th>this run %</th>'
+            '<th>median %</th><th>min–max %</th><th>range, pts</th><th>per seed %</th></tr></thead><tbody>'
+            + "".join(rows) + "</tbody></table>")
+
+
 def _table_best_known(res: Results) -> str:
     """This run's optimised designs next to the best known (bench/bestknown), with the gap."""
     rows = []
@@ -857,6 +879,10 @@ def render_report(results: Results | dict, *, figures: Iterable[os.PathLike] | N
         if best:
             nav.append('<a href="#best-known">Best known</a>')
             body.append(best)
+        spread = _table_seed_spread(res)
+        if spread:
+            nav.append('<a href="#seed-spread">Seed to seed</a>')
+            body.append(spread)
         check = _table_reduced_check(res)
         if check:
             nav.append('<a href="#reduced-check">Reduced vs full</a>')

@@ -352,6 +352,9 @@ class CaseResult(_Model):
     best_known: dict[str, Any] | None = Field(
         None, description="the best design known for this case (bench/bestknown: coverage_pct, area_cm2, method, "
                           "evaluations_used, command), beside this run's")
+    seed_spread: dict[str, Any] | None = Field(
+        None, description="the default pipeline at several optimiser seeds (bench/spread.py, not run by the run): "
+                          "seeds, coverage_pct per seed, median_pct, min_pct, max_pct, range_pp, source")
     what_it_takes: dict[str, Any] | None = Field(
         None, description="what it takes to reach target_pct of the task (cyclopt explore): the answer and each "
                           "lever's coverage_pct at evals_per_lever evaluations")

@@ -463,6 +463,9 @@ def run_case(cfg: StudyConfig, ts_full: TaskSpace, ts_red: TaskSpace, instrument
     known = best_known_for(cfg, label)
     if known is not None:
         result["best_known"] = known
+    spread = seed_spread_for(cfg, label)
+    if spread is not None:
+        result["seed_spread"] = spread
     takes = what_it_takes_for(cfg, label)
     if takes is not None:
         best_lever = max((r["coverage_pct"] for r in takes["levers"]), default=0.0)
@@ -517,6 +520,21 @@ def best_known_for(cfg: StudyConfig, key: str) -> dict[str, Any] | None:
     keep = ("coverage_pct", "area_cm2", "volume_cm3", "method", "seed", "evaluations_used", "ratio_to_default",
             "command", "design_file")
     return {k: entry[k] for k in keep if k in entry} | {"source": f"bench/bestknown ({tag})"}
+
+
+def seed_spread_for(cfg: StudyConfig, key: str) -> dict[str, Any] | None:
+    """The stored seed-to-seed spread of a case (``bench/spread-results.json``, ``python bench/spread.py``),
+    when this study's task and preset budget are the ones it was measured with; None otherwise."""
+    from .bestknown import load_spread, task_tag
+
+    data = load_spread()
+    if data is None or data["task"] != task_tag(cfg.task) or data.get("max_evals_per_start") != cfg.optimiser.max_evals:
+        return None
+    entry = data["cases"].get(key)
+    if entry is None:
+        return None
+    keep = ("seeds", "coverage_pct", "median_pct", "min_pct", "max_pct", "range_pp")
+    return {k: entry[k] for k in keep} | {"source": f"bench/spread-results.json ({data['command']}; {data['task']})"}
 
 
 def what_it_takes_for(cfg: StudyConfig, key: str) -> dict[str, Any] | None:
