@@ -243,3 +243,13 @@ def test_the_strict_writer_converts_non_finite_and_numpy_values():
 
     text = dumps({"a": -np.inf, "b": np.array([1.0, np.nan]), "c": np.int64(3), "d": (float("inf"),)})
     assert loads_strict(text) == {"a": None, "b": [1.0, None], "c": 3, "d": [None]}
+
+
+def test_export_of_a_binary_file_is_a_named_error(tmp_path, capsys):
+    """Found by the harness's long profile after issue 29's merge: the bimanual loader read a binary
+    design file as text (UnicodeDecodeError traceback)."""
+    bad = tmp_path / "d.json"
+    bad.write_bytes(bytes([0xCF, 0x80, 0x00, 0xFF]) * 16)
+    assert cli(["export", str(bad), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "d.json: not a design JSON file" in err and "Traceback" not in err

@@ -237,9 +237,12 @@ def load_bimanual(path: str | os.PathLike, *, hand: str = "left", overtube_radiu
     """
     path = Path(path)
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise DesignError(f"{path}: cannot read design: {exc.strerror}") from None
+    except UnicodeDecodeError as exc:  # a binary file (found by the reliability harness's long profile)
+        raise DesignError(f"{path}: not a design JSON file: byte 0x{exc.object[exc.start]:02x} at offset "
+                          f"{exc.start} is not UTF-8 text") from None
     return BimanualDesign.from_json(text, source=str(path), hand=hand, overtube_radius=overtube_radius,
                                     instrument_radius=instrument_radius)
 
