@@ -50,25 +50,32 @@ def _case(preset: str, key: str):
     return build.case_problems(base, instrument, next(c for c in base.cases if c.name == name), ts, red)
 
 
-def _task(preset: str, key: str, seed: int, variant: str) -> dict:
+def optimise_case(preset: str, key: str, seed: int, **optimiser):
+    """One case's optimisation as the case study runs it (``optimise_verified``), at optimiser seed
+    ``seed`` with the preset's budget and ``optimiser`` overrides; ``(cp, x, rounds, info, wall_s)``.
+    The one run both this bench and ``bench/spread.py`` time."""
     from cyclopt.study import build
     from cyclopt.study.casestudy import optimise_verified
     from cyclopt.study.config import load_preset
 
     base = load_preset(preset)
-    o = base.optimiser.model_copy(update={"seed": seed, **VARIANTS[variant]})
-    cfg = base.model_copy(update={"optimiser": o})
+    cfg = base.model_copy(update={"optimiser": base.optimiser.model_copy(update={"seed": seed, **optimiser})})
     cp = _case(preset, key)
     t = time.perf_counter()
-    with tempfile.TemporaryDirectory(prefix="portfolio-") as d:
+    with tempfile.TemporaryDirectory(prefix="bench-case-") as d:
         x, rounds, info = optimise_verified(
             cp.reduced, cp.full_obj, cp.x_std, cfg=cfg, max_evals=base.optimiser.max_evals,
             seed=build.seed_for(seed, key), ckpt=Path(d) / "c.ckpt", resume=False, executor=None, label=key,
             echo=lambda s: None, extra_initial=cp.x_straight)
+    return cp, x, rounds, info, time.perf_counter() - t
+
+
+def _task(preset: str, key: str, seed: int, variant: str) -> dict:
+    cp, x, rounds, info, wall = optimise_case(preset, key, seed, **VARIANTS[variant])
     cov = cp.full.coverage(cp.full.space.to_design(x))[0]
     return {"case": key, "seed": seed, "variant": variant, "coverage_pct": 100.0 * float(cov),
             "full_f": float(cp.full_obj(x)), "nfev": int(sum(r.nfev for _, r in rounds)),
-            "best_start": info["best_start"], "wall_s": time.perf_counter() - t}
+            "best_start": info["best_start"], "wall_s": wall}
 
 
 def main(argv=None) -> None:

@@ -23,39 +23,26 @@ import argparse
 import json
 import statistics
 import sys
-import tempfile
 import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
-from portfolio import _case  # noqa: E402  (the benches share the case builder)
+from portfolio import optimise_case  # noqa: E402  (the benches share the case run)
 
 OUT = HERE / "spread-results.json"
 
 
 def _task(preset: str, key: str, seed: int) -> dict:
     """One case at one optimiser seed, the preset's own optimiser settings (no override)."""
-    from cyclopt.study import build
-    from cyclopt.study.casestudy import optimise_verified
-    from cyclopt.study.config import load_preset
-
-    base = load_preset(preset)
-    cfg = base.model_copy(update={"optimiser": base.optimiser.model_copy(update={"seed": seed, "workers": 1})})
-    cp = _case(preset, key)
-    t = time.perf_counter()
-    with tempfile.TemporaryDirectory(prefix="spread-") as d:
-        x, rounds, info = optimise_verified(
-            cp.reduced, cp.full_obj, cp.x_std, cfg=cfg, max_evals=base.optimiser.max_evals,
-            seed=build.seed_for(seed, key), ckpt=Path(d) / "c.ckpt", resume=False, executor=None, label=key,
-            echo=lambda s: None, extra_initial=cp.x_straight)
+    cp, x, rounds, _, wall = optimise_case(preset, key, seed, workers=1)
     design = cp.full.space.to_design(x)
     cov = cp.full.coverage(design)[0]
     area = cp.full.workspace(design, "area")[0]
     return {"case": key, "seed": seed, "coverage_pct": 100.0 * float(cov), "area_cm2": 1e4 * float(area),
             "full_f": float(cp.full_obj(x)), "nfev": int(sum(r.nfev for _, r in rounds)),
-            "wall_s": time.perf_counter() - t, "x": [float(v) for v in x]}
+            "wall_s": wall, "x": [float(v) for v in x]}
 
 
 def store_bestknown(preset: str, rows: list[dict], keys: list[str], command: str, out_dir: Path) -> None:
