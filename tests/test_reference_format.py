@@ -121,6 +121,19 @@ def test_malformed_files_name_the_line(tmp_path, text, line, pattern):
     assert e.value.line == line and "bad.txt" in str(e.value)
 
 
+def test_tips_at_one_point_are_read_and_the_seed_model_reads_the_same_numbers(tmp_path):
+    # A tilt grid about one pose: no extent, so nothing says metres; both readers share one parser.
+    from cyclopt.seedmodel import read_task_file
+
+    path = tmp_path / "tilts.txt"
+    path.write_text("TP_TYPE 2\n20 1 2 0.1 0.2\n20 1 2 -0.3 0.4\n")
+    ts = read_reference_taskspace(path, L_S)
+    raw = read_task_file(path)
+    assert len(ts["left"].positions) == 2 == len(raw)
+    assert np.allclose(ts["left"].positions - [L_S, 0, 0], raw.positions, rtol=0, atol=1e-15)
+    assert raw.angles.tolist() == [[0.1, 0.2], [-0.3, 0.4]]
+
+
 def test_scaffold_length_in_metres():
     with pytest.raises(ValueError, match="millimetres given as metres"):
         read_reference_taskspace("unused.txt", 60.0)

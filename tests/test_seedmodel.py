@@ -372,9 +372,9 @@ def test_params_reader_errors(tmp_path, edit, message):
 
 
 @pytest.mark.parametrize("text,message", [
-    ("TP_TYPE 4\n1 2 3\n", "line 1: expected 'TP_TYPE k'"),
-    ("TP_TYPE 2\n1 2 3 0 0\n1 2 3 0\n", "line 3: TP_TYPE 2 needs 5 numbers a line, got 4"),
-    ("TP_TYPE 1\n1 x 3\n", "line 2: column 2: 'x' is not a number"),
+    ("TP_TYPE 4\n1 2 3\n", "line 1: expected 'TP_TYPE 1', 'TP_TYPE 2' or 'TP_TYPE 3'"),
+    ("TP_TYPE 2\n1 2 3 0 0\n1 2 3 0\n", "line 3: TP_TYPE 2 lines hold 5 numbers"),
+    ("TP_TYPE 1\n1 x 3\n", "line 2: column 2 (y (mm)): 'x' is not a number"),
     ("TP_TYPE 3\n", "no samples"),
 ])
 def test_task_file_reader_errors(tmp_path, text, message):

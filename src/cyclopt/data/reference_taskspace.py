@@ -43,13 +43,14 @@ from .checks import MAX_FORCE_N, check_taskspace, read_text
 from .errors import DataFormatError
 from .taskspace import TaskSpace, Track
 
-__all__ = ["read_reference_taskspace", "write_reference_taskspace", "format_reference_report", "TP_COLUMNS"]
+__all__ = ["read_reference_table", "read_reference_taskspace", "write_reference_taskspace", "format_reference_report",
+           "TP_COLUMNS"]
 
 #: Numbers per sample line for each TP_TYPE, and what they are.
 TP_COLUMNS = {1: ("x (mm)", "y (mm)", "z (mm)"),
               2: ("x (mm)", "y (mm)", "z (mm)", "alpha_y (rad)", "alpha_z (rad)"),
               3: ("x (mm)", "y (mm)", "z (mm)", "alpha_y (rad)", "alpha_z (rad)", "f_x (N)", "f_y (N)", "f_z (N)")}
-#: A task that fits in a box this small (bounding-box diagonal, in the file's "mm") is in metres.
+#: A task whose tips move but fit in a box this small (bounding-box diagonal, in the file's "mm") is in metres.
 _MIN_EXTENT_MM = 1.0
 #: Beyond this a coordinate is not millimetres in front of a scaffold (10 m).
 _MAX_COORD_MM = 1e4
@@ -62,38 +63,26 @@ def _tip_rotations(alpha_y: np.ndarray, alpha_z: np.ndarray) -> np.ndarray:
         np.zeros((0, 3, 3))
 
 
-def read_reference_taskspace(path, scaffold_length: float, *, instrument: str = "left") -> TaskSpace:
-    """Read a ``TP_TYPE 1/2/3`` task-space file into a one-track :class:`TaskSpace` in S, SI.
+def read_reference_table(path) -> tuple[int, np.ndarray, tuple[int, int]]:
+    """The numbers of a ``TP_TYPE 1/2/3`` file as written (mm, rad, N), checked line by line.
 
-    Parameters
-    ----------
-    path : path-like
-    scaffold_length : float
-        L_s, m: the base frame's scaffold spans x ∈ [−L_s, 0], S's x ∈ [0, L_s].
-    instrument : str
-        The track's name (``left`` or ``right``).
+    The one parser of the format: :func:`read_reference_taskspace` (ingest) and the seed's
+    reference model (:func:`cyclopt.seedmodel.read_task_file`) both read through it.
 
     Returns
     -------
-    TaskSpace
-        One track: positions ``(N, 3)`` m in S, rotations ``(N, 3, 3)`` (identity for TP_TYPE 1),
-        forces ``(N, 3)`` N (zeros unless TP_TYPE 3), torques zeros, times ``arange(N)`` s.
+    tp_type : int
+    table : (N, 3 | 5 | 8) float
+        One row per sample, the columns of :data:`TP_COLUMNS`.
+    lines : (int, int)
+        The file's line numbers (1-based) of the first and last sample.
 
     Raises
     ------
     DataFormatError
-        Naming the file and line: a first line that is not ``TP_TYPE 1``, ``2`` or ``3``; a sample
-        line with the wrong count of numbers, a cell that is not a finite number (naming the
-        column), an angle beyond ±2π (degrees?), a force beyond 10 kN, a coordinate beyond 10 m; a
-        file without samples; a task that fits in 1 mm (metres written where mm belong).
-    ValueError
-        ``scaffold_length`` not in (0, 1] m.
+        As :func:`read_reference_taskspace`.
     """
     path = Path(path)
-    if not (isinstance(scaffold_length, (int, float)) and math.isfinite(scaffold_length)
-            and 0 < scaffold_length <= _MAX_SCAFFOLD_M):
-        raise ValueError(f"scaffold length {scaffold_length!r} m must be in (0, {_MAX_SCAFFOLD_M:g}] m "
-                         "(millimetres given as metres?)")
     lines = read_text(path, strict=True).splitlines()
     first = next((k for k, line in enumerate(lines) if line.strip()), None)
     if first is None:
@@ -134,9 +123,48 @@ def read_reference_taskspace(path, scaffold_length: float, *, instrument: str = 
     p_mm = a[:, :3]
     if len(a) > 1:
         extent = float(np.linalg.norm(p_mm.max(axis=0) - p_mm.min(axis=0)))
-        if extent < _MIN_EXTENT_MM:
+        # Tips all at one point (a tilt grid about one pose) say nothing about the unit; a task that
+        # moves, but by less than a millimetre, was written in metres.
+        if 0 < extent < _MIN_EXTENT_MM:
             raise DataFormatError(path, where[0], f"the {len(a)} tip positions fit in {extent:.3g} mm: the file's "
                                   "lengths are millimetres; these look like metres")
+    return tp, a, (where[0], where[-1])
+
+
+def read_reference_taskspace(path, scaffold_length: float, *, instrument: str = "left") -> TaskSpace:
+    """Read a ``TP_TYPE 1/2/3`` task-space file into a one-track :class:`TaskSpace` in S, SI.
+
+    Parameters
+    ----------
+    path : path-like
+    scaffold_length : float
+        L_s, m: the base frame's scaffold spans x ∈ [−L_s, 0], S's x ∈ [0, L_s].
+    instrument : str
+        The track's name (``left`` or ``right``).
+
+    Returns
+    -------
+    TaskSpace
+        One track: positions ``(N, 3)`` m in S, rotations ``(N, 3, 3)`` (identity for TP_TYPE 1),
+        forces ``(N, 3)`` N (zeros unless TP_TYPE 3), torques zeros, times ``arange(N)`` s.
+
+    Raises
+    ------
+    DataFormatError
+        Naming the file and line: a first line that is not ``TP_TYPE 1``, ``2`` or ``3``; a sample
+        line with the wrong count of numbers, a cell that is not a finite number (naming the
+        column), an angle beyond ±2π (degrees?), a force beyond 10 kN, a coordinate beyond 10 m; a
+        file without samples; a task whose tips move but fit in 1 mm (metres written where mm belong).
+    ValueError
+        ``scaffold_length`` not in (0, 1] m.
+    """
+    path = Path(path)
+    if not (isinstance(scaffold_length, (int, float)) and math.isfinite(scaffold_length)
+            and 0 < scaffold_length <= _MAX_SCAFFOLD_M):
+        raise ValueError(f"scaffold length {scaffold_length!r} m must be in (0, {_MAX_SCAFFOLD_M:g}] m "
+                         "(millimetres given as metres?)")
+    tp, a, lines_read = read_reference_table(path)
+    p_mm = a[:, :3]
     p_s = p_mm * 1e-3 + np.array([scaffold_length, 0.0, 0.0])
     n = len(a)
     R = _tip_rotations(a[:, 3], a[:, 4]) if tp >= 2 else np.tile(np.eye(3), (n, 1, 1))
@@ -144,7 +172,7 @@ def read_reference_taskspace(path, scaffold_length: float, *, instrument: str = 
     meta = {"frame": "S", "sources": {"reference_taskspace": str(path)},
             "reference_format": {
                 "tp_type": tp, "scaffold_length_m": float(scaffold_length), "instrument": instrument,
-                "samples": n, "lines": [where[0], where[-1]],
+                "samples": n, "lines": list(lines_read),
                 "transform": "p_S = p_base + (L_s, 0, 0); rotations and forces unchanged (same axes)",
                 "orientation": ("not in the file (TP_TYPE 1): every tip rotation set to the identity, the tool "
                                 "along the scaffold axis" if tp == 1 else "R_tip = R_z(alpha_z) R_y(alpha_y), no roll"),

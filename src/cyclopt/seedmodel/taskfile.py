@@ -1,9 +1,9 @@
 """The reference's task-space text file (``TP_TYPE 1/2/3``), read as it is.
 
-Its own small parser, for this model only: the raw base-frame arrays (the
-reference's frame: x along the scaffold axis, scaffold x ∈ [−L_s, 0]). The
-``readers`` work converts these files to a :class:`~cyclopt.data.TaskSpace` for
-ingest; one parser could later serve both (docs/seedmodel.md).
+The raw base-frame arrays (the reference's frame: x along the scaffold axis,
+scaffold x ∈ [−L_s, 0]) for this model, read through the format's one parser,
+:func:`cyclopt.data.reference_taskspace.read_reference_table`, which ingest's
+TaskSpace reader uses too.
 
 - ``TP_TYPE 1``: ``x y z`` (mm); the orientation is taken as α = (0, 0) (a choice:
   the facts file gives none).
@@ -13,7 +13,6 @@ ingest; one parser could later serve both (docs/seedmodel.md).
 
 from __future__ import annotations
 
-import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,12 +20,11 @@ from pathlib import Path
 import numpy as np
 
 from .._atomic import atomic_write_text
-from ..data.errors import DataFormatError
+from ..data.reference_taskspace import read_reference_table
 
 __all__ = ["ReferenceTask", "read_task_file", "format_task_file"]
 
 _MM = 1e-3
-_COLUMNS = {1: 3, 2: 5, 3: 8}
 
 
 @dataclass(frozen=True, eq=False)
@@ -54,48 +52,15 @@ class ReferenceTask:
 
 
 def read_task_file(path: str | os.PathLike) -> ReferenceTask:
-    """Read a ``TP_TYPE k`` file.
+    """Read a ``TP_TYPE k`` file through the format's one parser (:func:`cyclopt.data.read_reference_table`).
 
     Raises
     ------
     DataFormatError
-        Naming the file and line (bad header, wrong column count, not a number, no samples).
+        Naming the file and line (bad header, wrong column count, not a finite number, a value beyond
+        its plausible range, metres where millimetres belong, no samples).
     """
-    path = Path(path)
-    try:
-        lines = path.read_text(encoding="utf-8-sig").splitlines()
-    except OSError as exc:
-        raise DataFormatError(path, None, f"cannot read the task-space file: {exc.strerror}") from None
-    except UnicodeDecodeError:
-        raise DataFormatError(path, None, "not a UTF-8 text file") from None
-    first = next((i for i, s in enumerate(lines) if s.strip()), None)
-    if first is None:
-        raise DataFormatError(path, 1, "empty file: expected 'TP_TYPE k' (k = 1, 2 or 3)")
-    head = lines[first].split()
-    if len(head) != 2 or head[0] != "TP_TYPE" or head[1] not in ("1", "2", "3"):
-        raise DataFormatError(path, first + 1, f"expected 'TP_TYPE k' with k = 1, 2 or 3, got {lines[first].strip()!r}")
-    k = int(head[1])
-    ncol = _COLUMNS[k]
-    rows = []
-    for i in range(first + 1, len(lines)):
-        words = lines[i].split()
-        if not words:
-            continue
-        if len(words) != ncol:
-            raise DataFormatError(path, i + 1, f"TP_TYPE {k} needs {ncol} numbers a line, got {len(words)}")
-        row = []
-        for c, w in enumerate(words):
-            try:
-                x = float(w)
-            except ValueError:
-                raise DataFormatError(path, i + 1, f"column {c + 1}: {w!r} is not a number") from None
-            if not math.isfinite(x):
-                raise DataFormatError(path, i + 1, f"column {c + 1}: {w!r} is not finite")
-            row.append(x)
-        rows.append(row)
-    if not rows:
-        raise DataFormatError(path, first + 1, "no samples after the TP_TYPE line")
-    a = np.array(rows)
+    k, a, _ = read_reference_table(path)
     angles = a[:, 3:5].copy() if k >= 2 else np.zeros((a.shape[0], 2))
     return ReferenceTask(k, a[:, 0:3] * _MM, angles, a[:, 5:8].copy() if k == 3 else None)
 
