@@ -31,7 +31,8 @@ def _data(res: Results) -> dict:
 
 
 def test_round_trip_through_file(results, tmp_path):
-    path = save_results(results, tmp_path / "results.json")
+    # arrays inline: exact; the default (arrays in results.npz, some float32): tests/test_results_npz.py
+    path = save_results(results, tmp_path / "results.json", arrays=False)
     back = load_results(path)
     assert back == results
     assert back.to_json() == results.to_json()

@@ -61,7 +61,10 @@ __all__ = [
     "collect_meta",
     "validate_results",
     "load_results",
+    "read_results_json",
     "save_results",
+    "npz_path",
+    "pretty_path",
 ]
 
 SCHEMA_VERSION: Final = 1
@@ -587,14 +590,36 @@ def validate_results(data: Any, source: str = "results") -> Results:
         raise ResultsError(_format_validation_error(exc, source)) from None
 
 
-def load_results(path: str | os.PathLike) -> Results:
-    """Read and validate a results.json.
+#: results.json's key that names its array file: {"file": name beside it, "sha256": hex, "arrays": count}.
+NPZ_KEY = "npz"
+
+
+def npz_path(path: str | os.PathLike) -> Path:
+    """The array file written beside a results file: ``results.json`` → ``results.npz``."""
+    path = Path(path)
+    return path.with_name(path.name.removesuffix(".json") + ".npz")
+
+
+def pretty_path(path: str | os.PathLike) -> Path:
+    """The indented, self-contained copy ``--pretty-results`` asks for: ``results.json`` → ``results.pretty.json``."""
+    path = Path(path)
+    return path.with_name(path.name.removesuffix(".json") + ".pretty.json")
+
+
+def read_results_json(path: str | os.PathLike) -> Any:
+    """results.json parsed, with the arrays of its ``.npz`` put back (not validated; :func:`load_results` is).
+
+    A file without an ``npz`` key (older files, hand-written ones, the ``--pretty-results`` copy) holds its
+    arrays inline and is returned as parsed.
 
     Raises
     ------
     ResultsError
-        Naming the file and the field (or the line and column of a JSON syntax error).
+        Naming the file (and the line and column of a JSON syntax error), or the array file: missing,
+        damaged, or not the one this results.json was written with.
     """
+    from .arrays import ArraysError, join_arrays, read_npz
+
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
@@ -607,11 +632,57 @@ def load_results(path: str | os.PathLike) -> Results:
         data = json.loads(text, parse_constant=lambda c: None)
     except json.JSONDecodeError as exc:
         raise ResultsError(f"{path}: line {exc.lineno}, column {exc.colno}: invalid JSON: {exc.msg}") from None
-    return validate_results(data, source=str(path))
+    if not (isinstance(data, dict) and NPZ_KEY in data):
+        return data
+    ref = data.pop(NPZ_KEY)
+    if not (isinstance(ref, dict) and isinstance(ref.get("file"), str) and isinstance(ref.get("sha256"), str)
+            and Path(ref["file"]).name == ref["file"]):
+        raise ResultsError(f"{path}: {NPZ_KEY}: must be {{\"file\": a file name beside it, \"sha256\": its hash}}, "
+                           f"got {str(ref)[:120]}")
+    try:
+        return join_arrays(data, read_npz(path.parent / ref["file"], ref["sha256"], owner=str(path)), source=str(path))
+    except ArraysError as exc:
+        raise ResultsError(str(exc)) from None
 
 
-def save_results(results: Results | dict, path: str | os.PathLike) -> Path:
-    """Validate and write results.json atomically (temporary name, then rename)."""
+def load_results(path: str | os.PathLike) -> Results:
+    """Read and validate a results.json (and the ``.npz`` of its arrays, if it names one).
+
+    Raises
+    ------
+    ResultsError
+        Naming the file and the field (or the line and column of a JSON syntax error), or the array file.
+    """
+    return validate_results(read_results_json(path), source=str(Path(path)))
+
+
+def save_results(results: Results | dict, path: str | os.PathLike, *, pretty: bool = False,
+                 arrays: bool = True) -> Path:
+    """Validate and write results.json atomically (temporary name, then rename).
+
+    The file is compact (no indentation). With ``arrays`` (default) its large per-sample arrays go to
+    a compressed ``.npz`` beside it (:func:`npz_path`; :mod:`cyclopt.report.arrays` says which and in
+    which dtype), written first and named in the JSON with its SHA-256; ``arrays=False`` keeps them
+    inline. ``pretty`` also writes :func:`pretty_path`: the whole results indented, arrays inline (a
+    stale copy of an earlier save is removed otherwise, as is a stale ``.npz``).
+    """
+    from .. import _json as strict_json
+    from .arrays import split_arrays, write_npz
+
     res = validate_results(_nan_to_none(results) if isinstance(results, dict) else results)
-    path = atomic_write_text(path, res.to_json() + "\n")
+    path = Path(path)
+    tree = json.loads(res.to_json(indent=None))  # the JSON the schema writes (NaN and ±inf as null)
+    npz = npz_path(path)
+    found: dict[str, Any] = {}
+    if arrays:
+        tree, found = split_arrays(tree)
+    if found:
+        tree[NPZ_KEY] = {"file": npz.name, "sha256": write_npz(npz, found), "arrays": len(found)}
+    atomic_write_text(path, strict_json.dumps(tree, separators=(",", ":"), ensure_ascii=False) + "\n")
+    if not found:
+        npz.unlink(missing_ok=True)
+    if pretty:
+        atomic_write_text(pretty_path(path), res.to_json(indent=1) + "\n")
+    else:
+        pretty_path(path).unlink(missing_ok=True)
     return path
