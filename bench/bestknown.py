@@ -53,6 +53,7 @@ import numpy as np
 
 from cyclopt._atomic import atomic_write_text
 from cyclopt.design import save_design
+from cyclopt.report.schema import read_results_json
 
 HERE = Path(__file__).resolve().parent
 OUT = HERE / "bestknown"
@@ -243,7 +244,7 @@ def gap_table(index: dict, results_path: Path | None) -> str:
     """Per case: best known vs the run's optimised design (coverage %, area cm² / volume cm³) and the gap (pp)."""
     run = {}
     if results_path is not None:
-        r = json.loads(Path(results_path).read_text())
+        r = read_results_json(results_path)
         if "tables" in r:  # the seed's published numbers (/work/shared/seed/results.json layout)
             for inst, cases in r["tables"].items():
                 for name, v in cases.items():
@@ -284,7 +285,7 @@ def spread_table(out_dir: Path, results_path: Path | None) -> str:
     default budget can be held to."""
     run = {}
     if results_path is not None:
-        r = json.loads(Path(results_path).read_text())
+        r = read_results_json(results_path)
         for c in r.get("cases", []):
             run[f"{c['instrument']}/{c['case']}"] = c["optimised"]["task_coverage_pct"]
     lines = [f"{'case':34}{'runs':>6}{'median %':>10}{'best %':>8}{'this run %':>12}{'runs above it':>15}"]

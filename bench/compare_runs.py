@@ -13,9 +13,10 @@ bench/explore-results/) is left out unless ``--with-references``.
 
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
+
+from cyclopt.report.schema import read_results_json
 
 #: Keys that hold wall-clock times (they differ run to run by nature).
 TIME_KEYS = {"wall_time_s", "_wall_time_s", "timings_s", "times", "breakdown", "stages"}
@@ -46,8 +47,9 @@ def compare(first: Path, second: Path, *, references: bool = False) -> list[str]
     """Differences between two ``out/`` folders (results.json without ``meta`` and, unless
     ``references``, without the reference data of :data:`REFERENCE_KEYS`; designs/*.json)."""
     out: list[str] = []
-    ra = json.loads((first / "results.json").read_text())
-    rb = json.loads((second / "results.json").read_text())
+    # the arrays of results.npz put back (a results.json of an older run holds them inline)
+    ra = read_results_json(first / "results.json")
+    rb = read_results_json(second / "results.json")
     ra.pop("meta", None)
     rb.pop("meta", None)
     _walk(ra, rb, "results.json", out, TIME_KEYS if references else TIME_KEYS | REFERENCE_KEYS)

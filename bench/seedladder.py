@@ -116,8 +116,9 @@ def run(results_path: Path, every: int = 1, echo=print):
     from cyclopt.study.build import build_problem, load_recording, point_loads, track_of
     from cyclopt.study.config import load_config
     from cyclopt.design import Design
+    from cyclopt.report.schema import read_results_json
 
-    results = json.loads(results_path.read_text())
+    results = read_results_json(results_path)
     run_dir = results_path.parent
     cfg = load_config(run_dir / "config.resolved.toml")
     echo(f"task-space of {run_dir} (synthetic: {cfg.task.synthetic}) ...")

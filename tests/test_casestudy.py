@@ -15,7 +15,7 @@ import pytest
 from cyclopt.report.schema import Results, load_results
 from cyclopt.study.casestudy import format_tables, run_study
 from cyclopt.study.config import ConfigError, config_from_dict, load_config, load_preset
-from cyclopt.study.outdir import OutDirError
+from cyclopt.study.outdir import Keep, OutDirError
 
 TINY = """
 baseline = {baseline}
@@ -56,7 +56,9 @@ def tiny_run(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("study")
     cfg = tiny_config(tmp, baseline=True)
     out = tmp / "out"
-    results = run_study(cfg, out, echo=lambda s: None)
+    # checkpoints kept: a resume of the finished run reuses its cases (a finished run removes them by default:
+    # the Ctrl-C test below)
+    results = run_study(cfg, out, echo=lambda s: None, keep=Keep(checkpoints=True))
     return cfg, out, results
 
 
@@ -74,6 +76,21 @@ def test_run_writes_results_report_designs_and_resolved_config(tiny_run):
     assert not list(out.rglob("*.tmp")), "a temporary file was left behind"
     assert results.meta.synthetic is True
     assert any(f.suffix == ".png" for f in (out / "figures").iterdir())
+
+
+def test_a_finished_run_keeps_what_matters(tiny_run):
+    """Issue 24: no regenerable recording, no pretty copy (the checkpoints, kept as asked); the recording's
+    recipe is stated."""
+    _, out, results = tiny_run
+    assert (out / "checkpoints" / "baseline.case.json").is_file() and not (out / "recording").exists()
+    assert not (out / "results.pretty.json").exists()
+    assert (out / "results.npz").is_file() and json.loads((out / "results.json").read_text())["npz"]["file"] == "results.npz"
+    rec = results.meta.recording
+    assert rec is not None and rec["kept"] is False and rec["seed"] == 3 and rec["generation"] == 2
+    assert rec["regenerate"] == "cyclopt synth esd --seed 3 --duration 20.0 --out recording"
+    manifest = json.loads((out / "run.json").read_text())
+    assert manifest["recording"] == rec and manifest["keep"] == {"checkpoints": True, "recording": False,
+                                                                 "pretty_results": False}
 
 
 def test_optimised_reaches_at_least_as_much_as_the_standard(tiny_run):
@@ -155,10 +172,11 @@ def _cli(*args, cwd):
                             start_new_session=True, preexec_fn=_interactive)
 
 
-def interrupt_once_checkpointed(cfg_path, out, ckpt_name: str, *, cwd) -> None:
-    """``cyclopt run --quick --config cfg_path --out out``, Ctrl-C once ``checkpoints/ckpt_name``
-    exists; checks the clean stop (exit 130, the resume hint, no results, no half-written file)."""
-    proc = _cli("run", "--quick", "--config", str(cfg_path), "--out", str(out), "--no-report", cwd=cwd)
+def interrupt_once_checkpointed(cfg_path, out, ckpt_name: str, *extra, cwd) -> None:
+    """``cyclopt run --quick --config cfg_path --out out [extra]``, Ctrl-C once ``checkpoints/ckpt_name``
+    exists; checks the clean stop (exit 130, the resume hint, no results, no half-written file, the
+    checkpoints kept)."""
+    proc = _cli("run", "--quick", "--config", str(cfg_path), "--out", str(out), "--no-report", *extra, cwd=cwd)
     ckpt = out / "checkpoints" / ckpt_name
     deadline = time.time() + 120
     while not ckpt.exists() and time.time() < deadline and proc.poll() is None:
@@ -170,15 +188,20 @@ def interrupt_once_checkpointed(cfg_path, out, ckpt_name: str, *, cwd) -> None:
     assert "--resume" in text
     assert not (out / "results.json").exists()
     assert not list(out.rglob("*.tmp")), "a half-written file was left behind"
+    assert ckpt.exists(), "an interrupted run keeps its checkpoints"
 
 
 def test_ctrl_c_stops_cleanly_and_resume_finishes_with_the_uninterrupted_result(tmp_path):
     cfg_path = tmp_path / "tiny.toml"
     cfg_path.write_text(TINY.format(evals=600, baseline="false"))
     ref = run_study(load_config(cfg_path, base=load_preset("quick")), tmp_path / "ref", echo=lambda s: None,
-                    report=False)
+                    report=False, keep=Keep(checkpoints=True, recording=True))
+    # kept as asked: the checkpoints (finished case included) and the recording
+    assert (tmp_path / "ref" / "checkpoints" / "left-single-curvature-70-mm.case.json").is_file()
+    assert (tmp_path / "ref" / "recording" / "take.csv").is_file() and ref.meta.recording["kept"] is True
     out = tmp_path / "out"
-    interrupt_once_checkpointed(cfg_path, out, "left-single-curvature-70-mm.ckpt", cwd=tmp_path)
+    # --pretty-results given to the run that is interrupted: the resumed run still writes the copy
+    interrupt_once_checkpointed(cfg_path, out, "left-single-curvature-70-mm.ckpt", "--pretty-results", cwd=tmp_path)
     # A second plain run refuses; --resume continues from the checkpoints.
     refused = _cli("run", "--quick", "--config", str(cfg_path), "--out", str(out), "--no-report", cwd=tmp_path)
     assert refused.wait(timeout=60) == 2
@@ -190,6 +213,25 @@ def test_ctrl_c_stops_cleanly_and_resume_finishes_with_the_uninterrupted_result(
     assert got.cases[0].optimised.design == ref.cases[0].optimised.design
     assert got.cases[0].optimised.task_coverage_pct == ref.cases[0].optimised.task_coverage_pct
     assert isinstance(got, Results) and json.loads((out / "results.json").read_text())["units"]
+    assert not (out / "checkpoints").exists()  # the resumed run finished: removed (not asked to keep them)
+    assert load_results(out / "results.pretty.json") == got
+
+
+def test_the_recording_a_run_drops_is_what_cyclopt_synth_writes(tmp_path):
+    """The run's recording (as it writes it with Keep(recording=True)) and `cyclopt synth` with the
+    command results.json states: the same bytes."""
+    from cyclopt.cli import run as cli
+    from cyclopt.study.build import load_recording, regeneration
+
+    cfg = tiny_config(tmp_path)
+    load_recording(cfg.task, out_dir=tmp_path / "run")  # what run_study does with keep.recording
+    words = regeneration(cfg.task, kept=False)["regenerate"].split()
+    assert words[:2] == ["cyclopt", "synth"] and words[-2:] == ["--out", "recording"]
+    assert cli([*words[1:-1], str(tmp_path / "synth")]) == 0
+    written = sorted(p.name for p in (tmp_path / "run").iterdir())
+    assert {"take.csv", "ft.csv", "ingest.json"} <= set(written)
+    for name in written:
+        assert (tmp_path / "run" / name).read_bytes() == (tmp_path / "synth" / name).read_bytes(), name
 
 
 def test_results_and_report_state_the_impossible_poses(tiny_run):

@@ -91,7 +91,8 @@ def tiny(tmp_path):
 def _finished_once(tmp_path_factory):
     base = tmp_path_factory.mktemp("finished")
     toml = _tiny(base)
-    assert _optimise(toml, base / "out", "--no-report") == 0
+    # its checkpoints kept: the tests below damage and resume from them
+    assert _optimise(toml, base / "out", "--no-report", "--keep-checkpoints") == 0
     return base
 
 

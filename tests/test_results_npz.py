@@ -65,7 +65,7 @@ def test_dtypes_are_chosen_per_array(results, tmp_path):
         dtypes = {k: z[k].dtype for k in z.files}
     assert dtypes["cases[0].standard.tensions_n"] == np.float32
     assert dtypes["cases[0].task.times_s"] == np.float64  # not a float32 key: exact
-    assert dtypes["cases[0].standard.cross_section.mask"] == bool
+    assert dtypes["cases[0].standard.cross_section.mask"] == np.bool_
 
 
 def test_split_keeps_mixed_ragged_and_small_lists_and_stores_repeats_once():
@@ -84,7 +84,7 @@ def test_pretty_copy_on_request_and_no_stale_copy(results, tmp_path):
     path = save_results(results, tmp_path / "results.json", pretty=True)
     pretty = pretty_path(path)
     assert pretty.name == "results.pretty.json" and "\n " in pretty.read_text()
-    assert load_results(pretty) == results  # self-contained: arrays inline, float64
+    assert load_results(pretty) == load_results(path)  # self-contained (arrays inline), the same results
     save_results(results, path)
     assert not pretty.exists()
 

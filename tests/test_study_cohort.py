@@ -21,6 +21,7 @@ from cyclopt.study.cohort import (
     study_config_from_dict,
 )
 from cyclopt.study.config import ConfigError
+from cyclopt.study.outdir import Keep
 
 # ------------------------------------------------------------------ hand-built problems
 DESIGN = cyclopt.standard_design()
@@ -158,7 +159,8 @@ def _tiny() -> CohortStudyConfig:
 def tiny_study(tmp_path_factory):
     out = tmp_path_factory.mktemp("study") / "out"
     lines = []
-    res = run_cohort_study(_tiny(), out, echo=lines.append, report=True)
+    # its checkpoints kept (the folds are read from them below); by default a finished study removes them
+    res = run_cohort_study(_tiny(), out, echo=lines.append, report=True, keep=Keep(checkpoints=True))
     return out, res, lines
 
 
@@ -220,6 +222,7 @@ def test_same_seed_same_study_and_resume_skips_finished_folds(tiny_study, tmp_pa
     kept = [ln for ln in lines if "finished earlier, kept" in ln]
     assert len(kept) == 6 and all(f"/{m}/{f}:" in " ".join(kept) for m, f in done)
     assert res.study == ref.study  # same seed → same designs and numbers, interrupted or not
+    assert not (out / "checkpoints").exists()  # finished: removed (kept by the interrupted run until now)
 
 
 @pytest.mark.slow

@@ -428,7 +428,9 @@ workers = 1
     from cyclopt.study.cohort import load_study_config, load_study_preset, run_cohort_study
 
     cfg = load_study_config(data / "s.toml", base=load_study_preset("study-quick"))
-    run_cohort_study(cfg, tmp_path / "out", echo=lambda s: None, report=False)
+    from cyclopt.study.outdir import Keep
+
+    run_cohort_study(cfg, tmp_path / "out", echo=lambda s: None, report=False, keep=Keep(checkpoints=True))
     rec = json.loads((tmp_path / "out" / "checkpoints" / "left-straight-70-mm" / "pooled.all.json").read_text())
     assert rec["optimiser"] == "cma-es" and rec["nfev"] <= 70
 

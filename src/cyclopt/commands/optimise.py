@@ -6,6 +6,8 @@ from pathlib import Path
 
 import typer
 
+from .run import KEEP_CHECKPOINTS, KEEP_RECORDING, PRETTY_RESULTS
+
 
 def register(app: typer.Typer) -> None:
     @app.command("optimise")
@@ -18,12 +20,16 @@ def register(app: typer.Typer) -> None:
         force: bool = typer.Option(False, "--force", help="replace the results already in --out"),
         dask: str = typer.Option(None, "--dask", help="evaluate on Dask: 'local:N' or 'tcp://scheduler:8786'"),
         report: bool = typer.Option(True, "--report/--no-report", help="write report.html and figures"),
+        keep_checkpoints: bool = typer.Option(False, "--keep-checkpoints", help=KEEP_CHECKPOINTS),
+        keep_recording: bool = typer.Option(False, "--keep-recording", help=KEEP_RECORDING),
+        pretty_results: bool = typer.Option(False, "--pretty-results", help=PRETTY_RESULTS),
     ) -> None:
         """Optimise the designs of a study configuration (every key's unit is in its name;
         unknown keys are errors; relative paths are relative to the TOML). The fully
         resolved configuration is written next to the results, so any result can be
         reproduced with `cyclopt optimise out/config.resolved.toml`."""
         from ..study.config import PRESETS, ConfigError, load_config, load_preset
+        from ..study.outdir import Keep
         from ._errors import study_errors
         from ._resume import settle
         from .run import execute
@@ -36,4 +42,5 @@ def register(app: typer.Typer) -> None:
                 raise ConfigError(f"--preset: unknown preset {preset!r}; presets are {PRESETS}")
             settled = settle("optimise", out, resume=resume, preset=preset, config=config, dask=dask,
                              default_preset="full", build=build, load_resolved=load_config)
-        execute("optimise", settled, out, resume=resume, force=force, report=report)
+        execute("optimise", settled, out, resume=resume, force=force, report=report,
+                keep=Keep(checkpoints=keep_checkpoints, recording=keep_recording, pretty_results=pretty_results))

@@ -7,16 +7,24 @@ from typing import Optional
 
 import typer
 
+#: The help of the flags that keep more than the results in out/ (run, optimise, study).
+KEEP_CHECKPOINTS = ("keep out/checkpoints/ after the run finishes (removed by default once results.json and the "
+                    "report are written; an interrupted run always keeps them for --resume)")
+KEEP_RECORDING = ("keep the synthetic recording (Motive + ATI files) in out/recording/; by default it is not kept, "
+                  "as `cyclopt synth` regenerates it from its seed (run.json and results.json say how)")
+PRETTY_RESULTS = "also write results.pretty.json: the results indented, every array inline (results.json is compact)"
 
-def execute(verb: str, settled, out: Path, *, resume: bool, force: bool, report: bool = True) -> None:
-    """Shared by ``run`` and ``optimise``: run the study, print the tables, map errors to exit codes."""
+
+def execute(verb: str, settled, out: Path, *, resume: bool, force: bool, report: bool = True, keep=None) -> None:
+    """Shared by ``run`` and ``optimise``: run the study, print the tables, map errors to exit codes.
+    ``keep``: :class:`cyclopt.study.outdir.Keep` (what out/ keeps beyond the results)."""
     from ..study.casestudy import format_tables, run_study
     from ._errors import study_errors
 
     with study_errors(settled.hint):
         results = settled.results(out, resume=resume, noun="run", run=lambda: run_study(
             settled.cfg, out, resume=resume, force=force, executor_spec=settled.dask, report=report,
-            resume_hint=settled.hint, manifest=settled.manifest(verb)))
+            resume_hint=settled.hint, manifest=settled.manifest(verb), keep=keep))
     typer.echo("")
     if results.meta.breakdown:
         from ..problem.timing import format_breakdown
@@ -41,11 +49,15 @@ def register(app: typer.Typer) -> None:
         export_violations: bool = typer.Option(False, "--export-violations",
                                                help="also write the parts of designs that break a printing rule "
                                                "(by default only parts that can be made are written)"),
+        keep_checkpoints: bool = typer.Option(False, "--keep-checkpoints", help=KEEP_CHECKPOINTS),
+        keep_recording: bool = typer.Option(False, "--keep-recording", help=KEEP_RECORDING),
+        pretty_results: bool = typer.Option(False, "--pretty-results", help=PRETTY_RESULTS),
     ) -> None:
         """Run the seed's baseline comparison and the ESD case study on the embedded
         synthetic recording; print Tables I and II; write out/ (report.html,
         results.json, designs, figures)."""
         from ..study.config import load_config, load_preset
+        from ..study.outdir import Keep
         from ._errors import study_errors
         from ._resume import settle
 
@@ -61,4 +73,5 @@ def register(app: typer.Typer) -> None:
             import dataclasses
 
             settled = dataclasses.replace(settled, cfg=settled.cfg.model_copy(update={"export_violations": True}))
-        execute("run", settled, out, resume=resume, force=force, report=report)
+        execute("run", settled, out, resume=resume, force=force, report=report,
+                keep=Keep(checkpoints=keep_checkpoints, recording=keep_recording, pretty_results=pretty_results))

@@ -7,6 +7,8 @@ from typing import Optional
 
 import typer
 
+from .run import KEEP_CHECKPOINTS, PRETTY_RESULTS
+
 
 def register(app: typer.Typer) -> None:
     @app.command("study")
@@ -21,6 +23,8 @@ def register(app: typer.Typer) -> None:
         dask: str = typer.Option(None, "--dask", help="run the optimisations on Dask: 'local:N' or "
                                                       "'tcp://scheduler:8786' (checkpoints on a shared file system)"),
         report: bool = typer.Option(True, "--report/--no-report", help="write report.html and figures"),
+        keep_checkpoints: bool = typer.Option(False, "--keep-checkpoints", help=KEEP_CHECKPOINTS),
+        pretty_results: bool = typer.Option(False, "--pretty-results", help=PRETTY_RESULTS),
     ) -> None:
         """Optimise designs to a cohort of SYNTHETIC recordings (surgeons × repeats) with each
         aggregation (pooled, worst, mean-floor), next to the standard configuration, and
@@ -28,6 +32,7 @@ def register(app: typer.Typer) -> None:
         results.json (its study section), report.html, the designs and the resolved
         configuration. Ctrl-C stops cleanly; --resume continues."""
         from ..study.cohort import format_study_tables, load_study_config, load_study_preset, run_cohort_study
+        from ..study.outdir import Keep
         from ._errors import study_errors
         from ._resume import settle
 
@@ -42,7 +47,8 @@ def register(app: typer.Typer) -> None:
         with study_errors(settled.hint):
             results = settled.results(out, resume=resume, noun="study", run=lambda: run_cohort_study(
                 settled.cfg, out, resume=resume, force=force, dask=settled.dask, report=report,
-                resume_hint=settled.hint, manifest=settled.manifest("study")))
+                resume_hint=settled.hint, manifest=settled.manifest("study"),
+                keep=Keep(checkpoints=keep_checkpoints, pretty_results=pretty_results)))
         typer.echo("")
         typer.echo(format_study_tables(results))
         typer.echo(f"wrote {out / 'results.json'}" + (f", {out / 'report.html'}" if report else ""))

@@ -142,6 +142,10 @@ class Meta(_Model):
                           "cyclopt.data.contact.ContactReport.to_dict)")
     breakdown: dict[str, Any] = Field(
         default_factory=dict, description="where the run's time went: per stage and case, s (cyclopt.problem.timing)")
+    recording: dict[str, Any] | None = Field(
+        None, description="what regenerates the synthetic recording (generator, generation, seed, duration_s, "
+                          "cyclopt_version, the `cyclopt synth` command, kept: whether out/recording/ holds it; "
+                          "cyclopt.study.build.regeneration); null for a recording read from files")
     notes: list[str] = Field(default_factory=list, description="free-text remarks shown in the report")
 
     @field_validator("date")
@@ -663,11 +667,11 @@ def save_results(results: Results | dict, path: str | os.PathLike, *, pretty: bo
     The file is compact (no indentation). With ``arrays`` (default) its large per-sample arrays go to
     a compressed ``.npz`` beside it (:func:`npz_path`; :mod:`cyclopt.report.arrays` says which and in
     which dtype), written first and named in the JSON with its SHA-256; ``arrays=False`` keeps them
-    inline. ``pretty`` also writes :func:`pretty_path`: the whole results indented, arrays inline (a
+    inline. ``pretty`` also writes :func:`pretty_path`: the same results indented, arrays inline (a
     stale copy of an earlier save is removed otherwise, as is a stale ``.npz``).
     """
     from .. import _json as strict_json
-    from .arrays import split_arrays, write_npz
+    from .arrays import join_arrays, split_arrays, write_npz
 
     res = validate_results(_nan_to_none(results) if isinstance(results, dict) else results)
     path = Path(path)
@@ -682,7 +686,9 @@ def save_results(results: Results | dict, path: str | os.PathLike, *, pretty: bo
     if not found:
         npz.unlink(missing_ok=True)
     if pretty:
-        atomic_write_text(pretty_path(path), res.to_json(indent=1) + "\n")
+        # What the pair holds (float32 arrays as float32), so both copies load to the same Results.
+        full = join_arrays({k: v for k, v in tree.items() if k != NPZ_KEY}, found)
+        atomic_write_text(pretty_path(path), strict_json.dumps(full, indent=1, ensure_ascii=False) + "\n")
     else:
         pretty_path(path).unlink(missing_ok=True)
     return path

@@ -31,7 +31,7 @@ import hashlib
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, cast
 
 import numpy as np
 
@@ -42,6 +42,8 @@ from .config import CaseConfig, ConfigError, InstrumentConfig, RecordingConfig, 
 
 __all__ = [
     "load_recording",
+    "regeneration",
+    "SYNTH_PRESETS",
     "load_study_task",
     "check_study_task",
     "studied_config",
@@ -63,6 +65,9 @@ __all__ = [
     "optimise",
     "STANDARD_TOOL_LENGTH",
 ]
+
+#: A synthetic ``[task]`` source → the ``cyclopt synth`` preset that generates it.
+SYNTH_PRESETS = {"synthetic-esd": "esd", "synthetic-esd-legacy": "esd-legacy", "synthetic-mockup": "mockup"}
 
 #: m. The standard configuration's tool (seed §II-C).
 STANDARD_TOOL_LENGTH = 0.10
@@ -110,9 +115,7 @@ def load_recording(rc: RecordingConfig, *, out_dir: Path | None = None,
     else:
         from ..data.synth import Preset, default_taskspace
 
-        presets: dict[str, Preset] = {"synthetic-esd": "esd", "synthetic-esd-legacy": "esd-legacy",
-                                      "synthetic-mockup": "mockup"}
-        preset = presets[rc.source]
+        preset = cast(Preset, SYNTH_PRESETS[rc.source])
         echo(f"task-space: synthetic {preset} recording (seed {rc.seed}) → Motive + ATI files → ingest")
         ts = default_taskspace(rc.seed, preset=preset, duration=rc.duration_s, out_dir=out_dir)
     if rc.place != "none":
@@ -125,6 +128,26 @@ def load_recording(rc: RecordingConfig, *, out_dir: Path | None = None,
     if rc.synthetic:
         prov["seed"] = rc.seed
     return TaskSpace(ts.tracks, dict(ts.meta, provenance=prov))
+
+
+def regeneration(rc: RecordingConfig, kept: bool) -> dict[str, Any] | None:
+    """What regenerates a synthetic recording (``rc`` a ``[task]`` table), for run.json and results.json:
+    the generator, its generation, seed and duration, the cyclopt version, the command that writes the same
+    files, and whether they were kept in ``out/recording/``. None for a recording read from files (the files are the user's)."""
+    if not rc.synthetic:
+        return None
+    from .. import __version__
+    from ..data.synth import esd_recording
+    from .bestknown import SYNTHETIC_ESD_GENERATION
+
+    preset = SYNTH_PRESETS[rc.source]
+    words = ["cyclopt", "synth", preset, "--seed", str(rc.seed)]
+    if rc.duration_s is not None:
+        words += ["--duration", repr(float(rc.duration_s))]
+    return {"source": rc.source, "generator": f"{esd_recording.__module__}.{esd_recording.__qualname__}",
+            "generation": SYNTHETIC_ESD_GENERATION if rc.source == "synthetic-esd" else None,
+            "seed": rc.seed, "duration_s": rc.duration_s, "cyclopt_version": __version__, "kept": kept,
+            "regenerate": " ".join(words + ["--out", "recording"])}
 
 
 def _place_hint(rc: RecordingConfig) -> str:

@@ -3,8 +3,9 @@
 ``run_study(config, out)``:
 
 1. the task-space: the synthetic ESD recording is generated (Motive CSV +
-   ATI CSV, kept in ``out/recording/``) and ingested through the real
-   pipeline, then reduced for optimisation;
+   ATI CSV, in a temporary folder, or kept in ``out/recording/`` with
+   ``Keep(recording=True)``; ``meta.recording`` says how to regenerate it)
+   and ingested through the real pipeline, then reduced for optimisation;
 2. the baseline (seed §II-C): the mock-up simple task; the standard
    configuration with its L_att × L_entry grid search vs the optimised design
    under the same size limits (same scaffold, same tool length, straight
@@ -16,7 +17,9 @@
    as design JSON, ``report.html`` and the static figures.
 
 Every optimisation checkpoints into ``out/checkpoints/``; a finished case is
-stored there too, so ``resume=True`` skips it and continues the rest.
+stored there too, so ``resume=True`` skips it and continues the rest. A run
+that finishes removes them after results.json and the report are written
+(``Keep(checkpoints=True)`` keeps them; :func:`cyclopt.study.outdir.finish_out_dir`).
 
 The optimiser's first swarm contains the fitted standard configuration's
 vector, so the optimised design is never worse than the standard on the
@@ -47,13 +50,24 @@ from .build import (
     load_study_task,
     optimise,
     reduce_for_optimisation,
+    regeneration,
     seed_for,
     studied_config,
     track_of,
     vector_of,
 )
 from .config import CaseConfig, StudyConfig, dump_config, start_methods
-from .outdir import RESULTS_NAME, atomic_write_json, prepare_out_dir, read_finished, run_lock, write_manifest
+from .outdir import (
+    RESULTS_NAME,
+    Keep,
+    atomic_write_json,
+    finish_out_dir,
+    prepare_out_dir,
+    read_finished,
+    read_manifest,
+    run_lock,
+    write_manifest,
+)
 
 __all__ = ["run_study", "StudyInterrupted", "case_slug", "format_tables", "SEED_TABLES"]
 
@@ -739,7 +753,7 @@ def task_summary_of(ts: TaskSpace, scaffold_length: float) -> dict[str, Any]:
 def run_study(cfg: StudyConfig, out: str | Path = "out", *, resume: bool = False, force: bool = False,
               executor_spec: str | None = None, echo: Callable[[str], Any] | None = None,
               command: str | None = None, report: bool = True, resume_hint: str | None = None,
-              manifest: dict[str, Any] | None = None):
+              manifest: dict[str, Any] | None = None, keep: Keep | None = None):
     """Run the baseline comparison and the ESD case study; write ``out/``.
 
     One live run per folder: ``out/.cyclopt.lock`` is held while it runs
@@ -758,6 +772,9 @@ def run_study(cfg: StudyConfig, out: str | Path = "out", *, resume: bool = False
         Delete a previous run's results and start afresh.
     executor_spec : str, optional
         ``"local:N"`` or ``"tcp://host:port"`` (Dask), else local processes per ``cfg.optimiser.workers``.
+    keep : Keep, optional
+        What the finished run keeps beyond its results (default: no checkpoints, no synthetic
+        recording, no pretty copy); a resumed run also keeps what the run it continues asked for.
 
     Returns
     -------
@@ -767,25 +784,29 @@ def run_study(cfg: StudyConfig, out: str | Path = "out", *, resume: bool = False
     echo = echo or (lambda s: print(s, flush=True))
     # A recording read from files is loaded and checked before anything is written to ``out``
     # (no lock, no run.json, no deleted results on bad input); a synthetic one is generated
-    # into out/recording (kept as evidence), so it is checked once it is made.
+    # (into out/recording when kept), so it is checked once it is made.
     task = None
     if not cfg.task.synthetic:
         task = load_study_task(cfg, cfg.task, echo=echo)
         studied_config(cfg, {cfg.task.label: task})  # a hand the configuration requires: refused here
     with run_lock(out, command):
         return _run_study(cfg, Path(out), resume=resume, force=force, executor_spec=executor_spec, echo=echo,
-                          command=command, report=report, resume_hint=resume_hint, manifest=manifest, task=task)
+                          command=command, report=report, resume_hint=resume_hint, manifest=manifest, task=task,
+                          keep=keep or Keep())
 
 
 def _run_study(cfg: StudyConfig, out: Path, *, resume: bool, force: bool, executor_spec: str | None, echo,
                command: str, report: bool, resume_hint: str | None, manifest: dict[str, Any] | None,
-               task: TaskSpace | None):
-    from ..report.schema import Results, collect_meta, save_results
+               task: TaskSpace | None, keep: Keep):
+    from ..report.schema import Results, collect_meta, load_results, save_results
 
     _check_export_extra(cfg)
+    if resume:
+        keep = keep.resumed(read_manifest(out))
     out = prepare_out_dir(out, resume=resume, force=force)
     hint = resume_hint or f"cyclopt run --resume --out {out}"
-    write_manifest(out, **(manifest or {}), resume=hint, finished=False)
+    recording = regeneration(cfg.task, keep.recording)
+    write_manifest(out, **(manifest or {}), resume=hint, finished=False, keep=keep.as_dict(), recording=recording)
     t0 = time.perf_counter()
     dump_config(cfg, out / "config.resolved.toml")
     timings: dict[str, float] = {}
@@ -796,7 +817,9 @@ def _run_study(cfg: StudyConfig, out: Path, *, resume: bool, force: bool, execut
     try:
         t = time.perf_counter()
         with timer.stage("task-space preparation"):
-            ts = task if task is not None else load_study_task(cfg, cfg.task, out_dir=out / "recording", echo=echo)
+            # A synthetic recording is regenerable from its seed (``recording``): written to out/ only when kept.
+            ts = task if task is not None else load_study_task(
+                cfg, cfg.task, out_dir=out / "recording" if keep.recording else None, echo=echo)
             # A hand the recording lacks is skipped (with a note): its cases, and the bimanual stage.
             cfg = studied_config(cfg, {cfg.task.label: ts}, echo)
             red = reduce_for_optimisation(ts, cfg.task.max_samples)
@@ -841,11 +864,14 @@ def _run_study(cfg: StudyConfig, out: Path, *, resume: bool, force: bool, execut
         title=study_title(cfg), task_label=cfg.task.label,
         task_files=[Path(p).name for p in (cfg.task.path, cfg.task.motive, cfg.task.ft) if p],
         task_summary=task_summary,
+        recording=recording,
         breakdown=timer.as_dict(),
         # The report states that the task-space is synthetic from ``synthetic`` itself.
     )
     results = Results(meta=meta, baseline=baseline, cases=cases, bimanual=bimanual)
-    save_results(results, out / RESULTS_NAME)
+    save_results(results, out / RESULTS_NAME, pretty=keep.pretty_results)
+    # What the file holds (float32 arrays as float32): the report is then the one `cyclopt report` makes.
+    results = load_results(out / RESULTS_NAME)
     if report:
         from ..report import write_figures, write_report
 
@@ -863,6 +889,7 @@ def _run_study(cfg: StudyConfig, out: Path, *, resume: bool, force: bool, execut
         # The report's own time is known only once it is written: results.json gets it too.
         meta = meta.model_copy(update={"breakdown": timer.as_dict()})
         results = results.model_copy(update={"meta": meta})
-        save_results(results, out / RESULTS_NAME)
+        save_results(results, out / RESULTS_NAME, pretty=keep.pretty_results)
     write_manifest(out, finished=True)
+    finish_out_dir(out, keep, echo)  # only now: an interrupted run keeps its checkpoints for --resume
     return results

@@ -26,7 +26,8 @@ Each optimisation is one job of :func:`cyclopt.parallel.run_matrix` with its own
 seed (``_seed_for(optimiser.seed, "instrument/case/method/fold")``) and checkpoint
 (``out/checkpoints/jobs/``); a finished fold is stored as JSON
 (``out/checkpoints/<instrument-case>/<method>.<fold>.json``, written atomically), so
-``resume=True`` skips it.
+``resume=True`` skips it. A study that finishes removes ``out/checkpoints/`` after its
+results and report are written, unless ``Keep(checkpoints=True)``.
 
 The cohort is synthetic: every number of this study depends on the synthetic
 generator's model of surgeons (``docs/data.md``), not on recorded procedures.
@@ -71,7 +72,17 @@ from .config import (
     format_validation_error,
     read_config_data,
 )
-from .outdir import RESULTS_NAME, atomic_write_json, prepare_out_dir, read_finished, run_lock, write_manifest
+from .outdir import (
+    RESULTS_NAME,
+    Keep,
+    atomic_write_json,
+    finish_out_dir,
+    prepare_out_dir,
+    read_finished,
+    read_manifest,
+    run_lock,
+    write_manifest,
+)
 
 __all__ = [
     "STUDY_PRESETS",
@@ -407,7 +418,7 @@ def run_cohort_study(cfg: CohortStudyConfig, out: str | os.PathLike = "out-study
                      force: bool = False, dask: str | None = None, echo: Callable[[str], Any] | None = None,
                      command: str | None = None, report: bool = True,
                      on_fold: Callable[[dict], Any] | None = None, resume_hint: str | None = None,
-                     manifest: dict[str, Any] | None = None):
+                     manifest: dict[str, Any] | None = None, keep: Keep | None = None):
     """Run the many-recording study; write ``out/``.
 
     One live run per folder (``out/.cyclopt.lock``); ``manifest`` and ``resume_hint``
@@ -432,6 +443,9 @@ def run_cohort_study(cfg: CohortStudyConfig, out: str | os.PathLike = "out-study
         Progress lines (default: print).
     on_fold : callable, optional
         Called with each finished fold's record (a dict) as it is stored.
+    keep : Keep, optional
+        What the finished study keeps beyond its results (default: no checkpoints, no pretty copy;
+        the cohort's recordings in ``out/recording/`` are always kept: a resume reads them back).
 
     Returns
     -------
@@ -456,11 +470,11 @@ def run_cohort_study(cfg: CohortStudyConfig, out: str | os.PathLike = "out-study
     with run_lock(out, command):
         return _run_cohort_study(cfg, Path(out), resume=resume, force=force, dask=dask, echo=echo, command=command,
                                  report=report, on_fold=on_fold, resume_hint=resume_hint, manifest=manifest,
-                                 preloaded=preloaded)
+                                 preloaded=preloaded, keep=keep or Keep())
 
 
 def _run_cohort_study(cfg, out: Path, *, resume, force, dask, echo, command, report, on_fold, resume_hint,
-                      manifest, preloaded):
+                      manifest, preloaded, keep: Keep):
     from ..design import save_design
     from ..report.schema import Results, collect_meta, save_results
     from .build import (
@@ -478,9 +492,11 @@ def _run_cohort_study(cfg, out: Path, *, resume, force, dask, echo, command, rep
         from ..parallel import parse_dask_option
 
         parse_dask_option(dask)  # a bad spec fails before any work
+    if resume:
+        keep = keep.resumed(read_manifest(out))
     out = prepare_out_dir(out, resume=resume, force=force)
     hint = resume_hint or f"cyclopt study --resume --out {out}"
-    write_manifest(out, **(manifest or {}), resume=hint, finished=False)
+    write_manifest(out, **(manifest or {}), resume=hint, finished=False, keep=keep.as_dict())
     t_start = time.perf_counter()
     key = _config_key(cfg)
     dump_config(cfg, out / "config.resolved.toml")
@@ -619,13 +635,14 @@ def _run_cohort_study(cfg, out: Path, *, resume, force, dask, echo, command, rep
                "scored on k."), *notes],
     )
     results = Results(meta=meta, study={"recordings": recordings, "entries": entries})
-    save_results(results, out / RESULTS_NAME)
+    save_results(results, out / RESULTS_NAME, pretty=keep.pretty_results)
     if report:
         from ..report import write_report
 
         figs = write_study_figures(results, out / "figures")
         write_report(results, out, figures=figs)
     write_manifest(out, finished=True)
+    finish_out_dir(out, keep, echo)  # only now: an interrupted study keeps its checkpoints for --resume
     return results
 
 

@@ -1,8 +1,11 @@
-"""The output folder of a run: refuse to overwrite results, atomic writes.
+"""The output folder of a run: refuse to overwrite results, atomic writes, keep what matters.
 
 Every file is written to a temporary name in the same folder and renamed, so
 an interrupted run never leaves a half-written file behind. Checkpoints live
-in ``out/checkpoints/`` and are what ``--resume`` continues from.
+in ``out/checkpoints/`` and are what ``--resume`` continues from; a run that
+finishes removes them once its results and report are written, unless asked
+to keep them (:class:`Keep`, :func:`finish_out_dir`). An interrupted or failed
+run keeps them.
 """
 
 from __future__ import annotations
@@ -14,6 +17,7 @@ import shutil
 import socket
 import sys
 from contextlib import contextmanager
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Iterator
 
@@ -22,9 +26,12 @@ from .._atomic import atomic_write_text
 from .._json import read_finished
 
 __all__ = ["OutDirError", "prepare_out_dir", "atomic_write_text", "atomic_write_json", "RESULTS_NAME",
-           "LOCK_NAME", "MANIFEST_NAME", "run_lock", "read_manifest", "write_manifest", "read_finished"]
+           "LOCK_NAME", "MANIFEST_NAME", "run_lock", "read_manifest", "write_manifest", "read_finished", "Keep",
+           "finish_out_dir"]
 
 RESULTS_NAME = "results.json"
+#: What a run writes beside results.json (cyclopt.report.schema: the arrays, the --pretty-results copy).
+RESULTS_EXTRA = ("results.npz", "results.pretty.json")
 #: One live run per folder: holds the PID, host and command of the run that uses it.
 LOCK_NAME = ".cyclopt.lock"
 #: What was run into the folder (verb, preset, configuration file, executor, the resume command, finished).
@@ -57,7 +64,7 @@ def prepare_out_dir(out: str | os.PathLike, *, resume: bool = False, force: bool
             "(which deletes the previous results)"
         )
     if force:
-        for name in (RESULTS_NAME, "report.html", "config.resolved.toml", MANIFEST_NAME):
+        for name in (RESULTS_NAME, *RESULTS_EXTRA, "report.html", "config.resolved.toml", MANIFEST_NAME):
             (out / name).unlink(missing_ok=True)
         for name in ("checkpoints", "designs", "figures", "recording", "export"):
             shutil.rmtree(out / name, ignore_errors=True)
@@ -68,6 +75,46 @@ def prepare_out_dir(out: str | os.PathLike, *, resume: bool = False, force: bool
 
 def atomic_write_json(path: str | os.PathLike, data: Any) -> Path:
     return atomic_write_text(path, strict_json.dumps(data, indent=1) + "\n")
+
+
+# ------------------------------------------------------- what a finished run keeps
+@dataclass(frozen=True)
+class Keep:
+    """What a finished run keeps in ``out/`` beyond its results (the ``--keep-*`` and ``--pretty-results`` flags).
+
+    Stored in ``run.json`` (key ``keep``), so a resumed run keeps what the run it continues asked for
+    (:meth:`resumed`).
+    """
+
+    #: ``out/checkpoints/`` (removed by default once results.json and the report are written).
+    checkpoints: bool = False
+    #: A synthetic recording's Motive and ATI files in ``out/recording/`` (regenerable from its seed, so by
+    #: default written to a temporary folder only; a recording read from files is never copied into out/).
+    recording: bool = False
+    #: ``results.pretty.json``: the results indented, arrays inline, beside the compact results.json.
+    pretty_results: bool = False
+
+    def as_dict(self) -> dict[str, bool]:
+        return asdict(self)
+
+    def resumed(self, manifest: dict | None) -> "Keep":
+        """This, or'ed with what the run being resumed asked for (its ``run.json``)."""
+        prev = (manifest or {}).get("keep")
+        if not isinstance(prev, dict):
+            return self
+        return Keep(**{k: bool(v or prev.get(k, False)) for k, v in self.as_dict().items()})
+
+
+def finish_out_dir(out: str | os.PathLike, keep: Keep, echo=None) -> None:
+    """After a run finished (results.json and the report written, ``run.json`` says finished): remove
+    ``out/checkpoints/`` unless ``keep.checkpoints``. A crash before this leaves a finished run whose
+    checkpoints are still there, which ``--resume`` handles as a finished run."""
+    ckpt = Path(out) / "checkpoints"
+    if keep.checkpoints or not ckpt.is_dir():
+        return
+    shutil.rmtree(ckpt)
+    if echo is not None:
+        echo(f"removed {ckpt} (the run finished; --keep-checkpoints keeps them)")
 
 
 # ------------------------------------------------------------------ lock
