@@ -668,7 +668,7 @@ def save_results(results: Results | dict, path: str | os.PathLike, *, pretty: bo
     a compressed ``.npz`` beside it (:func:`npz_path`; :mod:`cyclopt.report.arrays` says which and in
     which dtype), written first and named in the JSON with its SHA-256; ``arrays=False`` keeps them
     inline. ``pretty`` also writes :func:`pretty_path`: the same results indented, arrays inline (a
-    stale copy of an earlier save is removed otherwise, as is a stale ``.npz``).
+    stale copy of an earlier save is removed otherwise). A ``.npz`` the JSON does not name is left alone.
     """
     from .. import _json as strict_json
     from .arrays import join_arrays, split_arrays, write_npz
@@ -683,8 +683,6 @@ def save_results(results: Results | dict, path: str | os.PathLike, *, pretty: bo
     if found:
         tree[NPZ_KEY] = {"file": npz.name, "sha256": write_npz(npz, found), "arrays": len(found)}
     atomic_write_text(path, strict_json.dumps(tree, separators=(",", ":"), ensure_ascii=False) + "\n")
-    if not found:
-        npz.unlink(missing_ok=True)
     if pretty:
         # What the pair holds (float32 arrays as float32), so both copies load to the same Results.
         full = join_arrays({k: v for k, v in tree.items() if k != NPZ_KEY}, found)
