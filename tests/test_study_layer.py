@@ -383,7 +383,9 @@ def test_run_exports_each_optimised_part_and_the_report_links_it(project):
     out = elsewhere / "out"
     r = runner.invoke(app, ["optimise", str(toml), "--preset", "quick", "--out", str(out)])
     assert r.exit_code == 0, r.output
-    res = json.loads((out / "results.json").read_text())
+    from cyclopt.report.schema import read_results_json
+
+    res = read_results_json(out / "results.json")  # the preview mesh is in results.npz
     part = res["cases"][0]["optimised"]["export"]
     for kind in ("stl", "3mf", "sheet_html", "picture"):
         assert (out / part["files"][kind]).is_file(), kind
