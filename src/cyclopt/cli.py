@@ -32,7 +32,7 @@ def _root(
 
 # Order is the order shown in --help.
 VERBS = ["run", "synth", "ingest", "place", "standard", "optimise", "evaluate", "workspace", "report", "study", "bench",
-         "export", "explore"]
+         "export", "explore", "view"]
 
 
 def _register_all() -> None:
