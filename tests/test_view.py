@@ -7,13 +7,10 @@ tests start the command line as a subprocess on a free port and wait for the add
 
 from __future__ import annotations
 
-import http.client
 import json
 import math
-import os
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
@@ -23,19 +20,12 @@ import pytest
 pytest.importorskip("starlette")
 pytest.importorskip("uvicorn")
 
-ROOT = Path(__file__).resolve().parents[1]
-DESIGN = ROOT / "bench" / "bestknown" / "left-double-curvature-70-mm.design.json"
-RIGHT = ROOT / "bench" / "bestknown" / "right-double-curvature-70-mm.design.json"
+from _view_server import DESIGN, RIGHT, ROOT, Server, make_small_task  # noqa: E402  # after the skips
 
 
 @pytest.fixture(scope="session")
 def small_task(tmp_path_factory) -> Path:
-    from cyclopt.data.synth import default_taskspace
-    from cyclopt.data.taskspace import save_taskspace
-
-    path = tmp_path_factory.mktemp("view-task") / "esd-20s.npz"
-    save_taskspace(default_taskspace(0, preset="esd", duration=20.0), path)
-    return path
+    return make_small_task(tmp_path_factory.mktemp("view-task"))
 
 
 @pytest.fixture(scope="module")
@@ -231,62 +221,6 @@ def test_cli_refuses_a_non_local_host_and_bad_input(tmp_path):
     assert r.returncode == 2 and "error:" in r.stderr and "Traceback" not in r.stderr
     r = _cli("view", str(DESIGN), "--case", "double curvature, 70 mm", "--no-browser")
     assert r.returncode == 2 and "--config" in r.stderr
-
-
-class Server:
-    """``cyclopt view`` as a subprocess; ``port`` once it printed its address (read, not slept for)."""
-
-    def __init__(self, *args: str):
-        code = "from cyclopt.cli import main; main()"
-        env = dict(os.environ, PYTHONUNBUFFERED="1")
-        self.proc = subprocess.Popen([sys.executable, "-c", code, "view", *args, "--no-browser"], cwd=ROOT, env=env,
-                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        self.stderr: list[str] = []
-        threading.Thread(target=lambda: self.stderr.extend(self.proc.stderr), daemon=True).start()
-        self.port = None
-        for line in self.proc.stdout:  # blocks until the address line (or the process ends)
-            if line.startswith("cyclopt view: http://"):
-                self.url = line.split()[2]
-                self.port = int(self.url.rstrip("/").rsplit(":", 1)[1])
-                break
-        if self.port is None:
-            self.proc.wait(timeout=60)
-            raise RuntimeError(f"cyclopt view did not start: {''.join(self.stderr)}")
-
-    def request(self, method: str, path: str, body=None, headers=None):
-        conn = http.client.HTTPConnection("127.0.0.1", self.port, timeout=600)
-        hdrs = dict(headers or {})
-        data = None
-        if body is not None:
-            data = json.dumps(body) if not isinstance(body, (bytes, str)) else body
-            hdrs.setdefault("Content-Type", "application/json")
-        conn.request(method, path, body=data, headers=hdrs)
-        r = conn.getresponse()
-        out = r.status, r.read()
-        conn.close()
-        return out
-
-    def raw(self, request_line: bytes) -> bytes:
-        import socket
-
-        with socket.create_connection(("127.0.0.1", self.port), timeout=60) as s:
-            s.sendall(request_line + b"\r\nHost: 127.0.0.1\r\nConnection: close\r\n\r\n")
-            chunks = []
-            while True:
-                c = s.recv(65536)
-                if not c:
-                    break
-                chunks.append(c)
-        return b"".join(chunks)
-
-    def stop(self):
-        self.proc.terminate()
-        try:
-            self.proc.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
-            self.proc.wait()
-        self.proc.stdout.close()
 
 
 @pytest.fixture(scope="module")

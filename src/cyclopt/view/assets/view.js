@@ -324,9 +324,9 @@ function renderScene() {
   const layout = {uirevision: "keep", margin: {l: 0, r: 0, t: 0, b: 0}, legend: {font: {size: 10}, x: 0, y: 1},
                   scene: {aspectmode: "data", xaxis: {title: "x (mm)"}, yaxis: {title: "y (mm)"}, zaxis: {title: "z (mm)"},
                           camera: {eye: {x: -1.4, y: -1.2, z: 0.8}}}};
-  Plotly.react("scene", data, layout, {displaylogo: false, responsive: true}).then(() => {
+  Plotly.react("view3d", data, layout, {displaylogo: false, responsive: true}).then(() => {
     app.sceneDrawn = true;
-    document.getElementById("scene").dataset.rendered = "1";
+    document.getElementById("view3d").dataset.rendered = "1";
   });
 }
 
