@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import subprocess
 import sys
 import time
@@ -289,3 +290,11 @@ def test_server_edit_save_export_and_optimise(server, tmp_path):
     st = json.loads(server.request("GET", "/api/optimise")[1])
     assert st["state"] == "cancelled" and st["nfev"] < 100_000
     assert json.loads(server.request("GET", "/api/state")[1])["evaluation"]["left"]["coverage_pct"] == cov
+
+
+def test_bench_runs_on_a_small_task(small_task):
+    env = dict(os.environ, NUMBA_NUM_THREADS="1")
+    r = subprocess.run([sys.executable, "bench/view.py", "--task", str(small_task), "--edits", "2", "--repeat", "1"],
+                       capture_output=True, text=True, timeout=600, cwd=ROOT, env=env)
+    assert r.returncode == 0, r.stderr
+    assert "view / objective" in r.stdout and "budget: view" in r.stdout and "numba threads: 1" in r.stdout

@@ -9,7 +9,7 @@ from pathlib import Path
 import typer
 
 BENCHMARKS = ("kernel", "workspace", "objective", "optimisers", "scale", "bimanual", "export", "areas", "baseline", "starts",
-              "bestknown", "misses")
+              "bestknown", "misses", "view")
 
 
 def _bench_dir() -> Path:
