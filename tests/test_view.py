@@ -149,7 +149,7 @@ def test_both_instruments_with_collisions(small_task, tmp_path):
     s = open_session(path, task_path=small_task, out_dir=tmp_path)
     st = s.state()
     assert st["hands"] == ["left", "right"] and st["bimanual"]
-    col = st["collisions"]
+    col = s.details()["collisions"]
     assert col["n_samples"] == s.n_synced and 0 <= col["n_colliding"] <= col["n_samples"]
     assert len(col["colliding"]) == col["n_colliding"]
     assert set(s.pose(0)["hands"]) == {"left", "right"}
@@ -298,3 +298,16 @@ def test_bench_runs_on_a_small_task(small_task):
                        capture_output=True, text=True, timeout=600, cwd=ROOT, env=env)
     assert r.returncode == 0, r.stderr
     assert "view / objective" in r.stdout and "budget: view" in r.stdout and "numba threads: 1" in r.stdout
+
+
+def test_standard_configuration_opens_and_resets(small_task, tmp_path):
+    from cyclopt.view.open import open_session
+
+    s = open_session(None, task_path=small_task, out_dir=tmp_path)  # no design: the fitted standard
+    std = s.design["left"]
+    assert not std.tool.curved and std.n_tendons == 6
+    s.edit("left", {"tendons.0.theta": "45"})
+    assert s.design["left"] != std
+    st = s.reset_to_standard("left")
+    assert s.design["left"] == std and st["undo"]
+    assert s.undo()["design"]["left"]["tendons"][0]["theta"] == pytest.approx(math.radians(45))

@@ -9,9 +9,9 @@ Routes (``GET`` unless marked; bodies and answers are strict JSON, :mod:`cyclopt
 ``/api/health``         ``{"ok": true}``: the server is up (tests poll it)
 ``/api/task``           the task for the scene, the slider's time base, where it came from
 ``/api/state``          the design, its fields with bounds, the live numbers (coverage, misses, area,
-                        constraints; collisions of both hands)
-``/api/details``        the binding tendon pairs and the manufacturing rules (slower: asked for when
-                        the edits pause)
+                        constraints)
+``/api/details``        the binding tendon pairs, the manufacturing rules, both hands' collisions
+                        (slower: asked for when the edits pause)
 ``/api/pose?k=K``       the scene at synchronised sample K, and each hand's tension profile there
 POST ``/api/edit``      ``{"hand", "changes": {key: value}, "preview": false}`` → the new state; a
                         refused value → 422 ``{"error", "key"}`` naming the field and its bound

@@ -10,7 +10,8 @@ HTTP (:mod:`cyclopt.view.app` serves it) and nothing of the command line
 Both instruments (a bimanual design): each hand's coverage is on its own track (as
 ``cyclopt evaluate --instrument HAND`` gives it), the time slider runs over the
 synchronised samples (:func:`cyclopt.bimanual.sync.synchronise`), and the collisions are
-checked there (:func:`cyclopt.bimanual.collisions.check_collisions`).
+checked there (:func:`cyclopt.bimanual.collisions.check_collisions`), with the slower
+numbers of :meth:`ViewSession.details`.
 """
 
 from __future__ import annotations
@@ -194,7 +195,6 @@ class ViewSession:
             "design": {h: d[h].to_dict() for h in self.hands},
             "fields": {h: [f.to_dict() for f in fields_of(d[h], self.limits[h])] for h in self.hands},
             "evaluation": evals,
-            "collisions": self.collisions(d),
             "undo": self.pos > 0,
             "redo": self.pos < len(self.history) - 1,
             "preview": design is not None,
@@ -202,9 +202,12 @@ class ViewSession:
         }
 
     def details(self) -> dict[str, Any]:
-        """The slower numbers, asked for when the edits pause: binding pairs and manufacturing rules per hand."""
+        """The slower numbers, asked for when the edits pause: per hand the binding pairs and the manufacturing
+        rules; the collisions of both hands (~0.2-0.4 s each on 16k samples, too slow for every drag step)."""
         d = self.design
-        return {h: {"binding": self.models[h].binding(d[h]), "rules": self.models[h].rules(d[h])} for h in self.hands}
+        return {"hands": {h: {"binding": self.models[h].binding(d[h]), "rules": self.models[h].rules(d[h])}
+                          for h in self.hands},
+                "collisions": self.collisions(d)}
 
     def pose(self, k: int) -> dict[str, Any]:
         """The scene at synchronised sample ``k``: per hand the feeding points, attachment points, tool

@@ -57,9 +57,9 @@ function scheduleDetails() {
   clearTimeout(app.detailsTimer);
   document.getElementById("details-state").textContent = "(updating…)";
   app.detailsTimer = setTimeout(async () => {
-    const rev = app.rev;
+    const st = app.state;
     const d = await api("/api/details");
-    if (rev === app.rev) { app.details = d; renderDetails(); }
+    if (st === app.state) { d.state = st; app.details = d; renderDetails(); app.taskTraces = null; renderScene(); }
   }, 350);
 }
 
@@ -68,7 +68,10 @@ function renderTabs() {
   const tabs = document.getElementById("hand-tabs");
   tabs.innerHTML = app.state.hands.length < 2 ? "" : app.state.hands.map(h =>
     `<button data-hand="${esc(h)}" class="${h === app.hand ? "active" : ""}">${esc(h)}</button>`).join(" ");
-  tabs.querySelectorAll("button").forEach(b => b.onclick = () => { app.hand = b.dataset.hand; setState(app.state); });
+  tabs.querySelectorAll("button").forEach(b => b.onclick = () => {
+    app.hand = b.dataset.hand; setState(app.state); renderTensions();
+    if (detailsValid()) renderDetails();
+  });
 }
 
 function renderFields() {
@@ -217,12 +220,16 @@ function renderNumbers() {
   const v = e.violations_mm;
   document.getElementById("constraints").innerHTML = Object.keys(v).map(k =>
     `<tr><td>${esc(k)}</td><td class="${v[k] > 0 ? "binding-yes" : ""}">${fmt(v[k], 3)}</td></tr>`).join("");
-  const col = s.collisions;
+  renderCollisions();
+  renderArea();
+}
+
+function renderCollisions() {
+  const col = detailsValid() ? app.details.collisions : null;
   document.getElementById("collisions").innerHTML = !col ? "" :
     `<h3>Both instruments</h3><div id="collision-count" data-value="${col.n_colliding}">${col.n_colliding} of ` +
     `${col.n_samples} synchronised samples collide${col.worst && col.worst.kind ? "; closest: " +
     esc((col.worst.elements || []).join(" / ")) + " at sample " + col.worst.sample : ""}; hole conflicts: ${col.holes_conflicts}</div>`;
-  renderArea();
 }
 
 function renderArea() {
@@ -239,8 +246,11 @@ function renderArea() {
     {displayModeBar: false, responsive: true});
 }
 
+function detailsValid() { return !!app.details && app.details.state === app.state; }
+
 function renderDetails() {
-  const d = app.details[app.hand];
+  renderCollisions();
+  const d = app.details.hands[app.hand];
   document.getElementById("details-state").textContent = "";
   const b = d.binding;
   document.getElementById("binding").innerHTML = "<tr><th>tendons</th><th>closest (mm)</th><th>slack (mm)</th><th>sample</th></tr>" +
@@ -281,7 +291,7 @@ function taskTraces() {
                 marker: {size: 1.6, color: CAUSE_COLOURS[name], opacity: name === "covered" ? 0.35 : 0.8}, hoverinfo: "name"});
     }
   }
-  const col = app.state.collisions;
+  const col = detailsValid() ? app.details.collisions : null;
   if (col && col.colliding.length) {
     const x = [], y = [], z = [];
     for (const h of app.state.hands) {
