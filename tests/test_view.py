@@ -311,3 +311,26 @@ def test_standard_configuration_opens_and_resets(small_task, tmp_path):
     st = s.reset_to_standard("left")
     assert s.design["left"] == std and st["undo"]
     assert s.undo()["design"]["left"]["tendons"][0]["theta"] == pytest.approx(math.radians(45))
+
+
+def test_a_run_design_with_its_study_configuration(small_task, tmp_path):
+    """The issue's command: a design the run wrote, with the run's configuration: the case is found from the
+    file name, the fields' bounds are the case's design space, the optimiser's problem is the case's reduced one."""
+    import shutil
+
+    from cyclopt.view.open import open_session
+
+    text = (ROOT / "src" / "cyclopt" / "presets" / "quick.toml").read_text()
+    text = text.replace('source = "synthetic-esd"', f'source = "file"\npath = "{small_task}"')
+    cfg = tmp_path / "study.toml"
+    cfg.write_text(text)
+    design = tmp_path / "designs" / "left-double-curvature-70-mm-optimised.json"
+    design.parent.mkdir()
+    shutil.copy(DESIGN, design)
+    s = open_session(design, config_path=cfg, out_dir=tmp_path)
+    assert s.source.case == "left/double curvature, 70 mm"
+    fields = {f["key"]: f for f in s.state()["fields"]["left"]}
+    assert (fields["tool.length"]["lower"], fields["tool.length"]["upper"]) == pytest.approx((40.0, 140.0))
+    problem, x0, _, label = s.source.optimiser("left", s.design["left"])
+    assert label == "left/double curvature, 70 mm" and problem.dim == 18 and len(problem.track) <= 150
+    assert s.models["left"].options.coverage_load == "measured"

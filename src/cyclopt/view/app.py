@@ -137,8 +137,9 @@ def create_app(session: ViewSession, *, allowed_hosts: list[str], export_dir: Pa
             return session.state()
 
     def details(request, body):
-        with session.lock:
-            return session.details()
+        with session.lock:  # a snapshot: edits go on while the slow numbers are computed (the models are pure)
+            design = dict(session.design)
+        return session.details(design)
 
     def pose(request, body):
         raw = request.query_params.get("k", "0")

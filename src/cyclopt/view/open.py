@@ -150,7 +150,8 @@ def open_session(design_path: Path | None, *, task_path: Path | None = None, con
             x0 = build.vector_of(design, space)
             if x0 is None:
                 raise ConfigError(f"the design on screen is not in the design space of {label} (its tool, tendon "
-                                  f"count or feeding layout differ): it cannot start this case's optimiser")
+                                  f"count, feeding layout or tension limits differ from the case's): it cannot "
+                                  f"start this case's optimiser")
         else:
             space = DesignSpace.for_design(design)
             label = f"{h}/{task_label}"

@@ -201,10 +201,11 @@ class ViewSession:
             "time_ms": 1e3 * (time.perf_counter() - t0),
         }
 
-    def details(self) -> dict[str, Any]:
+    def details(self, design: Mapping[str, Design] | None = None) -> dict[str, Any]:
         """The slower numbers, asked for when the edits pause: per hand the binding pairs and the manufacturing
-        rules; the collisions of both hands (~0.2-0.4 s each on 16k samples, too slow for every drag step)."""
-        d = self.design
+        rules; the collisions of both hands (~0.2-0.4 s each on 16k samples, too slow for every drag step).
+        Of ``design`` (default the current one: pass a snapshot to compute without holding :attr:`lock`)."""
+        d = dict(self.design if design is None else design)
         return {"hands": {h: {"binding": self.models[h].binding(d[h]), "rules": self.models[h].rules(d[h])}
                           for h in self.hands},
                 "collisions": self.collisions(d)}
