@@ -334,3 +334,21 @@ def test_a_run_design_with_its_study_configuration(small_task, tmp_path):
     problem, x0, _, label = s.source.optimiser("left", s.design["left"])
     assert label == "left/double curvature, 70 mm" and problem.dim == 18 and len(problem.track) <= 150
     assert s.models["left"].options.coverage_load == "measured"
+
+
+def test_more_tendons_keep_the_edit_live(session):
+    """n > 6: the limits of a tension miss need one LP per sample, so only every k-th sample is classified on an
+    edit (said on the page); the coverage stays exact."""
+    from cyclopt.view.fields import Limits, apply_changes
+    from cyclopt.view.live import MAX_LP_MISSES
+
+    model = session.models["left"]
+    d = apply_changes(session.design["left"], {"n_tendons": "7", "tension.max": "8"},
+                      Limits.from_space_of(session.design["left"]))
+    ev = model.evaluate(d, rules=False)
+    codes = np.array(ev["codes"])
+    assert ev["n_covered"] == model.problem.coverage(d)[3] < ev["n_samples"] - MAX_LP_MISSES
+    stride = ev["miss_stride"]
+    assert stride > 1 and np.all(codes[::stride] >= 0) and np.count_nonzero(codes == -1) == len(codes) - len(codes[::stride])
+    assert sum(ev["counts"].values()) == len(codes[::stride])
+    assert ev["counts"]["tension_min"] + ev["counts"]["tension_max"] + ev["counts"]["tension_min_max"] <= MAX_LP_MISSES + 10

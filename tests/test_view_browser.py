@@ -6,7 +6,7 @@ loads with no console error, no failed request and nothing fetched from elsewher
 renders (a canvas that is not blank); editing a field changes the coverage to the value
 ``cyclopt evaluate`` gives for the saved design; text and out-of-bounds input are refused in
 place with the bound named; dragging a feeding point and an attachment edits the design; undo
-takes it back; save writes a valid design JSON; "optimise from here" runs and can be cancelled.
+takes it back; play moves along the recording; save writes a valid design JSON; "optimise from here" runs and can be cancelled.
 The screenshot is kept in test-artifacts/view.png.
 """
 
@@ -161,6 +161,15 @@ def test_view_in_chromium(served, tmp_path):
             page.click("#undo")
             _settled(page, rev)
             assert json.loads(srv.request("GET", "/api/state")[1])["design"]["left"] == moved
+
+            # play moves the selected sample along the recording; pressing it again stops
+            k0 = int(page.input_value("#slider"))
+            page.click("#play")
+            page.wait_for_function(f"Number(document.getElementById('slider').value) !== {k0} && "
+                                   "document.getElementById('time').textContent.includes('sample ' + "
+                                   "document.getElementById('slider').value)", timeout=WAIT)
+            page.click("#play")
+            assert page.text_content("#play") == "▶"
 
             # optimise from here runs in the background and can be cancelled
             page.fill("#evals", "100000")

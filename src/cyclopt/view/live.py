@@ -32,7 +32,12 @@ from ..problem import DesignProblem, DesignSpace, ObjectiveOptions
 from ..problem.constraints import check_constraints
 from ..workspace import dexterous_feasible, plane_grid
 
-__all__ = ["HandModel"]
+__all__ = ["HandModel", "MAX_LP_MISSES"]
+
+#: For n > 6 tendons the binding limits of a tension miss are named by one HiGHS LP per sample (~8 ms
+#: each): on every edit the view names them for at most about this many misses (every k-th sample),
+#: and says so; the coverage is always exact.
+MAX_LP_MISSES = 60
 
 
 class HandModel:
@@ -81,27 +86,34 @@ class HandModel:
         -------
         dict
             ``coverage_pct``, ``n_samples``, ``n_covered``, ``counts`` and ``percent`` per cause,
-            ``codes`` (K,) the cause code of every sample (:data:`cyclopt.diagnose.CAUSES`),
+            ``codes`` (K,) the cause code of every sample (:data:`cyclopt.diagnose.CAUSES`; −1 for a sample
+            left out when ``miss_stride`` > 1: then ``counts`` and ``percent`` are of every
+            ``miss_stride``-th sample, see :meth:`misses`),
             ``tendon_limits``, ``area_cm2``, ``area_mask`` (the plane's nodes in the dexterous
             set, 0/1), ``violations_mm`` per constraint, ``rules`` (manufacturing rule
             violations, each ``rule`` and ``message``), ``times_ms``.
         """
         times: dict[str, float] = {}
         t0 = time.perf_counter()
-        rep = miss_causes(design, self.track, self.options, binding=False)
+        rep, stride, n_cov = self.misses(design)
         t1 = time.perf_counter()
         mask = self.area_mask(design)
         t2 = time.perf_counter()
         times["misses_ms"] = 1e3 * (t1 - t0)
         times["area_ms"] = 1e3 * (t2 - t1)
+        codes = rep.codes
+        if stride > 1:  # the samples left out: -1, "not classified"
+            codes = np.full(self.n_samples, -1, dtype=np.int64)
+            codes[::stride] = rep.codes
         out: dict[str, Any] = {
             "hand": self.name,
-            "n_samples": rep.n_samples,
-            "n_covered": rep.counts["covered"],
-            "coverage_pct": 100.0 * rep.counts["covered"] / max(rep.n_samples, 1),
+            "n_samples": self.n_samples,
+            "n_covered": n_cov,
+            "coverage_pct": 100.0 * n_cov / max(self.n_samples, 1),
             "counts": rep.counts,
             "percent": rep.percent,
-            "codes": rep.codes.tolist(),
+            "miss_stride": stride,
+            "codes": codes.tolist(),
             "tendon_limits": rep.tendon_limits(),
             "area_cm2": float(mask.sum()) * self.options.grid_step ** 2 * 1e4,
             "area_mask": mask.astype(int).tolist(),
@@ -115,6 +127,19 @@ class HandModel:
         times["total_ms"] = 1e3 * (time.perf_counter() - t0)
         out["times_ms"] = times
         return out
+
+    def misses(self, design: Design):
+        """``(report, stride, n_covered)``: :func:`~cyclopt.diagnose.miss_causes` of every ``stride``-th sample
+        (1 for n = 6, whose limits are named in closed form; for n > 6 as many as keep the LPs near
+        :data:`MAX_LP_MISSES`) and the exact number of covered samples of the whole task."""
+        opt = self.options
+        if design.n_tendons == 6:
+            rep = miss_causes(design, self.track, opt, binding=False)
+            return rep, 1, rep.counts["covered"]
+        n_cov = int(self.problem.coverage(design)[3])
+        stride = max(1, math.ceil((self.n_samples - n_cov) / MAX_LP_MISSES))
+        track = self.track if stride == 1 else self.track.subset(np.arange(0, self.n_samples, stride))
+        return miss_causes(design, track, opt, binding=False), stride, n_cov
 
     def area_mask(self, design: Design) -> np.ndarray:
         """``(M,)`` bool: the plane's grid nodes in the dexterous set of ``design`` (every orientation, the

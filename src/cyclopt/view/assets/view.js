@@ -5,6 +5,7 @@
 const CAUSE_COLOURS = {
   covered: "#2ca02c", origin_radial: "#7f7f7f", origin_axial: "#bcbd22", attachment_outside: "#8c564b",
   rank_deficient: "#9467bd", tension_min: "#1f77b4", tension_max: "#d62728", tension_min_max: "#ff7f0e",
+  "not classified": "#cccccc",
 };
 const HAND_TOOL = ["#222222", "#6a3d9a", "#b15928"];
 
@@ -216,7 +217,9 @@ function renderNumbers() {
   document.getElementById("misses").innerHTML = "<tr><th>cause</th><th>samples</th><th>%</th></tr>" +
     app.task.hands[app.hand].causes.map((c, i) => (c === "covered" || e.counts[c]) ?
       `<tr data-cause="${c}"><td><span class="cause-swatch" style="background:${CAUSE_COLOURS[c]}"></span>` +
-      `${esc(app.task.hands[app.hand].cause_labels[i])}</td><td>${e.counts[c]}</td><td>${fmt(e.percent[c])}</td></tr>` : "").join("");
+      `${esc(app.task.hands[app.hand].cause_labels[i])}</td><td>${e.counts[c]}</td><td>${fmt(e.percent[c])}</td></tr>` : "").join("") +
+    (e.miss_stride > 1 ? `<tr><td colspan="3" class="bounds" id="miss-stride">causes of every ${e.miss_stride}-th sample: with ` +
+      `more than 6 tendons the binding limits are named by one LP per sample (coverage: every sample)</td></tr>` : "");
   const v = e.violations_mm;
   document.getElementById("constraints").innerHTML = Object.keys(v).map(k =>
     `<tr><td>${esc(k)}</td><td class="${v[k] > 0 ? "binding-yes" : ""}">${fmt(v[k], 3)}</td></tr>`).join("");
@@ -285,7 +288,7 @@ function taskTraces() {
     const groups = {};
     codes.forEach((c, i) => { (groups[c] = groups[c] || []).push(i); });
     for (const [c, idx] of Object.entries(groups)) {
-      const name = t.causes[c];
+      const name = Number(c) >= 0 ? t.causes[c] : "not classified";
       out.push({type: "scatter3d", mode: "markers", name: `${app.state.hands.length > 1 ? h + ": " : ""}${name} (${idx.length})`,
                 x: idx.map(i => t.positions_mm[i][0]), y: idx.map(i => t.positions_mm[i][1]), z: idx.map(i => t.positions_mm[i][2]),
                 marker: {size: 1.6, color: CAUSE_COLOURS[name], opacity: name === "covered" ? 0.35 : 0.8}, hoverinfo: "name"});
