@@ -15,13 +15,17 @@ DESIGN = ROOT / "bench" / "bestknown" / "left-double-curvature-70-mm.design.json
 RIGHT = ROOT / "bench" / "bestknown" / "right-double-curvature-70-mm.design.json"
 
 
-def make_small_task(folder: Path) -> Path:
-    """A 20 s synthetic ESD recording written as the rig writes it and ingested (~1.5k samples per hand)."""
+def make_small_task(tmp_path_factory) -> Path:
+    """A 20 s synthetic ESD recording written as the rig writes it and ingested (~1.5k samples per hand),
+    made once per test session (both view test modules use it; ~20 s)."""
     from cyclopt.data.synth import default_taskspace
     from cyclopt.data.taskspace import save_taskspace
 
+    folder = tmp_path_factory.getbasetemp() / "view-task"
     path = folder / "esd-20s.npz"
-    save_taskspace(default_taskspace(0, preset="esd", duration=20.0), path)
+    if not path.exists():
+        folder.mkdir(exist_ok=True)
+        save_taskspace(default_taskspace(0, preset="esd", duration=20.0), path)  # atomic: whole or absent
     return path
 
 

@@ -26,7 +26,7 @@ from _view_server import DESIGN, RIGHT, ROOT, Server, make_small_task  # noqa: E
 
 @pytest.fixture(scope="session")
 def small_task(tmp_path_factory) -> Path:
-    return make_small_task(tmp_path_factory.mktemp("view-task"))
+    return make_small_task(tmp_path_factory)
 
 
 @pytest.fixture(scope="module")

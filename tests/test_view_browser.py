@@ -40,7 +40,7 @@ pytestmark = [
 
 @pytest.fixture(scope="module")
 def served(tmp_path_factory):
-    task = make_small_task(tmp_path_factory.mktemp("view-task"))
+    task = make_small_task(tmp_path_factory)
     out = tmp_path_factory.mktemp("view-out")
     srv = Server(str(DESIGN), "--task", str(task), "--out", str(out))
     yield srv, task, out
