@@ -18,6 +18,7 @@ from .objective import (
     Evaluation,
     ObjectiveOptions,
 )
+from .robust import RobustOptions
 from .space import EXTRA_PARAMETERS, DesignSpace, Parameter
 
 __all__ = [
@@ -32,6 +33,7 @@ __all__ = [
     "KNIFE_WEIGHT",
     "ObjectiveOptions",
     "Parameter",
+    "RobustOptions",
     "check_constraints",
     "default_esd_problem",
     "segment_distances",

@@ -59,6 +59,7 @@ from ..feasibility import tension_margin
 from ..rotations import rot_y, rot_z
 from ..statics import PointLoad
 from .constraints import CONSTRAINTS, check_constraints, hole_deficit, tool_origins
+from .robust import RobustOptions, robust_margins, stencil
 from .space import DesignSpace
 
 __all__ = [
@@ -186,6 +187,11 @@ class ObjectiveOptions(BaseModel):
         Kernel for coverage and workspace (:func:`cyclopt.feasible`).
     threads : int, optional
         Threads for the numba kernel per evaluation (1 for process pools).
+    robust : RobustOptions, optional
+        Robust coverage (:mod:`cyclopt.problem.robust`): a sample counts as covered only if
+        every pose of its neighbourhood (position ± δ, direction ± ε, load × factor) is reached
+        with a tension margin of at least ``margin``. None (default): the nominal coverage.
+        Constraints and the workspace term are not changed by it.
     """
 
     model_config = ConfigDict(frozen=True, extra="forbid", arbitrary_types_allowed=True)
@@ -206,6 +212,7 @@ class ObjectiveOptions(BaseModel):
     volume_padding: Annotated[float, Field(ge=0, lt=0.5)] = 0.02
     method: Literal["numba", "numpy"] = "numba"
     threads: Annotated[int, Field(ge=1)] | None = None
+    robust: RobustOptions | None = None
 
 
 @dataclass
@@ -346,6 +353,16 @@ class DesignProblem(SpaceView):
         else:
             self._F, self._T = np.zeros_like(self._P), np.zeros_like(self._P)
         self._cov_weights = list(opt.weights) if opt.coverage_load != "zero" and opt.weights else None
+        # The poses the coverage term tests: the samples, or each sample's robust stencil
+        # (sample-major, so robust_margins folds them back to one margin per sample).
+        if opt.robust is None:
+            self._stencil = 1
+            self._cP, self._cR, self._cF, self._cT = self._P, self._R, self._F, self._T
+        else:
+            st = stencil(self._P, self._R, self._F, self._T, opt.robust)
+            self._stencil = st.size
+            self._cP, self._cR, self._cF, self._cT = st.positions, st.rotations, st.forces, st.torques
+        self._need = 0.0 if opt.robust is None else float(opt.robust.margin)
         self.reference = _ws.mean_rotation(tr.rotations)
         self.orientations = _ws.orientation_grid(self.reference, opt.dexterous_yaw, opt.dexterous_pitch,
                                                 opt.orientation_step)
@@ -384,8 +401,8 @@ class DesignProblem(SpaceView):
         self._ix_attach = np.array([idx[name] for name in sp.attach_names], dtype=int)
         self._ix_feed = np.array(feed6 + [idx[f"x_{i}"] for i in range(7, n + 1)], dtype=int)
         self._ix_scalar = {k: idx[k] for k in ("R_s", "L_s", "L_tool", "a_L", "xi_y", "xi_z") if k in idx}
-        self._Pw, self._Rw = writable(self._P), writable(self._R)
-        self._Fw, self._Tw = writable(self._F), writable(self._T)
+        self._Pw, self._Rw = writable(self._cP), writable(self._cR)
+        self._Fw, self._Tw = writable(self._cF), writable(self._cT)
         wf, wm = weight_terms(self._cov_weights)
         self._cov_wf, self._cov_wm = writable(wf), writable(wm)
         self._O = writable(check_orientations(self.orientations))
@@ -586,17 +603,7 @@ class DesignProblem(SpaceView):
         lo, hi = self._lo, self._hi
         out = {"bounds": float(np.sum(np.where(self._per, 0.0, np.maximum(0.0, lo - x) + np.maximum(0.0, x - hi))))}
         g = self._arrays(x)
-        # tool_origins' and bend_rotation's expressions, the bend rotation computed once
-        p_tip, R_tip = self._P, self._R
-        if g["bend_at"] is None:
-            R_b = np.eye(3)
-            d = R_tip[:, :, 0]
-            o = p_tip - g["L_tool"] * d
-        else:
-            R_b = rot_y(g["xi_y"]) @ rot_z(g["xi_z"])
-            d = (R_tip @ R_b.T)[:, :, 0]
-            o = p_tip - g["bend_at"] * d - (g["L_tool"] - g["bend_at"]) * R_tip[:, :, 0]
-        o, d = np.ascontiguousarray(o), np.ascontiguousarray(d)
+        o, d, R_b = self._tool_frames(g, self._P, self._R)
         th, fx, R_s = g["theta"], g["feed_x"], g["R_s"]
         b = np.ascontiguousarray(np.stack([fx, R_s * np.cos(th), R_s * np.sin(th)], axis=1))
         amounts = np.empty(6)
@@ -612,6 +619,21 @@ class DesignProblem(SpaceView):
         kernel = (b, g["attach"], g["L_tool"], g["bend_at"] if curved else 0.0, np.ascontiguousarray(R_b), curved,
                   float(tmin), float(tmax))
         return out, (g, o, d, kernel)
+
+    @staticmethod
+    def _tool_frames(g, p_tip, R_tip):
+        """``(o, d, R_b)``: tool origins and proximal axes ``(N, 3)`` at tip poses ``p_tip (N, 3)``,
+        ``R_tip (N, 3, 3)``, and the bend rotation, from the arrays ``g`` of :meth:`_arrays`."""
+        # tool_origins' and bend_rotation's expressions, the bend rotation computed once
+        if g["bend_at"] is None:
+            R_b = np.eye(3)
+            d = R_tip[:, :, 0]
+            o = p_tip - g["L_tool"] * d
+        else:
+            R_b = rot_y(g["xi_y"]) @ rot_z(g["xi_z"])
+            d = (R_tip @ R_b.T)[:, :, 0]
+            o = p_tip - g["bend_at"] * d - (g["L_tool"] - g["bend_at"]) * R_tip[:, :, 0]
+        return np.ascontiguousarray(o), np.ascontiguousarray(d), R_b
 
     def _design_of(self, g) -> Design:
         """:meth:`DesignSpace.to_design` from the arrays ``g`` of :meth:`_arrays` (same dict, same validation)."""
@@ -633,6 +655,8 @@ class DesignProblem(SpaceView):
 
         g, o, d, kernel = frame
         P, R = self._Pw, self._Rw
+        if self._stencil > 1:  # the frames at the stencil's poses, not the samples'
+            o, d, _ = self._tool_frames(g, self._cP, self._cR)
         attach = g["attach"]
         r2 = g["R_s"] ** 2
         a_far = o + float(np.max(attach)) * d
@@ -652,7 +676,7 @@ class DesignProblem(SpaceView):
                 m = out
             else:
                 m[ok] = out
-        return coverage_summary(m, design, self.sample_weights)
+        return coverage_summary(robust_margins(m, self._stencil, self._need), design, self.sample_weights)
 
     def _fast_workspace(self, design: Design, measure: str, frame):
         """:meth:`workspace` calling the compiled loop directly with the prepared arrays."""
@@ -708,16 +732,18 @@ class DesignProblem(SpaceView):
         # inside the scaffold, every attachment inside the wall, each sample with
         # its own load), computed with the pose kernel directly: several times
         # faster for a few hundred samples on one thread; a test checks they agree.
-        P, R = self._P, self._R
+        # With ``options.robust`` the poses are each sample's stencil, folded back to one
+        # margin per sample (the least over its stencil, less the required margin).
+        P, R = self._cP, self._cR
         ok = _ws.inside_scaffold(design, P, R)
         o, d = tool_origins(design, P, R)
         a = o[:, None, 1:] + design.attach[None, :, None] * d[:, None, 1:]
         ok &= np.all(np.einsum("nik,nik->ni", a, a) < design.scaffold.radius**2, axis=1)
         m = np.full(P.shape[0], -np.inf)
         if np.any(ok):
-            m[ok] = tension_margin(design, P[ok], R[ok], self._F[ok], self._T[ok], weights=self._cov_weights,
+            m[ok] = tension_margin(design, P[ok], R[ok], self._cF[ok], self._cT[ok], weights=self._cov_weights,
                                    method=opt.method, threads=opt.threads)
-        return coverage_summary(m, design, self.sample_weights)
+        return coverage_summary(robust_margins(m, self._stencil, self._need), design, self.sample_weights)
 
     def workspace(self, design: Design, measure: str | None = None):
         """Dexterous workspace of ``design``: ``(size, normalised)`` with size in m²
