@@ -438,6 +438,13 @@ class StudyEntry(_HasDesign):
     coverage_pct: list[Pct]
     heldout_coverage_pct: list[Pct] | None = None
     pooled_coverage_pct: Pct | None = Field(None, description="in-sample coverage of all samples pooled, %")
+    violation_mm: list[Annotated[float, Field(ge=0)]] | None = Field(
+        None, description="total constraint violation of the design on each full recording, mm (0: admissible)")
+    heldout_violation_mm: list[Annotated[float, Field(ge=0)]] | None = Field(
+        None, description="the same for fold k's design on recording k, mm")
+    kept: Literal["optimised", "standard"] | None = Field(
+        None, description="which won under the design's own objective on the full training recordings")
+    heldout_kept: list[Literal["optimised", "standard"]] | None = None
 
 
 class Study(_Model):

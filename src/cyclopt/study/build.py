@@ -400,9 +400,11 @@ def studied_area(design: Design, track: Track, *, weights: tuple[PointLoad, ...]
 
 
 def fit_standard_for(cfg: StudyBase, track: Track, icfg: InstrumentConfig, radius: float, *, measure: str,
-                     tool_length: float = STANDARD_TOOL_LENGTH, curvature: str | None = None):
+                     tool_length: float = STANDARD_TOOL_LENGTH, curvature: str | None = None, admissible=None):
     """The standard configuration fitted to ``track`` with the study's grid, tensions and workspace settings.
 
+    ``admissible``: :func:`cyclopt.workspace.standard.fit_standard`'s filter (the fit restricted
+    to designs it passes).
     ``curvature`` (a case's ``straight``/``single``/``double``): the seed's §IV-C standard for
     curved tools, the bend set from the task's mean orientation; None: the straight tool."""
     from ..workspace.standard import fit_standard
@@ -414,7 +416,7 @@ def fit_standard_for(cfg: StudyBase, track: Track, icfg: InstrumentConfig, radiu
         l_att=[v / 1000.0 for v in cfg.standard.l_att_mm], l_entry=[v / 1000.0 for v in cfg.standard.l_entry_mm],
         weights=list(point_loads(icfg)) or None, loads=icfg.loads,
         dexterous_range=math.radians(ws.yaw_deg), orientation_step=math.radians(ws.orientation_step_deg),
-        workspace_step=ws.step_mm / 1000.0, measure=measure, curvature=curvature,
+        workspace_step=ws.step_mm / 1000.0, measure=measure, curvature=curvature, admissible=admissible,
     )
 
 

@@ -71,6 +71,7 @@ from .config import (
     format_validation_error,
     read_config_data,
 )
+from .robust import ObjectiveConfig, keep_better, method_name, violation_mm
 from .outdir import RESULTS_NAME, atomic_write_json, prepare_out_dir, read_finished, run_lock, write_manifest
 
 __all__ = [
@@ -106,6 +107,9 @@ class CohortConfig(FrozenModel):
                              description="mean-floor: least coverage of every recording before the penalty, %")
     max_samples: int = Field(150, gt=0, description="samples per recording kept for optimisation (reduced)")
     leave_one_out: bool = Field(True, description="leave-one-recording-out validation (one fold per recording)")
+    robust_aggregations: list[Literal["pooled", "worst", "mean-floor"]] = Field(
+        default_factory=list, description="aggregations also optimised with the robust coverage of "
+        "[objective.robust] (methods robust-<aggregation>)")
 
     @model_validator(mode="after")
     def _checks(self):
@@ -113,6 +117,8 @@ class CohortConfig(FrozenModel):
             raise ValueError("a study needs at least 2 recordings (n_surgeons × n_repeats ≥ 2)")
         if len(set(self.aggregations)) != len(self.aggregations):
             raise ValueError(f"aggregations must not repeat, got {self.aggregations}")
+        if len(set(self.robust_aggregations)) != len(self.robust_aggregations):
+            raise ValueError(f"robust_aggregations must not repeat, got {self.robust_aggregations}")
         return self
 
 
@@ -133,6 +139,7 @@ class CohortStudyConfig(StudyBase):
     instruments: dict[str, InstrumentConfig] = Field(default_factory=lambda: {"left": InstrumentConfig()},
                                                      min_length=1)
     cohort: CohortConfig = CohortConfig()
+    objective: ObjectiveConfig = ObjectiveConfig()
     recordings: list[RecordingConfig] = Field(
         default_factory=list, description="the recordings studied (none: the synthetic [cohort])")
 
@@ -336,10 +343,17 @@ class _Scorer:
         self.space = space
 
     def __call__(self, design) -> dict[str, Any]:
+        from .build import vector_of
+
         cov = [100.0 * float(p.coverage(design)[0]) for p in self.problems]
         pooled = 100.0 * float(self.pooled.coverage(design)[0])
         area, _ = self.pooled.workspace(design, "area")
-        return {"coverage_pct": cov, "pooled_coverage_pct": pooled, "area_cm2": float(area) * 1e4}
+        # A coverage is only worth printing with whether the design breaks a constraint on that
+        # recording (a crossing on the full task the reduced one did not show): total, mm.
+        x = vector_of(design, self.space)
+        viol = [float(sum(violation_mm(p, x).values())) for p in self.problems]
+        return {"coverage_pct": cov, "pooled_coverage_pct": pooled, "area_cm2": float(area) * 1e4,
+                "violation_mm": viol}
 
 
 # ====================================================================== runner
@@ -372,6 +386,8 @@ def _record(fold: Fold, method: str, design, scores: dict, names: list[str], key
         "design": design.to_dict(), "coverage_pct": cov, "pooled_coverage_pct": scores["pooled_coverage_pct"],
         "area_cm2": scores["area_cm2"], "train_mean_pct": float(np.mean(train)), "train_worst_pct": float(np.min(train)),
         "heldout_coverage_pct": None if fold.heldout is None else cov[fold.heldout], "config_key": key,
+        "violation_mm": scores["violation_mm"],
+        "heldout_violation_mm": None if fold.heldout is None else scores["violation_mm"][fold.heldout],
     }
     rec.update(extra)
     return rec
@@ -486,7 +502,8 @@ def _run_cohort_study(cfg, out: Path, *, resume, force, dask, echo, command, rep
     dump_config(cfg, out / "config.resolved.toml")
     timings: dict[str, float] = {}
     seeds: dict[str, int] = {"cohort": cfg.cohort.seed, "optimiser": cfg.optimiser.seed}
-    methods = ["standard", *cfg.cohort.aggregations]
+    robust_methods = {method_name(a, robust=True): a for a in cfg.cohort.robust_aggregations}
+    methods = ["standard", *cfg.cohort.aggregations, *robust_methods]
     try:
         t = time.perf_counter()
         cohort = preloaded or load_recordings(cfg, out / "recording", reuse=resume, echo=echo)
@@ -533,15 +550,26 @@ def _run_cohort_study(cfg, out: Path, *, resume, force, dask, echo, command, rep
                         tf = time.perf_counter()
                         track = pool_tracks([cohort[i].taskspace[inst] for i in fold.train])
                         fit = fit_standard_for(cfg, track, icfg, case.scaffold_radius_si, measure="area")
+                        extra = _admissible_standard(cfg, fit, track, space, options, icfg, case.scaffold_radius_si,
+                                                     scorer, echo, f"{inst}/{case.name}/standard/{fold.name}")
                         store(_record(fold, "standard", fit.design, scorer(fit.design), names, key,
-                                      l_att_m=fit.l_att, l_entry_m=fit.l_entry, wall_time_s=time.perf_counter() - tf),
+                                      l_att_m=fit.l_att, l_entry_m=fit.l_entry, wall_time_s=time.perf_counter() - tf,
+                                      **extra),
                               path, inst, case.name)
                     # -- the optimisations of this fold, as jobs --------------------------------------
                     from ..design import Design
 
-                    x_std = vector_of(Design.from_dict(records[(inst, case.name, "standard", fold.name)]["design"]),
-                                       space)
-                    for method in cfg.cohort.aggregations:
+                    # The optimisers' start and the candidate they must beat: the standard, or the
+                    # standard fitted among admissible designs when it breaks a constraint on the
+                    # fold's full task (none: no such standard on the grid).
+                    std_rec = records[(inst, case.name, "standard", fold.name)]
+                    cand = std_rec["admissible_design"] if "admissible_design" in std_rec else std_rec["design"]
+                    x_std = None if cand is None else vector_of(Design.from_dict(cand), space)
+                    full_train = [cohort[i].taskspace[inst] for i in fold.train]
+                    for method in [*cfg.cohort.aggregations, *robust_methods]:
+                        agg = robust_methods.get(method, method)
+                        opts = options if method not in robust_methods else options.model_copy(
+                            update={"robust": cfg.objective.robust.options()})
                         label = f"{inst}/{case.name}/{method}/{fold.name}"
                         seed = seeds[label] = seed_for(cfg.optimiser.seed, label)
                         path = _fold_path(out, inst, case.name, method, fold.name)
@@ -550,10 +578,12 @@ def _run_cohort_study(cfg, out: Path, *, resume, force, dask, echo, command, rep
                             records[(inst, case.name, method, fold.name)] = rec
                             echo(f"{label}: finished earlier, kept")
                             continue
-                        jobs.append(_make_job(cfg, space, options, [reduced[i][inst] for i in fold.train], method,
+                        jobs.append(_make_job(cfg, space, opts, [reduced[i][inst] for i in fold.train], agg,
                                               seed, f"{_slug(inst, case.name)}.{method}.{fold.name}", x_std,
                                               label, echo if dask is None else None))
-                        job_info[jobs[-1].name] = (inst, case.name, method, fold, path, seed)
+                        judge = functools.partial(_judge, space, opts, full_train, agg, cfg.cohort.floor_pct / 100.0,
+                                                  x_std)
+                        job_info[jobs[-1].name] = (inst, case.name, method, fold, path, seed, judge)
         timings["standard fits"] = time.perf_counter() - t
 
         # -- run the optimisations ---------------------------------------------------------------
@@ -577,12 +607,28 @@ def _run_cohort_study(cfg, out: Path, *, resume, force, dask, echo, command, rep
             areas = []
             for method in methods:
                 full = records[(inst, case.name, method, "all")]
-                held = None
+                held = held_v = held_kept = None
                 if cfg.cohort.leave_one_out:
-                    held = [records[(inst, case.name, method, f.name)]["heldout_coverage_pct"] for f in folds[1:]]
+                    fr = [records[(inst, case.name, method, f.name)] for f in folds[1:]]
+                    held = [r["heldout_coverage_pct"] for r in fr]
+                    held_v = [r["heldout_violation_mm"] for r in fr]
+                    held_kept = None if method == "standard" else [r["kept"] for r in fr]
                 entries.append({"instrument": inst, "case": case.name, "method": method, "design": full["design"],
                                 "coverage_pct": full["coverage_pct"], "heldout_coverage_pct": held,
-                                "pooled_coverage_pct": full["pooled_coverage_pct"]})
+                                "pooled_coverage_pct": full["pooled_coverage_pct"],
+                                "violation_mm": full["violation_mm"], "heldout_violation_mm": held_v,
+                                "kept": full.get("kept"), "heldout_kept": held_kept})
+                if method == "standard":
+                    for f in folds:
+                        r = records[(inst, case.name, method, f.name)]
+                        if r["standard_violation_mm"]:
+                            what = ", ".join(f"{k} by {a:.2f} mm" for k, a in r["standard_violation_mm"].items())
+                            adm = r.get("admissible_coverage_pct")
+                            tail = ("no admissible standard on the grid" if adm is None else
+                                    f"the standard fitted among admissible designs ({np.mean(adm):.1f} % mean over "
+                                    "the recordings) was the optimisers' start and the candidate they had to beat")
+                            notes.append(f"{inst}, {case.name}, fold {f.name}: the standard configuration breaks "
+                                         f"{what} on the fold's full recordings; {tail}.")
                 areas.append(f"{method} {full['area_cm2']:.2f}")
                 save_design(Design.from_dict(full["design"]), designs / f"{slug}-{method}.json")
                 for f in folds[1:]:
@@ -629,6 +675,45 @@ def _run_cohort_study(cfg, out: Path, *, resume, force, dask, echo, command, rep
     return results
 
 
+def _judge(space, options, tracks, aggregation, floor, x_std, x):
+    """:func:`~cyclopt.study.robust.keep_better` of ``x`` and ``x_std`` on the full ``tracks``."""
+    return keep_better(aggregate_problem(space, options, tracks, aggregation, floor), x, x_std)
+
+
+def _admissible_standard(cfg, fit, track, space, options, icfg, radius, scorer, echo, label) -> dict[str, Any]:
+    """The fold record's keys on the standard's constraints on the fold's full task ``track``:
+    ``standard_violation_mm`` ({constraint: mm}, empty when admissible) and, when it breaks one,
+    ``admissible_design`` (the standard fitted among the grid's admissible designs; None when the
+    grid has none) with its scores."""
+    from ..problem import DesignProblem
+    from ..workspace.grids import GridError
+    from .build import fit_standard_for, vector_of
+
+    checker = DesignProblem(space, track, options)
+    v = violation_mm(checker, vector_of(fit.design, space))
+    if not v:
+        return {"standard_violation_mm": {}}
+    what = ", ".join(f"{k} by {a:.2f} mm" for k, a in v.items())
+    echo(f"{label}: the fitted standard breaks {what} on the fold's full recordings; fitting the standard "
+         "among admissible designs")
+
+    def admissible(design) -> str:
+        w = violation_mm(checker, vector_of(design, space))
+        return "" if not w else "breaks " + ", ".join(f"{k} by {a:.2f} mm" for k, a in w.items()) + " on the task"
+
+    try:
+        adm = fit_standard_for(cfg, track, icfg, radius, measure="area", admissible=admissible)
+    except GridError as exc:
+        echo(f"{label}: no admissible standard on the grid ({exc}); the optimisers start without one")
+        return {"standard_violation_mm": v, "admissible_design": None}
+    sc = scorer(adm.design)
+    echo(f"{label}: admissible standard L_att {1000 * adm.l_att:.0f} mm, L_entry {1000 * adm.l_entry:.0f} mm, "
+         f"{sc['pooled_coverage_pct']:.1f} % of the recordings pooled")
+    return {"standard_violation_mm": v, "admissible_design": adm.design.to_dict(),
+            "admissible_coverage_pct": sc["coverage_pct"], "admissible_l_att_m": adm.l_att,
+            "admissible_l_entry_m": adm.l_entry}
+
+
 def _make_job(cfg, space, options, tracks, method, seed, name, x_std, label, echo):
     from ..parallel import Job
 
@@ -649,12 +734,19 @@ def _run_jobs(cfg, jobs, job_info, out, resume, dask, echo, scorers, names, key,
     from ..parallel import run_matrix
 
     def on_result(r):
-        inst, case, method, fold, path, seed = job_info[r.name]
+        inst, case, method, fold, path, seed, judge = job_info[r.name]
         scorer = scorers[(inst, case)]
-        design = scorer.space.to_design(r.x)
+        # Never below the standard: the answer is the better of the two under the objective it was
+        # optimised with, on the full training recordings, and the record says which won.
+        x, kept, f_opt, f_std = judge(r.x)
+        if kept == "standard":
+            echo(f"{inst}/{case}/{method}/{fold.name}: the optimised design scores {f_opt:.5g} on the full training "
+                 f"recordings, the standard {f_std:.5g}: the standard is kept")
+        design = scorer.space.to_design(x)
         store(_record(fold, method, design, scorer(design), names, key, seed=seed, nfev=r.nfev, nit=r.nit,
                       optimiser=r.result.method, success=bool(r.result.success),
-                      objective=r.fun, stop=r.stop, wall_time_s=r.wall_s), path, inst, case)
+                      objective=r.fun, stop=r.stop, wall_time_s=r.wall_s, kept=kept, full_objective=f_opt,
+                      standard_full_objective=f_std), path, inst, case)
 
     ckdir = out / "checkpoints" / "jobs"
     try:
@@ -730,20 +822,39 @@ def format_study_tables(results) -> str:
     names = [r.name for r in st.recordings]
     for (inst, case), entries in groups.items():
         lines.append(f"{inst}, {case}: task-space reached, %   [{results.meta.task_label or f'{len(names)} recordings'}]")
-        lines.append(f"  {'method':12}{'in-sample':>10}{'':>8}{'':>8}{'held out':>10}{'':>8}")
-        lines.append(f"  {'':12}{'pooled':>10}{'mean':>8}{'worst':>8}{'mean':>10}{'worst':>8}")
+        lines.append(f"  {'method':15}{'in-sample':>10}{'':>8}{'':>8}{'held out':>10}{'':>8}  kept (all / folds)")
+        lines.append(f"  {'':15}{'pooled':>10}{'mean':>8}{'worst':>8}{'mean':>10}{'worst':>8}")
+        flagged = False
         for e in entries:
             h = e.heldout_coverage_pct
             hm = "—" if h is None else f"{np.mean(h):.1f}"
             hw = "—" if h is None else f"{np.min(h):.1f}"
-            lines.append(f"  {e.method:12}{e.pooled_coverage_pct:>10.1f}{np.mean(e.coverage_pct):>8.1f}"
-                         f"{np.min(e.coverage_pct):>8.1f}{hm:>10}{hw:>8}")
+            kept = "" if e.kept is None else f"  {e.kept}" + (
+                "" if not e.heldout_kept else f" / standard in {e.heldout_kept.count('standard')} of {len(e.heldout_kept)}")
+            flag = "!" if _violates(e.violation_mm) else " "
+            hflag = "!" if _violates(e.heldout_violation_mm) else " "
+            flagged |= flag == "!" or hflag == "!"
+            lines.append(f"  {e.method:15}{e.pooled_coverage_pct:>9.1f}{flag}{np.mean(e.coverage_pct):>8.1f}"
+                         f"{np.min(e.coverage_pct):>8.1f}{hm:>9}{hflag}{hw:>8}{kept}")
         lines.append("  per recording (in-sample / held out):")
         for r_i, n in enumerate(names):
             cells = "  ".join(
-                f"{e.method} {e.coverage_pct[r_i]:.1f}/" + ("—" if e.heldout_coverage_pct is None
-                                                            else f"{e.heldout_coverage_pct[r_i]:.1f}")
+                f"{e.method} {e.coverage_pct[r_i]:.1f}{_flag(e.violation_mm, r_i)}/"
+                + ("—" if e.heldout_coverage_pct is None
+                   else f"{e.heldout_coverage_pct[r_i]:.1f}{_flag(e.heldout_violation_mm, r_i)}")
                 for e in entries)
             lines.append(f"    {n:16} {cells}")
+        if flagged:
+            lines.append("  ! the design breaks a constraint on that full recording (results.json: violation_mm, "
+                         "heldout_violation_mm): its coverage is not an admissible design's")
         lines.append("")
     return "\n".join(lines)
+
+
+def _violates(v) -> bool:
+    return bool(v) and max(v) > 0.0
+
+
+def _flag(v, i: int) -> str:
+    """"!" when the design breaks a constraint on recording ``i`` (``v``: mm per recording)."""
+    return "!" if v is not None and v[i] > 0.0 else ""

@@ -320,7 +320,7 @@ def fit_standard(task, *, instrument: str | None = None, scaffold_radius: float 
                  dexterous_range: float = math.radians(15), orientation_step: float = math.radians(5),
                  workspace_step: float = 0.002, measure: str = "area", enforce_x_distance: bool = True,
                  method: str = "numba", threads: int | None = None, curvature: str | None = None,
-                 printable: ManufacturingRules | None = DEFAULT_RULES) -> StandardFit:
+                 printable: ManufacturingRules | None = DEFAULT_RULES, admissible=None) -> StandardFit:
     """Fit the standard configuration to a task by a grid search over L_att and L_entry.
 
     Parameters
@@ -359,6 +359,10 @@ def fit_standard(task, *, instrument: str | None = None, scaffold_radius: float 
     printable : ManufacturingRules or None
         Feeding points within the rules' printable band (:func:`place_standard`); None:
         the seed's standard (x_front at the rim).
+    admissible : callable, optional
+        ``admissible(design) -> str``: why a grid point's design is not admissible (e.g. a
+        constraint it breaks on the task), "" when it is; such points are skipped with that
+        reason, so the fit is restricted to admissible designs. None: every valid design counts.
 
     Returns
     -------
@@ -421,6 +425,10 @@ def fit_standard(task, *, instrument: str | None = None, scaffold_radius: float 
                                                   printable=printable)
                 except DesignError as exc:
                     reason = str(exc).splitlines()[-1].strip()
+                if design is not None and admissible is not None:
+                    reason = admissible(design)
+                    if reason:
+                        design = None
             if design is None:
                 rows["p_front"].append(math.nan)
                 rows["valid"].append(False)
