@@ -289,3 +289,46 @@ def test_roll_search_is_at_least_the_shortest_rotation_and_3_fold_symmetric():
     # Off the axis the symmetry is lost: the whole turn is searched.
     _, rep = place_taskspace(ts, centroid=(0.12, 0.01, 0.0), roll_step=math.radians(90), coverage=False, **fit)
     assert rep.roll_search["left"]["roll_deg"] == pytest.approx([0.0, 90.0, 180.0, 270.0])
+
+
+def _two_hands_apart(tmp_path, apart=0.09):
+    """Two hands whose tasks sit ``apart`` m from each other (as on a da Vinci recording): one
+    transform for both puts each half that distance off the scaffold axis, outside a 70 mm bowel."""
+    left = placed_task(rng=11, centre=(0.12, 0.5 * apart, 0.0))
+    right = placed_task(rng=12, centre=(0.12, -0.5 * apart, 0.0))
+    return TaskSpace({"left": left, "right": right}).save(tmp_path / "two.npz")
+
+
+def test_ingest_place_warns_when_one_transform_leaves_a_hand_outside(tmp_path):
+    """Issue 28 item 4: --place pooled both hands under one transform without a word."""
+    from cyclopt.cli import app
+
+    src = _two_hands_apart(tmp_path)
+    out = tmp_path / "placed.npz"
+    r = CliRunner().invoke(app, ["ingest", "--from-csv", str(src), "--place", "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    for hand in ("left", "right"):
+        assert f"warning: one transform for all hands leaves {hand}'s task 45.0 mm off the scaffold axis" in r.output
+    assert "--place-each" in r.output
+    # hands close together: no warning
+    near = TaskSpace({"left": placed_task(rng=11, centre=(0.12, 0.002, 0.0)),
+                      "right": placed_task(rng=12, centre=(0.12, -0.002, 0.0))}).save(tmp_path / "near.npz")
+    r = CliRunner().invoke(app, ["ingest", "--from-csv", str(near), "--place", "--out", str(out)])
+    assert r.exit_code == 0 and "warning" not in r.output, r.output
+
+
+def test_ingest_place_each_puts_every_hand_on_the_axis(tmp_path):
+    from cyclopt.cli import app
+
+    src = _two_hands_apart(tmp_path)
+    out = tmp_path / "each.npz"
+    r = CliRunner().invoke(app, ["ingest", "--from-csv", str(src), "--place-each", "--centroid", "115,0,0",
+                                 "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    assert "placement (transform from each" in r.output and "warning" not in r.output
+    got = load_taskspace(out)
+    for hand in ("left", "right"):
+        np.testing.assert_allclose(got[hand].centroid, [0.115, 0.0, 0.0], atol=1e-12)
+    assert got.meta["placement"][0]["reference"] == "each"
+    r = CliRunner().invoke(app, ["ingest", "--from-csv", str(src), "--place", "--place-each", "--out", str(out)])
+    assert r.exit_code == 2 and "give --place or --place-each, not both" in r.output

@@ -131,6 +131,9 @@ def register(app: typer.Typer) -> None:
         place: bool = typer.Option(False, "--place", help="Then place the task (cyclopt place): tip centroid to "
                                    "--centroid (default 120,0,0 mm), mean tool axis onto +x; prints the standard's "
                                    "coverage before and after."),
+        place_each: bool = typer.Option(False, "--place-each", help="Then place every instrument on its own (as "
+                                        "cyclopt place --each): each hand's centroid on the axis, its tool axis "
+                                        "onto +x; the hands' relative pose is not kept."),
     ) -> None:
         """Read a recording, run the pipeline (gaps, tip, loads, time alignment, registration) and write
         a task-space in S, printing what was read, filled, cut and dropped."""
@@ -170,7 +173,10 @@ def register(app: typer.Typer) -> None:
                        "--tip-offset-right": tip_offset_right, "--pivot-left": pivot_left, "--pivot-right": pivot_right,
                        "--time-offset": time_offset, "--max-gap": max_gap, "--cutoff": cutoff}
         # Registration/placement options are honoured on every path or refused: never ignored.
-        if view_axis is None and not place:
+        if place and place_each:
+            fail("give --place or --place-each, not both")
+        placing = place or place_each
+        if view_axis is None and not placing:
             unused = [n for n, v in (("--centroid", centroid), ("--up-axis", up_axis)) if v is not None]
             if unused:
                 fail(f"{' and '.join(unused)} need{'s' if len(unused) == 1 else ''} --view-axis (registration) "
@@ -227,7 +233,7 @@ def register(app: typer.Typer) -> None:
                                         ("rotation_tolerance", rotation_tolerance)) if v is not None}
                 ts = read_jigsaws(jigsaws, **kw)
                 ts = finish(ts, format_jigsaws_report(ts))
-                if view_axis is None and not place:
+                if view_axis is None and not placing:
                     print("note: the positions are in the JIGSAWS recording's frame, not in the scaffold frame S; "
                           "place them (--place, or cyclopt place) before a study")
         except DataFormatError as exc:
@@ -235,15 +241,16 @@ def register(app: typer.Typer) -> None:
         except (ValueError, FileNotFoundError) as exc:
             fail(str(exc))
         if motive is None:
-            if place:
+            if placing:
                 from .place import place_and_print
 
                 ts = place_and_print(ts, centroid=_vec(centroid, "--centroid") or (0.12, 0.0, 0.0),
-                                     up="+z" if view_axis is not None else up_axis)
+                                     up="+z" if view_axis is not None else up_axis, each=place_each,
+                                     hint="--place-each")
             from cyclopt.data.contact import impossible_poses
             from cyclopt.data.pipeline import format_impossible
 
-            if jigsaws is not None and view_axis is None and not place:
+            if jigsaws is not None and view_axis is None and not placing:
                 print("impossible poses: not counted (the task is not in the scaffold frame S)")
             else:
                 print(format_impossible(impossible_poses(ts).to_dict()))
@@ -298,13 +305,13 @@ def register(app: typer.Typer) -> None:
             print(f"error: {exc}", file=sys.stderr)
             raise typer.Exit(2) from exc
         print(format_report(ts))
-        if str(ts.meta.get("registration", {}).get("note", "")).startswith("identity") and not place:
+        if str(ts.meta.get("registration", {}).get("note", "")).startswith("identity") and not placing:
             print("note: no registration: the positions are in the tracker's world frame, not in the scaffold frame "
                   "S; register (--view-axis, --register-to) or place them (--place, or cyclopt place) before a study")
-        if place:
+        if placing:
             from .place import place_and_print
 
             ts = place_and_print(ts, centroid=_vec(centroid, "--centroid") or (0.12, 0.0, 0.0),
-                                 up="+z" if view_axis is not None else up_axis)
+                                 up="+z" if view_axis is not None else up_axis, each=place_each, hint="--place-each")
         ts.save(out)
         print(f"wrote {out} ({ts.n_samples} samples)")

@@ -16,7 +16,10 @@ from typing import NoReturn
 
 import typer
 
-__all__ = ["parse_mm3", "register"]
+__all__ = ["LOW_COVERAGE_PCT", "parse_mm3", "register", "shared_placement_warnings"]
+
+#: %. Below this standard coverage after a shared placement, a hand's task is reported as not held.
+LOW_COVERAGE_PCT = 10.0
 
 
 def _fail(msg: str) -> NoReturn:
@@ -37,8 +40,32 @@ def parse_mm3(text: str | None, option: str):
     return tuple(v)
 
 
-def place_and_print(ts, echo=print, **kwargs):
-    """Run :func:`~cyclopt.data.placement.place_taskspace`, print its summary, return the moved task-space.
+def shared_placement_warnings(report, hint: str = "--each") -> list[str]:
+    """Warnings for a placement that moved several hands with one transform and left one of them
+    where a scaffold cannot hold it: samples outside the bowel, or a standard coverage below
+    :data:`LOW_COVERAGE_PCT` (a scaffold is centred on one hand's task; two hands a few cm apart
+    put both off its axis). ``hint`` names the per-hand option of the command."""
+    if report.reference == "each" or len(report.transforms) < 2:
+        return []
+    out = []
+    for k in report.transforms:
+        why = []
+        if report.outside_bowel[k]:
+            why.append(f"{report.outside_bowel[k]} samples outside the bowel")
+        cov = report.coverage_after.get(k, (None, ""))[0]
+        if cov is not None and cov < LOW_COVERAGE_PCT:
+            why.append(f"the standard configuration reaches {cov:.1f} % of it")
+        if why:
+            c = report.centroid_after[k]
+            out.append(f"warning: one transform for all hands leaves {k}'s task {1000 * math.hypot(c[1], c[2]):.1f} mm "
+                       f"off the scaffold axis ({'; '.join(why)}); a scaffold holds one hand's task about its axis: "
+                       f"place each hand on its own with {hint} (their relative pose is then not kept)")
+    return out
+
+
+def place_and_print(ts, echo=print, hint: str = "--each", **kwargs):
+    """Run :func:`~cyclopt.data.placement.place_taskspace`, print its summary (and
+    :func:`shared_placement_warnings`, naming ``hint``), return the moved task-space.
 
     ``ValueError``/``KeyError`` (a bad instrument, centroid, axis) exit 2 with the message.
     """
@@ -51,6 +78,8 @@ def place_and_print(ts, echo=print, **kwargs):
     except ValueError as exc:
         _fail(str(exc))
     echo(report.summary())
+    for line in shared_placement_warnings(report, hint):
+        echo(line)
     return placed
 
 
