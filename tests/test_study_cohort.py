@@ -200,6 +200,28 @@ def test_tiny_study_folds_and_in_sample_optimum(tiny_study):
     assert len(seeds) == 15
 
 
+def test_tiny_study_never_below_the_standard_and_flags_violations(tiny_study):
+    """Issue 28 item 3, over the 15 optimisations (each its own seed) of the quick preset made tiny:
+    every fold's answer scores no worse than the standard under its own objective on the full
+    training recordings, and says which won; every coverage carries its design's violation."""
+    out, res, _ = tiny_study
+    d = out / "checkpoints" / "left-single-curvature-70-mm"
+    n = 0
+    for p in d.glob("*.json"):
+        rec = json.loads(p.read_text())
+        assert len(rec["violation_mm"]) == 4 and all(v >= 0 for v in rec["violation_mm"])
+        if rec["method"] == "standard":
+            assert isinstance(rec["standard_violation_mm"], dict)
+            continue
+        f_opt, f_std = rec["full_objective"], rec["standard_full_objective"]
+        assert rec["kept"] == ("standard" if f_std is not None and f_std < f_opt else "optimised")
+        n += 1
+    assert n == 15
+    for e in res.study.entries:
+        assert e.violation_mm is not None and len(e.heldout_violation_mm) == 4
+        assert (e.kept is None) == (e.method == "standard")
+
+
 def test_same_seed_same_study_and_resume_skips_finished_folds(tiny_study, tmp_path):
     from cyclopt.study.casestudy import StudyInterrupted
 

@@ -1,0 +1,102 @@
+"""The study's robust designs and guarantees (issue 28 items 1 and 3): the configuration,
+never below the standard, designs that break a constraint flagged wherever their coverage is printed."""
+
+import math
+
+import numpy as np
+import pytest
+
+import cyclopt
+from cyclopt.data.taskspace import Track
+from cyclopt.problem import DesignProblem, DesignSpace, ObjectiveOptions
+from cyclopt.study.aggregate import AggregateProblem
+from cyclopt.study.cohort import _Scorer, format_study_tables, load_study_preset, study_config_from_dict
+from cyclopt.study.config import ConfigError
+from cyclopt.study.robust import keep_better, violation_mm
+
+DESIGN = cyclopt.standard_design()
+SPACE = DesignSpace.for_design(DESIGN)
+X_STD = SPACE.from_design(DESIGN)
+OPTS = ObjectiveOptions(method="numpy", grid_step=0.006, dexterous_yaw=0.0, dexterous_pitch=0.0, origin="coverage")
+
+
+def _track(n=6, seed=0):
+    rng = np.random.default_rng(seed)
+    p, R = cyclopt.home_pose(DESIGN)
+    return Track(np.arange(n, dtype=float), p + rng.uniform(-0.002, 0.002, (n, 3)), np.tile(R, (n, 1, 1)),
+                 np.zeros((n, 3)))
+
+
+def _config(**objective):
+    data = load_study_preset("study-quick").model_dump()
+    data["objective"] = {"robust": objective}
+    return study_config_from_dict(data, "test.toml")
+
+
+def test_robust_configuration_is_validated_at_load():
+    cfg = _config(delta_mm=1.5, eps_deg=3.0, load_factor=1.2, margin_N=2.0)
+    o = cfg.objective.robust.options()
+    assert o.delta == pytest.approx(0.0015) and o.eps == pytest.approx(math.radians(3.0))
+    assert o.load_factor == 1.2 and o.margin == 2.0 and o.size == 12
+    with pytest.raises(ConfigError, match=r"(?s)test.toml.*objective.robust.delta_mm"):
+        _config(delta_mm=-1.0)
+    with pytest.raises(ConfigError, match=r"objective.robust.delta: unknown key"):
+        _config(delta=1.0)
+    with pytest.raises(ConfigError, match="objective.robust.margin_N"):
+        _config(margin_N=math.nan)
+    data = load_study_preset("study-quick").model_dump()
+    data["cohort"]["robust_aggregations"] = ["pooled", "pooled"]
+    with pytest.raises(ConfigError, match="robust_aggregations must not repeat"):
+        study_config_from_dict(data)
+
+
+def test_never_below_the_standard_over_seeds():
+    """Property over optimiser seeds: without the standard in its swarm a tiny random search
+    ends below it; the study's answer (keep_better) never does, and says which won."""
+    from cyclopt.optim import minimize
+
+    agg = AggregateProblem([DesignProblem(SPACE, _track(seed=s), OPTS) for s in (0, 1)], "pooled")
+    f_std = float(agg(X_STD))
+    kept = []
+    for seed in range(6):
+        res = minimize(agg, agg.bounds, rng=seed, max_evals=24, periodic=agg.periodic, swarm_size=8,
+                       pattern_search=False, annealing=False, pfo=False)
+        x, which, f_opt, f_s = keep_better(agg, res.x, X_STD)
+        assert f_s == f_std and float(agg(x)) == min(f_opt, f_std) <= f_std
+        assert which == ("standard" if f_std < f_opt else "optimised")
+        kept.append(which)
+    assert "standard" in kept  # the rule mattered in this property, not only held by luck
+
+
+def _broken():
+    """The standard with tendon 2's feeding point on tendon 1's: two holes in one place (and crossing)."""
+    x = X_STD.copy()
+    x[SPACE.names.index("theta_2")] = x[SPACE.names.index("theta_1")]
+    return x
+
+
+def test_violation_mm_names_the_broken_constraints():
+    pr = DesignProblem(SPACE, _track(), OPTS)
+    assert violation_mm(pr, X_STD) == {}
+    v = violation_mm(pr, _broken())
+    assert v and all(a > 0 for a in v.values()) and "holes" in v
+
+
+def test_a_constraint_violating_design_is_flagged_in_scores_and_tables():
+    from cyclopt.report.example import example_results
+
+    scorer = _Scorer(SPACE, OPTS, [_track(seed=0), _track(seed=1)])
+    ok, bad = scorer(DESIGN), scorer(SPACE.to_design(_broken()))
+    assert ok["violation_mm"] == [0.0, 0.0]
+    assert min(bad["violation_mm"]) > 0
+    res = example_results(0, cases=1, baseline=False, study=True)
+    st = res.study
+    k = len(st.recordings)
+    e0 = st.entries[0].model_copy(update={"violation_mm": [0.0] * k, "heldout_violation_mm": [0.0] * k})
+    e1 = st.entries[1].model_copy(update={"violation_mm": [0.0] + [1.5] * (k - 1), "heldout_violation_mm": [0.0] * k})
+    clean = format_study_tables(res.model_copy(update={"study": st.model_copy(update={"entries": [e0]})}))
+    assert "!" not in clean
+    text = format_study_tables(res.model_copy(update={"study": st.model_copy(update={"entries": [e0, e1]})}))
+    assert "breaks a constraint" in text
+    row = next(ln for ln in text.splitlines() if ln.strip().startswith(st.recordings[1].name))
+    assert f"{e1.method} {e1.coverage_pct[1]:.1f}!/" in row and f"{e0.method} {e0.coverage_pct[1]:.1f}/" in row
