@@ -100,3 +100,22 @@ def test_a_constraint_violating_design_is_flagged_in_scores_and_tables():
     assert "breaks a constraint" in text
     row = next(ln for ln in text.splitlines() if ln.strip().startswith(st.recordings[1].name))
     assert f"{e1.method} {e1.coverage_pct[1]:.1f}!/" in row and f"{e0.method} {e0.coverage_pct[1]:.1f}/" in row
+
+
+def test_the_report_flags_violating_designs_and_the_standard_winning(tmp_path):
+    from cyclopt.report import write_report
+    from cyclopt.report.example import example_results
+
+    res = example_results(0, cases=1, baseline=False, study=True)
+    st = res.study
+    k = len(st.recordings)
+    e1 = st.entries[1].model_copy(update={"violation_mm": [0.0] + [1.5] * (k - 1), "heldout_violation_mm": [0.0] * k,
+                                          "kept": "optimised", "heldout_kept": ["standard"] + ["optimised"] * (k - 1)})
+    entries = [st.entries[0], e1, *st.entries[2:]]
+    path = write_report(res.model_copy(update={"study": st.model_copy(update={"entries": entries})}), tmp_path)
+    html = path.read_text()
+    assert 'data-flags="study"' in html
+    assert f"breaks a constraint on the full recording {st.recordings[1].name} (1.50 mm)" in html
+    assert "is the answer for fold 1." in html
+    clean = write_report(res, tmp_path / "clean").read_text()
+    assert 'data-flags="study"' not in clean

@@ -39,6 +39,7 @@ from ..rotations import matrix_from_quaternion
 from .bimanual import bimanual_section
 from .misses import case_misses
 from .schema import CaseResult, DesignResult, Results, validate_results
+from .studyflags import study_flags_html
 
 __all__ = ["write_report", "render_report", "fmt", "FORMATS"]
 
@@ -780,6 +781,7 @@ def _study_section(res: Results, figs: _Figures) -> str:
                    f'<thead>{head}</thead><tbody>{"".join(rows)}</tbody></table></div>')
         fig = figs.add(_fig_study([e for _, e in items], st.recordings), f"study-{inst}-{case}", 360)
         out.append("<div>" + fig + "</div></div>")
+        out.append(study_flags_html([e for _, e in items], st.recordings))
         out.append("<h4>Designs side by side</h4>")
         out.append(_design_rows([(e.method, e.to_design()) for _, e in items], [f"study.entries[{k}]" for k, _ in items]))
     return "".join(out)
