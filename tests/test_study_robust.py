@@ -119,3 +119,24 @@ def test_the_report_flags_violating_designs_and_the_standard_winning(tmp_path):
     assert "is the answer for fold 1." in html
     clean = write_report(res, tmp_path / "clean").read_text()
     assert 'data-flags="study"' not in clean
+
+
+def test_a_constraint_violating_standard_of_the_case_study_is_flagged(tmp_path):
+    """The right knife's double-curvature 60 mm standard breaks the clearance on the full default
+    task (issue 28): Tables I-II (text and report) say so and by how much."""
+    from cyclopt.report import write_report
+    from cyclopt.report.example import example_results
+    from cyclopt.study.casestudy import format_tables
+
+    res = example_results(0, cases=1, baseline=False, study=False)
+    c = res.cases[0]
+    bad = c.model_copy(update={"standard": c.standard.model_copy(update={"violations_mm": {"crossing": 0.96}}),
+                               "optimised": c.optimised.model_copy(update={"violations_mm": {}})})
+    flagged = res.model_copy(update={"cases": [bad]})
+    text = format_tables(flagged)
+    assert f"! {c.instrument}, {c.case}, standard: breaks crossing by 0.96 mm on the full task" in text
+    row = next(ln for ln in text.splitlines() if ln.strip().startswith(c.instrument) and c.case in ln)
+    assert f"{c.standard.task_coverage_pct:.1f}!" in row and "optimised: breaks" not in text
+    assert "!" not in format_tables(res)
+    html = write_report(flagged, tmp_path).read_text()
+    assert 'data-flags="cases"' in html and "breaks crossing by 0.96 mm on the full task" in html

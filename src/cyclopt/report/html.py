@@ -39,7 +39,7 @@ from ..rotations import matrix_from_quaternion
 from .bimanual import bimanual_section
 from .misses import case_misses
 from .schema import CaseResult, DesignResult, Results, validate_results
-from .studyflags import study_flags_html
+from .flags import case_flags_html, study_flags_html
 
 __all__ = ["write_report", "render_report", "fmt", "FORMATS"]
 
@@ -875,7 +875,7 @@ def render_report(results: Results | dict, *, figures: Iterable[os.PathLike] | N
                     + "</div><div>"
                     + _table_cases(res, "area_cm2", "seed_area_cm2", "cm2",
                                    "Table II — workspace area in the task plane (cm²)")
-                    + "</div></div>")
+                    + "</div></div>" + case_flags_html(res.cases))
         body.append(figs.add(_fig_summary(res), "summary", height=400))
         best = _table_best_known(res)
         if best:

@@ -304,6 +304,8 @@ class DesignResult(_HasDesign):
     grid: StandardGrid | None = Field(None, description="the standard fit's grid search (standard only)")
     wall_time_s: NonNeg | None = None
     export: PartExport | None = Field(None, description="the printable part (optimised designs of cyclopt run)")
+    violations_mm: dict[str, NonNeg] | None = Field(
+        None, description="constraints the design breaks on the full task, mm (empty: admissible; issue 28)")
     misses: dict[str, Any] | None = Field(
         None, description="why each task sample is missed: counts by cause and a cause code per sample "
                           "(cyclopt.diagnose.MissReport.to_dict; docs/misses.md)")

@@ -54,6 +54,7 @@ from .build import (
 )
 from .config import CaseConfig, StudyConfig, dump_config, start_methods
 from .outdir import RESULTS_NAME, atomic_write_json, prepare_out_dir, read_finished, run_lock, write_manifest
+from .robust import violation_mm
 
 __all__ = ["run_study", "StudyInterrupted", "case_slug", "format_tables", "SEED_TABLES"]
 
@@ -442,7 +443,8 @@ def run_case(cfg: StudyConfig, ts_full: TaskSpace, ts_red: TaskSpace, instrument
         def entry(s: _Scored, **extra):
             from ..diagnose import miss_causes
 
-            e = {"design": s.design.to_dict(), "task_coverage_pct": s.coverage_pct, "area_cm2": s.area_cm2}
+            e = {"design": s.design.to_dict(), "task_coverage_pct": s.coverage_pct, "area_cm2": s.area_cm2,
+                 "violations_mm": violation_mm(full, vector_of(s.design, space))}  # flagged wherever printed
             e.update(_figure_data(full, s.design, track, idx, step))
             e["misses"] = miss_causes(s.design, track, full.options).to_dict(view=400)
             e.update(extra)
@@ -681,11 +683,19 @@ def format_tables(results) -> str:
         lines.append(f"{title}   [task-space: {task}]")
         lines.append(f"  {'instrument':10} {'case':26}{'standard':>10}{'optimised':>11}{'seed std':>10}{'seed opt':>10}")
         for c in results.cases:
+            fs, fo = ("!" if d.violations_mm else " " for d in (c.standard, c.optimised))
             lines.append(
-                f"  {c.instrument:10} {c.case:26}{getattr(c.standard, key):>10{fmt}}{getattr(c.optimised, key):>11{fmt}}"
-                f"{cell(getattr(c.standard, seed_key), fmt):>10}{cell(getattr(c.optimised, seed_key), fmt):>10}"
+                f"  {c.instrument:10} {c.case:26}{getattr(c.standard, key):>9{fmt}}{fs}{getattr(c.optimised, key):>10{fmt}}"
+                f"{fo}{cell(getattr(c.standard, seed_key), fmt):>10}{cell(getattr(c.optimised, seed_key), fmt):>10}"
             )
         lines.append("")
+    for c in results.cases:
+        for which in ("standard", "optimised"):
+            v = getattr(c, which).violations_mm
+            if v:
+                lines.append(f"! {c.instrument}, {c.case}, {which}: breaks "
+                             + ", ".join(f"{k} by {a:.2f} mm" for k, a in v.items())
+                             + " on the full task (its coverage is not an admissible design's)")
     lines.append("Seed columns: the seed's published values (Tables I-II, arXiv:1712.03720), measured on its "
                  "unpublished recording; '—' where it publishes none.")
     known = [c for c in results.cases if c.best_known]

@@ -1,5 +1,5 @@
-"""The study section's flags (issue 28 item 3): which designs break a constraint on a full
-recording (their coverage is then not an admissible design's), and where the standard won.
+"""Flags beside printed coverages (issue 28 item 3): which designs break a constraint on the
+full task (their coverage is then not an admissible design's), and where the standard won.
 
 Examples
 --------
@@ -14,7 +14,7 @@ from __future__ import annotations
 import html
 from collections.abc import Sequence
 
-__all__ = ["study_flags_html"]
+__all__ = ["case_flags_html", "study_flags_html"]
 
 
 def study_flags_html(entries: Sequence, recordings: Sequence) -> str:
@@ -37,3 +37,17 @@ def study_flags_html(entries: Sequence, recordings: Sequence) -> str:
                          f"optimised design on its own objective and is the answer for {html.escape(', '.join(won))}."
                          "</li>")
     return f'<ul class="flags" data-flags="study">{"".join(items)}</ul>' if items else ""
+
+
+def case_flags_html(cases: Sequence) -> str:
+    """A ``<ul class="flags">`` under Tables I and II: every design of ``cases``
+    (:class:`~cyclopt.report.schema.CaseResult`) whose ``violations_mm`` is not empty."""
+    items = []
+    for c in cases:
+        for which in ("standard", "optimised"):
+            v = getattr(c, which).violations_mm
+            if v:
+                what = ", ".join(f"{k} by {a:.2f} mm" for k, a in v.items())
+                items.append(f"<li><b>{html.escape(c.instrument)}, {html.escape(c.case)}, {which}</b> breaks "
+                             f"{html.escape(what)} on the full task: its coverage is not an admissible design's.</li>")
+    return f'<ul class="flags" data-flags="cases">{"".join(items)}</ul>' if items else ""
