@@ -102,7 +102,9 @@ class RecordingConfig(FrozenModel):
     subsample: int | None = Field(None, ge=1, le=1000, description="JIGSAWS: keep every k-th 30 Hz frame")
     place: Literal["none", "together", "each"] = Field(
         "none", description="move the task so its centroid and mean tool axis sit where the standard configuration "
-                            "wants them (cyclopt place): both instruments together, each on its own, or not at all")
+                            "wants them (cyclopt place): both instruments together, each on its own, or not at all; "
+                            "in a study every recording's centroid then sits on the axis, so the study measures "
+                            "shape and orientation, not position (docs/configuration.md)")
 
     @model_validator(mode="after")
     def _sources(self):
