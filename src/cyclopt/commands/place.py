@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 import sys
 from pathlib import Path
-from typing import NoReturn
+from typing import Any, NoReturn
 
 import typer
 
@@ -63,7 +63,7 @@ def shared_placement_warnings(report, hint: str = "--each") -> list[str]:
     return out
 
 
-def place_and_print(ts, echo=print, hint: str = "--each", **kwargs):
+def place_and_print(ts, echo=print, *, hint: str = "--each", **kwargs):
     """Run :func:`~cyclopt.data.placement.place_taskspace`, print its summary (and
     :func:`shared_placement_warnings`, naming ``hint``), return the moved task-space.
 
@@ -118,7 +118,7 @@ def register(app: typer.Typer) -> None:
             _fail(f"{task}: no such task-space file")
         except ValueError as exc:
             _fail(str(exc))
-        kwargs = {"instrument": instrument, "each": each, "up": up_axis, "bowel_diameter": bowel_diameter_mm * 1e-3,
+        kwargs: dict[str, Any] = {"instrument": instrument, "each": each, "up": up_axis, "bowel_diameter": bowel_diameter_mm * 1e-3,
                   "tool_length": tool_length_mm * 1e-3,
                   "bend_at": None if bend_at_mm is None else bend_at_mm * 1e-3,
                   "bend_y": math.radians(bend_y_deg), "bend_z": math.radians(bend_z_deg), "coverage": coverage,

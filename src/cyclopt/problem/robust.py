@@ -139,7 +139,8 @@ def stencil(positions, rotations, forces, torques, robust: RobustOptions) -> Ste
     Rs = np.einsum("kij,sjl->ksil", R, Q).reshape(-1, 3, 3)
     Fs = (F[:, None, :] * c).reshape(-1, 3)
     Ts = (T[:, None, :] * c).reshape(-1, 3)
-    return Stencil(*(np.ascontiguousarray(a) for a in (Ps, Rs, Fs, Ts)), size=S)
+    c_ = np.ascontiguousarray
+    return Stencil(c_(Ps), c_(Rs), c_(Fs), c_(Ts), S)
 
 
 def robust_margins(margins, size: int, margin: float) -> np.ndarray:
