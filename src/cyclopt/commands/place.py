@@ -118,7 +118,8 @@ def register(app: typer.Typer) -> None:
             _fail(f"{task}: no such task-space file")
         except ValueError as exc:
             _fail(str(exc))
-        kwargs: dict[str, Any] = {"instrument": instrument, "each": each, "up": up_axis, "bowel_diameter": bowel_diameter_mm * 1e-3,
+        kwargs: dict[str, Any] = {
+                  "instrument": instrument, "each": each, "up": up_axis, "bowel_diameter": bowel_diameter_mm * 1e-3,
                   "tool_length": tool_length_mm * 1e-3,
                   "bend_at": None if bend_at_mm is None else bend_at_mm * 1e-3,
                   "bend_y": math.radians(bend_y_deg), "bend_z": math.radians(bend_z_deg), "coverage": coverage,
