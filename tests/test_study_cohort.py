@@ -170,7 +170,7 @@ def test_tiny_study_writes_valid_results_and_report(tiny_study):
     assert loaded.study == res.study
     st = loaded.study
     assert [r.name for r in st.recordings] == ["surgeon-1/rep1", "surgeon-1/rep2", "surgeon-2/rep1", "surgeon-2/rep2"]
-    assert [e.method for e in st.entries] == ["standard", "pooled", "worst", "mean-floor"]
+    assert [e.method for e in st.entries] == ["standard", "pooled", "worst", "mean-floor", "robust-pooled"]
     for e in st.entries:
         assert len(e.coverage_pct) == 4 and len(e.heldout_coverage_pct) == 4
         assert 0.0 <= e.pooled_coverage_pct <= 100.0
@@ -185,7 +185,7 @@ def test_tiny_study_folds_and_in_sample_optimum(tiny_study):
     out, res, _ = tiny_study
     d = out / "checkpoints" / "left-single-curvature-70-mm"
     names = [r.name for r in res.study.recordings]
-    for method in ("standard", "pooled", "worst", "mean-floor"):
+    for method in ("standard", "pooled", "worst", "mean-floor", "robust-pooled"):
         held = []
         for k in range(4):
             rec = json.loads((d / f"{method}.fold{k + 1}.json").read_text())
@@ -197,11 +197,11 @@ def test_tiny_study_folds_and_in_sample_optimum(tiny_study):
     # the optimiser starts from the standard configuration: it never ends worse on the
     # training objective; the seeds differ per fold and method
     seeds = {json.loads(p.read_text()).get("seed") for p in d.glob("*.json") if not p.name.startswith("standard")}
-    assert len(seeds) == 15
+    assert len(seeds) == 20
 
 
 def test_tiny_study_never_below_the_standard_and_flags_violations(tiny_study):
-    """Issue 28 item 3, over the 15 optimisations (each its own seed) of the quick preset made tiny:
+    """Issue 28 item 3, over the 20 optimisations (each its own seed) of the quick preset made tiny:
     every fold's answer scores no worse than the standard under its own objective on the full
     training recordings, and says which won; every coverage carries its design's violation."""
     out, res, _ = tiny_study
@@ -216,7 +216,7 @@ def test_tiny_study_never_below_the_standard_and_flags_violations(tiny_study):
         f_opt, f_std = rec["full_objective"], rec["standard_full_objective"]
         assert rec["kept"] == ("standard" if f_std is not None and f_std < f_opt else "optimised")
         n += 1
-    assert n == 15
+    assert n == 20
     for e in res.study.entries:
         assert e.violation_mm is not None and len(e.heldout_violation_mm) == 4
         assert (e.kept is None) == (e.method == "standard")
@@ -255,7 +255,7 @@ def test_cli_quick_study_end_to_end(tmp_path):
     assert r.exit_code == 0, r.output
     assert "held out" in r.output and "mean-floor" in r.output
     res = load_results(out / "results.json")
-    assert len(res.study.recordings) == 4 and len(res.study.entries) == 4
+    assert len(res.study.recordings) == 4 and len(res.study.entries) == 5
     assert (out / "report.html").exists() and list((out / "figures").glob("study-*.png"))
     r = CliRunner().invoke(app, ["study", "--quick", "--out", str(out)])
     assert r.exit_code == 2 and "--resume" in r.output

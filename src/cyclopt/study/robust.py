@@ -38,7 +38,7 @@ class RobustConfig(FrozenModel):
     (``docs/objective.md``, "Robust coverage"). The defaults are the setting that gave the
     highest held-out coverage on the leave-one-out cohort (``docs/study.md``)."""
 
-    delta_mm: float = Field(2.0, ge=0, le=20, description="position offsets ± along x, y, z of S, mm")
+    delta_mm: float = Field(1.0, ge=0, le=20, description="position offsets ± along x, y, z of S, mm")
     eps_deg: float = Field(0.0, ge=0, le=30, description="tip tilted ± about its own y and z axes, degrees")
     load_factor: float = Field(1.0, ge=0, le=10, description="measured tip load scaled by this")
     margin_N: float = Field(0.0, ge=0, le=100, description="tension margin required at every stencil pose, N")
