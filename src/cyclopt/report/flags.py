@@ -14,10 +14,10 @@ from __future__ import annotations
 import html
 from collections.abc import Sequence
 
-__all__ = ["case_flags_html", "study_flags_html"]
+__all__ = ["case_flags_html", "format_mm", "study_flags_html"]
 
 
-def _mm(a: float) -> str:
+def format_mm(a: float) -> str:
     """A violation in mm, readable when it is a few microns (``0.00 mm`` would hide it)."""
     return f"{a:.2f} mm" if a >= 0.005 else f"{a:.1e} mm"
 
@@ -31,7 +31,7 @@ def study_flags_html(entries: Sequence, recordings: Sequence) -> str:
     items = []
     for e in entries:
         for label, v in (("in-sample", e.violation_mm), ("held out", e.heldout_violation_mm)):
-            bad = [f"{names[i]} ({_mm(a)})" for i, a in enumerate(v or []) if a > 0.0]
+            bad = [f"{names[i]} ({format_mm(a)})" for i, a in enumerate(v or []) if a > 0.0]
             if bad:
                 items.append(f"<li><b>{html.escape(e.method)}</b> ({label}) breaks a constraint on the full recording "
                              f"{html.escape(', '.join(bad))}: that coverage is not an admissible design's.</li>")
@@ -52,7 +52,7 @@ def case_flags_html(cases: Sequence) -> str:
         for which in ("standard", "optimised"):
             v = getattr(c, which).violations_mm
             if v:
-                what = ", ".join(f"{k} by {_mm(a)}" for k, a in v.items())
+                what = ", ".join(f"{k} by {format_mm(a)}" for k, a in v.items())
                 items.append(f"<li><b>{html.escape(c.instrument)}, {html.escape(c.case)}, {which}</b> breaks "
                              f"{html.escape(what)} on the full task: its coverage is not an admissible design's.</li>")
     return f'<ul class="flags" data-flags="cases">{"".join(items)}</ul>' if items else ""

@@ -693,8 +693,10 @@ def format_tables(results) -> str:
         for which in ("standard", "optimised"):
             v = getattr(c, which).violations_mm
             if v:
+                from ..report.flags import format_mm
+
                 lines.append(f"! {c.instrument}, {c.case}, {which}: breaks "
-                             + ", ".join(f"{k} by {a:.2f} mm" for k, a in v.items())
+                             + ", ".join(f"{k} by {format_mm(a)}" for k, a in v.items())
                              + " on the full task (its coverage is not an admissible design's)")
     lines.append("Seed columns: the seed's published values (Tables I-II, arXiv:1712.03720), measured on its "
                  "unpublished recording; '—' where it publishes none.")
