@@ -39,6 +39,7 @@ from ..rotations import matrix_from_quaternion
 from .bimanual import bimanual_section
 from .misses import case_misses
 from .schema import CaseResult, DesignResult, Results, validate_results
+from .flags import case_flags_html, study_flags_html
 
 __all__ = ["write_report", "render_report", "fmt", "FORMATS"]
 
@@ -780,6 +781,7 @@ def _study_section(res: Results, figs: _Figures) -> str:
                    f'<thead>{head}</thead><tbody>{"".join(rows)}</tbody></table></div>')
         fig = figs.add(_fig_study([e for _, e in items], st.recordings), f"study-{inst}-{case}", 360)
         out.append("<div>" + fig + "</div></div>")
+        out.append(study_flags_html([e for _, e in items], st.recordings))
         out.append("<h4>Designs side by side</h4>")
         out.append(_design_rows([(e.method, e.to_design()) for _, e in items], [f"study.entries[{k}]" for k, _ in items]))
     return "".join(out)
@@ -873,7 +875,7 @@ def render_report(results: Results | dict, *, figures: Iterable[os.PathLike] | N
                     + "</div><div>"
                     + _table_cases(res, "area_cm2", "seed_area_cm2", "cm2",
                                    "Table II — workspace area in the task plane (cm²)")
-                    + "</div></div>")
+                    + "</div></div>" + case_flags_html(res.cases))
         body.append(figs.add(_fig_summary(res), "summary", height=400))
         best = _table_best_known(res)
         if best:

@@ -311,6 +311,8 @@ class DesignResult(_HasDesign):
     grid: StandardGrid | None = Field(None, description="the standard fit's grid search (standard only)")
     wall_time_s: NonNeg | None = None
     export: PartExport | None = Field(None, description="the printable part (optimised designs of cyclopt run)")
+    violations_mm: dict[str, NonNeg] | None = Field(
+        None, description="constraints the design breaks on the full task, mm (empty: admissible; issue 28)")
     misses: dict[str, Any] | None = Field(
         None, description="why each task sample is missed: counts by cause and a cause code per sample "
                           "(cyclopt.diagnose.MissReport.to_dict; docs/misses.md)")
@@ -445,6 +447,13 @@ class StudyEntry(_HasDesign):
     coverage_pct: list[Pct]
     heldout_coverage_pct: list[Pct] | None = None
     pooled_coverage_pct: Pct | None = Field(None, description="in-sample coverage of all samples pooled, %")
+    violation_mm: list[Annotated[float, Field(ge=0)]] | None = Field(
+        None, description="total constraint violation of the design on each full recording, mm (0: admissible)")
+    heldout_violation_mm: list[Annotated[float, Field(ge=0)]] | None = Field(
+        None, description="the same for fold k's design on recording k, mm")
+    kept: Literal["optimised", "standard"] | None = Field(
+        None, description="which won under the design's own objective on the full training recordings")
+    heldout_kept: list[Literal["optimised", "standard"]] | None = None
 
 
 class Study(_Model):
