@@ -133,7 +133,7 @@ def test_run_bimanual_case_writes_compares_and_resumes(tmp_path):
 def test_run_bimanual_assembles_the_report_entry(tmp_path):
     from cyclopt.bimanual.case import run_bimanual
     from cyclopt.report.bimanual import bimanual_section
-    from cyclopt.report.html import _Figures
+    from cyclopt.report.page import Figures
     from cyclopt.study.config import load_preset
 
     cfg = load_preset("quick")
@@ -150,5 +150,5 @@ def test_run_bimanual_assembles_the_report_entry(tmp_path):
     assert res["options"]["overtube_radius"] == 0.0015
     json.dumps(res)
     assert len(res["compatibility"]) == 1 and len(res["joint"]) == 1
-    html = bimanual_section(res, _Figures())
+    html = bimanual_section(res, Figures())
     assert "Joint design" in html and "Are the separately designed" in html

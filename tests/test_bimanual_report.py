@@ -14,7 +14,7 @@ from cyclopt.design import standard_design
 from cyclopt.kinematics import home_pose
 from cyclopt.problem import ObjectiveOptions
 from cyclopt.report.bimanual import COLLISION_COLOUR, bimanual_section, fig_bimanual_3d
-from cyclopt.report.html import _Figures, fmt
+from cyclopt.report.page import Figures, fmt
 
 
 def turned(design, angle):
@@ -57,7 +57,7 @@ def test_section_numbers_match_the_results(rep):
     results = {"compatibility": [{"case": "c", "optimised": rep, "standard": rep}],
                "joint": [{"case": "c", "joint": rep, "separate": rep, "standard": rep,
                           "optimiser": {"nfev": 10, "n_samples": 5, "kept": "joint optimum"}}]}
-    figs = _Figures()
+    figs = Figures()
     html = bimanual_section(results, figs)
     assert 'data-table="bimanual-compatibility"' in html and 'data-frames="1"' in html
     cells = re.findall(r'data-kind="(\w+)" data-field="([^"]+)">([^<]*)<', html)

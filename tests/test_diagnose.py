@@ -182,7 +182,7 @@ def test_evaluate_cli_prints_and_carries_misses(tmp_path):
 def test_misses_report_section(tmp_path):
     from types import SimpleNamespace
 
-    from cyclopt.report.html import _Figures
+    from cyclopt.report.page import Figures
     from cyclopt.report.misses import case_misses, render_misses_page
 
     d = cyclopt.standard_design()
@@ -192,7 +192,7 @@ def test_misses_report_section(tmp_path):
     rep = miss_causes(d, Track(np.arange(5.0), P, np.broadcast_to(R, (5, 3, 3)), F)).to_dict()
     assert rep["times_s"] == [0.0, 1.0, 2.0, 3.0, 4.0] and rep["view"]["index"] == [0, 1, 2, 3, 4]
     case = SimpleNamespace(standard=SimpleNamespace(misses=rep), optimised=SimpleNamespace(misses=rep))
-    figs = _Figures()
+    figs = Figures()
     html = case_misses(0, case, figs)
     assert 'data-cause="origin_radial">1<' in html and "uncovered, all causes" in html
     assert len(figs.blocks) == 2 and "case0-miss-strip" in html and "case0-miss-3d" in html

@@ -25,7 +25,6 @@ LINT_IMPORTS = Path(sys.executable).parent / "lint-imports"
 KNOWN_CYCLES = [
     {"cyclopt.optim.checkpoint", "cyclopt.optim.cmaes", "cyclopt.optim.minimize", "cyclopt.optim.registry"},
     {"cyclopt.problem", "cyclopt.problem.esd", "cyclopt.study.build"},
-    {"cyclopt.report.bimanual", "cyclopt.report.html", "cyclopt.report.misses"},
     {"cyclopt.bimanual.case", "cyclopt.study.caseruns", "cyclopt.study.casestudy"},
 ]
 

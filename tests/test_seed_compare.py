@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import html as _html
 import math
+import re
 
 import numpy as np
 import pytest
@@ -16,6 +18,7 @@ from cyclopt.study.seedcompare import (
     area_causes,
     area_sensitivity,
     dexterous_area_variant,
+    paper_claims,
     shape_table,
 )
 from cyclopt.workspace import inside_scaffold, orientation_grid, plane_grid
@@ -142,13 +145,33 @@ def test_report_has_the_seed_sections(example, problem):
         c["standard"]["area_sensitivity_cm2"] = sens
         c["optimised"]["area_sensitivity_cm2"] = sens
         c["standard"]["area_causes"] = causes
+    data["paper_claims"] = paper_claims(data)  # what the run stores
     html = render_report(data)
     assert 'id="shape"' in html and "does not hold" in html and "28.4 → 96.3" in html
     assert 'id="sensitivity"' in html and "±15°" in html and f"{sens['5']:.2f}" in html
     assert 'id="causes"' in html and "pivot at attachments" in html
-    # without the optional entries, the shape table is still there and nothing else
+    # without the optional entries, the shape table says "not measured" and nothing else is there
     html2 = render_report(example)
-    assert 'id="shape"' in html2 and 'id="sensitivity"' not in html2 and 'id="causes"' not in html2
+    assert 'id="shape"' in html2 and 'data-claims="not-measured"' in html2 and "does not hold" not in html2
+    assert 'id="sensitivity"' not in html2 and 'id="causes"' not in html2
+
+
+def test_the_report_renders_the_stored_claims_as_the_model_computes_them(example):
+    """The shape table's cells are shape_table's rows (the numbers the report computed while rendering,
+    before the run stored them), and the report does not recompute them: changed stored text shows."""
+    from cyclopt.report.html import render_report
+
+    data = example.model_dump()
+    rows = paper_claims(data)
+    data["paper_claims"] = rows
+    html = render_report(data)
+    table = re.search(r'<table class="data shape">.*?</table>', html, re.S).group(0)
+    cells = [re.sub(r"<[^>]+>", "", c) for c in re.findall(r"<td[^>]*>(.*?)</td>", table, re.S)]
+    word = {True: "holds", False: "does not hold", None: "n/a"}
+    want = [v for r in rows for v in (f"({r['id']})", r["claim"], r["seed"], r["ours"], word[r["holds"]], r["why"])]
+    assert cells == [_html.escape(w, quote=True) for w in want]
+    data["paper_claims"][0] = dict(rows[0], ours="stored text")
+    assert "stored text" in render_report(data)
 
 
 def test_markdown_command(example, tmp_path, capsys):

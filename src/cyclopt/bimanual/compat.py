@@ -35,11 +35,11 @@ from ..data.contact import impossible_poses
 from ..data.taskspace import TaskSpace, Track
 from ..design import Design
 from ..rotations import quaternion_from_matrix
-from .collisions import KINDS, CollisionOptions, check_collisions
+from .collisions import KINDS, CollisionOptions, check_collisions, hand_geometry, pair_gaps
 from .design import DEFAULT_INSTRUMENT_RADIUS, DEFAULT_OVERTUBE_RADIUS, BimanualDesign
 from .sync import synchronise
 
-__all__ = ["compatibility", "frames"]
+__all__ = ["compatibility", "frames", "frame_hits"]
 
 #: Conflicting hole pairs listed in the report (the count is always exact).
 MAX_LISTED = 12
@@ -49,10 +49,45 @@ def _index(n: int, k: int) -> np.ndarray:
     return np.unique(np.linspace(0, n - 1, min(n, k)).round().astype(int)) if n else np.zeros(0, int)
 
 
+def frame_hits(designs: Mapping[str, Design], positions: Mapping[str, np.ndarray], rotations: Mapping[str, np.ndarray],
+               *, overtube_radius: float, instrument_radius: float | None, clearance: float,
+               tube_clearance: float) -> dict[str, dict[str, list]]:
+    """Which elements collide at each frame, per hand: ``tendons`` (F, n) and ``overtube`` (F,) booleans.
+
+    A tendon is flagged when it comes within ``clearance`` of a tendon of another hand or within
+    ``tube_clearance`` of another hand's overtube (capsules of the given radii); an overtube when a
+    tendon of another hand or another overtube comes within ``tube_clearance`` of it. ``positions``
+    (F, 3) and ``rotations`` (F, 3, 3) per hand: the frames' tip poses (m)."""
+    names = list(designs)
+    geo = {h: hand_geometry(designs[h], positions[h], rotations[h], overtube_radius, instrument_radius) for h in names}
+    F = geo[names[0]].attach.shape[0]
+    hit_tendons = {h: np.zeros((F, designs[h].n_tendons), bool) for h in names}
+    hit_tube = {h: np.zeros(F, bool) for h in names}
+    for i, a in enumerate(names):
+        for b in names[i + 1:]:
+            g = pair_gaps(geo[a], geo[b])
+            tt = g["tendon_tendon"] < clearance
+            hit_tendons[a] |= tt.any(axis=2)
+            hit_tendons[b] |= tt.any(axis=1)
+            to = g["tendon_overtube"][:, :, 0] < tube_clearance
+            na = designs[a].n_tendons
+            hit_tendons[a] |= to[:, :na]
+            hit_tube[b] |= to[:, :na].any(axis=1)
+            hit_tendons[b] |= to[:, na:]
+            hit_tube[a] |= to[:, na:].any(axis=1)
+            oo = (g["overtube_overtube"] < tube_clearance).reshape(F, -1).any(axis=1)
+            hit_tube[a] |= oo
+            hit_tube[b] |= oo
+    return {h: {"tendons": hit_tendons[h].tolist(), "overtube": hit_tube[h].tolist()} for h in names}
+
+
 def frames(designs: Mapping[str, Design], tracks: Mapping[str, Track], collides: np.ndarray, *,
-           n_frames: int = 60, deficit: np.ndarray | None = None) -> dict[str, Any]:
+           n_frames: int = 60, deficit: np.ndarray | None = None, options: CollisionOptions | None = None,
+           overtube_radius: float = DEFAULT_OVERTUBE_RADIUS,
+           instrument_radius: float | None = DEFAULT_INSTRUMENT_RADIUS) -> dict[str, Any]:
     """Evenly spaced frames of synchronised tracks for an animation: ``times_s``,
-    ``sample`` (indices), per hand ``positions_m`` / ``quaternions_wxyz``, ``collides``.
+    ``sample`` (indices), per hand ``positions_m`` / ``quaternions_wxyz``, ``collides``,
+    and ``hits`` (:func:`frame_hits`: the elements the report draws red).
 
     Frames with a collision are always included (up to ``n_frames`` of them) so the
     slider shows them; ``n_frames`` evenly spaced ones besides."""
@@ -65,11 +100,16 @@ def frames(designs: Mapping[str, Design], tracks: Mapping[str, Track], collides:
             hits = hits[np.argsort(-deficit[hits], kind="stable")]
         idx = np.unique(np.concatenate([idx, np.sort(hits[:n_frames])]))
     t0 = next(iter(tracks.values()))
+    opt = CollisionOptions() if options is None else options
+    hits = frame_hits(designs, {h: tracks[h].positions[idx] for h in names},
+                      {h: tracks[h].rotations[idx] for h in names}, overtube_radius=overtube_radius,
+                      instrument_radius=instrument_radius, clearance=opt.clearance, tube_clearance=opt.tube_clearance)
     return {
         "sample": idx.tolist(), "times_s": t0.times[idx].tolist(),
         "positions_m": {h: tracks[h].positions[idx].tolist() for h in names},
         "quaternions_wxyz": {h: quaternion_from_matrix(tracks[h].rotations[idx]).tolist() for h in names},
         "collides": collides[idx].astype(bool).tolist(),
+        "hits": hits,
     }
 
 
@@ -175,7 +215,8 @@ def compatibility(designs: Mapping[str, Design] | BimanualDesign, taskspace: Tas
                            "joint_without_collisions_pct": 100.0 * float(feas.mean()),
                            "joint_pct": 100.0 * float(np.mean(feas & ~res.collides))}
     if n_frames:
-        out["frames"] = frames(bd.designs(), tracks, res.collides, n_frames=n_frames, deficit=res.deficit)
+        out["frames"] = frames(bd.designs(), tracks, res.collides, n_frames=n_frames, deficit=res.deficit, options=opt,
+                               overtube_radius=bd.overtube_radius, instrument_radius=bd.instrument_radius)
     return _jsonable(out)
 
 

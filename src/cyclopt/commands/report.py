@@ -7,6 +7,8 @@ from typing import Optional
 
 import typer
 
+from .run import plotly_js_option
+
 
 def register(app: typer.Typer) -> None:
     @app.command("report")
@@ -17,8 +19,9 @@ def register(app: typer.Typer) -> None:
         figures: bool = typer.Option(True, "--figures/--no-figures", help="Also write static PNG and SVG figures."),
         example: bool = typer.Option(False, "--example",
                                      help="Write RESULTS.json from small example computations first (a preview)."),
+        plotly_js: str = plotly_js_option(),
     ) -> None:
-        """Regenerate report.html (self-contained, offline) and the static figures from RESULTS.json.
+        """Regenerate report.html (offline) and the static figures (in figures/ beside it) from RESULTS.json.
 
         RESULTS.json is validated first; a bad file is reported with the field that is wrong. A
         seedladder.json beside it (bench/seedladder.py) is included as the seed-ladder table.
@@ -52,10 +55,11 @@ def register(app: typer.Typer) -> None:
 
             paths = []
             if figures:
-                from ..report.figures import write_figures
+                from ..report.figures import figures_dir, write_figures
 
-                paths = write_figures(res, out_dir)
-            html = write_report(res, out_dir, figures=paths, ladder=ladder)
+                paths = write_figures(res, figures_dir(out_dir))
+            html = write_report(res, out_dir, figures=paths, ladder=ladder, results_dir=results.resolve().parent,
+                                plotly_js_mode=plotly_js)
         except ModuleNotFoundError as exc:
             print(f"cyclopt report: needs the optional 'report' extra ({exc.name} is not installed): "
                   "pip install 'cyclopt[report]'", file=sys.stderr)

@@ -8,7 +8,22 @@ from typing import Optional
 import typer
 
 
-def execute(verb: str, settled, out: Path, *, resume: bool, force: bool, report: bool = True) -> None:
+def plotly_js_option():
+    """``--plotly-js inline|file`` (shared by ``run``, ``optimise`` and ``report``)."""
+    from ..report.page import PLOTLY_JS_MODES
+
+    def check(value: str) -> str:
+        if value not in PLOTLY_JS_MODES:
+            raise typer.BadParameter(f"must be one of {', '.join(PLOTLY_JS_MODES)}, got {value!r}")
+        return value
+
+    return typer.Option("inline", "--plotly-js", callback=check,
+                        help="plotly.js inside report.html (inline: one file travels) or in plotly.min.js beside it "
+                             "(file)")
+
+
+def execute(verb: str, settled, out: Path, *, resume: bool, force: bool, report: bool = True,
+            plotly_js: str = "inline") -> None:
     """Shared by ``run`` and ``optimise``: run the study, print the tables, map errors to exit codes."""
     from ..study.casestudy import format_tables, run_study
     from ._errors import study_errors
@@ -16,7 +31,7 @@ def execute(verb: str, settled, out: Path, *, resume: bool, force: bool, report:
     with study_errors(settled.hint):
         results = settled.results(out, resume=resume, noun="run", run=lambda: run_study(
             settled.cfg, out, resume=resume, force=force, executor_spec=settled.dask, report=report,
-            resume_hint=settled.hint, manifest=settled.manifest(verb)))
+            plotly_js=plotly_js, resume_hint=settled.hint, manifest=settled.manifest(verb)))
     typer.echo("")
     if results.meta.breakdown:
         from ..problem.timing import format_breakdown
@@ -38,6 +53,7 @@ def register(app: typer.Typer) -> None:
         force: bool = typer.Option(False, "--force", help="replace the results already in --out"),
         dask: str = typer.Option(None, "--dask", help="evaluate on Dask: 'local:N' or 'tcp://scheduler:8786'"),
         report: bool = typer.Option(True, "--report/--no-report", help="write report.html and figures"),
+        plotly_js: str = plotly_js_option(),
         export_violations: bool = typer.Option(False, "--export-violations",
                                                help="also write the parts of designs that break a printing rule "
                                                "(by default only parts that can be made are written)"),
@@ -61,4 +77,4 @@ def register(app: typer.Typer) -> None:
             import dataclasses
 
             settled = dataclasses.replace(settled, cfg=settled.cfg.model_copy(update={"export_violations": True}))
-        execute("run", settled, out, resume=resume, force=force, report=report)
+        execute("run", settled, out, resume=resume, force=force, report=report, plotly_js=plotly_js)

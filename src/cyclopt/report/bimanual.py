@@ -9,8 +9,8 @@
 and returns HTML. The 3-D view draws, at each frame of the recording (the
 ``frames`` of a :func:`~cyclopt.bimanual.compat.compatibility` report), both
 hands' overtubes and tendons; the elements that collide at that frame are drawn
-red and thick. Its animation frames are added to the plotly figure after the
-page's loader has drawn it (a small script in the section).
+red and thick (the flags the run stored in ``frames.hits``: the report computes no
+collision). The page's loader adds the animation frames once it has drawn the figure.
 
 Examples
 --------
@@ -23,7 +23,14 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+
 from .. import _json as strict_json
+from ..bimanual.collisions import hand_geometry
+from ..design import Design
+from ..rotations import matrix_from_quaternion
+from .page import esc as _e
+from .page import num_cell as _num
+from .shapes import cylinder_mesh
 
 __all__ = ["bimanual_section", "fig_bimanual_3d", "measured_claims"]
 
@@ -31,60 +38,29 @@ HAND_COLOURS = {"left": "#0072B2", "right": "#D55E00"}
 COLLISION_COLOUR = "#e0002a"
 _OTHER = ["#009E73", "#CC79A7", "#56B4E9", "#E69F00"]
 
-ADD_FRAMES = """
-(function(){
-  function go(){
-    var pending = document.querySelectorAll('div.plot[data-frames]');
-    var left = 0;
-    pending.forEach(function(div){
-      if(div.getAttribute('data-frames-added')) return;
-      if(!div.getAttribute('data-rendered')){ left++; return; }
-      var spec = JSON.parse(document.getElementById(div.id + '-data').textContent);
-      Plotly.addFrames(div, spec.frames || []);
-      div.setAttribute('data-frames-added', '1');
-    });
-    if(left) setTimeout(go, 200);
-  }
-  window.addEventListener('load', function(){ setTimeout(go, 50); });
-})();
-"""
-
-
 def _colour(hand: str, k: int) -> str:
     return HAND_COLOURS.get(hand, _OTHER[k % len(_OTHER)])
 
 
-def _frame_geometry(designs, positions, quats, radius, clear_tt=1e-3, clear_tube=0.0, instrument_radius=None):
-    """Per hand and frame: tube polyline (k+1, 3), tendon segments (n, 2, 3); per frame the
-    colliding elements. mm."""
-    from ..bimanual.collisions import hand_geometry, pair_gaps
-    from ..rotations import matrix_from_quaternion
-
+def _frame_geometry(designs, positions, quats, radius, instrument_radius=None):
+    """Per hand: the drawn geometry at each frame (tube segments, attachment and feeding points, m),
+    from the frames' stored tip poses; which elements collide is stored by the run (``frames.hits``)."""
     names = list(designs)
-    geo = {}
-    for h in names:
-        P = np.asarray(positions[h], float)
-        R = matrix_from_quaternion(np.asarray(quats[h], float))
-        geo[h] = hand_geometry(designs[h], P, R, radius, instrument_radius)
-    F = geo[names[0]].attach.shape[0]
-    hit_tendons = {h: np.zeros((F, designs[h].n_tendons), bool) for h in names}
-    hit_tube = {h: np.zeros(F, bool) for h in names}
-    for i, a in enumerate(names):
-        for b in names[i + 1:]:
-            g = pair_gaps(geo[a], geo[b])
-            tt = g["tendon_tendon"] < clear_tt
-            hit_tendons[a] |= tt.any(axis=2)
-            hit_tendons[b] |= tt.any(axis=1)
-            to = g["tendon_overtube"][:, :, 0] < clear_tube
-            na = designs[a].n_tendons
-            hit_tendons[a] |= to[:, :na]
-            hit_tube[b] |= to[:, :na].any(axis=1)
-            hit_tendons[b] |= to[:, na:]
-            hit_tube[a] |= to[:, na:].any(axis=1)
-            oo = (g["overtube_overtube"] < clear_tube).reshape(F, -1).any(axis=1)
-            hit_tube[a] |= oo
-            hit_tube[b] |= oo
-    return geo, hit_tendons, hit_tube
+    return {h: hand_geometry(designs[h], np.asarray(positions[h], float),
+                             matrix_from_quaternion(np.asarray(quats[h], float)), radius, instrument_radius)
+            for h in names}
+
+
+def _stored_hits(fr, designs) -> tuple[dict, dict, bool]:
+    """The frames' collision flags per hand (``frames.hits``, stored by the run); all False and
+    ``False`` for "stored" when the results predate them."""
+    F = len(fr["sample"])
+    hits = fr.get("hits")
+    if not hits:
+        return ({h: np.zeros((F, designs[h].n_tendons), bool) for h in designs},
+                {h: np.zeros(F, bool) for h in designs}, False)
+    return ({h: np.asarray(hits[h]["tendons"], bool).reshape(F, designs[h].n_tendons) for h in designs},
+            {h: np.asarray(hits[h]["overtube"], bool).reshape(F) for h in designs}, True)
 
 
 def _lines(segments):
@@ -107,20 +83,17 @@ def fig_bimanual_3d(report: dict[str, Any], title: str = ""):
     button), colliding elements in red."""
     import plotly.graph_objects as go
 
-    from ..design import Design
-    from .html import _cylinder
-
     designs = {h: Design.from_dict(d, f"bimanual.designs.{h}") for h, d in report["designs"].items()}
     fr = report["frames"]
     names = list(designs)
     radius = float(report["overtube_radius_m"])
-    cl = report.get("clearances_m", {})
-    geo, hit_t, hit_o = _frame_geometry(designs, fr["positions_m"], fr["quaternions_wxyz"], radius,
-                                        cl.get("tendon_tendon", 1e-3), cl.get("tube", 0.0),
-                                        report.get("instrument_radius_m"))
+    geo = _frame_geometry(designs, fr["positions_m"], fr["quaternions_wxyz"], radius, report.get("instrument_radius_m"))
+    hit_t, hit_o, stored = _stored_hits(fr, designs)
+    if not stored:
+        title = f"{title} (colliding elements not stored in these results)"
     first = designs[names[0]]
     mm = 1e3
-    x, y, z, i, j, k = _cylinder(first.scaffold.radius, first.scaffold.length)
+    x, y, z, i, j, k = cylinder_mesh(first.scaffold.radius, first.scaffold.length)
     static = [go.Mesh3d(x=x * mm, y=y * mm, z=z * mm, i=i, j=j, k=k, color="#9aa7b4", opacity=0.10, name="scaffold",
                         hoverinfo="skip", flatshading=True, lighting=dict(ambient=0.9))]
     for n_h, h in enumerate(names):
@@ -191,8 +164,6 @@ def _mm(v):
 
 
 def _compat_rows(label: str, rep: dict[str, Any], field: str) -> str:
-    from .html import _e, _num
-
     cov = rep.get("coverage") or {}
     hp = cov.get("hand_pct") or {}
     col = rep["collisions"]
@@ -225,14 +196,12 @@ def bimanual_section(results: dict[str, Any] | None, figs=None) -> str:
     ----------
     results : dict or None
         ``{"compatibility": [...], "joint": [...]}`` (see the module docstring).
-    figs : cyclopt.report.html._Figures, optional
+    figs : cyclopt.report.page.Figures, optional
         The page's figure collector (the 3-D views are added to it); without it
         only the tables are written.
     """
     if not results:
         return ""
-    from .html import _e
-
     out = ['<h2 id="bimanual">Both instruments in one scaffold</h2>',
            '<p>The left and right designs put into one scaffold and checked over the synchronised recording: '
            'feeding holes closer than the spacing rule, samples where a tendon of one hand comes within the '
@@ -274,8 +243,6 @@ def bimanual_section(results: dict[str, Any] | None, figs=None) -> str:
                                + div.replace('<div class="plot', '<div data-frames="1" class="plot', 1))
     if figs is None and not rows and not joint:
         return ""
-    if figs is not None and joint:
-        out.append(f"<script>{ADD_FRAMES}</script>")
     return "".join(out)
 
 
@@ -304,8 +271,6 @@ def measured_claims(results: dict[str, Any] | None) -> str:
     >>> "not measured" in measured_claims({"compatibility": [{"case": "c", "optimised": {"coverage": {}}}]})
     True
     """
-    from .html import _e
-
     best: dict[str, tuple] = {}
     for case, label, rep, field in _pairs(results or {}):
         pct = (rep.get("coverage") or {}).get("joint_pct")

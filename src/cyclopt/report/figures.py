@@ -30,10 +30,18 @@ import numpy as np
 from .._atomic import atomic_path
 from .schema import Results, validate_results
 
-__all__ = ["write_figures"]
+__all__ = ["write_figures", "figures_dir", "FIGURES_DIR"]
+
+#: The static figures' folder inside a report's folder (`cyclopt run` and `cyclopt report` alike).
+FIGURES_DIR = "figures"
 
 STD, OPT, SEED = "#7f8c9a", "#1f6fb2", "#c0392b"
 TENDON_COLOURS = ["#0072B2", "#E69F00", "#009E73", "#CC79A7", "#56B4E9", "#D55E00", "#F0E442", "#000000"]
+
+
+def figures_dir(report_dir: str | os.PathLike) -> Path:
+    """Where the static figures of the report in ``report_dir`` go: ``report_dir/figures``."""
+    return Path(report_dir) / FIGURES_DIR
 
 
 def _plt():

@@ -22,8 +22,6 @@ Examples
 from __future__ import annotations
 
 import base64
-import html as _html
-import json
 import math
 import os
 from pathlib import Path
@@ -37,105 +35,23 @@ from ..design import Design
 from ..kinematics import attachment_points, home_pose, tool_pose_from_tip_pose
 from ..rotations import matrix_from_quaternion
 from .bimanual import bimanual_section
+from .downsample import minmax
 from .misses import case_misses
+from .page import (FORMATS, MISSING, OPT_COLOUR, PLOTLY_FILE, SEED_COLOUR, STD_COLOUR, TENDON_COLOURS, Figures, fmt,
+                   page_html, plotly_js)
+from .page import esc as _e
+from .page import num_cell as _num
 from .schema import CaseResult, DesignResult, Results, validate_results
+from .seedclaims import seed_sections_html
+from .shapes import cylinder_mesh
 
 __all__ = ["write_report", "render_report", "fmt", "FORMATS"]
 
-#: How table numbers are formatted, by kind (``data-kind`` of a cell).
-FORMATS = {"pct": "{:.1f}", "cm2": "{:.2f}", "cm3": "{:.2f}", "ratio": "{:.2f}", "mm": "{:.1f}", "deg": "{:.1f}",
-           "n": "{:.1f}", "s": "{:.1f}", "int": "{:d}"}
-MISSING = "—"
-
-# Tendon colours (colour-blind-safe, Okabe-Ito), shared by the 3-D view and the tension plots.
-TENDON_COLOURS = ["#0072B2", "#E69F00", "#009E73", "#CC79A7", "#56B4E9", "#D55E00", "#F0E442", "#000000"]
-STD_COLOUR, OPT_COLOUR, SEED_COLOUR = "#7f8c9a", "#1f6fb2", "#c0392b"
-FONT = "system-ui, -apple-system, 'Segoe UI', Roboto, 'Helvetica Neue', Arial, sans-serif"
-
-
-def fmt(value, kind: str) -> str:
-    """Format a table number as the report shows it (``—`` for a missing value).
-
-    Examples
-    --------
-    >>> fmt(98.333, "pct"), fmt(None, "cm2"), fmt(0.0123, "mm")
-    ('98.3', '—', '12.3')
-    """
-    if value is None or (isinstance(value, float) and not math.isfinite(value)):
-        return MISSING
-    if kind == "mm":
-        value = value * 1e3
-    elif kind == "deg":
-        value = math.degrees(value)
-    elif kind == "int":
-        value = int(value)
-    return FORMATS[kind].format(value)
-
-
-def _e(text: Any) -> str:
-    return _html.escape(str(text), quote=True)
-
-
-def _num(value, kind: str, field: str | None = None, cls: str = "") -> str:
-    attrs = f' data-kind="{kind}"'
-    if field is not None:
-        attrs += f' data-field="{_e(field)}"'
-    klass = f' class="num {cls}"'.replace(" \"", "\"")
-    return f"<td{klass}{attrs}>{_e(fmt(value, kind))}</td>"
-
-
 # ============================================================ figure building
-class _Figures:
-    """Collects plotly figures as JSON blocks with one shared template."""
-
-    def __init__(self) -> None:
-        import plotly.graph_objects as go
-
-        self.template = json.loads(go.Figure(layout=dict(template="plotly_white")).to_json())["layout"]["template"]
-        self.blocks: list[str] = []
-        self.count = 0
-
-    def add(self, fig, name: str, height: int = 420, css: str = "") -> str:
-        self.count += 1
-        fid = f"fig{self.count}"
-        fig.update_layout(height=height, font=dict(family=FONT, size=12), margin=dict(l=60, r=20, t=50, b=50),
-                          paper_bgcolor="rgba(0,0,0,0)")
-        spec = json.loads(fig.to_json())
-        spec["layout"].pop("template", None)
-        payload = strict_json.dumps(spec, separators=(",", ":")).replace("</", "<\\/")
-        self.blocks.append(f'<script type="application/json" id="{fid}-data">{payload}</script>')
-        return f'<div class="plot {css}" id="{fid}" data-figure="{_e(name)}" style="height:{height}px"></div>'
-
-    def template_block(self) -> str:
-        payload = strict_json.dumps(self.template, separators=(",", ":"), default=_json_default).replace("</", "<\\/")
-        return f'<script type="application/json" id="plotly-template">{payload}</script>'
-
-
-def _json_default(o):
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, np.generic):
-        return o.item()
-    raise TypeError(type(o).__name__)
-
-
 def _arr(values, dtype=float) -> np.ndarray:
     return np.array([np.nan if v is None else v for v in values], dtype=dtype) if dtype is float and values and not \
         isinstance(values[0], (list, tuple)) else np.array(
         [[np.nan if x is None else x for x in row] for row in values], dtype=dtype)
-
-
-def _cylinder(radius: float, length: float, k: int = 48):
-    phi = np.linspace(0, 2 * np.pi, k, endpoint=False)
-    y, z = radius * np.cos(phi), radius * np.sin(phi)
-    x = np.concatenate([np.zeros(k), np.full(k, length)])
-    Y, Z = np.concatenate([y, y]), np.concatenate([z, z])
-    a = np.arange(k)
-    b = (a + 1) % k
-    i = np.concatenate([a, b])
-    j = np.concatenate([b, b + k])
-    kk = np.concatenate([a + k, a + k])
-    return x, Y, Z, i, j, kk
 
 
 def _tip_pose(case: CaseResult, design: Design):
@@ -160,7 +76,7 @@ def _robot_traces(design: Design, p_tip, R_tip, label: str, visible: bool):
     import plotly.graph_objects as go
 
     mm = 1e3
-    x, y, z, i, j, k = _cylinder(design.scaffold.radius, design.scaffold.length)
+    x, y, z, i, j, k = cylinder_mesh(design.scaffold.radius, design.scaffold.length)
     traces = [go.Mesh3d(x=x * mm, y=y * mm, z=z * mm, i=i, j=j, k=k, color="#9aa7b4", opacity=0.12,
                         name=f"scaffold ({label})", hoverinfo="skip", showlegend=True, visible=visible,
                         flatshading=True, lighting=dict(ambient=0.9))]
@@ -293,7 +209,8 @@ def _fig_tensions(case: CaseResult):
         if dr.tensions_n is not None:
             T = _arr(dr.tensions_n)
             for i in range(T.shape[1]):
-                fig.add_trace(go.Scatter(x=t_axis, y=T[:, i], mode="lines", name=f"tendon {i + 1}",
+                tx, ty = minmax(t_axis, T[:, i])
+                fig.add_trace(go.Scatter(x=tx, y=ty, mode="lines", name=f"tendon {i + 1}",
                                          line=dict(color=TENDON_COLOURS[i % len(TENDON_COLOURS)], width=1.6),
                                          legendgroup=f"t{i}", showlegend=(row == 1), connectgaps=False), row, 1)
         for lim, txt in ((d.tension.min, "t_min"), (d.tension.max, "t_max")):
@@ -302,7 +219,8 @@ def _fig_tensions(case: CaseResult):
                           annotation_font=dict(size=10, color=SEED_COLOUR))
         fig.update_yaxes(title_text="tension (N)", row=row, col=1, range=[0, d.tension.max * 1.1])
         if dr.margin_n is not None:
-            fig.add_trace(go.Scatter(x=t_axis, y=_arr(dr.margin_n), mode="lines", name=f"margin ({lab})",
+            mx, my = minmax(t_axis, _arr(dr.margin_n))
+            fig.add_trace(go.Scatter(x=mx, y=my, mode="lines", name=f"margin ({lab})",
                                      line=dict(color=OPT_COLOUR if lab == "optimised" else STD_COLOUR, width=1.6)), 3, 1)
     fig.add_hline(y=0, line=dict(color="#333", width=1), row=3, col=1)
     fig.update_yaxes(title_text="margin (N)", row=3, col=1)
@@ -319,9 +237,10 @@ def _fig_loads(case: CaseResult):
     F = np.asarray(case.task.forces_n, dtype=float)
     fig = go.Figure()
     for i, (c, col) in enumerate(zip("xyz", ["#0072B2", "#009E73", "#D55E00"])):
-        fig.add_trace(go.Scatter(x=t_axis, y=F[:, i], mode="lines", name=f"f_{c}", line=dict(color=col, width=1.5)))
-    fig.add_trace(go.Scatter(x=t_axis, y=np.linalg.norm(F, axis=1), mode="lines", name="|f|",
-                             line=dict(color="#333", width=2, dash="dot")))
+        fx, fy = minmax(t_axis, F[:, i])
+        fig.add_trace(go.Scatter(x=fx, y=fy, mode="lines", name=f"f_{c}", line=dict(color=col, width=1.5)))
+    nx, ny = minmax(t_axis, np.linalg.norm(F, axis=1))
+    fig.add_trace(go.Scatter(x=nx, y=ny, mode="lines", name="|f|", line=dict(color="#333", width=2, dash="dot")))
     load = f" — {_e(case.task.load)}" if case.task.load else ""
     fig.update_layout(title=dict(text=f"Tip load in S{load}", x=0.01), xaxis_title=t_label, yaxis_title="force (N)",
                       legend=dict(orientation="h", y=-0.25))
@@ -583,76 +502,6 @@ def _design_rows(designs: list[tuple[str, Design]], fields: list[str]) -> str:
 
 
 # ================================================================== sections
-CSS = """
-:root{--fg:#1d2733;--muted:#5d6b7a;--line:#dde3ea;--bg:#f6f8fa;--accent:#1f6fb2;--seed:#c0392b;--warn:#fff6d6;}
-*{box-sizing:border-box}
-body{margin:0;font-family:%(font)s;color:var(--fg);background:#fff;line-height:1.45;font-size:15px}
-header{background:linear-gradient(135deg,#16324f,#1f6fb2);color:#fff;padding:28px 0 22px}
-header h1{margin:0 0 4px;font-size:26px;font-weight:650;letter-spacing:.2px}
-header .sub{opacity:.85;font-size:13.5px}
-.wrap{max-width:1240px;margin:0 auto;padding:0 28px}
-nav{position:sticky;top:0;z-index:5;background:rgba(255,255,255,.96);border-bottom:1px solid var(--line);
-  backdrop-filter:blur(4px)}
-nav .wrap{display:flex;flex-wrap:wrap;gap:4px 18px;padding-top:9px;padding-bottom:9px;font-size:13.5px}
-nav a{color:var(--accent);text-decoration:none}nav a:hover{text-decoration:underline}
-h2{font-size:21px;margin:38px 0 10px;padding-bottom:6px;border-bottom:2px solid var(--line)}
-h3{font-size:17px;margin:26px 0 8px}
-h4{font-size:14.5px;margin:18px 0 6px;color:var(--muted);font-weight:600;text-transform:uppercase;letter-spacing:.5px}
-p{margin:6px 0 10px}
-.note{background:var(--warn);border:1px solid #f0dc9a;border-left:5px solid #e0b422;padding:10px 14px;border-radius:6px;
-  margin:16px 0;font-size:14px}
-.muted{color:var(--muted)}
-.warn{color:#b03a2e}
-table.data{border-collapse:collapse;margin:10px 0 18px;font-size:13.5px;min-width:420px}
-table.data caption{caption-side:top;text-align:left;font-weight:600;padding:0 0 6px;font-size:14px}
-table.data th,table.data td{border-bottom:1px solid var(--line);padding:5px 11px;text-align:left}
-table.data thead th{background:var(--bg);font-weight:600;border-bottom:2px solid var(--line);text-align:center}
-table.data td.num{text-align:right;font-variant-numeric:tabular-nums;white-space:nowrap}
-table.data td.seed,table.data th.seedh{color:var(--seed)}
-table.data td.best{font-weight:650}
-table.data tbody tr:hover{background:#f3f7fb}
-table.design th.param{font-weight:normal;white-space:nowrap}
-table.design td.first{border-left:1px solid #c5ced8}
-table.data tr.first th,table.data tr.first td{border-top:1px solid #c5ced8}
-.unit{color:var(--muted);font-size:12px}
-.sw{display:inline-block;width:10px;height:10px;border-radius:2px;margin-right:6px;vertical-align:baseline}
-.grid2{display:grid;grid-template-columns:1fr 1fr;gap:8px 26px;align-items:start}
-.grid2>*{min-width:0}
-@media (max-width:980px){.grid2{grid-template-columns:1fr}}
-.card{border:1px solid var(--line);border-radius:8px;padding:6px 10px;margin:10px 0;background:#fff}
-.kpis{display:flex;flex-wrap:wrap;gap:12px;margin:8px 0 6px}
-.kpi{background:var(--bg);border:1px solid var(--line);border-radius:8px;padding:8px 14px;min-width:170px}
-.kpi .k{font-size:12px;color:var(--muted);text-transform:uppercase;letter-spacing:.4px}
-.kpi .v{font-size:18px;font-weight:600;font-variant-numeric:tabular-nums}
-.kpi .v .arrow{color:var(--muted);font-weight:400;padding:0 4px}
-section.case{border-top:1px solid var(--line);margin-top:34px}
-pre{background:var(--bg);border:1px solid var(--line);border-radius:6px;padding:10px 12px;font-size:12px;overflow:auto;
-  max-height:360px}
-img.static{display:block;max-width:100%%;max-height:560px;width:auto;height:auto;border:1px solid var(--line);
-  border-radius:6px;background:#fff}
-figure{margin:10px 0 22px}figcaption{font-size:13px;color:var(--muted)}
-footer{margin:50px 0 30px;font-size:12.5px;color:var(--muted)}
-""" % {"font": FONT}
-
-LOADER = """
-(function(){
-  var tpl = JSON.parse(document.getElementById('plotly-template').textContent);
-  var divs = document.querySelectorAll('div.plot');
-  var pending = divs.length;
-  function done(){ if(--pending<=0){ document.body.setAttribute('data-rendered','1'); } }
-  if(!pending){ document.body.setAttribute('data-rendered','1'); }
-  divs.forEach(function(div){
-    var spec = JSON.parse(document.getElementById(div.id + '-data').textContent);
-    spec.layout.template = tpl;
-    Plotly.newPlot(div, spec.data, spec.layout, {responsive:true, displaylogo:false,
-        toImageButtonOptions:{format:'svg', filename: div.getAttribute('data-figure')}})
-      .then(function(){ div.setAttribute('data-rendered','1'); done(); },
-            function(err){ console.error('figure ' + div.id + ': ' + err); done(); });
-  });
-})();
-"""
-
-
 def _kpi(title: str, a, b, kind: str, unit: str, field_a: str, field_b: str) -> str:
     return (f'<div class="kpi"><div class="k">{_e(title)}</div><div class="v">'
             f'<span data-field="{_e(field_a)}" data-kind="{kind}">{_e(fmt(a, kind))}</span><span class="arrow">→</span>'
@@ -660,7 +509,8 @@ def _kpi(title: str, a, b, kind: str, unit: str, field_a: str, field_b: str) -> 
             f'<span class="unit">{unit}</span></div></div>')
 
 
-def _case_section(i: int, case: CaseResult, figs: _Figures) -> str:
+def _case_section(i: int, case: CaseResult, figs: Figures, link=lambda p: p) -> str:
+    """One case's section; ``link`` turns a results-relative path into the page's href."""
     f = f"cases[{i}]"
     out = [f'<section class="case" id="case-{i}"><h3>{_e(case.instrument.capitalize())} instrument · {_e(case.case)} bowel '
            f'<span class="muted">(diameter {_e(fmt(case.bowel_diameter_m, "mm"))} mm)</span></h3>']
@@ -682,8 +532,8 @@ def _case_section(i: int, case: CaseResult, figs: _Figures) -> str:
     if part is not None:
         names = {"3mf": "part (3MF)", "stl": "part (STL)", "sheet_html": "design sheet", "picture": "picture",
                  "holes_csv": "hole table"}
-        links = " · ".join(f'<a href="{_e(part.files[k])}">{_e(v)}</a>' for k, v in names.items() if k in part.files)
-        plans = " · ".join(f'<a href="{_e(v)}">attachment plan ({_e(k.split(":", 1)[1])})</a>'
+        links = " · ".join(f'<a href="{_e(link(part.files[k]))}">{_e(v)}</a>' for k, v in names.items() if k in part.files)
+        plans = " · ".join(f'<a href="{_e(link(v))}">attachment plan ({_e(k.split(":", 1)[1])})</a>'
                            for k, v in part.files.items() if k.startswith("plan_svg:"))
         broken = (f' <span class="warn">Breaks {len(part.violations)} printing rule(s): '
                   f'{_e("; ".join(part.violations))}</span>') if part.violations else " Passes every printing rule."
@@ -717,7 +567,7 @@ def _case_section(i: int, case: CaseResult, figs: _Figures) -> str:
     return "".join(out)
 
 
-def _baseline_section(res: Results, figs: _Figures) -> str:
+def _baseline_section(res: Results, figs: Figures) -> str:
     b = res.baseline
     assert b is not None  # written only with a baseline (see render)
     rng = f" (every orientation within ±{b.orientation_range_deg:g}° yaw and pitch)" \
@@ -747,7 +597,7 @@ def _baseline_section(res: Results, figs: _Figures) -> str:
     )
 
 
-def _study_section(res: Results, figs: _Figures) -> str:
+def _study_section(res: Results, figs: Figures) -> str:
     st = res.study
     assert st is not None  # written only with a study (see render)
     out = ['<h2 id="study">Many recordings: generalisation across surgeons and repeats</h2>',
@@ -827,7 +677,14 @@ def _provenance(res: Results) -> str:
     )
 
 
-def _static_section(figures: Iterable[os.PathLike]) -> str:
+def _href(target: Path, report_dir: Path | None) -> str:
+    """``target`` as a link from the report's folder (posix; as given when the folder is unknown)."""
+    if report_dir is None:
+        return target.as_posix()
+    return Path(os.path.relpath(Path(target).resolve(), Path(report_dir).resolve())).as_posix()
+
+
+def _static_section(figures: Iterable[os.PathLike], report_dir: Path | None) -> str:
     items = []
     for path in figures:
         path = Path(path)
@@ -835,23 +692,37 @@ def _static_section(figures: Iterable[os.PathLike]) -> str:
             continue
         data = base64.b64encode(path.read_bytes()).decode("ascii")
         svg = path.with_suffix(".svg")
-        link = f' · <a href="{_e(svg.name)}">{_e(svg.name)}</a>' if svg.exists() else ""
+        link = (f' · <a href="{_e(_href(svg, report_dir) if report_dir else svg.name)}">{_e(svg.name)}</a>'
+                if svg.exists() else "")
         items.append(f'<figure><img class="static" alt="{_e(path.stem)}" src="data:image/png;base64,{data}">'
                      f"<figcaption>{_e(path.name)}{link}</figcaption></figure>")
     if not items:
         return ""
-    return ('<h2 id="static">Static figures (for papers)</h2><p class="muted">PNG and SVG files written next to this '
-            'report by <code>cyclopt report</code>.</p><div class="grid2">' + "".join(items) + "</div>")
+    return ('<h2 id="static">Static figures (for papers)</h2><p class="muted">The PNGs embedded; the SVG files beside '
+            'them in the figures folder.</p><div class="grid2">' + "".join(items) + "</div>")
+
+
+def _scrolling_tables(html: str) -> str:
+    # a wide table scrolls inside its own box instead of running under the figure beside it
+    return html.replace("<table", '<div class="tscroll"><table').replace("</table>", "</table></div>")
 
 
 def render_report(results: Results | dict, *, figures: Iterable[os.PathLike] | None = None,
-                  ladder: dict | None = None) -> str:
+                  ladder: dict | None = None, report_dir: os.PathLike | None = None,
+                  results_dir: os.PathLike | None = None, plotly_js_mode: str = "inline") -> str:
     """The report as one HTML string (see :func:`write_report`); ``ladder``: a checked
-    seedladder.json (:func:`cyclopt.report.seedladder.load_ladder`) to include."""
-    import plotly.offline
+    seedladder.json (:func:`cyclopt.report.seedladder.load_ladder`) to include.
 
+    ``report_dir`` (where the page will be) and ``results_dir`` (the folder results.json's relative
+    paths start from; default ``report_dir``) make every link relative to the page."""
     res = validate_results(results)
-    figs = _Figures()
+    rdir = Path(report_dir) if report_dir is not None else None
+    base = Path(results_dir) if results_dir is not None else rdir
+
+    def link(stored: str) -> str:
+        return _href(base / stored, rdir) if base is not None else stored
+
+    figs = Figures()
     title = res.meta.title or "CYCLOPS design study"
     nav = ['<a href="#tables">Tables I and II</a>']
     body = []
@@ -891,9 +762,7 @@ def render_report(results: Results | dict, *, figures: Iterable[os.PathLike] | N
         if takes:
             nav.append('<a href="#what-it-takes">What it takes</a>')
             body.append(takes)
-        from ..study.seedcompare import seed_sections_html  # the seed's claims, area sensitivity (issue 12)
-
-        body.append(seed_sections_html(res))
+        body.append(seed_sections_html(res))  # the seed's claims (stored by the run), area sensitivity
         nav.append('<a href="#shape">Seed\'s claims</a>')
     else:
         nav = []
@@ -909,14 +778,14 @@ def render_report(results: Results | dict, *, figures: Iterable[os.PathLike] | N
         body.append('<h2 id="cases">Cases</h2>')
         for i, c in enumerate(res.cases):
             nav.append(f'<a href="#case-{i}">{_e(c.instrument)} · {_e(c.case)}</a>')
-            body.append(_case_section(i, c, figs))
+            body.append(_case_section(i, c, figs, link))
     if res.study is not None:
         nav.append('<a href="#study">Many recordings</a>')
         body.append(_study_section(res, figs))
     if res.bimanual is not None:
         nav.append('<a href="#bimanual">Both instruments</a>')
         body.append(bimanual_section(res.bimanual, figs))
-    static = _static_section(figures or [])
+    static = _static_section(figures or [], rdir)
     if static:
         nav.append('<a href="#static">Static figures</a>')
         body.append(static)
@@ -924,22 +793,18 @@ def render_report(results: Results | dict, *, figures: Iterable[os.PathLike] | N
     body.append(_provenance(res))
     m = res.meta
     sub = f"cyclopt {m.cyclopt_version} · {m.date}" + (f" · commit {m.git_commit[:10]}" if m.git_commit else "")
-    return (
-        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
-        '<meta name="viewport" content="width=device-width, initial-scale=1">'
-        f"<title>{_e(title)}</title><style>{CSS}</style>"
-        f'<script type="text/javascript">{plotly.offline.get_plotlyjs()}</script></head><body>'
-        f'<header><div class="wrap"><h1>{_e(title)}</h1><div class="sub">{_e(sub)}</div></div></header>'
-        f'<nav><div class="wrap">{"".join(nav)}</div></nav><main class="wrap">{"".join(body)}'
-        f'<footer>Generated by <code>cyclopt report</code>. Frames and units: MODEL.md (scaffold frame S; tables in the '
-        f'seed\'s units, parameters in mm and degrees).</footer></main>'
-        f'{figs.template_block()}{"".join(figs.blocks)}<script>{LOADER}</script></body></html>\n'
-    )
+    header = (f'<header><div class="wrap"><h1>{_e(title)}</h1><div class="sub">{_e(sub)}</div></div></header>'
+              f'<nav><div class="wrap">{"".join(nav)}</div></nav>')
+    main = (f'<main class="wrap">{_scrolling_tables("".join(body))}'
+            f'<footer>Generated by <code>cyclopt report</code>. Frames and units: MODEL.md (scaffold frame S; tables in '
+            f'the seed\'s units, parameters in mm and degrees).</footer></main>')
+    return page_html(title, main, figs, header=header, plotly_js_mode=plotly_js_mode)
 
 
 def write_report(results: Results | dict, out_dir: str | os.PathLike, *,
-                 figures: Iterable[os.PathLike] | None = None, ladder: dict | None = None) -> Path:
-    """Write ``out_dir/report.html``: self-contained, offline, atomically.
+                 figures: Iterable[os.PathLike] | None = None, ladder: dict | None = None,
+                 results_dir: os.PathLike | None = None, plotly_js_mode: str = "inline") -> Path:
+    """Write ``out_dir/report.html`` atomically (offline: no network request).
 
     Parameters
     ----------
@@ -948,14 +813,23 @@ def write_report(results: Results | dict, out_dir: str | os.PathLike, *,
     out_dir : path
         Created if missing.
     figures : iterable of paths, optional
-        Static PNG figures (from :func:`cyclopt.report.write_figures`) to embed.
+        Static PNG figures (from :func:`cyclopt.report.write_figures`) to embed; their SVGs are
+        linked relative to ``out_dir``.
     ladder : dict, optional
         The seed ladder (seedladder.json of bench/seedladder.py) to include.
+    results_dir : path, optional
+        The folder results.json's relative paths (the printable parts) start from (default ``out_dir``).
+    plotly_js_mode : {"inline", "file"}
+        ``inline``: plotly.js inside the page (one file travels); ``file``: ``plotly.min.js``
+        written beside it and referenced.
 
     Returns
     -------
     Path of report.html.
     """
-    text = render_report(results, figures=figures, ladder=ladder)
-    path = atomic_write_text(Path(out_dir) / "report.html", text)
-    return path
+    out = Path(out_dir)
+    text = render_report(results, figures=figures, ladder=ladder, report_dir=out,
+                         results_dir=results_dir if results_dir is not None else out, plotly_js_mode=plotly_js_mode)
+    if plotly_js_mode == "file":
+        atomic_write_text(out / PLOTLY_FILE, plotly_js())
+    return atomic_write_text(out / "report.html", text)

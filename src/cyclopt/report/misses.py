@@ -24,12 +24,14 @@ True
 
 from __future__ import annotations
 
-import html as _html
 from typing import Any, Mapping
 
 import numpy as np
 
 from ..diagnose import CAUSE_LABELS, CAUSES
+from .downsample import MAX_BINS, category_runs
+from .page import Figures, page_html
+from .page import esc as _e
 
 __all__ = ["CAUSE_COLOURS", "misses_table", "fig_miss_strip", "fig_miss_3d", "misses_section", "render_misses_page",
            "case_misses"]
@@ -45,10 +47,6 @@ CAUSE_COLOURS = {
     "tension_max": "#D55E00",
     "tension_min_max": "#009E73",
 }
-
-
-def _e(text: Any) -> str:
-    return _html.escape(str(text), quote=True)
 
 
 def misses_table(misses: Mapping[str, Mapping[str, Any]]) -> str:
@@ -76,24 +74,30 @@ def misses_table(misses: Mapping[str, Mapping[str, Any]]) -> str:
             f"<thead><tr><th>cause</th>{head}</tr></thead><tbody>{''.join(rows)}</tbody></table>")
 
 
-def fig_miss_strip(misses: Mapping[str, Mapping[str, Any]]):
-    """Plotly figure: per design a strip along the recording's time (s), one mark per sample, coloured by cause."""
+def fig_miss_strip(misses: Mapping[str, Mapping[str, Any]], max_bins: int = MAX_BINS):
+    """Plotly figure (SVG, no WebGL): per design a strip along the recording's time (s), coloured by cause.
+
+    Drawn from :func:`cyclopt.report.downsample.category_runs`: at most ``max_bins`` bins per design,
+    each bin drawn in every cause that occurs in it (misses over covered), neighbouring bins of one
+    cause merged; exact when a design has fewer samples than bins."""
     import plotly.graph_objects as go
 
     fig = go.Figure()
     shown = set()
+    # covered first, so a miss is drawn over the covered samples of its bin
     for lab, m in misses.items():
-        codes = np.asarray(m["codes"], int)
-        t = np.asarray(m["times_s"], float)
+        runs = category_runs(np.asarray(m["times_s"], float), np.asarray(m["codes"], int), max_bins)
         for ci, c in enumerate(CAUSES):
-            sel = codes == ci
-            if not sel.any():
+            segs = runs.get(ci)
+            if not segs:
                 continue
-            fig.add_trace(go.Scattergl(x=t[sel], y=[lab] * int(sel.sum()), mode="markers", name=CAUSE_LABELS[c],
-                                       legendgroup=c, showlegend=c not in shown,
-                                       marker=dict(symbol="line-ns-open", size=18, color=CAUSE_COLOURS[c],
-                                                   line=dict(width=1.5, color=CAUSE_COLOURS[c])),
-                                       hovertemplate=f"{lab}: {CAUSE_LABELS[c]}<br>t = %{{x:.2f}} s<extra></extra>"))
+            xs: list[float | None] = []
+            for a, b in segs:
+                xs += [a, b, None]
+            fig.add_trace(go.Scatter(x=xs, y=[lab if x is not None else None for x in xs], mode="lines",
+                                     name=CAUSE_LABELS[c], legendgroup=c, showlegend=c not in shown,
+                                     line=dict(color=CAUSE_COLOURS[c], width=18), connectgaps=False,
+                                     hovertemplate=f"{lab}: {CAUSE_LABELS[c]}<br>t = %{{x:.2f}} s<extra></extra>"))
             shown.add(c)
     fig.update_layout(title="Covered and missed samples along the recording", xaxis_title="time (s)",
                       yaxis=dict(type="category", categoryorder="array", categoryarray=list(misses)[::-1]),
@@ -102,31 +106,37 @@ def fig_miss_strip(misses: Mapping[str, Mapping[str, Any]]):
 
 
 def fig_miss_3d(misses: Mapping[str, Mapping[str, Any]]):
-    """Plotly figure: the task's tip positions (mm) coloured by cause, one 3-D scene per design."""
+    """Plotly figure: the task's tip positions (mm) coloured by cause, one 3-D scene with a button per
+    design (one WebGL context for the figure, not one per design)."""
     import plotly.graph_objects as go
-    from plotly.subplots import make_subplots
 
     labels = list(misses)
-    fig = make_subplots(rows=1, cols=len(labels), specs=[[{"type": "scene"}] * len(labels)],
-                        subplot_titles=labels)
-    shown = set()
-    for k, m in enumerate(misses.values()):
+    fig = go.Figure()
+    groups = []
+    for k, (lab, m) in enumerate(misses.items()):
         idx = np.asarray(m["view"]["index"], int)
         P = np.asarray(m["view"]["positions_m"], float).reshape(-1, 3) * 1e3
         codes = np.asarray(m["codes"], int)[idx]
+        start = len(fig.data)
         for ci, c in enumerate(CAUSES):
             sel = codes == ci
             if not sel.any():
                 continue
-            fig.add_trace(go.Scatter3d(x=P[sel, 0], y=P[sel, 1], z=P[sel, 2], mode="markers", name=CAUSE_LABELS[c],
-                                       legendgroup=c, showlegend=c not in shown,
+            fig.add_trace(go.Scatter3d(x=P[sel, 0], y=P[sel, 1], z=P[sel, 2], mode="markers",
+                                       name=f"{CAUSE_LABELS[c]}", legendgroup=c, visible=(k == len(labels) - 1),
                                        marker=dict(size=2 if c == "covered" else 3, color=CAUSE_COLOURS[c],
-                                                   opacity=0.35 if c == "covered" else 0.9)),
-                          row=1, col=k + 1)
-            shown.add(c)
+                                                   opacity=0.35 if c == "covered" else 0.9)))
+        groups.append((lab, start, len(fig.data)))
+    n = len(fig.data)
+    buttons = [dict(label=lab, method="update", args=[{"visible": [s <= t < e for t in range(n)]},
+                                                      {"title.text": f"Task samples by cause: {lab}"}])
+               for lab, s, e in groups]
     scene = dict(aspectmode="data", xaxis_title="x (mm)", yaxis_title="y (mm)", zaxis_title="z (mm)")
-    fig.update_layout(**{("scene" if k == 0 else f"scene{k + 1}"): scene for k in range(len(labels))},
-                      legend=dict(orientation="h", y=-0.05), margin=dict(l=0, r=0, t=40, b=0))
+    fig.update_layout(scene=scene, title=dict(text=f"Task samples by cause: {labels[-1]}" if labels else "", x=0.01),
+                      updatemenus=[dict(type="buttons", direction="right", x=0.0, y=1.0, xanchor="left", yanchor="bottom",
+                                        buttons=buttons, active=len(buttons) - 1, showactive=True, bgcolor="#f4f6f8")]
+                      if len(buttons) > 1 else [],
+                      legend=dict(orientation="h", y=-0.05), margin=dict(l=0, r=0, t=70, b=0))
     return fig
 
 
@@ -153,7 +163,7 @@ def misses_section(misses: Mapping[str, Mapping[str, Any]], figs, name: str) -> 
     ----------
     misses : mapping label → MissReport.to_dict()
         ``{"standard": ..., "optimised": ...}`` (any labels; per_sample dicts).
-    figs : cyclopt.report.html._Figures
+    figs : cyclopt.report.page.Figures
         The report's figure collector (``figs.add(fig, name, height)`` → HTML).
     name : str
         Figure-name prefix, e.g. ``"case0"``.
@@ -182,14 +192,6 @@ def case_misses(i: int, case, figs) -> str:
 
 def render_misses_page(misses: Mapping[str, Mapping[str, Any]], *, title: str = "Miss causes") -> str:
     """A stand-alone, offline HTML page of :func:`misses_section` (plotly inlined)."""
-    import plotly.offline
-
-    from .html import CSS, LOADER, _Figures
-
-    figs = _Figures()
+    figs = Figures()
     body = misses_section(misses, figs, "m")
-    return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
-            f"<title>{_e(title)}</title><style>{CSS}</style>"
-            f'<script type="text/javascript">{plotly.offline.get_plotlyjs()}</script></head><body>'
-            f'<main class="wrap"><h1>{_e(title)}</h1>{body}</main>'
-            f'{figs.template_block()}{"".join(figs.blocks)}<script>{LOADER}</script></body></html>\n')
+    return page_html(title, f'<main class="wrap"><h1>{_e(title)}</h1>{body}</main>', figs)

@@ -44,6 +44,7 @@ __all__ = [
     "SEED_BASELINE_OPTIMISED_CM3",
     "ResultsError",
     "Meta",
+    "PaperClaim",
     "History",
     "CrossSection",
     "StandardGrid",
@@ -457,6 +458,18 @@ class Study(_Model):
         return self
 
 
+class PaperClaim(_Model):
+    """One qualitative claim of the seed paper's case study checked on the run's results
+    (``cyclopt.study.seedcompare.shape_table``, computed by the run)."""
+
+    id: str = Field(description="the claim's letter, (a)-(f) of issue 12")
+    claim: str
+    seed: str = Field(description="the seed paper's numbers, as text")
+    ours: str = Field(description="this run's numbers, as text")
+    holds: bool | None = Field(description="whether the claim holds for ours (null: the results lack what it needs)")
+    why: str
+
+
 # ----------------------------------------------------------------------- results
 class Results(_Model):
     """Everything ``cyclopt run`` found: the top level of results.json."""
@@ -468,6 +481,8 @@ class Results(_Model):
     study: Study | None = None
     bimanual: dict[str, Any] | None = Field(
         None, description="both instruments in one scaffold: compatibility table and joint cases (docs/bimanual.md)")
+    paper_claims: list[PaperClaim] | None = Field(
+        None, description="the seed paper's claims checked on these results, computed by the run (null: not measured)")
 
     @field_validator("units")
     @classmethod

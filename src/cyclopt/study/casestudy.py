@@ -739,7 +739,7 @@ def task_summary_of(ts: TaskSpace, scaffold_length: float) -> dict[str, Any]:
 def run_study(cfg: StudyConfig, out: str | Path = "out", *, resume: bool = False, force: bool = False,
               executor_spec: str | None = None, echo: Callable[[str], Any] | None = None,
               command: str | None = None, report: bool = True, resume_hint: str | None = None,
-              manifest: dict[str, Any] | None = None):
+              manifest: dict[str, Any] | None = None, plotly_js: str = "inline"):
     """Run the baseline comparison and the ESD case study; write ``out/``.
 
     One live run per folder: ``out/.cyclopt.lock`` is held while it runs
@@ -758,6 +758,8 @@ def run_study(cfg: StudyConfig, out: str | Path = "out", *, resume: bool = False
         Delete a previous run's results and start afresh.
     executor_spec : str, optional
         ``"local:N"`` or ``"tcp://host:port"`` (Dask), else local processes per ``cfg.optimiser.workers``.
+    plotly_js : {"inline", "file"}
+        The report's plotly.js: inside report.html, or plotly.min.js beside it.
 
     Returns
     -------
@@ -774,12 +776,13 @@ def run_study(cfg: StudyConfig, out: str | Path = "out", *, resume: bool = False
         studied_config(cfg, {cfg.task.label: task})  # a hand the configuration requires: refused here
     with run_lock(out, command):
         return _run_study(cfg, Path(out), resume=resume, force=force, executor_spec=executor_spec, echo=echo,
-                          command=command, report=report, resume_hint=resume_hint, manifest=manifest, task=task)
+                          command=command, report=report, resume_hint=resume_hint, manifest=manifest, task=task,
+                          plotly_js=plotly_js)
 
 
 def _run_study(cfg: StudyConfig, out: Path, *, resume: bool, force: bool, executor_spec: str | None, echo,
                command: str, report: bool, resume_hint: str | None, manifest: dict[str, Any] | None,
-               task: TaskSpace | None):
+               task: TaskSpace | None, plotly_js: str = "inline"):
     from ..report.schema import Results, collect_meta, save_results
 
     _check_export_extra(cfg)
@@ -845,9 +848,15 @@ def _run_study(cfg: StudyConfig, out: Path, *, resume: bool, force: bool, execut
         # The report states that the task-space is synthetic from ``synthetic`` itself.
     )
     results = Results(meta=meta, baseline=baseline, cases=cases, bimanual=bimanual)
+    if results.cases:  # the seed paper's claims checked here, so the report only renders them
+        from ..report.schema import PaperClaim
+        from .seedcompare import paper_claims
+
+        results = results.model_copy(update={"paper_claims": [PaperClaim(**r) for r in paper_claims(results)]})
     save_results(results, out / RESULTS_NAME)
     if report:
         from ..report import write_figures, write_report
+        from ..report.figures import figures_dir
 
         with timer.stage("figures and report"):
             if cfg.optimiser.workers > 1:
@@ -856,10 +865,10 @@ def _run_study(cfg: StudyConfig, out: Path, *, resume: bool, force: bool, execut
                 from ..optim.evaluate import ProcessPool
 
                 with ProcessPool(1) as pool:
-                    later = pool.submit(write_figures, results, out / "figures")
-                    write_report(results, out, figures=_when_done(later))
+                    later = pool.submit(write_figures, results, figures_dir(out))
+                    write_report(results, out, figures=_when_done(later), plotly_js_mode=plotly_js)
             else:
-                write_report(results, out, figures=write_figures(results, out / "figures"))
+                write_report(results, out, figures=write_figures(results, figures_dir(out)), plotly_js_mode=plotly_js)
         # The report's own time is known only once it is written: results.json gets it too.
         meta = meta.model_copy(update={"breakdown": timer.as_dict()})
         results = results.model_copy(update={"meta": meta})

@@ -622,8 +622,9 @@ def _run_cohort_study(cfg, out: Path, *, resume, force, dask, echo, command, rep
     save_results(results, out / RESULTS_NAME)
     if report:
         from ..report import write_report
+        from ..report.figures import figures_dir
 
-        figs = write_study_figures(results, out / "figures")
+        figs = write_study_figures(results, figures_dir(out))
         write_report(results, out, figures=figs)
     write_manifest(out, finished=True)
     return results

@@ -51,8 +51,8 @@ __all__ = [
     "area_sensitivity",
     "causes_entry",
     "dexterous_area_variant",
+    "paper_claims",
     "seed_extras",
-    "seed_sections_html",
     "sensitivity_entry",
     "shape_table",
     "shape_table_markdown",
@@ -453,65 +453,9 @@ def seed_extras(problem, design: Design, *, causes: bool = False) -> dict[str, A
     return out
 
 
-# ------------------------------------------------------------- the report
-def _esc(text) -> str:
-    import html
-
-    return html.escape(str(text), quote=True)
-
-
-def seed_sections_html(results) -> str:
-    """The report's seed sections: the shape table, the area sensitivity and (when the
-    results hold them) the causes of small areas, as HTML (``""`` without cases)."""
-    from ..report.schema import validate_results
-
-    res = validate_results(results)
-    if not res.cases:
-        return ""
-    word = {True: "holds", False: "does not hold", None: "n/a"}
-    rows = "".join(
-        f"<tr><td>({r['id']})</td><td>{_esc(r['claim'])}</td><td class=seed>{_esc(r['seed'])}</td>"
-        f"<td>{_esc(r['ours'])}</td><td><b>{word[r['holds']]}</b></td><td>{_esc(r['why'])}</td></tr>"
-        for r in shape_table(res))
-    rng = res.meta.config.get("workspace", {}).get("yaw_deg") if isinstance(res.meta.config, dict) else None
-    out = [('<h2 id="shape">The seed\'s claims, checked on ours</h2>'
-           '<p>Each qualitative claim of the seed\'s case study; the seed\'s numbers are its published values, '
-           'measured on its unpublished recording; ours depend on the synthetic task-space '
-           '(<code>cyclopt.study.seedcompare.shape_table</code>).</p>'
-           '<table class="data shape"><thead><tr><th></th><th>Claim</th><th class=seedh>Seed</th><th>Ours</th>'
-           f'<th>Verdict</th><th>Why</th></tr></thead><tbody>{rows}</tbody></table>')]
-    sens = [(c, lab, getattr(c, lab).area_sensitivity_cm2) for c in res.cases for lab in ("standard", "optimised")]
-    sens = [s for s in sens if s[2]]
-    if sens:
-        keys = sorted({k for _, _, v in sens for k in v}, key=float)
-        head = "".join(f"<th>±{_esc(k)}°</th>" for k in keys)
-        body = "".join(
-            f"<tr><td>{_esc(c.instrument)}</td><td>{_esc(c.case)}</td><td>{lab}</td>"
-            + "".join(f"<td class=num>{'—' if v.get(k) is None else format(v[k], '.2f')}</td>" for k in keys)
-            + "</tr>" for c, lab, v in sens)
-        out.append('<h3 id="sensitivity">Dexterous area vs the orientation range (cm²)</h3>'
-                   '<p>The dexterous cross-section area of each design for ± yaw and pitch ranges about the task\'s '
-                   'mean orientation; the headline Table II uses '
-                   + (f"±{rng:g}°" if rng is not None else "the study's <code>[workspace] yaw_deg</code>")
-                   + '.</p><table class="data"><thead><tr><th>Instrument</th><th>Case</th><th>Design</th>'
-                   + head + f"</tr></thead><tbody>{body}</tbody></table>")
-    causes = [(c, c.standard.area_causes) for c in res.cases if c.standard.area_causes]
-    if causes:
-        parts = []
-        for c, rows_c in causes:
-            keys = sorted({k for r in rows_c for k in r.area_cm2}, key=float)
-            body = "".join(f"<tr><td>{_esc(r.switch)}</td>"
-                           + "".join(f"<td class=num>{r.area_cm2[k]:.2f}</td>" for k in keys) + "</tr>"
-                           for r in rows_c)
-            parts.append(f'<table class="data"><caption>{_esc(c.instrument)}, {_esc(c.case)}: standard</caption>'
-                         "<thead><tr><th>Switch</th>" + "".join(f"<th>±{_esc(k)}°</th>" for k in keys)
-                         + f"</tr></thead><tbody>{body}</tbody></table>")
-        details = "".join(f"<li><b>{_esc(k)}</b>: {_esc(v)}</li>" for k, v in CAUSE_SWITCHES.items())
-        out.append('<h3 id="causes">Why the areas are smaller than the seed\'s</h3><p>The standard\'s dexterous '
-                   'area with one modelling choice switched at a time (cm²; '
-                   '<code>cyclopt.study.seedcompare.area_causes</code>, also <code>python bench/areas.py</code>):</p>'
-                   f"<ul>{details}</ul>" + "".join(parts))
-    return "".join(out)
+def paper_claims(results) -> list[dict[str, Any]]:
+    """:func:`shape_table` as results.json's ``paper_claims`` (computed by the run, rendered by the report)."""
+    return shape_table(results)
 
 
 def shape_table_markdown(results) -> str:
