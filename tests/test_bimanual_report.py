@@ -47,6 +47,34 @@ def test_animation_frames_and_highlight(rep):
         assert bool(drawn) == hit  # red segments exactly in the frames with a collision
 
 
+def test_the_highlight_is_the_stored_flags_and_nothing_is_recomputed(rep):
+    """The red elements are the run's ``frames.hits``: flags cleared in the results clear the red;
+    results without the flags draw no red and say so."""
+    import copy
+
+    cleared = copy.deepcopy(rep)
+    for h in cleared["frames"]["hits"].values():
+        h["tendons"] = [[False] * len(row) for row in h["tendons"]]
+        h["overtube"] = [False] * len(h["overtube"])
+    for rp, title_has in ((cleared, None), ({**rep, "frames": {k: v for k, v in rep["frames"].items() if k != "hits"}},
+                                             "not stored")):
+        fig = fig_bimanual_3d(rp, "t")
+        for f in fig.frames:
+            red = [tr for tr in f.data if tr.line.color == COLLISION_COLOUR][0]
+            assert not [v for v in red.x if v is not None]
+        if title_has:
+            assert title_has in fig.layout.title.text
+
+
+def test_stored_flags_match_the_frames_collisions(rep):
+    """A frame is flagged colliding exactly when some element of some hand is flagged."""
+    fr = rep["frames"]
+    any_hit = np.zeros(len(fr["sample"]), bool)
+    for h in fr["hits"].values():
+        any_hit |= np.asarray(h["tendons"], bool).any(axis=1) | np.asarray(h["overtube"], bool)
+    assert any_hit.tolist() == fr["collides"]
+
+
 def _resolve(data, path):
     for name, index in re.findall(r"([^.\[\]]+)|\[(\d+)\]", path):
         data = data[int(index)] if index else data[name]
@@ -105,17 +133,18 @@ def test_time_slider_plays_in_chromium(rep, tmp_path):
             page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
             page.on("pageerror", lambda e: errors.append(str(e)))
             page.goto(path.as_uri())
-            page.wait_for_selector("body[data-rendered='1']", timeout=60_000)
-            page.wait_for_selector("div.plot[data-frames-added='1']", timeout=30_000)
+            page.set_default_timeout(600_000)  # the bound at which a hung page fails; a busy machine is slow
+            page.wait_for_function("() => window.__reportReady === true")
+            page.eval_on_selector("div.plot[data-frames]", "d => d.scrollIntoView({block: 'center'})")  # drawn lazily
+            page.wait_for_selector("div.plot[data-frames-added='1']")
             div = page.eval_on_selector("div.plot[data-frames-added='1']", "d => d.id")
             before = page.evaluate("id => document.getElementById(id)._fullData.find(t => t.name === 'right overtube').y", div)
             names = page.evaluate("id => document.getElementById(id)._transitionData._frames.map(f => f.name)", div)
             assert len(names) == len(rep["frames"]["sample"])
             page.evaluate("([id, n]) => Plotly.animate(id, [n], {mode: 'immediate', frame: {duration: 0, redraw: true},"
                           " transition: {duration: 0}})", [div, names[-1]])
-            page.wait_for_timeout(500)
-            after = page.evaluate("id => document.getElementById(id)._fullData.find(t => t.name === 'right overtube').y", div)
-            assert after != before
+            page.wait_for_function("([id, y]) => JSON.stringify(document.getElementById(id)._fullData"
+                                   ".find(t => t.name === 'right overtube').y) !== JSON.stringify(y)", arg=[div, before])
         finally:
             browser.close()
     assert not errors, errors

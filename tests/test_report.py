@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import base64
 import json
 import re
 
@@ -217,3 +218,93 @@ def test_the_stored_seed_spread_is_rendered_and_matched_to_its_task(results):
         assert got is not None and got["median_pct"] == stored["cases"][key]["median_pct"]
     other = cfg.model_copy(update={"task": cfg.task.model_copy(update={"seed": 7})})
     assert seed_spread_for(other, key) is None  # another recording: not this task's spread
+
+
+# ------------------------------------------------------------- full size (issue 24)
+def test_minmax_keeps_peaks_dips_and_gaps():
+    from cyclopt.report.downsample import MAX_POINTS, minmax
+
+    rng = np.random.default_rng(1)
+    x = np.arange(16_000) / 120.0
+    y = rng.normal(size=x.size)
+    y[1234], y[9876] = 50.0, -50.0
+    y[4000:4010] = np.nan  # infeasible samples
+    xs, ys = minmax(x, y)
+    assert len(xs) <= MAX_POINTS and np.all(np.diff(xs) >= 0)
+    assert np.nanmax(ys) == 50.0 and np.nanmin(ys) == -50.0
+    gap = np.flatnonzero(np.isnan(ys))
+    assert gap.size == 1 and xs[gap[0]] == x[4000]  # the gap is kept where it is
+    small = np.arange(100.0)
+    assert np.array_equal(minmax(small, small)[1], small)  # a short trace is drawn as it is
+
+
+def test_category_runs_are_exact_for_short_strips_and_keep_every_miss_when_binned():
+    from cyclopt.report.downsample import category_runs
+
+    t = np.arange(10.0)
+    codes = np.array([0, 0, 2, 2, 2, 0, 5, 0, 0, 0])
+    runs = category_runs(t, codes)
+    assert runs == {0: [(0.0, 2.0), (5.0, 6.0), (7.0, 10.0)], 2: [(2.0, 5.0)], 5: [(6.0, 7.0)]}
+    long = np.zeros(16_000, int)
+    long[[17, 8000, 15999]] = 3  # single missed samples
+    r = category_runs(np.arange(16_000) / 120.0, long, max_bins=1000)
+    assert len(r[3]) == 3 and len(r[0]) <= 4
+    assert all(a <= s / 120.0 < b for (a, b), s in zip(r[3], (17, 8000, 15999)))
+
+
+def test_full_size_strips_are_downsampled_and_3d_views_one_scene_each(tmp_path):
+    """At the full preset's size the per-sample strips hold at most the stated points per trace, and
+    no figure uses more than one WebGL scene or any WebGL 2-D trace."""
+    from cyclopt.report.downsample import MAX_BINS, MAX_POINTS
+    from cyclopt.report.fullsize import full_size_results
+
+    res = full_size_results(0, n_samples=16_000, shown=3000)
+    html = render_report(res)
+    specs = {}
+    for fid, body in re.findall(r'<script type="application/json" id="(fig\d+)-data">(.*?)</script>', html, re.S):
+        specs[fid] = json.loads(body.replace("<\\/", "</"))
+    names = dict(re.findall(r'id="(fig\d+)" data-figure="([^"]+)"', html))
+    assert len(specs) == len(names) > 40
+
+    def n_points(v):
+        if isinstance(v, dict):  # plotly's typed array: base64 of dtype
+            return len(base64.b64decode(v["bdata"])) // np.dtype(v["dtype"]).itemsize
+        return len(v)
+
+    for fid, spec in specs.items():
+        assert not [t for t in spec["data"] if t["type"] in ("scattergl", "heatmapgl")], names[fid]
+        assert sum(k.startswith("scene") for k in spec["layout"]) <= 1, names[fid]
+        if names[fid].endswith(("-tensions", "-loads")):
+            assert max(n_points(t["x"]) for t in spec["data"]) <= MAX_POINTS, names[fid]
+        if names[fid].endswith("-miss-strip"):
+            assert max(len(t["x"]) for t in spec["data"]) <= 3 * MAX_BINS, names[fid]
+    assert '<div class="tscroll"><table' in html and "<table" not in html.replace('<div class="tscroll"><table', "")
+
+
+def test_links_are_relative_to_the_report_and_plotly_can_be_a_file(results, tmp_path):
+    from typer.testing import CliRunner
+
+    from cyclopt.cli import app
+    from cyclopt.report.page import PLOTLY_FILE
+
+    data = _data(results)
+    data["cases"][0]["optimised"]["export"] = {"files": {"stl": "export/case0/part.stl"}, "violations": []}
+    run = tmp_path / "run"
+    save_results(data, run / "results.json")
+    # as `cyclopt run` writes it: the report beside results.json, the figures in figures/
+    r = CliRunner().invoke(app, ["report", str(run / "results.json")])
+    assert r.exit_code == 0, r.output
+    html = (run / "report.html").read_text()
+    assert 'href="figures/tables.svg"' in html and (run / "figures" / "tables.svg").is_file()
+    assert 'href="export/case0/part.stl"' in html
+    # elsewhere: the part's link goes back to the results' folder; plotly.js in a file beside the page
+    other = tmp_path / "elsewhere"
+    r = CliRunner().invoke(app, ["report", str(run / "results.json"), "--out", str(other), "--plotly-js", "file"])
+    assert r.exit_code == 0, r.output
+    html2 = (other / "report.html").read_text()
+    assert 'href="../run/export/case0/part.stl"' in html2 and 'href="figures/tables.svg"' in html2
+    assert f'<script type="text/javascript" src="{PLOTLY_FILE}"></script>' in html2
+    assert (other / PLOTLY_FILE).stat().st_size > 1_000_000
+    assert len(html2) < len(html) - 1_000_000  # the bundle is not inlined as well
+    r = CliRunner().invoke(app, ["report", str(run / "results.json"), "--plotly-js", "cdn"])
+    assert r.exit_code == 2 and "inline, file" in r.output

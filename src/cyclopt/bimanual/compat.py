@@ -101,7 +101,7 @@ def frames(designs: Mapping[str, Design], tracks: Mapping[str, Track], collides:
         idx = np.unique(np.concatenate([idx, np.sort(hits[:n_frames])]))
     t0 = next(iter(tracks.values()))
     opt = CollisionOptions() if options is None else options
-    hits = frame_hits(designs, {h: tracks[h].positions[idx] for h in names},
+    flags = frame_hits(designs, {h: tracks[h].positions[idx] for h in names},
                       {h: tracks[h].rotations[idx] for h in names}, overtube_radius=overtube_radius,
                       instrument_radius=instrument_radius, clearance=opt.clearance, tube_clearance=opt.tube_clearance)
     return {
@@ -109,7 +109,7 @@ def frames(designs: Mapping[str, Design], tracks: Mapping[str, Track], collides:
         "positions_m": {h: tracks[h].positions[idx].tolist() for h in names},
         "quaternions_wxyz": {h: quaternion_from_matrix(tracks[h].rotations[idx]).tolist() for h in names},
         "collides": collides[idx].astype(bool).tolist(),
-        "hits": hits,
+        "hits": flags,
     }
 
 

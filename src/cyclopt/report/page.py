@@ -148,7 +148,8 @@ def page_html(title: str, body: str, figs: Figures, *, header: str = "", plotly_
         "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
         '<meta name="viewport" content="width=device-width, initial-scale=1">'
         f"<title>{esc(title)}</title><style>{CSS}</style></head><body>{header}{body}"
-        f'{figs.template_block()}{"".join(figs.blocks)}{js}<script>{LOADER}</script></body></html>\n'
+        f'{figs.template_block()}{"".join(figs.blocks)}<script>{CANVAS_HINT}</script>{js}<script>{LOADER}</script>'
+        "</body></html>\n"
     )
 
 
@@ -207,6 +208,18 @@ img.static{display:block;max-width:100%%;max-height:560px;width:auto;height:auto
 figure{margin:10px 0 22px;min-width:0}figcaption{font-size:13px;color:var(--muted)}
 footer{margin:50px 0 30px;font-size:12.5px;color:var(--muted)}
 """ % {"font": FONT}
+
+# Runs before plotly.js: plotly reads text rasters back from 2-D canvases (the 3-D views' labels);
+# saying so up front keeps Chromium from warning "Multiple readback operations using getImageData".
+CANVAS_HINT = """
+(function(){
+  var get = HTMLCanvasElement.prototype.getContext;
+  HTMLCanvasElement.prototype.getContext = function(kind, opts){
+    if(kind === '2d'){ return get.call(this, kind, Object.assign({willReadFrequently: true}, opts || {})); }
+    return get.apply(this, arguments);
+  };
+})();
+"""
 
 # Why lazy: a full report holds ~20 3-D scenes and Chromium keeps ~16 WebGL contexts per page,
 # dropping the oldest (a blank figure); and drawing ~60 figures up front delays the page by minutes.
