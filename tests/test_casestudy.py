@@ -101,6 +101,17 @@ def test_every_optimised_design_is_within_the_gap_bound_of_its_prediction(tiny_r
     assert 'id="reduced-check"' in html and 'data-field="cases[0].reduced_check.gap_points"' in html
 
 
+def test_the_run_stores_the_seed_papers_claims_the_report_renders(tiny_run):
+    """The claims are computed by the run (results.json ``paper_claims``), not while rendering."""
+    from cyclopt.study.seedcompare import shape_table
+
+    _, out, results = tiny_run
+    assert results.paper_claims is not None
+    assert [c.model_dump() for c in results.paper_claims] == shape_table(results)
+    html = (out / "report.html").read_text()
+    assert 'class="data shape"' in html and 'data-claims="not-measured"' not in html
+
+
 def test_tables_hold_the_numbers(tiny_run):
     _, _, results = tiny_run
     text = format_tables(results)
