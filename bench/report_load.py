@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 from pathlib import Path
 
 CHROMIUM = Path("/usr/bin/chromium")
@@ -69,30 +68,46 @@ def scroll_to_3d(page, timeout_ms: float) -> list[dict]:
 
 
 def measure(browser, path: Path, width: int, height: int, timeout_ms: float = 600_000) -> dict:
+    """One report's row; a stage that does not finish within ``timeout_ms`` leaves the rest empty and
+    is named in ``stopped``."""
+    from playwright.sync_api import TimeoutError as PlaywrightTimeout
+
     page = browser.new_page(viewport={"width": width, "height": height})
     warnings, errors = [], []
     page.on("console", lambda m: warnings.append(m.text) if m.type == "warning" else
             errors.append(m.text) if m.type == "error" else None)
     page.on("pageerror", lambda e: errors.append(str(e)))
     page.add_init_script(PROBE_JS)
+    row: dict = {"report": str(path), "mb": path.stat().st_size / 1e6, "first_table_s": None, "fcp_s": None,
+                 "ready_s": None, "all_3d_drawn_s": None, "n_3d": None, "stopped": None}
+    stage = "navigation"
     try:
         page.goto(path.resolve().as_uri(), wait_until="commit", timeout=timeout_ms)
+        stage = "first table"
         page.wait_for_function("() => window.__firstTable !== null", timeout=timeout_ms, polling=50)
-        first = page.evaluate("() => window.__firstTable")
+        row["first_table_s"] = page.evaluate("() => window.__firstTable") / 1e3
+        stage = "ready"
         page.wait_for_function(READY_JS, timeout=timeout_ms, polling=100)
-        ready = page.evaluate("() => performance.now()")
-        fcp = page.evaluate("() => (performance.getEntriesByName('first-contentful-paint')[0] || {}).startTime || null")
-        figs = scroll_to_3d(page, timeout_ms)
-        drawn = page.evaluate("() => performance.now()")
+        row["ready_s"] = page.evaluate("() => performance.now()") / 1e3
+        stage = "3-D figures"
+        row["n_3d"] = len(scroll_to_3d(page, timeout_ms))
+        row["all_3d_drawn_s"] = page.evaluate("() => performance.now()") / 1e3
         page.wait_for_timeout(100)  # let the 25 ms sampler see the last state
-        return {"report": str(path), "mb": path.stat().st_size / 1e6, "first_table_s": first / 1e3,
-                "fcp_s": None if fcp is None else fcp / 1e3, "ready_s": ready / 1e3,
-                "max_live_webgl": page.evaluate("() => window.__gl.maxLive"),
-                "contexts_made": page.evaluate("() => window.__gl.made.length"), "n_3d": len(figs),
-                "all_3d_drawn_s": drawn / 1e3, "warnings": len(warnings), "errors": len(errors),
-                "warning_texts": warnings[:5], "error_texts": errors[:5]}
+    except PlaywrightTimeout:
+        row["stopped"] = f"{stage}: not within {timeout_ms / 1e3:.0f} s"
+    try:
+        fcp = page.evaluate("() => (performance.getEntriesByName('first-contentful-paint')[0] || {}).startTime || null")
+        row["fcp_s"] = None if fcp is None else fcp / 1e3
+        row["max_live_webgl"] = page.evaluate("() => window.__gl.maxLive")
+        row["contexts_made"] = page.evaluate("() => window.__gl.made.length")
     finally:
         page.close()
+    row.update(warnings=len(warnings), errors=len(errors), warning_texts=warnings[:5], error_texts=errors[:5])
+    return row
+
+
+def _fmt(v, spec: str) -> str:
+    return "—" if v is None else format(v, spec)
 
 
 def main(argv=None) -> int:
@@ -100,30 +115,29 @@ def main(argv=None) -> int:
     ap.add_argument("reports", nargs="+", type=Path)
     ap.add_argument("--width", type=int, default=1400)
     ap.add_argument("--height", type=int, default=1000)
+    ap.add_argument("--timeout", type=float, default=600, help="s per stage before a report's row stops")
     args = ap.parse_args(argv)
     from playwright.sync_api import sync_playwright
 
-    rows = []
+    head = (f"{'report':<40} {'MB':>6} {'first table s':>13} {'FCP s':>6} {'ready s':>8} {'max live GL':>11} "
+            f"{'GL made':>7} {'3-D':>4} {'all 3-D drawn s':>15} {'warnings':>8} {'errors':>6}")
+    print(f"Chromium headless (WebGL on SwiftShader), viewport {args.width}×{args.height}")
+    print(head, flush=True)
     with sync_playwright() as pw:
         browser = pw.chromium.launch(executable_path=str(CHROMIUM), args=ARGS)
         try:
             for path in args.reports:
-                t = time.perf_counter()
-                rows.append(measure(browser, path, args.width, args.height))
-                rows[-1]["wall_s"] = time.perf_counter() - t
+                r = measure(browser, path, args.width, args.height, args.timeout * 1e3)
+                print(f"{r['report'][-40:]:<40} {r['mb']:>6.1f} {_fmt(r['first_table_s'], '.2f'):>13} "
+                      f"{_fmt(r['fcp_s'], '.2f'):>6} {_fmt(r['ready_s'], '.2f'):>8} {r['max_live_webgl']:>11d} "
+                      f"{r['contexts_made']:>7d} {_fmt(r['n_3d'], 'd'):>4} {_fmt(r['all_3d_drawn_s'], '.2f'):>15} "
+                      f"{r['warnings']:>8d} {r['errors']:>6d}", flush=True)
+                if r["stopped"]:
+                    print(f"    stopped at {r['stopped']}")
+                for w in r["warning_texts"] + r["error_texts"]:
+                    print(f"    {w[:160]}", flush=True)
         finally:
             browser.close()
-    head = (f"{'report':<40} {'MB':>6} {'first table s':>13} {'FCP s':>6} {'ready s':>8} {'max live GL':>11} "
-            f"{'GL made':>7} {'3-D':>4} {'all 3-D drawn s':>15} {'warnings':>8} {'errors':>6}")
-    print(f"Chromium headless (WebGL on SwiftShader), viewport {args.width}×{args.height}")
-    print(head)
-    for r in rows:
-        fcp = "—" if r["fcp_s"] is None else f"{r['fcp_s']:.2f}"
-        print(f"{r['report'][-40:]:<40} {r['mb']:>6.1f} {r['first_table_s']:>13.2f} {fcp:>6} {r['ready_s']:>8.2f} "
-              f"{r['max_live_webgl']:>11d} {r['contexts_made']:>7d} {r['n_3d']:>4d} {r['all_3d_drawn_s']:>15.2f} "
-              f"{r['warnings']:>8d} {r['errors']:>6d}")
-        for w in r["warning_texts"] + r["error_texts"]:
-            print(f"    {w[:160]}")
     return 0
 
 

@@ -1,7 +1,7 @@
 """The report: the results schema (results.json), the HTML report and the static figures.
 
 - :mod:`cyclopt.report.schema`: :class:`Results` and its parts, ``load_results``, ``save_results``.
-- :func:`write_report`: a self-contained, offline ``report.html`` (plotly, inlined).
+- :func:`write_report`: an offline ``report.html`` (plotly.js inlined, or beside it).
 - :func:`write_figures`: static PNG and SVG figures (matplotlib, imported lazily).
 - :func:`example_results`: small real results to preview the report.
 """

@@ -1,10 +1,11 @@
-"""The HTML report: one self-contained, offline ``report.html``.
+"""The HTML report: ``report.html``, offline (no network request).
 
-Everything the page needs is inside it: the plotly.js bundle of the
-installed ``plotly`` package, the figure data (JSON in ``<script
-type="application/json">`` blocks), the styles (system fonts only) and,
-when given, the static figures as data URIs. Opening it makes no network
-request. Every text taken from the results is HTML-escaped.
+The page needs nothing but itself (``plotly_js_mode="inline"``, the default) or itself and a
+``plotly.min.js`` beside it (``"file"``): the figure data (JSON in ``<script type="application/json">``
+blocks, drawn when scrolled to by :data:`cyclopt.report.page.LOADER`), the styles (system fonts only)
+and, when given, the static figures as data URIs, their SVGs linked relative to the page. Every text
+taken from the results is HTML-escaped. The page shell (styles, loader, figure registry, escaping,
+number formats) is :mod:`cyclopt.report.page`; the sections render what results.json holds.
 
 Each number in a table cell carries ``data-field`` (its path in results.json,
 e.g. ``cases[0].standard.task_coverage_pct``) and ``data-kind`` (how

@@ -133,7 +133,7 @@ def fig_miss_3d(misses: Mapping[str, Mapping[str, Any]]):
                for lab, s, e in groups]
     scene = dict(aspectmode="data", xaxis_title="x (mm)", yaxis_title="y (mm)", zaxis_title="z (mm)")
     fig.update_layout(scene=scene, title=dict(text=f"Task samples by cause: {labels[-1]}" if labels else "", x=0.01),
-                      updatemenus=[dict(type="buttons", direction="right", x=0.0, y=1.0, xanchor="left", yanchor="bottom",
+                      updatemenus=[dict(type="buttons", direction="right", x=1.0, y=1.0, xanchor="right", yanchor="bottom",
                                         buttons=buttons, active=len(buttons) - 1, showactive=True, bgcolor="#f4f6f8")]
                       if len(buttons) > 1 else [],
                       legend=dict(orientation="h", y=-0.05), margin=dict(l=0, r=0, t=70, b=0))
