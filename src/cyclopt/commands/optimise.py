@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from .run import KEEP_CHECKPOINTS, KEEP_RECORDING, PRETTY_RESULTS
+from .run import KEEP_CHECKPOINTS, KEEP_RECORDING, PRETTY_RESULTS, plotly_js_option
 
 
 def register(app: typer.Typer) -> None:
@@ -23,6 +23,7 @@ def register(app: typer.Typer) -> None:
         keep_checkpoints: bool = typer.Option(False, "--keep-checkpoints", help=KEEP_CHECKPOINTS),
         keep_recording: bool = typer.Option(False, "--keep-recording", help=KEEP_RECORDING),
         pretty_results: bool = typer.Option(False, "--pretty-results", help=PRETTY_RESULTS),
+        plotly_js: str = plotly_js_option(),
     ) -> None:
         """Optimise the designs of a study configuration (every key's unit is in its name;
         unknown keys are errors; relative paths are relative to the TOML). The fully
@@ -42,5 +43,5 @@ def register(app: typer.Typer) -> None:
                 raise ConfigError(f"--preset: unknown preset {preset!r}; presets are {PRESETS}")
             settled = settle("optimise", out, resume=resume, preset=preset, config=config, dask=dask,
                              default_preset="full", build=build, load_resolved=load_config)
-        execute("optimise", settled, out, resume=resume, force=force, report=report,
+        execute("optimise", settled, out, resume=resume, force=force, report=report, plotly_js=plotly_js,
                 keep=Keep(checkpoints=keep_checkpoints, recording=keep_recording, pretty_results=pretty_results))

@@ -15,7 +15,22 @@ KEEP_RECORDING = ("keep the synthetic recording (Motive + ATI files) in out/reco
 PRETTY_RESULTS = "also write results.pretty.json: the results indented, every array inline (results.json is compact)"
 
 
-def execute(verb: str, settled, out: Path, *, resume: bool, force: bool, report: bool = True, keep=None) -> None:
+def plotly_js_option():
+    """``--plotly-js inline|file`` (shared by ``run``, ``optimise`` and ``report``)."""
+    from ..report.page import PLOTLY_JS_MODES
+
+    def check(value: str) -> str:
+        if value not in PLOTLY_JS_MODES:
+            raise typer.BadParameter(f"must be one of {', '.join(PLOTLY_JS_MODES)}, got {value!r}")
+        return value
+
+    return typer.Option("inline", "--plotly-js", callback=check,
+                        help="plotly.js inside report.html (inline: one file travels) or in plotly.min.js beside it "
+                             "(file)")
+
+
+def execute(verb: str, settled, out: Path, *, resume: bool, force: bool, report: bool = True, keep=None,
+            plotly_js: str = "inline") -> None:
     """Shared by ``run`` and ``optimise``: run the study, print the tables, map errors to exit codes.
     ``keep``: :class:`cyclopt.study.outdir.Keep` (what out/ keeps beyond the results)."""
     from ..study.casestudy import format_tables, run_study
@@ -24,7 +39,7 @@ def execute(verb: str, settled, out: Path, *, resume: bool, force: bool, report:
     with study_errors(settled.hint):
         results = settled.results(out, resume=resume, noun="run", run=lambda: run_study(
             settled.cfg, out, resume=resume, force=force, executor_spec=settled.dask, report=report,
-            resume_hint=settled.hint, manifest=settled.manifest(verb), keep=keep))
+            plotly_js=plotly_js, resume_hint=settled.hint, manifest=settled.manifest(verb), keep=keep))
     typer.echo("")
     if results.meta.breakdown:
         from ..problem.timing import format_breakdown
@@ -46,6 +61,7 @@ def register(app: typer.Typer) -> None:
         force: bool = typer.Option(False, "--force", help="replace the results already in --out"),
         dask: str = typer.Option(None, "--dask", help="evaluate on Dask: 'local:N' or 'tcp://scheduler:8786'"),
         report: bool = typer.Option(True, "--report/--no-report", help="write report.html and figures"),
+        plotly_js: str = plotly_js_option(),
         export_violations: bool = typer.Option(False, "--export-violations",
                                                help="also write the parts of designs that break a printing rule "
                                                "(by default only parts that can be made are written)"),
@@ -73,5 +89,5 @@ def register(app: typer.Typer) -> None:
             import dataclasses
 
             settled = dataclasses.replace(settled, cfg=settled.cfg.model_copy(update={"export_violations": True}))
-        execute("run", settled, out, resume=resume, force=force, report=report,
+        execute("run", settled, out, resume=resume, force=force, report=report, plotly_js=plotly_js,
                 keep=Keep(checkpoints=keep_checkpoints, recording=keep_recording, pretty_results=pretty_results))

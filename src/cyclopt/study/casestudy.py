@@ -765,7 +765,7 @@ def task_summary_of(ts: TaskSpace, scaffold_length: float) -> dict[str, Any]:
 def run_study(cfg: StudyConfig, out: str | Path = "out", *, resume: bool = False, force: bool = False,
               executor_spec: str | None = None, echo: Callable[[str], Any] | None = None,
               command: str | None = None, report: bool = True, resume_hint: str | None = None,
-              manifest: dict[str, Any] | None = None, keep: Keep | None = None):
+              manifest: dict[str, Any] | None = None, keep: Keep | None = None, plotly_js: str = "inline"):
     """Run the baseline comparison and the ESD case study; write ``out/``.
 
     One live run per folder: ``out/.cyclopt.lock`` is held while it runs
@@ -787,6 +787,8 @@ def run_study(cfg: StudyConfig, out: str | Path = "out", *, resume: bool = False
     keep : Keep, optional
         What the finished run keeps beyond its results (default: no checkpoints, no synthetic
         recording, no pretty copy); a resumed run also keeps what the run it continues asked for.
+    plotly_js : {"inline", "file"}
+        The report's plotly.js: inside report.html, or plotly.min.js beside it.
 
     Returns
     -------
@@ -804,12 +806,12 @@ def run_study(cfg: StudyConfig, out: str | Path = "out", *, resume: bool = False
     with run_lock(out, command):
         return _run_study(cfg, Path(out), resume=resume, force=force, executor_spec=executor_spec, echo=echo,
                           command=command, report=report, resume_hint=resume_hint, manifest=manifest, task=task,
-                          keep=keep or Keep())
+                          keep=keep or Keep(), plotly_js=plotly_js)
 
 
 def _run_study(cfg: StudyConfig, out: Path, *, resume: bool, force: bool, executor_spec: str | None, echo,
                command: str, report: bool, resume_hint: str | None, manifest: dict[str, Any] | None,
-               task: TaskSpace | None, keep: Keep):
+               task: TaskSpace | None, keep: Keep, plotly_js: str = "inline"):
     from ..report.schema import Results, collect_meta, load_results, save_results
 
     _check_export_extra(cfg)
@@ -881,11 +883,17 @@ def _run_study(cfg: StudyConfig, out: Path, *, resume: bool, force: bool, execut
         # The report states that the task-space is synthetic from ``synthetic`` itself.
     )
     results = Results(meta=meta, baseline=baseline, cases=cases, bimanual=bimanual)
+    if results.cases:  # the seed paper's claims checked here, so the report only renders them
+        from ..report.schema import PaperClaim
+        from .seedcompare import paper_claims
+
+        results = results.model_copy(update={"paper_claims": [PaperClaim(**r) for r in paper_claims(results)]})
     save_results(results, out / RESULTS_NAME, pretty=keep.pretty_results)
     # What the file holds (float32 arrays as float32): the report is then the one `cyclopt report` makes.
     results = load_results(out / RESULTS_NAME)
     if report:
         from ..report import write_figures, write_report
+        from ..report.figures import figures_dir
 
         with timer.stage("figures and report"):
             if cfg.optimiser.workers > 1:
@@ -894,10 +902,10 @@ def _run_study(cfg: StudyConfig, out: Path, *, resume: bool, force: bool, execut
                 from ..optim.evaluate import ProcessPool
 
                 with ProcessPool(1) as pool:
-                    later = pool.submit(write_figures, results, out / "figures")
-                    write_report(results, out, figures=_when_done(later))
+                    later = pool.submit(write_figures, results, figures_dir(out))
+                    write_report(results, out, figures=_when_done(later), plotly_js_mode=plotly_js)
             else:
-                write_report(results, out, figures=write_figures(results, out / "figures"))
+                write_report(results, out, figures=write_figures(results, figures_dir(out)), plotly_js_mode=plotly_js)
         # The report's own time is known only once it is written: results.json gets it too.
         meta = meta.model_copy(update={"breakdown": timer.as_dict()})
         results = results.model_copy(update={"meta": meta})
