@@ -173,7 +173,7 @@ def test_rotation_matrices_stay_rotations(take):
 @pytest.mark.slow
 def test_place_one_instrument_with_standard_coverage(take):
     """The coverage fit before/after placement runs on a one-track task (about 2 min on 2 cores: numba)."""
-    from cyclopt.data.placement import place_taskspace
+    from cyclopt.workspace.placement import place_taskspace
 
     path, _, _ = take
     ts = ingest(path, None, {"instruments": {"right": {"rigid_body": "RH Tool"}},

@@ -229,7 +229,7 @@ def esd_in_jigsaws_layout(path, camera_ypr=(2.0, -0.6, 1.1), camera_offset=(0.02
 
 def test_esd_roundtrip_geometry(tmp_path):
     """Camera frame → read → place: the task comes back rigidly (distances, relative rotations kept)."""
-    from cyclopt.data.placement import place_taskspace
+    from cyclopt.workspace.placement import place_taskspace
 
     path, orig = esd_in_jigsaws_layout(tmp_path / "esd.txt")
     ts = read_jigsaws(path)
@@ -247,7 +247,7 @@ def test_esd_roundtrip_geometry(tmp_path):
 @pytest.mark.slow
 def test_esd_roundtrip_coverage(tmp_path):
     """The numbers in docs/data.md (placement section): ``pytest -m slow -s tests/test_jigsaws.py -k coverage``."""
-    from cyclopt.data.placement import place_taskspace, standard_coverage
+    from cyclopt.workspace.placement import place_taskspace, standard_coverage
 
     path, orig = esd_in_jigsaws_layout(tmp_path / "esd.txt")
     ts = read_jigsaws(path)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from cyclopt.data.placement import place_taskspace, register_taskspace, rotation_onto_x, transform_taskspace
+from cyclopt.workspace.placement import place_taskspace, register_taskspace, rotation_onto_x, transform_taskspace
 from cyclopt.data.taskspace import TaskSpace, Track, load_taskspace, write_taskspace_csv
 from cyclopt.design import Tool
 from cyclopt.kinematics import tool_pose_from_tip_pose
@@ -280,7 +280,7 @@ def test_roll_search_is_at_least_the_shortest_rotation_and_3_fold_symmetric():
     Rx = np.array([[1, 0, 0], [0, math.cos(a), -math.sin(a)], [0, math.sin(a), math.cos(a)]])
     c = np.array([0.12, 0.0, 0.0])
     turned = moved(out, Rx, c - Rx @ c)
-    from cyclopt.data.placement import standard_coverage
+    from cyclopt.workspace.placement import standard_coverage
 
     assert standard_coverage(turned["left"], scaffold_radius=0.035, **fit)[0] == pytest.approx(
         rep.coverage_after["left"][0])

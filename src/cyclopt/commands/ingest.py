@@ -193,7 +193,7 @@ def register(app: typer.Typer) -> None:
 
         def finish(ts, report):
             """Report, registration, trim: shared by the non-Motive paths (placement follows)."""
-            from cyclopt.data.placement import DEFAULT_CENTROID, register_taskspace
+            from cyclopt.workspace.placement import DEFAULT_CENTROID, register_taskspace
 
             if report:
                 print(report)

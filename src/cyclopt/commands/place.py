@@ -3,7 +3,7 @@
 The tip centroid goes to ``--centroid-mm`` (default 120,0,0: on the
 scaffold axis) and the mean tool axis onto the scaffold axis (+x); prints
 the move (translation mm, rotation deg) and the standard configuration's
-coverage before and after (:func:`cyclopt.data.placement.place_taskspace`).
+coverage before and after (:func:`cyclopt.workspace.placement.place_taskspace`).
 Units at this boundary: mm and degrees; the files are SI.
 """
 
@@ -38,11 +38,11 @@ def parse_mm3(text: str | None, option: str):
 
 
 def place_and_print(ts, echo=print, **kwargs):
-    """Run :func:`~cyclopt.data.placement.place_taskspace`, print its summary, return the moved task-space.
+    """Run :func:`~cyclopt.workspace.placement.place_taskspace`, print its summary, return the moved task-space.
 
     ``ValueError``/``KeyError`` (a bad instrument, centroid, axis) exit 2 with the message.
     """
-    from ..data.placement import place_taskspace
+    from ..workspace.placement import place_taskspace
 
     try:
         placed, report = place_taskspace(ts, **kwargs)

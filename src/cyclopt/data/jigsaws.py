@@ -23,7 +23,7 @@ axis) is one column of the JIGSAWS rotation, chosen by ``axis_column``
 it on your data). The other two axes follow cyclically so the frame stays
 right-handed. The positions stay in the recording's frame (the camera or
 robot base frame, not S): place the task in the scaffold with
-:func:`cyclopt.data.placement.place_taskspace` (``cyclopt place`` or
+:func:`cyclopt.workspace.placement.place_taskspace` (``cyclopt place`` or
 ``cyclopt ingest --jigsaws ... --place``).
 
 Examples

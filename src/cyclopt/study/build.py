@@ -116,7 +116,7 @@ def load_recording(rc: RecordingConfig, *, out_dir: Path | None = None,
         echo(f"task-space: synthetic {preset} recording (seed {rc.seed}) → Motive + ATI files → ingest")
         ts = default_taskspace(rc.seed, preset=preset, duration=rc.duration_s, out_dir=out_dir)
     if rc.place != "none":
-        from ..data.placement import place_taskspace
+        from ..workspace.placement import place_taskspace
 
         ts, report = place_taskspace(ts, each=rc.place == "each", coverage=False)
         echo(report.summary())

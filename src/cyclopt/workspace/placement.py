@@ -45,7 +45,7 @@ from typing import Any
 
 import numpy as np
 
-from .taskspace import TaskSpace, Track, jsonable
+from ..data.taskspace import TaskSpace, Track, jsonable
 
 __all__ = [
     "DEFAULT_CENTROID",
@@ -115,7 +115,7 @@ def mean_tool_axis(positions, rotations, tool=None) -> np.ndarray:
         The tool model (default: straight, so ``d`` is the mean tip x axis).
     """
     from ..kinematics import tool_pose_from_tip_pose
-    from ..workspace.sets import mean_rotation
+    from .sets import mean_rotation
 
     R_c = mean_rotation(rotations)
     if tool is None:
@@ -175,7 +175,7 @@ def register_taskspace(ts: TaskSpace, *, view_axis=None, up_axis="+y", centroid=
     ``registration_before``).
     """
     from ..rotations import matrix_from_quaternion
-    from .processing import Registration, registration_from_view
+    from ..data.processing import Registration, registration_from_view
 
     if view_axis is not None:
         if rotation is not None or translation is not None:
@@ -211,8 +211,8 @@ def standard_coverage(track: Track, *, scaffold_radius: float, tool_length: floa
     """
     from ..design import DesignError
     from ..study.config import StandardFitConfig, WorkspaceConfig
-    from ..workspace.grids import GridError
-    from ..workspace.standard import fit_standard
+    from .grids import GridError
+    from .standard import fit_standard
 
     ws, sf = WorkspaceConfig.model_validate({}), StandardFitConfig.model_validate({})  # the defaults
     opts: dict[str, Any] = {"l_att": [v / 1000 for v in sf.l_att_mm], "l_entry": [v / 1000 for v in sf.l_entry_mm],
@@ -367,7 +367,7 @@ def place_taskspace(ts: TaskSpace, *, instrument: str | None = None, each: bool 
         The moved task-space, with ``meta["placement"]`` (a list, this move
         appended) and ``meta["frame"] = "S"``.
     """
-    from .processing import axis_vector
+    from ..data.processing import axis_vector
 
     if not ts.tracks:
         raise ValueError("the task-space has no tracks")
