@@ -16,13 +16,11 @@ from typing import NoReturn, Optional
 import typer
 
 from .. import _json as strict_json
-from ..study.config import WorkspaceConfig
+from .. import defaults as D  # every verb's and every study's measurement defaults: one place
 
 __all__ = ["register", "format_evaluation"]
 
 
-#: The studies' workspace settings are every verb's defaults (one place: WorkspaceConfig).
-_WS = WorkspaceConfig()
 
 def _fail(msg: str) -> NoReturn:
     typer.echo(f"error: {msg}", err=True)
@@ -95,13 +93,13 @@ def register(app: typer.Typer) -> None:
         instrument: Optional[str] = typer.Option(None, "--instrument",
                                                  help="instrument of the task-space (left, right)"),
         measure: str = typer.Option("area", help="band-3 measure: area (cross-section) or volume"),
-        step_mm: float = typer.Option(_WS.step_mm, "--step-mm", help="workspace grid resolution, mm"),
+        step_mm: float = typer.Option(D.WORKSPACE_STEP_MM, "--step-mm", help="workspace grid resolution, mm"),
         x_mm: Optional[float] = typer.Option(None, "--x-mm", help="cross-section plane x_c, mm "
                                              "(default: the task centroid's x)"),
-        yaw_deg: float = typer.Option(_WS.yaw_deg, "--yaw-deg", help="dexterous set: yaw ± this, degrees "
+        yaw_deg: float = typer.Option(D.DEXTEROUS_YAW_DEG, "--yaw-deg", help="dexterous set: yaw ± this, degrees "
                                       "(the studies' default)"),
-        pitch_deg: float = typer.Option(_WS.pitch_deg, "--pitch-deg", help="dexterous set: pitch ± this, degrees"),
-        angle_step_deg: float = typer.Option(_WS.orientation_step_deg, "--angle-step-deg",
+        pitch_deg: float = typer.Option(D.DEXTEROUS_PITCH_DEG, "--pitch-deg", help="dexterous set: pitch ± this, degrees"),
+        angle_step_deg: float = typer.Option(D.ORIENTATION_STEP_DEG, "--angle-step-deg",
                                              help="orientation grid step, degrees"),
         origin: str = typer.Option("coverage", "--origin", help="a tool origin outside the scaffold at a task "
                                    "pose: 'coverage' (that sample is missed, as in the studies) or 'constraint' "

@@ -16,6 +16,8 @@ from typing import NoReturn
 
 import typer
 
+from .. import defaults as D  # every verb's and every study's measurement defaults: one place
+
 __all__ = ["parse_mm3", "register"]
 
 
@@ -68,7 +70,7 @@ def register(app: typer.Typer) -> None:
         up_axis: str | None = typer.Option(None, "--up-axis", help="task-frame axis (+x, -z, ...) turned toward "
                                               "S's +z (default: the shortest rotation)"),
         bowel_diameter_mm: float = typer.Option(70.0, "--bowel-diameter-mm", help="bowel diameter (2 R_s), mm"),
-        tool_length_mm: float = typer.Option(100.0, "--tool-length-mm", help="L_tool, mm"),
+        tool_length_mm: float = typer.Option(D.TOOL_LENGTH_MM, "--tool-length-mm", help="L_tool, mm"),
         bend_at_mm: float | None = typer.Option(None, "--bend-at-mm", help="bend a_L, mm (curved tool)"),
         bend_y_deg: float = typer.Option(0.0, "--bend-y-deg", help="ξ_y, degrees"),
         bend_z_deg: float = typer.Option(0.0, "--bend-z-deg", help="ξ_z, degrees"),

@@ -13,12 +13,10 @@ from typing import NoReturn, Optional
 import numpy as np
 import typer
 
-from ..study.config import WorkspaceConfig
+from .. import defaults as D  # every verb's and every study's measurement defaults: one place
 
 __all__ = ["register", "parse_range_mm"]
 
-#: The studies' workspace settings are every verb's defaults (one place: WorkspaceConfig).
-_WS = WorkspaceConfig()
 
 
 def _fail(msg: str) -> NoReturn:
@@ -52,13 +50,13 @@ def register(app: typer.Typer) -> None:
         instrument: Optional[str] = typer.Option(None, "--instrument", help="instrument track (e.g. left)"),
         out: Optional[Path] = typer.Option(None, "--out", help="write the fitted design JSON (SI)"),
         scaffold_radius_mm: float = typer.Option(35.0, "--scaffold-radius-mm", help="R_s, mm"),
-        scaffold_length_mm: float = typer.Option(100.0, "--scaffold-length-mm", help="L_s, mm"),
-        tool_length_mm: float = typer.Option(100.0, "--tool-length-mm", help="L_tool, mm"),
+        scaffold_length_mm: float = typer.Option(D.SCAFFOLD_LENGTH_MM, "--scaffold-length-mm", help="L_s, mm"),
+        tool_length_mm: float = typer.Option(D.TOOL_LENGTH_MM, "--tool-length-mm", help="L_tool, mm"),
         bend_at_mm: Optional[float] = typer.Option(None, "--bend-at-mm", help="bend a_L, mm (curved tool)"),
         bend_y_deg: float = typer.Option(0.0, "--bend-y-deg", help="ξ_y, degrees"),
         bend_z_deg: float = typer.Option(0.0, "--bend-z-deg", help="ξ_z, degrees"),
-        t_min: float = typer.Option(1.0, "--t-min", help="minimum tension, N"),
-        t_max: float = typer.Option(60.0, "--t-max", help="maximum tension, N"),
+        t_min: float = typer.Option(D.TENSION_MIN_N, "--t-min", help="minimum tension, N"),
+        t_max: float = typer.Option(D.TENSION_MAX_N, "--t-max", help="maximum tension, N"),
         l_att_mm: Optional[str] = typer.Option(None, "--l-att-mm", help="L_att grid 'lo:hi:step' or list, mm "
                                                "(default 10 mm to the attachment limit in 5 mm)"),
         l_entry_mm: Optional[str] = typer.Option(None, "--l-entry-mm", help="L_entry grid, mm "
@@ -69,11 +67,11 @@ def register(app: typer.Typer) -> None:
         weight_at_mm: Optional[float] = typer.Option(None, "--weight-at-mm", help="where it acts, mm "
                                                      "(default: half the tool length)"),
         loads: str = typer.Option("measured", help="coverage loads: measured or zero"),
-        dexterous_deg: float = typer.Option(_WS.yaw_deg, "--dexterous-deg", help="dexterous set: yaw/pitch ± this, "
+        dexterous_deg: float = typer.Option(D.DEXTEROUS_YAW_DEG, "--dexterous-deg", help="dexterous set: yaw/pitch ± this, "
                                             "deg (the studies' default)"),
-        angle_step_deg: float = typer.Option(_WS.orientation_step_deg, "--angle-step-deg",
+        angle_step_deg: float = typer.Option(D.ORIENTATION_STEP_DEG, "--angle-step-deg",
                                              help="orientation step, degrees"),
-        step_mm: float = typer.Option(_WS.step_mm, "--step-mm", help="workspace grid step, mm"),
+        step_mm: float = typer.Option(D.WORKSPACE_STEP_MM, "--step-mm", help="workspace grid step, mm"),
         measure: str = typer.Option("area", help="dexterous measure: area (plane x = task centroid) or volume"),
         method: str = typer.Option("numba", help="kernel: numba or numpy"),
         table: bool = typer.Option(False, "--table/--no-table", help="print every grid point"),

@@ -13,12 +13,10 @@ from typing import Any, NoReturn, Optional
 import numpy as np
 import typer
 
-from ..study.config import WorkspaceConfig
+from .. import defaults as D  # every verb's and every study's measurement defaults: one place
 
 __all__ = ["register", "parse_triple", "build_wrenches", "load_task_track"]
 
-#: The studies' workspace settings are every verb's defaults (one place: WorkspaceConfig).
-_WS = WorkspaceConfig()
 
 KINDS = ("dexterous", "maximal", "constant", "reachable")
 LOADS = ("zero", "constant", "box", "task")
@@ -135,13 +133,13 @@ def register(app: typer.Typer) -> None:
         region: str = typer.Option("reach", help="grid: 'reach' (where the tool fits in the scaffold for the "
                                    "orientation set), 'scaffold' (cylinder and the region in front), "
                                    "'front' (only in front), 'plane' (the plane x = x_c only)"),
-        step_mm: float = typer.Option(_WS.step_mm, "--step-mm", help="grid resolution, mm"),
+        step_mm: float = typer.Option(D.WORKSPACE_STEP_MM, "--step-mm", help="grid resolution, mm"),
         x_mm: Optional[float] = typer.Option(None, "--x-mm", help="cross-section plane x_c, mm "
                                              "(default: task centroid x, else the design's home tip x)"),
-        yaw_deg: float = typer.Option(_WS.yaw_deg, "--yaw-deg", help="orientation set: yaw ± this, degrees "
+        yaw_deg: float = typer.Option(D.DEXTEROUS_YAW_DEG, "--yaw-deg", help="orientation set: yaw ± this, degrees "
                                       "(the studies' default)"),
-        pitch_deg: float = typer.Option(_WS.pitch_deg, "--pitch-deg", help="orientation set: pitch ± this, degrees"),
-        angle_step_deg: float = typer.Option(_WS.orientation_step_deg, "--angle-step-deg",
+        pitch_deg: float = typer.Option(D.DEXTEROUS_PITCH_DEG, "--pitch-deg", help="orientation set: pitch ± this, degrees"),
+        angle_step_deg: float = typer.Option(D.ORIENTATION_STEP_DEG, "--angle-step-deg",
                                              help="orientation grid step, degrees"),
         orientations: Optional[Path] = typer.Option(None, "--orientations", help="explicit orientation list "
                                                     "instead of the grid: .npy (K,3,3) or text lines "

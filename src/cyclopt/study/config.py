@@ -23,6 +23,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from .. import defaults as D
 from .._atomic import atomic_write_text
 
 __all__ = [
@@ -224,15 +225,15 @@ def start_methods(o: OptimiserConfig) -> list[str]:
 
 
 class WorkspaceConfig(FrozenModel):
-    """How workspaces are measured. These defaults are every verb's defaults too
-    (``cyclopt standard``, ``workspace``, ``evaluate``): one place."""
+    """How workspaces are measured. The defaults are :mod:`cyclopt.defaults`, every verb's defaults
+    too (``cyclopt standard``, ``workspace``, ``evaluate``, ``place``): one place."""
 
-    step_mm: float = Field(2.0, ge=0.25, le=50)
-    yaw_deg: float = Field(5.0, ge=0, le=90)
-    pitch_deg: float = Field(5.0, ge=0, le=90)
-    orientation_step_deg: float = Field(5.0, ge=0.5, le=90)
+    step_mm: float = Field(D.WORKSPACE_STEP_MM, ge=0.25, le=50)
+    yaw_deg: float = Field(D.DEXTEROUS_YAW_DEG, ge=0, le=90)
+    pitch_deg: float = Field(D.DEXTEROUS_PITCH_DEG, ge=0, le=90)
+    orientation_step_deg: float = Field(D.ORIENTATION_STEP_DEG, ge=0.5, le=90)
     position_weight: float = Field(
-        0.25, ge=0, le=1,
+        D.POSITION_WEIGHT, ge=0, le=1,
         description="objective's band 3: weight of reaching a grid point at some orientation vs at all "
                     "(0 = dexterous only, the seed's measure); the reported area is always the dexterous one",
     )
@@ -240,14 +241,14 @@ class WorkspaceConfig(FrozenModel):
 
 class StandardFitConfig(FrozenModel):
     l_att_mm: list[Annotated[float, Field(gt=0, le=500)]] = Field(
-        default_factory=lambda: [10.0, 20.0, 30.0, 40.0, 50.0], min_length=1)
+        default_factory=lambda: list(D.STANDARD_L_ATT_MM), min_length=1)
     l_entry_mm: list[Annotated[float, Field(gt=0, le=500)]] = Field(
-        default_factory=lambda: [20.0, 35.0, 50.0, 65.0, 80.0], min_length=1)
+        default_factory=lambda: list(D.STANDARD_L_ENTRY_MM), min_length=1)
 
 
 class DesignSpaceConfig(FrozenModel):
     n_tendons: int = Field(6, ge=6, le=8)
-    scaffold_length_mm: float = Field(100.0, gt=0, le=1000)
+    scaffold_length_mm: float = Field(D.SCAFFOLD_LENGTH_MM, gt=0, le=1000)
     tool_length_min_mm: float = Field(40.0, gt=0, le=1000)
     tool_length_max_mm: float = Field(140.0, gt=0, le=1000)
     feed: Literal["shared", "per_tendon"] = Field(
@@ -270,8 +271,8 @@ class StudyBase(FrozenModel):
     """What every study says: tensions, cases, instruments, design space, workspace, standard fit, optimiser."""
 
     name: str = Field("esd", min_length=1)
-    tension_min_N: float = Field(1.0, ge=0, le=MAX_TENSION_N)
-    tension_max_N: float = Field(60.0, gt=0, le=MAX_TENSION_N)
+    tension_min_N: float = Field(D.TENSION_MIN_N, ge=0, le=MAX_TENSION_N)
+    tension_max_N: float = Field(D.TENSION_MAX_N, gt=0, le=MAX_TENSION_N)
     cases: list[CaseConfig] = Field(min_length=1)
     instruments: dict[str, InstrumentConfig] = Field(min_length=1)
     missing_instrument: Literal["skip", "error"] = Field(

@@ -46,6 +46,7 @@ from typing import Any
 import numpy as np
 
 from ..data.taskspace import TaskSpace, Track, jsonable
+from ..defaults import TOOL_LENGTH_MM
 
 __all__ = [
     "DEFAULT_CENTROID",
@@ -197,28 +198,23 @@ def register_taskspace(ts: TaskSpace, *, view_axis=None, up_axis="+y", centroid=
     return transform_taskspace(ts, reg.rotation, reg.translation, meta=meta)
 
 
-def standard_coverage(track: Track, *, scaffold_radius: float, tool_length: float = 0.10,
+def standard_coverage(track: Track, *, scaffold_radius: float, tool_length: float = TOOL_LENGTH_MM / 1000,
                       bend_at: float | None = None, bend_y: float = 0.0, bend_z: float = 0.0,
                       **fit_options) -> tuple[float | None, str]:
     """Task coverage (%) of the standard configuration fitted to ``track``, and a note.
 
-    Uses :func:`cyclopt.workspace.standard.fit_standard` with the study's
-    defaults (:class:`cyclopt.study.config.StandardFitConfig` grid,
-    :class:`~cyclopt.study.config.WorkspaceConfig` ±yaw/pitch, step, grid
-    step; scaffold length 100 mm; measured loads) unless ``fit_options``
-    override them. A task the standard cannot be placed at (not in S, pointing
-    backwards, no valid grid point) gives ``(None, reason)``.
+    Uses :func:`cyclopt.workspace.standard.fit_standard` with the measurement defaults
+    (:func:`cyclopt.defaults.standard_fit_options`: the standard's L_att × L_entry grid, ±yaw/pitch,
+    orientation step, grid step; scaffold length 100 mm; measured loads), the studies' defaults too,
+    unless ``fit_options`` override them. A task the standard cannot be placed at (not in S,
+    pointing backwards, no valid grid point) gives ``(None, reason)``.
     """
+    from ..defaults import standard_fit_options
     from ..design import DesignError
-    from ..study.config import StandardFitConfig, WorkspaceConfig
     from .grids import GridError
     from .standard import fit_standard
 
-    ws, sf = WorkspaceConfig.model_validate({}), StandardFitConfig.model_validate({})  # the defaults
-    opts: dict[str, Any] = {"l_att": [v / 1000 for v in sf.l_att_mm], "l_entry": [v / 1000 for v in sf.l_entry_mm],
-                                "dexterous_range": math.radians(ws.yaw_deg),
-                                "orientation_step": math.radians(ws.orientation_step_deg),
-                                "workspace_step": ws.step_mm / 1000, "loads": "measured"}
+    opts: dict[str, Any] = standard_fit_options()
     opts.update(fit_options)
     try:
         fit = fit_standard(track, scaffold_radius=scaffold_radius, tool_length=tool_length, bend_at=bend_at,
