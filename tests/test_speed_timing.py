@@ -136,10 +136,10 @@ def test_busy_time_is_the_union_of_spans_across_merged_timers():
 
 
 def test_every_warm_up_group_compiles_the_signature_the_run_uses():
-    """:mod:`cyclopt.kernels.warm`: each group runs; afterwards the objective's own calls add
+    """:mod:`cyclopt.study.warm`: each group runs; afterwards the objective's own calls add
     no second specialisation (the warm-up's argument types are the run's)."""
     from cyclopt.kernels import numba_kernel as nk
-    from cyclopt.kernels.warm import GROUPS, PHASES, warm
+    from cyclopt.study.warm import GROUPS, PHASES, warm
     from cyclopt.workspace import _numba_loops as nl
 
     assert [g for phase in PHASES for g in phase] == list(GROUPS)

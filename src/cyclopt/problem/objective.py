@@ -402,7 +402,7 @@ class DesignProblem(SpaceView):
         # instead of every worker compiling them at the same time (fresh clone).
         global _WARM
         if not _WARM:
-            from ..kernels.warm import warm_objective
+            from .warm import warm_objective
 
             warm_objective()
             _WARM = True

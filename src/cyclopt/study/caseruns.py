@@ -13,7 +13,7 @@ can share out either
   the executor.
 
 Each worker runs numba on one thread (the workers share the cores). Before the jobs,
-the workers compile the kernels between them (:mod:`cyclopt.kernels.warm`: in a fresh
+the workers compile the kernels between them (:mod:`cyclopt.study.warm`: in a fresh
 clone each function is compiled once, not once per worker; stage ``kernels compiled or
 loaded, side by side``).
 
@@ -192,13 +192,13 @@ def _compatibility_in_worker(cfg: StudyConfig, ts: TaskSpace, cases: list[dict[s
 
 
 def _warm_workers(pool, timer) -> None:
-    """Compile the kernels once between the workers (:mod:`cyclopt.kernels.warm`): each phase's
+    """Compile the kernels once between the workers (:mod:`cyclopt.study.warm`): each phase's
     groups at the same time, one per worker, then the next phase, which loads what the first
     compiled from numba's cache. A fresh clone compiles each function once instead of once per
     worker; with a warm cache this only loads them (what the jobs would do anyway)."""
     from concurrent.futures import wait
 
-    from ..kernels.warm import PHASES, warm
+    from .warm import PHASES, warm
 
     t = time.perf_counter()
     for phase in PHASES:
