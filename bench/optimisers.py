@@ -23,8 +23,8 @@ CMA-ES
 
 ESD objective
 -------------
-When ``cyclopt.problem`` provides ``default_esd_problem()``, its objective is
-added to the table (hook below, wired by the lead).
+The case study's default problem (``cyclopt.study.esd.default_esd_problem()``) is added to
+the table; if it cannot be imported or built the benchmark fails (``--no-esd`` leaves it out).
 
 Run ``python bench/optimisers.py`` (a few minutes); ``--help`` for flags.
 """
@@ -32,7 +32,6 @@ Run ``python bench/optimisers.py`` (a few minutes); ``--help`` for flags.
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import sys
 import time
 
@@ -138,22 +137,13 @@ def problems(dims, names, esd=True):
     if not esd:
         return
     # ---- the ESD objective: the default case (left grasper, single curvature, 70 mm) -----------
-    # Included when cyclopt.problem provides default_esd_problem(); expected: a callable
-    # problem(x : (D,)) -> float with .bounds (D, 2) and .periodic (D,) bool. Adapt here if it differs.
-    reason = "cyclopt.problem has no default_esd_problem()"
-    if importlib.util.find_spec("cyclopt.problem") is not None:
-        import cyclopt.problem as problem
+    # cyclopt.study.esd.default_esd_problem(): a callable problem(x : (D,)) -> float with .bounds (D, 2)
+    # and .periodic (D,) bool. A missing or failing one is an error, never a silent skip (--no-esd skips it).
+    from cyclopt.study.esd import default_esd_problem
 
-        if hasattr(problem, "default_esd_problem"):
-            try:
-                p = problem.default_esd_problem(threads=1)
-                bounds, periodic = np.asarray(p.bounds, float), np.asarray(p.periodic, bool)
-            except Exception as exc:  # the objective is being written in parallel: report, don't crash
-                reason = f"default_esd_problem() failed: {type(exc).__name__}: {exc}"
-            else:
-                yield "esd", p, bounds, TARGETS["esd"], periodic
-                return
-    print(f"\nESD objective: not available yet ({reason})")
+    p = default_esd_problem(threads=1)
+    bounds, periodic = np.asarray(p.bounds, float), np.asarray(p.periodic, bool)
+    yield "esd", p, bounds, TARGETS["esd"], periodic
 
 
 def fmt_q(values):

@@ -9,7 +9,7 @@ The same ``cyclopt.optim.minimize`` run (same seed, same budget) is timed
 for two objectives:
 
 * ``esd``  — the project's objective for the default ESD case
-  (``cyclopt.problem.default_esd_problem()``, used when that module exists), whose cost
+  (``cyclopt.study.esd.default_esd_problem()``), whose cost
   per design varies a lot with the design (cheap for infeasible designs, dearer for
   designs that reach the workspace terms);
 * ``busy`` — Rastrigin plus CPU-bound NumPy work calibrated here to ~20 ms per
@@ -28,7 +28,6 @@ Run: .venv/bin/python bench/scale.py [--evals 420] [--objective both|esd|busy] [
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import os
 import platform
 import time
@@ -58,15 +57,12 @@ def _time(f, x) -> float:
 def objectives(which: str):
     out = []
     if which in ("both", "esd"):
-        if importlib.util.find_spec("cyclopt.problem") is not None:
-            from cyclopt.problem import default_esd_problem
+        from cyclopt.study.esd import default_esd_problem  # a missing one fails the benchmark, never skips
 
-            t = time.perf_counter()
-            p = default_esd_problem()
-            print(f"esd: default_esd_problem() built in {time.perf_counter() - t:.1f} s, D = {p.dim}")
-            out.append(("esd", p, np.asarray(p.bounds), np.asarray(p.periodic)))
-        else:
-            print("esd: cyclopt.problem.default_esd_problem does not exist; skipped")
+        t = time.perf_counter()
+        p = default_esd_problem()
+        print(f"esd: default_esd_problem() built in {time.perf_counter() - t:.1f} s, D = {p.dim}")
+        out.append(("esd", p, np.asarray(p.bounds), np.asarray(p.periodic)))
     if which in ("both", "busy"):
         f = calibrate_busy(0.020)
         out.append(("busy-20ms", f, np.array([(-5.12, 5.12)] * 8), None))

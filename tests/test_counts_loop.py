@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import cyclopt
-from cyclopt.problem.esd import default_esd_problem
+from cyclopt.study.esd import default_esd_problem
 from cyclopt.study.build import as_space_design
 from cyclopt.workspace._numba_loops import counts_loop, positions_loop
 from cyclopt.workspace.evaluate import _NUMBA_CHUNK

@@ -24,7 +24,6 @@ LINT_IMPORTS = Path(sys.executable).parent / "lint-imports"
 #: component of the module import graph. A new cycle, or a known one growing, fails.
 KNOWN_CYCLES = [
     {"cyclopt.optim.checkpoint", "cyclopt.optim.cmaes", "cyclopt.optim.minimize", "cyclopt.optim.registry"},
-    {"cyclopt.problem", "cyclopt.problem.esd", "cyclopt.study.build"},
     {"cyclopt.report.bimanual", "cyclopt.report.html", "cyclopt.report.misses"},
     {"cyclopt.bimanual.case", "cyclopt.study.caseruns", "cyclopt.study.casestudy"},
 ]

@@ -265,7 +265,7 @@ def test_default_esd_problem():
     data = pytest.importorskip("cyclopt.data")
     if not hasattr(data, "reduce_taskspace") or not hasattr(synth, "default_taskspace"):
         pytest.skip("cyclopt.data.synth.default_taskspace / reduce_taskspace not there yet")
-    from cyclopt.problem import KNIFE_WEIGHT, default_esd_problem
+    from cyclopt.study.esd import KNIFE_WEIGHT, default_esd_problem
 
     left = default_esd_problem("left", "single", method="numba", threads=1)
     right = default_esd_problem("right", "double", method="numba", threads=1)

@@ -189,7 +189,7 @@ def test_random_is_reproducible_and_in_bounds(n, curvature, seed):
 
 def test_shared_attachment_per_triad_round_trips_refuses_unshared_and_evaluates_alike():
     from cyclopt.problem import DesignProblem
-    from cyclopt.problem.esd import default_esd_problem
+    from cyclopt.study.esd import default_esd_problem
 
     d = cyclopt.standard_design()  # one attachment point per triad
     sp = DesignSpace(attach="shared", scaffold_radius=d.scaffold.radius)

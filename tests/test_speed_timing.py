@@ -12,7 +12,7 @@ from cyclopt.data.taskspace import Track
 from cyclopt.optim import minimize
 from cyclopt.optim.evaluate import ProcessPool, evaluate_batch
 from cyclopt.problem import DesignProblem, DesignSpace, ObjectiveOptions
-from cyclopt.problem.esd import default_esd_problem
+from cyclopt.study.esd import default_esd_problem
 from cyclopt.study.build import as_space_design
 from cyclopt.problem.timing import (
     StageTimer,

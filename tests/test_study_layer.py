@@ -139,7 +139,7 @@ def test_cohort_cases_are_free_and_method_is_validated():
 
 # ----------------------------------------------------------------- one way through
 def test_default_esd_problem_is_the_case_study_problem():
-    from cyclopt.problem import default_esd_problem
+    from cyclopt.study.esd import default_esd_problem
     from cyclopt.study.build import load_recording, reduce_for_optimisation
 
     cfg = load_preset("full")

@@ -9,7 +9,6 @@ Examples
 """
 
 from .constraints import CONSTRAINTS, check_constraints, segment_distances, tendon_distances, tool_origins
-from .esd import KNIFE_WEIGHT, default_esd_problem
 from .objective import (
     BAND_COVERED,
     BAND_UNCOVERED,
@@ -29,11 +28,9 @@ __all__ = [
     "DesignSpace",
     "EXTRA_PARAMETERS",
     "Evaluation",
-    "KNIFE_WEIGHT",
     "ObjectiveOptions",
     "Parameter",
     "check_constraints",
-    "default_esd_problem",
     "segment_distances",
     "tendon_distances",
     "tool_origins",

@@ -1,7 +1,7 @@
 """The default ESD design problem: the one the case study optimises, in one call.
 
 It is built by the study layer (:func:`cyclopt.study.build.build_problem`) from
-the ``full`` preset, so a benchmark or a notebook on "the ESD objective"
+the ``full`` preset (so it lives in the study layer: it reads a preset), so a benchmark or a notebook on "the ESD objective"
 measures exactly the problem ``cyclopt run`` optimises (its loads, ±5° dexterous
 set, tool origin as coverage, position weight, reduced task-space).
 
@@ -32,8 +32,8 @@ CASES = ("single", "double")
 @functools.lru_cache(maxsize=2)
 def _default_taskspace(reduce: bool):
     # Generating and ingesting the synthetic recording takes seconds: once per process.
-    from ..study.build import load_recording, reduce_for_optimisation
-    from ..study.config import load_preset
+    from .build import load_recording, reduce_for_optimisation
+    from .config import load_preset
 
     cfg = load_preset("full")
     ts = load_recording(cfg.task)
@@ -72,8 +72,8 @@ def default_esd_problem(
     **options
         Overrides of the case study's :class:`ObjectiveOptions` (e.g. ``method="numpy"``).
     """
-    from ..study.build import build_problem, design_space, reduce_for_optimisation, track_of
-    from ..study.config import CaseConfig, Curvature, load_preset
+    from .build import build_problem, design_space, reduce_for_optimisation, track_of
+    from .config import CaseConfig, Curvature, load_preset
 
     if instrument not in INSTRUMENTS:
         raise ValueError(f"instrument must be one of {INSTRUMENTS}, got {instrument!r}")
