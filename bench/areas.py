@@ -43,7 +43,7 @@ def main(argv=None):
     from cyclopt.problem import DesignProblem
     from cyclopt.reference import seed_case
     from cyclopt.study.build import design_space, fit_standard_for, objective_options
-    from cyclopt.study.casestudy import case_slug
+    from cyclopt.study.names import case_slug
     from cyclopt.study.config import load_preset
     from cyclopt.study.seedcompare import CAUSE_SWITCHES, area_causes
 

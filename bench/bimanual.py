@@ -3,7 +3,7 @@
 The default ESD case "double curvature, 70 mm" of the full preset on the
 SYNTHETIC ESD recording (cyclopt.data.synth.default_taskspace): the joint
 problem on the synchronised recording reduced to ``max_samples`` synchronised
-samples (cyclopt.bimanual.case.build_bimanual_problem), and the case study's
+samples (cyclopt.study.bimanual.build_bimanual_problem), and the case study's
 two single-instrument problems on their own reduced tracks (the same
 max_samples each, cyclopt.study.casestudy.reduce_for_optimisation). One core
 (numba threads = 1, as the case study's workers).
@@ -17,7 +17,7 @@ per design, bands reached, and where the bimanual time goes.
 With ``--compare N``, also the end-to-end comparison of docs/bimanual.md:
 each hand optimised alone with its case-study problem (N evaluations, seed 1,
 the fitted standard in the first swarm), then the joint case
-(:func:`cyclopt.bimanual.case.run_bimanual_case`, N evaluations), and the
+(:func:`cyclopt.study.bimanual.run_bimanual_case`, N evaluations), and the
 standard / separate / joint pairs' collisions and coverage on the full
 synchronised recording, with the wall times.
 
@@ -43,7 +43,7 @@ def main():
     ap.add_argument("--verify", action="store_true", help="--compare with round 2 (run_bimanual_case(verify=True))")
     args = ap.parse_args()
 
-    from cyclopt.bimanual.case import _pair_vector, _rotated, build_bimanual_problem
+    from cyclopt.study.bimanual import _pair_vector, _rotated, build_bimanual_problem
     from cyclopt.data.synth import default_taskspace
     from cyclopt.kernels.numba_kernel import numba_threads
     from cyclopt.problem import DesignProblem
@@ -107,7 +107,7 @@ def main():
 
 
 def compare(cfg, ts, case, std, budget, verify=False):
-    from cyclopt.bimanual.case import run_bimanual_case
+    from cyclopt.study.bimanual import run_bimanual_case
     from cyclopt.optim import minimize
     from cyclopt.problem import DesignProblem
     from cyclopt.study.build import design_space, objective_options, reduce_for_optimisation, vector_of

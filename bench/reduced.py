@@ -85,7 +85,7 @@ def main(argv=None) -> int:
     from cyclopt.design import load_design
     from cyclopt.problem import DesignProblem
     from cyclopt.study import build
-    from cyclopt.study.casestudy import case_slug
+    from cyclopt.study.names import case_slug
     from cyclopt.study.config import load_config
 
     cfg = load_config(args.run / "config.resolved.toml")

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from cyclopt.bimanual.case import compatibility_table, reduce_synchronised
+from cyclopt.study.bimanual import compatibility_table, reduce_synchronised
 from cyclopt.bimanual.collisions import check_collisions
 from cyclopt.bimanual.compat import compatibility
 from cyclopt.bimanual.problem import sample_margins
@@ -99,7 +99,7 @@ def test_reduce_synchronised_keeps_closest_approach_and_budget():
 
 
 def test_run_bimanual_case_writes_compares_and_resumes(tmp_path):
-    from cyclopt.bimanual.case import run_bimanual_case
+    from cyclopt.study.bimanual import run_bimanual_case
     from cyclopt.bimanual.design import load_bimanual
     from cyclopt.study.config import CaseConfig, load_preset
 
@@ -121,7 +121,7 @@ def test_run_bimanual_case_writes_compares_and_resumes(tmp_path):
     joint = load_bimanual(tmp_path / "designs" / "bimanual-double-curvature-70-mm-joint.json")
     assert joint.to_dict() == res["joint_design"]
     # the kept joint design is never worse on the full recording than the separate pair it started from
-    from cyclopt.bimanual.case import _pair_vector, build_bimanual_problem
+    from cyclopt.study.bimanual import _pair_vector, build_bimanual_problem
 
     _, full = build_bimanual_problem(cfg, ts, case, max_samples=15)
     assert full(full.space.from_designs(joint)) <= full(_pair_vector(full, sep)) + 1e-12
@@ -131,7 +131,7 @@ def test_run_bimanual_case_writes_compares_and_resumes(tmp_path):
 
 
 def test_run_bimanual_assembles_the_report_entry(tmp_path):
-    from cyclopt.bimanual.case import run_bimanual
+    from cyclopt.study.bimanual import run_bimanual
     from cyclopt.report.bimanual import bimanual_section
     from cyclopt.report.html import _Figures
     from cyclopt.study.config import load_preset
@@ -143,7 +143,7 @@ def test_run_bimanual_assembles_the_report_entry(tmp_path):
     name = cfg.cases[0].name
     cases = [{"instrument": h, "case": name, "bowel_diameter_m": 0.07, "standard": {"design": d.to_dict()},
               "optimised": {"design": (d if h == "left" else turned(d, 1.0)).to_dict()}} for h in ("left", "right")]
-    from cyclopt.bimanual.config import BimanualConfig
+    from cyclopt.study.config import BimanualConfig
 
     bcfg = BimanualConfig(joint_cases=[name, "not a case"], max_evals=30, overtube_radius_mm=1.5)
     res = run_bimanual(cfg, ts, cases, out=tmp_path, echo=lambda s: None, config=bcfg)

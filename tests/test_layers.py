@@ -25,7 +25,7 @@ LINT_IMPORTS = Path(sys.executable).parent / "lint-imports"
 KNOWN_CYCLES = [
     {"cyclopt.optim.checkpoint", "cyclopt.optim.cmaes", "cyclopt.optim.minimize", "cyclopt.optim.registry"},
     {"cyclopt.report.bimanual", "cyclopt.report.html", "cyclopt.report.misses"},
-    {"cyclopt.bimanual.case", "cyclopt.study.caseruns", "cyclopt.study.casestudy"},
+    {"cyclopt.study.bimanual", "cyclopt.study.caseruns", "cyclopt.study.casestudy"},
 ]
 
 

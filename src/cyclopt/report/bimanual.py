@@ -3,8 +3,8 @@
 
 ``bimanual_section(results, figs)`` takes the JSON-ready bimanual results::
 
-    {"compatibility": [cyclopt.bimanual.case.compatibility_table rows],
-     "joint": [cyclopt.bimanual.case.run_bimanual_case results]}
+    {"compatibility": [cyclopt.study.bimanual.compatibility_table rows],
+     "joint": [cyclopt.study.bimanual.run_bimanual_case results]}
 
 and returns HTML. The 3-D view draws, at each frame of the recording (the
 ``frames`` of a :func:`~cyclopt.bimanual.compat.compatibility` report), both

@@ -166,8 +166,8 @@ def _joint_cases(cfg: StudyConfig) -> list[str]:
 
 def _joint_in_worker(cfg: StudyConfig, ts: TaskSpace, name: str, per_hand: dict[str, dict[str, Any]], out: Path,
                      resume: bool) -> tuple[dict[str, Any], dict[str, dict[str, Any]], float, dict[str, Any]]:
-    """One joint bimanual case (:func:`cyclopt.bimanual.case.run_bimanual_case`), evaluated serially."""
-    from ..bimanual.case import pair_designs, run_bimanual_case
+    """One joint bimanual case (:func:`cyclopt.study.bimanual.run_bimanual_case`), evaluated serially."""
+    from .bimanual import pair_designs, run_bimanual_case
 
     echo = _worker_echo()
     t = time.perf_counter()
@@ -182,8 +182,8 @@ def _joint_in_worker(cfg: StudyConfig, ts: TaskSpace, name: str, per_hand: dict[
 
 def _compatibility_in_worker(cfg: StudyConfig, ts: TaskSpace, cases: list[dict[str, Any]]
                              ) -> tuple[list[dict[str, Any]], dict[str, dict[str, Any]], float, dict[str, Any]]:
-    """The bimanual compatibility table of the finished cases (:func:`cyclopt.bimanual.case.compatibility_table`)."""
-    from ..bimanual.case import compatibility_table
+    """The bimanual compatibility table of the finished cases (:func:`cyclopt.study.bimanual.compatibility_table`)."""
+    from .bimanual import compatibility_table
 
     t = time.perf_counter()
     table = compatibility_table(cfg, ts, cases, options=cfg.bimanual.options())

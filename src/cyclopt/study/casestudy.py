@@ -27,7 +27,6 @@ unreduced task-space.
 from __future__ import annotations
 
 import json
-import re
 import sys
 import time
 from dataclasses import dataclass
@@ -53,6 +52,7 @@ from .build import (
     vector_of,
 )
 from .config import CaseConfig, StudyConfig, dump_config, start_methods
+from .names import case_slug
 from .outdir import RESULTS_NAME, atomic_write_json, prepare_out_dir, read_finished, run_lock, write_manifest
 
 __all__ = ["run_study", "StudyInterrupted", "case_slug", "format_tables", "SEED_TABLES"]
@@ -65,10 +65,6 @@ SEED_TABLES: dict[tuple[str, str], dict[str, float]] = seed_cases()
 
 class StudyInterrupted(RuntimeError):
     """The run was interrupted (Ctrl-C); checkpoints are kept for ``--resume``."""
-
-
-def case_slug(instrument: str, case: str) -> str:
-    return f"{instrument}-" + re.sub(r"[^a-z0-9]+", "-", case.lower()).strip("-")
 
 
 # ---------------------------------------------------------------- evaluation
@@ -815,7 +811,7 @@ def _run_study(cfg: StudyConfig, out: Path, *, resume: bool, force: bool, execut
         cases = done[1:] if cfg.baseline else done
         bimanual = None
         if bimanual_on(cfg):
-            from ..bimanual.case import run_bimanual
+            from .bimanual import run_bimanual
 
             t = time.perf_counter()
             with timer.stage("bimanual"):

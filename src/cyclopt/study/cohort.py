@@ -344,7 +344,7 @@ class _Scorer:
 
 # ====================================================================== runner
 def _slug(instrument: str, case: str) -> str:
-    from .casestudy import case_slug
+    from .names import case_slug
 
     return case_slug(instrument, case)
 

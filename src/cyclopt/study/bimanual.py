@@ -28,9 +28,9 @@ from .._json import read_finished
 from ..data.reduce import reduce_track
 from ..data.taskspace import TaskSpace, Track
 from ..design import Design
-from .compat import compatibility
-from .problem import BimanualOptions, BimanualProblem, BimanualSpace, optimise_bimanual
-from .sync import synchronise
+from ..bimanual.compat import compatibility
+from ..bimanual.problem import BimanualOptions, BimanualProblem, BimanualSpace, optimise_bimanual
+from ..bimanual.sync import synchronise
 
 __all__ = ["HANDS", "JOINT_CASES", "run_bimanual", "case_objectives", "reduce_synchronised", "build_bimanual_problem",
            "compatibility_table", "run_bimanual_case"]
@@ -47,7 +47,7 @@ JOINT_MAX_EVALS = 3000
 
 def case_objectives(cfg, hands: Sequence[str] = HANDS) -> dict[str, Any]:
     """Each hand's :class:`~cyclopt.problem.ObjectiveOptions` as the case study builds them (its loads)."""
-    from ..study.build import objective_options
+    from .build import objective_options
 
     return {h: objective_options(cfg, cfg.instruments[h]) for h in hands}
 
@@ -110,7 +110,7 @@ def build_bimanual_problem(cfg, taskspace: TaskSpace, case, *, hands: Sequence[s
         Synchronised samples kept for optimisation (default ``cfg.task.max_samples``).
     """
     from ..problem import DesignProblem
-    from ..study.build import design_space
+    from .build import design_space
 
     options = BimanualOptions() if options is None else options
     synced = synchronise({h: taskspace[h] for h in hands})
@@ -126,7 +126,7 @@ def build_bimanual_problem(cfg, taskspace: TaskSpace, case, *, hands: Sequence[s
 
 
 def _pair_vector(problem: BimanualProblem, designs: Mapping[str, Design]) -> np.ndarray | None:
-    from ..study.build import vector_of
+    from .build import vector_of
 
     parts = {}
     for h in problem.hands:
@@ -237,9 +237,9 @@ def run_bimanual_case(cfg, taskspace: TaskSpace, case, *, separate: Mapping[str,
         ``optimiser`` {``nfev``, ``best_f``, ``stop``, ``wall_time_s``,
         ``n_samples``, ``start``}.
     """
-    from ..study.build import seed_for
-    from ..study.casestudy import case_slug
-    from .design import save_bimanual
+    from .build import seed_for
+    from .names import case_slug
+    from ..bimanual.design import save_bimanual
 
     echo = echo or (lambda s: print(s, flush=True))
     options = BimanualOptions() if options is None else options
@@ -322,7 +322,7 @@ def run_bimanual_case(cfg, taskspace: TaskSpace, case, *, separate: Mapping[str,
 
     result = jsonable(result)
     if out is not None:
-        from ..study.outdir import atomic_write_json
+        from .outdir import atomic_write_json
 
         (out / "designs").mkdir(exist_ok=True)
         save_bimanual(joint, out / "designs" / f"{slug}-joint.json")
@@ -357,7 +357,7 @@ def run_bimanual(cfg, taskspace: TaskSpace, cases: Sequence[Mapping[str, Any]], 
         Budget per joint case (None: :func:`run_bimanual_case`'s default).
     options, out, resume, executor, echo
         As :func:`run_bimanual_case`.
-    config : cyclopt.bimanual.config.BimanualConfig, optional
+    config : cyclopt.study.config.BimanualConfig, optional
         When given, its ``joint_cases``, ``max_evals`` and options replace the arguments.
     computed : dict, optional
         Parts already computed elsewhere (a run's worker processes, with the same
