@@ -42,7 +42,6 @@ from __future__ import annotations
 import argparse
 import json
 import shlex
-import subprocess
 import sys
 import tempfile
 import time
@@ -52,6 +51,7 @@ from pathlib import Path
 import numpy as np
 
 from cyclopt._atomic import atomic_write_text
+from cyclopt._provenance import git_commit
 from cyclopt.design import save_design
 
 HERE = Path(__file__).resolve().parent
@@ -168,11 +168,6 @@ def import_run(cp: CaseProblem, results: dict, path: Path, echo) -> dict | None:
     return {"x": x, "best": tried, "tried": [tried], "wall_s": 0.0}
 
 
-def _git_commit() -> str | None:
-    r = subprocess.run(["git", "-C", str(HERE), "rev-parse", "HEAD"], capture_output=True, text=True)
-    return r.stdout.strip() if r.returncode == 0 else None
-
-
 def store(cp: CaseProblem, res: dict, cfg, *, command: str, out_dir: Path, keep: bool, echo) -> dict:
     """Write ``<slug>.json`` and ``<slug>.design.json`` unless a stored entry is at least as good."""
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -207,7 +202,7 @@ def store(cp: CaseProblem, res: dict, cfg, *, command: str, out_dir: Path, keep:
         "budget": {"evaluations_used": used, "per_run_max_evals": e["max_evals"], "runs": len(res["tried"]),
                    "default_run_evaluations": n_default, "ratio_to_default": used / n_default,
                    "issue_target_ratio": 20.0, "note": DEFAULT_NOTE},
-        "wall_s": res["wall_s"], "tried": res["tried"], "command": command, "git_commit": _git_commit(),
+        "wall_s": res["wall_s"], "tried": res["tried"], "command": command, "git_commit": git_commit(HERE),
         "design_file": f"{cp.slug}.design.json", "design": design.to_dict(),
     }
     if old is not None:  # an earlier, worse entry: keep the record of what it searched

@@ -15,9 +15,8 @@ True
 from .design import Design, DesignError, load_design, random_design, save_design, standard_design
 from .feasibility import feasible, tension_margin, tensions
 from .kinematics import home_pose, tendon_lengths, tip_pose_from_tool_pose, tool_pose_from_tip_pose
+from ._provenance import __version__ as __version__  # one place for the version
 from .statics import PointLoad, equilibrium_system, structure_matrices
-
-__version__ = "0.1.0"
 
 __all__ = [
     "Design",

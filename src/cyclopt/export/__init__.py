@@ -292,9 +292,9 @@ def export_design(designs: Mapping[str, Design], out_dir, *, options: ExportOpti
     out.mkdir(parents=True, exist_ok=True)
     prov = dict(provenance or {})
     if "commit" not in prov:
-        from ..report.schema import collect_meta
+        from .._provenance import git_commit
 
-        prov["commit"] = collect_meta(synthetic=bool(prov.get("synthetic", False))).git_commit or "unknown (no git)"
+        prov["commit"] = git_commit() or "unknown (no git)"
     t0 = time.perf_counter()
     solid = build_scaffold(layout, holes, options)
     mesh = mesh_mm(solid)

@@ -545,22 +545,10 @@ def array_to_list(a) -> list:
 def collect_meta(*, synthetic: bool, config: dict | None = None, seeds: dict | None = None,
                  timings_s: dict | None = None, command: str | None = None, **extra) -> Meta:
     """A :class:`Meta` with this interpreter's versions, the git commit (if any) and the date now."""
-    import platform
-    import subprocess
+    from .._provenance import git_commit, versions
 
-    import numpy as np
-
-    from .. import __version__
-
-    try:
-        out = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5,
-                             cwd=Path(__file__).resolve().parent)
-        commit = out.stdout.strip() if out.returncode == 0 else None
-    except (OSError, subprocess.SubprocessError):
-        commit = None
     return Meta(
-        cyclopt_version=__version__, python_version=platform.python_version(), numpy_version=np.__version__,
-        git_commit=commit or None, date=_dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        **versions(), git_commit=git_commit(), date=_dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
         seeds=seeds or {}, timings_s=timings_s or {}, config=config or {}, synthetic=synthetic,
         command=command, **extra,
     )
