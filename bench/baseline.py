@@ -30,7 +30,9 @@ def main(argv=None):
     ap.add_argument("--family-only", action="store_true")
     args = ap.parse_args(argv)
 
-    from cyclopt.optim import minimize, minimize_cma
+    from functools import partial
+
+    from cyclopt.optim import minimize
     from cyclopt.study.build import build_baseline, vector_of
     from cyclopt.study.config import load_preset
     from cyclopt.workspace.standard import place_standard
@@ -54,7 +56,7 @@ def main(argv=None):
     if not args.family_only:
         for name, run, init, seed in (("hybrid, standard in the first swarm", minimize, x_std[None], 11),
                                       ("hybrid, random start", minimize, None, 12),
-                                      ("CMA-ES, from the standard", minimize_cma, x_std[None], 13)):
+                                      ("CMA-ES, from the standard", partial(minimize, method="cma-es"), x_std[None], 13)):
             t = time.perf_counter()
             res = run(problem, problem.bounds, rng=seed, max_evals=args.evals, periodic=problem.periodic,
                       initial=init, progress=False)

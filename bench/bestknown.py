@@ -18,7 +18,7 @@ Methods: the project's default pipeline (:func:`optimise_verified`: optimise on
 the reduced task-space from the fitted standard, with the straight-tool standard
 in the first swarm as the run has it, verify on the full one, round 2 with the
 missed samples) run with the hybrid optimiser (``cyclopt.optim.minimize``), with
-CMA-ES (``minimize_cma``, the preset's IPOP restarts) and as the run itself runs
+CMA-ES (``minimize(method="cma-es")``, the preset's IPOP restarts) and as the run itself runs
 it (``--portfolio-seeds``: the preset's portfolio of starts, ``--evals`` each), at
 several seeds each. Runs before stop 4 started from the curved standard alone. A case
 that already has a stored entry is only replaced by a better one, so runs

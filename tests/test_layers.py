@@ -23,7 +23,6 @@ LINT_IMPORTS = Path(sys.executable).parent / "lint-imports"
 #: The import cycles that exist today (issue 26 names them); each is one strongly connected
 #: component of the module import graph. A new cycle, or a known one growing, fails.
 KNOWN_CYCLES = [
-    {"cyclopt.optim.checkpoint", "cyclopt.optim.cmaes", "cyclopt.optim.minimize", "cyclopt.optim.registry"},
     {"cyclopt.report.bimanual", "cyclopt.report.html", "cyclopt.report.misses"},
     {"cyclopt.study.bimanual", "cyclopt.study.caseruns", "cyclopt.study.casestudy"},
 ]

@@ -5,7 +5,6 @@ import pytest
 
 from cyclopt.optim import CMAES, minimize, save_checkpoint, load_checkpoint
 from cyclopt.optim.checkpoint import CheckpointMismatch
-from cyclopt.optim.cmaes import minimize_cma
 from cyclopt.optim.evaluate import ProcessPool
 from cyclopt.optim.testfunctions import rastrigin, rosenbrock
 
@@ -104,11 +103,11 @@ def test_process_pool_gives_the_serial_result():
     assert_same(serial, par)
 
 
-def test_deprecated_alias_runs_the_same_and_drops_hybrid_options():
-    ref = minimize(rastrigin, BOUNDS, rng=2, max_evals=200, **CMA)
-    with pytest.warns(DeprecationWarning, match="method='cma-es'"):
-        old = minimize_cma(rastrigin, BOUNDS, rng=2, max_evals=200, vectorized=True, swarm_size=30, pfo=False)
-    assert_same(old, ref)
+def test_the_deprecated_alias_is_gone():
+    import cyclopt.optim as optim
+    import cyclopt.optim.cmaes as cmaes
+
+    assert not hasattr(optim, "minimize_cma") and not hasattr(cmaes, "minimize_cma")  # minimize(method=...) only
 
 
 def test_bad_input():

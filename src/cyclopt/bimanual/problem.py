@@ -504,7 +504,7 @@ def optimise_bimanual(problem: BimanualProblem, initial=None, *, max_evals: int 
     scipy.optimize.OptimizeResult
         ``x`` the best joint vector; ``problem.space.to_bimanual(res.x)`` its design.
     """
-    from ..optim import minimize, minimize_cma
+    from ..optim import minimize
 
     init = None
     if initial is not None:
@@ -516,9 +516,6 @@ def optimise_bimanual(problem: BimanualProblem, initial=None, *, max_evals: int 
                 v = np.asarray(item, float)
             rows.append(np.clip(v, problem.space.lower, problem.space.upper))
         init = np.stack(rows) if rows else None
-    if method not in ("hybrid", "cma-es"):
-        raise ValueError(f"method must be 'hybrid' or 'cma-es', got {method!r}")
-    run = minimize if method == "hybrid" else minimize_cma
-    return run(problem, problem.bounds, rng=rng, max_evals=max_evals, periodic=problem.periodic, initial=init,
-               executor=executor, checkpoint=checkpoint, resume=resume, problem_id=problem_id, progress=progress,
-               **kwargs)
+    return minimize(problem, problem.bounds, method=method, rng=rng, max_evals=max_evals, periodic=problem.periodic,
+                    initial=init, executor=executor, checkpoint=checkpoint, resume=resume, problem_id=problem_id,
+                    progress=progress, **kwargs)

@@ -16,16 +16,18 @@ Examples
 True
 """
 
-from .checkpoint import CheckpointError, CheckpointMismatch, load_checkpoint, previous_path, save_checkpoint
+from .base import AskTell, ObjectiveError, check_bounds
+from .checkpoint import CheckpointError, CheckpointMismatch, previous_path, save_checkpoint
 from .evaluate import ProcessPool, evaluate_batch
-from .hybrid import ABLATIONS, STAGES, Hybrid, HybridOptions, ObjectiveError, check_bounds
-from .cmaes import CMAES, CMAOptions, minimize_cma
+from .hybrid import ABLATIONS, STAGES, Hybrid, HybridOptions
+from .cmaes import CMAES, CMAOptions
 from .interrupt import Interrupted, interrupt_signals
-from .registry import OPTIMISERS, Optimiser, get_optimiser, make_options
+from .registry import OPTIMISERS, Optimiser, get_optimiser, load_checkpoint, make_options
 from .minimize import minimize
 
 __all__ = [
     "ABLATIONS",
+    "AskTell",
     "CMAES",
     "CMAOptions",
     "OPTIMISERS",
@@ -46,6 +48,5 @@ __all__ = [
     "evaluate_batch",
     "load_checkpoint",
     "minimize",
-    "minimize_cma",
     "save_checkpoint",
 ]

@@ -27,8 +27,11 @@ Examples
 >>> opt = Hybrid([(0, 1)] * 2, rng=0, max_evals=100)
 >>> path = os.path.join(tempfile.mkdtemp(), "run.ckpt.npz")
 >>> save_checkpoint(path, opt, problem_id="demo")
->>> load_checkpoint(path, expect=opt.fingerprint("demo")).nfev
-0
+>>> read_checkpoint(path)[1]["__method__"]
+'hybrid'
+
+Restoring an optimiser from a checkpoint is the registry's job
+(:func:`cyclopt.optim.registry.load_checkpoint`): the ``method`` the file names picks the class.
 """
 
 from __future__ import annotations
@@ -44,7 +47,7 @@ from typing import Any
 import numpy as np
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "CheckpointError", "CheckpointMismatch", "previous_path", "save_checkpoint",
-           "load_checkpoint", "read_checkpoint"]
+           "read_checkpoint", "differences", "remedy"]
 
 FORMAT = "cyclopt.optim.checkpoint"
 FORMAT_VERSION = 1
@@ -80,7 +83,8 @@ def previous_path(path: str | os.PathLike) -> Path:
     return path.with_name(path.name + ".prev")
 
 
-def _remedy(path: Path) -> str:
+def remedy(path: Path) -> str:
+    """What to do about an unusable checkpoint: start afresh, or resume from the previous one."""
     prev = previous_path(path)
     keep = (f"resume from the previous checkpoint: move {prev} to {path} and resume again"
             if prev.exists() and prev.resolve() != path.resolve() else "no previous checkpoint is kept")
@@ -173,70 +177,27 @@ def read_checkpoint(path) -> tuple[dict[str, Any], dict[str, Any]]:
     except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, UnicodeDecodeError) as exc:
         # JSONDecodeError is a ValueError; "Bad CRC-32" and "File is not a zip file" are BadZipFile.
         raise CheckpointError(f"{path}: not a readable checkpoint, damaged or another file "
-                              f"({type(exc).__name__}: {exc}); {_remedy(path)}", path) from exc
+                              f"({type(exc).__name__}: {exc}); {remedy(path)}", path) from exc
     if not isinstance(meta, dict) or meta.get("format") != FORMAT:
         found = meta.get("format") if isinstance(meta, dict) else type(meta).__name__
-        raise CheckpointError(f"{path}: format {found!r}, expected {FORMAT!r}; {_remedy(path)}", path)
+        raise CheckpointError(f"{path}: format {found!r}, expected {FORMAT!r}; {remedy(path)}", path)
     if meta.get("version") != FORMAT_VERSION:
         raise CheckpointError(f"{path}: checkpoint format version {meta.get('version')}, this cyclopt reads "
-                              f"{FORMAT_VERSION}; {_remedy(path)}", path)
+                              f"{FORMAT_VERSION}; {remedy(path)}", path)
     try:
         state = {**meta["state"], **arrays, "__method__": meta.get("method", "hybrid")}
         return meta["fingerprint"], state
     except (KeyError, TypeError) as exc:
-        raise CheckpointError(f"{path}: checkpoint metadata incomplete ({exc}); {_remedy(path)}", path) from exc
+        raise CheckpointError(f"{path}: checkpoint metadata incomplete ({exc}); {remedy(path)}", path) from exc
 
 
-def _differences(found: dict, expect: dict, prefix: str = "") -> list[str]:
+def differences(found: dict, expect: dict, prefix: str = "") -> list[str]:
+    """Each difference between a checkpoint's fingerprint ``found`` and this run's ``expect``, one line each."""
     out = []
     for key in sorted(set(found) | set(expect)):
         a, b = found.get(key, "<missing>"), expect.get(key, "<missing>")
         if isinstance(a, dict) and isinstance(b, dict):
-            out += _differences(a, b, prefix + key + ".")
+            out += differences(a, b, prefix + key + ".")
         elif a != b:
             out.append(f"{prefix}{key}: checkpoint has {a!r}, this run has {b!r}")
     return out
-
-
-def load_checkpoint(path, expect: dict[str, Any] | None = None, method: str | None = None):
-    """Load the optimiser saved in ``path``, refusing one from a different problem.
-
-    Parameters
-    ----------
-    path : str or Path
-    expect : dict, optional
-        The fingerprint of this run (:meth:`Hybrid.fingerprint`); every
-        difference is listed in the error.
-    method : str, optional
-        The registry name this run uses; a checkpoint of another method is refused.
-
-    Returns
-    -------
-    Hybrid or CMAES
-        The class the checkpoint's ``method`` names in :data:`cyclopt.optim.OPTIMISERS`.
-
-    Raises
-    ------
-    CheckpointMismatch
-        The fingerprints differ.
-    CheckpointError
-        The file is not a checkpoint of this format and version.
-    """
-    from .registry import OPTIMISERS
-
-    fingerprint, state = read_checkpoint(path)
-    found = state.pop("__method__")
-    diffs = [] if method is None or found == method else [f"method: checkpoint has {found!r}, this run has {method!r}"]
-    if expect is not None:
-        diffs += _differences(fingerprint, json.loads(json.dumps(expect)))
-    if diffs:
-        raise CheckpointMismatch(f"{path} is a checkpoint of a different problem or run:\n  " + "\n  ".join(diffs),
-                                 path)
-    if found not in OPTIMISERS:
-        raise CheckpointError(f"{path}: written by optimiser {found!r}, unknown here (known: "
-                              f"{', '.join(sorted(OPTIMISERS))}); {_remedy(Path(path))}", path)
-    try:
-        return OPTIMISERS[found].solver.from_state_dict(state)
-    except (KeyError, ValueError, TypeError) as exc:
-        raise CheckpointError(f"{path}: the saved state cannot be restored ({type(exc).__name__}: {exc}); "
-                              f"{_remedy(Path(path))}", path) from exc

@@ -40,17 +40,15 @@ from __future__ import annotations
 
 import logging
 import math
-import os
-import warnings
 from typing import Any, Callable
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 from scipy.optimize import OptimizeResult
 
-from .hybrid import HybridOptions, ObjectiveError, check_bounds
+from .base import ObjectiveError, check_setup, resolve_options
 
-__all__ = ["CMAES", "CMAOptions", "minimize_cma"]
+__all__ = ["CMAES", "CMAOptions"]
 
 logger = logging.getLogger("cyclopt.optim")
 
@@ -106,32 +104,13 @@ class CMAES:
 
     def __init__(self, bounds, *, rng=None, max_evals: int | None = None, max_iter: int | None = None,
                  periodic=None, initial=None, options: CMAOptions | None = None, **kwargs: Any):
-        if options is None:
-            options = CMAOptions(**kwargs)
-        elif kwargs:
-            options = CMAOptions(**{**options.model_dump(), **kwargs})
-        self.options = options
-        self.lower, self.upper = check_bounds(bounds)
-        d = self.lower.size
-        self.periodic = np.zeros(d, bool) if periodic is None else np.asarray(periodic, dtype=bool).copy()
-        if self.periodic.shape != (d,):
-            raise ValueError(f"periodic must have shape ({d},), got {self.periodic.shape}")
-        for name, value in (("max_evals", max_evals), ("max_iter", max_iter)):
-            if value is not None and (int(value) != value or value < 1):
-                raise ValueError(f"{name} must be a positive integer or None, got {value!r}")
-        self.max_evals = None if max_evals is None else int(max_evals)
-        self.max_iter = None if max_iter is None else int(max_iter)
-        self.popsize = options.popsize or 4 + int(3 * math.log(d))
-        self.initial = None
-        if initial is not None:
-            init = np.atleast_2d(np.asarray(initial, dtype=float))
-            if init.ndim != 2 or init.shape[1] != d:
-                raise ValueError(f"initial must have shape (k, {d}), got {np.shape(initial)}")
-            if init.shape[0] > self.popsize:
-                raise ValueError(f"initial has {init.shape[0]} points, more than the population size {self.popsize}")
-            if not np.all(np.isfinite(init)):
-                raise ValueError("initial points must be finite")
-            self.initial = init
+        self.options = options = resolve_options(CMAOptions, options, kwargs)
+        setup = check_setup(bounds, periodic=periodic, max_evals=max_evals, max_iter=max_iter, initial=initial,
+                            capacity=lambda d: options.popsize or 4 + int(3 * math.log(d)),
+                            capacity_name="population size")
+        self.lower, self.upper, self.periodic = setup.lower, setup.upper, setup.periodic
+        self.max_evals, self.max_iter, self.initial = setup.max_evals, setup.max_iter, setup.initial
+        self.popsize = options.popsize or 4 + int(3 * math.log(self.dimension))
         self.seed = int(np.random.default_rng(rng).integers(1, 2**31 - 1))
         self._fresh()
 
@@ -375,32 +354,3 @@ class CMAES:
             setattr(self, k, state[k])
         self.history = {k: list(state["history"][k]) for k in _HISTORY}
         return self
-
-
-#: Hybrid-only keyword arguments that :func:`minimize_cma` used to accept and ignore.
-_HYBRID_ONLY = frozenset(HybridOptions.model_fields)
-
-
-def minimize_cma(fun: Callable, bounds, *, checkpoint: str | os.PathLike | None = None, **kwargs: Any) -> OptimizeResult:
-    """Deprecated: use ``minimize(fun, bounds, method="cma-es", ...)``.
-
-    Calls :func:`cyclopt.optim.minimize` with ``method="cma-es"``; the
-    hybrid-only options it used to ignore (``swarm_size``, ``pfo``, ...) are
-    dropped. Checkpoints are the common format (no pickles).
-
-    Examples
-    --------
-    >>> from cyclopt.optim.testfunctions import ackley
-    >>> import warnings
-    >>> with warnings.catch_warnings():
-    ...     warnings.simplefilter("ignore", DeprecationWarning)
-    ...     res = minimize_cma(ackley, [(-5, 5)] * 3, rng=1, max_evals=1500, vectorized=True)
-    >>> bool(res.fun < 1e-3), res.nfev <= 1500
-    (True, True)
-    """
-    from .minimize import minimize
-
-    warnings.warn("minimize_cma is deprecated; use minimize(..., method='cma-es')", DeprecationWarning, stacklevel=2)
-    kwargs = {k: v for k, v in kwargs.items() if k not in _HYBRID_ONLY}
-    kwargs.setdefault("progress", False)
-    return minimize(fun, bounds, method="cma-es", checkpoint=checkpoint, **kwargs)

@@ -42,6 +42,8 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 from scipy.optimize import OptimizeResult
 
+from .base import ObjectiveError, check_bounds, check_setup, resolve_options
+
 __all__ = ["Hybrid", "HybridOptions", "ABLATIONS", "ObjectiveError", "check_bounds", "STAGES"]
 
 logger = logging.getLogger("cyclopt.optim")
@@ -56,10 +58,6 @@ ABLATIONS: dict[str, dict[str, bool]] = {
     "pswarm+annealing": {"pattern_search": True, "annealing": True, "pfo": False},
     "hybrid": {"pattern_search": True, "annealing": True, "pfo": True},
 }
-
-
-class ObjectiveError(RuntimeError):
-    """The objective failed (raised or gave NaN) on every point of the first batch."""
 
 
 class HybridOptions(BaseModel):
@@ -105,47 +103,6 @@ class HybridOptions(BaseModel):
         if self.annealing and self.anneal_end > self.anneal_start > 0:
             raise ValueError(f"anneal_end ({self.anneal_end}) must not exceed anneal_start ({self.anneal_start})")
         return self
-
-
-def check_bounds(bounds) -> tuple[np.ndarray, np.ndarray]:
-    """Validate box bounds and return ``(lower, upper)``.
-
-    Parameters
-    ----------
-    bounds : (D, 2) array_like or scipy.optimize.Bounds
-        Rows ``(lower, upper)``, finite, ``lower < upper``.
-
-    Returns
-    -------
-    lower, upper : (D,) ndarray
-
-    Raises
-    ------
-    ValueError
-        Naming the first bad dimension.
-
-    Examples
-    --------
-    >>> check_bounds([(0, 1), (-2, 2)])[1].tolist()
-    [1.0, 2.0]
-    """
-    if hasattr(bounds, "lb") and hasattr(bounds, "ub"):
-        lower = np.atleast_1d(np.asarray(bounds.lb, dtype=float))
-        upper = np.atleast_1d(np.asarray(bounds.ub, dtype=float))
-        lower, upper = np.broadcast_arrays(lower, upper)
-    else:
-        b = np.asarray(bounds, dtype=float)
-        if b.ndim != 2 or b.shape[1] != 2 or b.shape[0] < 1:
-            raise ValueError(f"bounds must be a (D, 2) sequence of (lower, upper) pairs, got shape {b.shape}")
-        lower, upper = b[:, 0], b[:, 1]
-    for i, (lo, hi) in enumerate(zip(lower, upper)):
-        if math.isnan(lo) or math.isnan(hi):
-            raise ValueError(f"bounds[{i}] is NaN: ({lo}, {hi})")
-        if not (math.isfinite(lo) and math.isfinite(hi)):
-            raise ValueError(f"bounds[{i}] must be finite, got ({lo}, {hi})")
-        if lo >= hi:
-            raise ValueError(f"bounds[{i}]: lower {lo} >= upper {hi}")
-    return lower.astype(float).copy(), upper.astype(float).copy()
 
 
 def _systematic(w: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
@@ -216,33 +173,13 @@ class Hybrid:
 
     def __init__(self, bounds, *, rng=None, max_evals: int | None = None, max_iter: int | None = None,
                  periodic=None, initial=None, options: HybridOptions | None = None, **kwargs: Any):
-        if options is None:
-            options = HybridOptions(**kwargs)
-        elif kwargs:
-            options = HybridOptions(**{**options.model_dump(), **kwargs})
-        self.options = options
-        self.lower, self.upper = check_bounds(bounds)
-        d = self.lower.size
+        self.options = options = resolve_options(HybridOptions, options, kwargs)
+        setup = check_setup(bounds, periodic=periodic, max_evals=max_evals, max_iter=max_iter, initial=initial,
+                            capacity=lambda d: options.swarm_size, capacity_name="swarm size")
+        self.lower, self.upper, self.periodic = setup.lower, setup.upper, setup.periodic
         self.range = self.upper - self.lower
-        self.periodic = np.zeros(d, bool) if periodic is None else np.asarray(periodic, dtype=bool).copy()
-        if self.periodic.shape != (d,):
-            raise ValueError(f"periodic must have shape ({d},), got {self.periodic.shape}")
-        for name, value in (("max_evals", max_evals), ("max_iter", max_iter)):
-            if value is not None and (int(value) != value or value < 1):
-                raise ValueError(f"{name} must be a positive integer or None, got {value!r}")
-        self.max_evals = None if max_evals is None else int(max_evals)
-        self.max_iter = None if max_iter is None else int(max_iter)
+        self.max_evals, self.max_iter, self.initial = setup.max_evals, setup.max_iter, setup.initial
         self.rng = np.random.default_rng(rng)
-        self.initial = None
-        if initial is not None:
-            init = np.atleast_2d(np.asarray(initial, dtype=float))
-            if init.ndim != 2 or init.shape[1] != d:
-                raise ValueError(f"initial must have shape (k, {d}), got {np.shape(initial)}")
-            if init.shape[0] > options.swarm_size:
-                raise ValueError(f"initial has {init.shape[0]} points, more than the swarm size {options.swarm_size}")
-            if not np.all(np.isfinite(init)):
-                raise ValueError("initial points must be finite")
-            self.initial = init
         self._init_state()
 
     # ------------------------------------------------------------------ setup

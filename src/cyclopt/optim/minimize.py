@@ -29,11 +29,11 @@ from typing import Any, Callable
 from pydantic import BaseModel
 from scipy.optimize import OptimizeResult
 
-from .checkpoint import load_checkpoint, save_checkpoint
+from .base import ObjectiveError
+from .checkpoint import save_checkpoint
 from .evaluate import evaluate_batch
-from .hybrid import ObjectiveError
 from .interrupt import interrupt_signals
-from .registry import get_optimiser, make_options
+from .registry import get_optimiser, load_checkpoint, make_options
 
 __all__ = ["minimize", "FAILURE_LIMIT"]
 

@@ -237,7 +237,7 @@ def run_bimanual_case(cfg, taskspace: TaskSpace, case, *, separate: Mapping[str,
         ``optimiser`` {``nfev``, ``best_f``, ``stop``, ``wall_time_s``,
         ``n_samples``, ``start``}.
     """
-    from .build import seed_for
+    from .build import optimiser_options, seed_for
     from .names import case_slug
     from ..bimanual.design import save_bimanual
 
@@ -272,8 +272,8 @@ def run_bimanual_case(cfg, taskspace: TaskSpace, case, *, separate: Mapping[str,
     n1 = max(1, int(round(budget * FIRST_ROUND))) if verify else budget
     echo(f"bimanual/{case.name}: joint optimisation, {reduced.dim} parameters, {reduced.n_samples} synchronised "
          f"samples, {budget} evaluations, seed {seed}")
-    kw = dict(swarm_size=o.swarm_size, pattern_search=o.pattern_search, annealing=o.annealing, pfo=o.pfo,
-              method=o.method, checkpoint_every=o.checkpoint_every, progress=None, executor=executor, resume=resume)
+    # the method and its own options as every study optimisation gets them (build.optimiser_options)
+    kw = dict(optimiser_options(cfg), progress=None, executor=executor, resume=resume)
     pid = f"{cfg.name}/bimanual/{case.name}/{o.method}"
     res = optimise_bimanual(reduced, starts or None, max_evals=n1, rng=seed, checkpoint=ckpt, problem_id=pid, **kw)
     cands = [("joint optimum", np.asarray(res.x))] + list(zip(labels, starts))
