@@ -8,7 +8,9 @@ preset, configuration file, executor, the exact command that continues it) and
   DIR`` continues a ``--quick`` run as a quick run);
 - flags given must describe the same study: a configuration that differs from
   the resolved one is refused, naming the keys that differ;
-- a finished run is left as it is (nothing is recomputed or rewritten).
+- a finished run is left as it is (nothing is recomputed or rewritten);
+- a folder with nothing to resume (missing, empty, no ``run.json``) is an error naming it (exit 2),
+  not a fresh run.
 """
 
 from __future__ import annotations
@@ -117,6 +119,11 @@ def settle(verb: str, out: Path, *, resume: bool, preset: str | None, config: Pa
     from ..study.outdir import read_manifest
 
     manifest = read_manifest(out) if resume else None
+    if resume and manifest is None:
+        # a missing, empty or foreign folder: refuse rather than start a fresh (full) run the user did not ask for
+        what = "does not exist" if not Path(out).exists() else "holds no run (no run.json)"
+        raise ConfigError(f"--resume: {out} {what}, so there is nothing to resume; start the run without --resume "
+                          f"(check --out)")
     if manifest is None:
         p = preset or default_preset
         cfg = build(p, config)

@@ -35,12 +35,25 @@ import numpy as np
 from ..rotations import yaw_pitch_roll_from_matrix
 from .taskspace import TaskSpace, Track
 
-__all__ = ["reduce_track", "reduce_taskspace", "representation", "coverage_error", "CoverageComparison"]
+__all__ = ["reduce_track", "reduce_taskspace", "representation", "coverage_error", "CoverageComparison",
+           "ReductionError"]
+
+
+class ReductionError(ValueError):
+    """A sample budget below what the reduction always keeps; ``minimum`` is the least it can honour."""
+
+    def __init__(self, message: str, minimum: int):
+        super().__init__(message)
+        self.minimum = minimum
 
 
 def reduce_track(track: Track, *, voxel: float = 0.002, angle_bin: float = np.radians(10.0),
-                 load_fraction: float = 0.01, keep_extremes: bool = True):
+                 load_fraction: float = 0.01, keep_extremes: bool = True, max_keep: int | None = None):
     """Indices of a representative subset of ``track`` and, for every sample, its representative.
+
+    ``max_keep``: at most this many samples; the highest-load samples beyond one per voxel and the
+    extremes are cut to fit, and :class:`ReductionError` (naming the minimum) is raised when the
+    voxels and extremes alone exceed it.
 
     Returns
     -------
@@ -67,14 +80,25 @@ def reduce_track(track: Track, *, voxel: float = 0.002, angle_bin: float = np.ra
         for a in (track.positions, ypr, track.forces):
             keep.update(np.argmin(a, axis=0).tolist())
             keep.update(np.argmax(a, axis=0).tolist())
+    if max_keep is not None and len(keep) > max_keep:
+        raise ReductionError(f"at most {max_keep} samples asked, but the reduction always keeps {len(keep)} "
+                             f"(one per pose voxel and each coordinate's extremes)", len(keep))
     if load_fraction > 0:
         k = max(1, int(np.ceil(load_fraction * n)))
-        keep.update(np.argsort(-load)[:k].tolist())
+        top = np.argsort(-load)[:k].tolist()
+        if max_keep is None:
+            keep.update(top)
+        else:  # the highest loads first, as many as the budget holds
+            for i in top:
+                if len(keep) >= max_keep:
+                    break
+                keep.add(i)
     return np.array(sorted(keep), np.int64), rep_of_voxel[inv]
 
 
 def reduce_taskspace(taskspace: TaskSpace, *, voxel: float = 0.002, angle_bin: float = np.radians(10.0),
-                     load_fraction: float = 0.01, keep_extremes: bool = True) -> TaskSpace:
+                     load_fraction: float = 0.01, keep_extremes: bool = True,
+                     max_keep: int | None = None) -> TaskSpace:
     """A reduced copy of ``taskspace`` (see the module text); ``meta["reduction"]`` records how.
 
     Parameters
@@ -87,17 +111,24 @@ def reduce_taskspace(taskspace: TaskSpace, *, voxel: float = 0.002, angle_bin: f
         Fraction of highest-load samples always kept.
     keep_extremes : bool
         Keep each coordinate's, angle's and force component's min and max sample.
+    max_keep : int, optional
+        At most this many samples per instrument (:func:`reduce_track`).
     """
     idx, counts = {}, {}
     for name, tr in taskspace.tracks.items():
-        keep, _ = reduce_track(tr, voxel=voxel, angle_bin=angle_bin, load_fraction=load_fraction,
-                               keep_extremes=keep_extremes)
+        try:
+            keep, _ = reduce_track(tr, voxel=voxel, angle_bin=angle_bin, load_fraction=load_fraction,
+                                   keep_extremes=keep_extremes, max_keep=max_keep)
+        except ReductionError as exc:
+            raise ReductionError(f"{name}: {exc}", exc.minimum) from None
         idx[name] = keep
         counts[name] = {"before": len(tr), "after": int(keep.size)}
     meta = dict(taskspace.meta)
     meta["reduction"] = {"method": "pose-space voxels, max-load representative, extremes, top loads",
                          "voxel_m": voxel, "angle_bin_rad": float(angle_bin), "load_fraction": load_fraction,
                          "keep_extremes": keep_extremes, "counts": counts}
+    if max_keep is not None:
+        meta["reduction"]["max_keep"] = max_keep
     return taskspace.subset(idx, meta)
 
 

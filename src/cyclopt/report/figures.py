@@ -93,9 +93,10 @@ def _fig_baseline(plt, res: Results):
     ours = [b.standard.dexterous_volume_cm3, b.optimised.dexterous_volume_cm3]
     seed = [b.seed_standard_volume_cm3, b.seed_optimised_volume_cm3]
     r1 = ax.bar(x - 0.19, ours, 0.36, color=[STD, OPT], label="ours")
-    r2 = ax.bar(x + 0.19, seed, 0.36, color="none", edgecolor=SEED, lw=1.5, label="seed")
     ax.bar_label(r1, fmt="%.2f", fontsize=8)
-    ax.bar_label(r2, fmt="%.2f", fontsize=8, color=SEED)
+    if None not in seed:  # none when the study's baseline is its own set-up, not the seed's
+        r2 = ax.bar(x + 0.19, seed, 0.36, color="none", edgecolor=SEED, lw=1.5, label="seed")
+        ax.bar_label(r2, fmt="%.2f", fontsize=8, color=SEED)
     ax.set_xticks(x, ["standard", "optimised"])
     ax.set_ylabel("dexterous volume (cm³)")
     ax.legend(frameon=False)

@@ -737,8 +737,12 @@ def _baseline_section(res: Results, figs: _Figures) -> str:
              f'</thead><tbody>{rows}</tbody></table>')
     design = _design_rows([("standard", b.standard.to_design()), ("optimised", b.optimised.to_design())],
                           ["baseline.standard", "baseline.optimised"])
+    own = ('<p class="note">This study changes the seed\'s set-up (' + _e("; ".join(b.differs_from_seed))
+           + '): the baseline is its own, and the seed\'s numbers are not shown beside it.</p>') \
+        if b.differs_from_seed else ""
     return (
-        '<h2 id="baseline">Baseline comparison (seed §II-C)</h2>'
+        ('<h2 id="baseline">Baseline comparison (seed §II-C)</h2>' if not b.differs_from_seed else
+         '<h2 id="baseline">Baseline (this study\'s own set-up)</h2>') + own +
         '<p>The mock-up simple task placed conveniently for the standard configuration; the standard configuration '
         '(fitted by its L<sub>att</sub> × L<sub>entry</sub> grid search) against the optimised design under the same '
         'size constraints. Both must reach the whole task-space.</p>'

@@ -395,8 +395,11 @@ class Baseline(_Model):
 
     standard: BaselineDesign
     optimised: BaselineDesign
-    seed_standard_volume_cm3: NonNeg = SEED_BASELINE_STANDARD_CM3
-    seed_optimised_volume_cm3: NonNeg = SEED_BASELINE_OPTIMISED_CM3
+    seed_standard_volume_cm3: NonNeg | None = SEED_BASELINE_STANDARD_CM3
+    seed_optimised_volume_cm3: NonNeg | None = SEED_BASELINE_OPTIMISED_CM3
+    differs_from_seed: list[str] = Field(
+        default_factory=list, description="what the study's configuration changes of the seed's §II-C set-up "
+        "(tendon count, tensions, layout); when any, the baseline is the study's own and the seed columns are null")
     orientation_range_deg: NonNeg | None = Field(None, description="± yaw/pitch range of the dexterous workspace, degrees")
     task_positions_m: list[Vec3] | None = Field(None, description="(N, 3) the mock-up task, m")
     best_known: dict[str, Any] | None = Field(
@@ -410,8 +413,9 @@ class Baseline(_Model):
         return self.optimised.dexterous_volume_cm3 / s if s > 0 else math.inf
 
     @property
-    def seed_ratio(self) -> float:
-        return self.seed_optimised_volume_cm3 / self.seed_standard_volume_cm3
+    def seed_ratio(self) -> float | None:
+        s, o = self.seed_standard_volume_cm3, self.seed_optimised_volume_cm3
+        return None if s is None or o is None or s == 0 else o / s
 
 
 # ------------------------------------------------------------------------- study

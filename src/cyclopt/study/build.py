@@ -245,18 +245,29 @@ def studied_config(cfg, tasks: dict[str, TaskSpace], echo: Callable[[str], Any] 
     return cfg.model_copy(update={"instruments": keep})
 
 
-def reduce_for_optimisation(ts: TaskSpace, max_samples: int) -> TaskSpace:
-    """Reduce with pose-space voxels, coarsening the voxel until every track fits ``max_samples``."""
-    from ..data import reduce_taskspace
+def reduce_for_optimisation(ts: TaskSpace, max_samples: int, key: str = "task.max_samples") -> TaskSpace:
+    """Reduce with pose-space voxels, coarsening the voxel until every track fits ``max_samples``.
 
-    voxel = 0.002
-    red = ts
+    When the coarsest voxel still keeps more (the extremes and the 1 % highest loads are always
+    kept: about 180 samples of the default task), the highest loads are cut to fit: ``max_samples``
+    is honoured. Below what the voxels and extremes alone keep, ``ConfigError`` names ``key`` and
+    the minimum (it was silently raised before issue 26).
+    """
+    from ..data import reduce_taskspace
+    from ..data.reduce import ReductionError
+
+    voxel = last = 0.002
     for _ in range(30):
         red = reduce_taskspace(ts, voxel=voxel, angle_bin=math.radians(10.0) * voxel / 0.002)
         if all(len(t) <= max_samples for t in red.tracks.values()):
             return red
-        voxel *= 1.25
-    return red
+        last, voxel = voxel, voxel * 1.25
+    voxel = last  # the coarsest voxel tried
+    try:
+        return reduce_taskspace(ts, voxel=voxel, angle_bin=math.radians(10.0) * voxel / 0.002, max_keep=max_samples)
+    except ReductionError as exc:
+        raise ConfigError(f"{key} = {max_samples}: below what the reduction can keep ({exc}); "
+                          f"set {key} to at least {exc.minimum}") from None
 
 
 def reduced_weights(cfg, full: Track, reduced: TaskSpace, instrument: str) -> np.ndarray | None:
@@ -432,6 +443,36 @@ def baseline_track(cfg) -> Track:
     raw = default_taskspace(cfg.task.seed, preset="mockup", duration=cfg.task.duration_s)["left"]
     shift = np.array([0.0, -raw.positions[:, 1].mean(), -raw.positions[:, 2].mean()])
     return Track(raw.times, raw.positions + shift, raw.rotations, raw.forces, raw.torques)
+
+
+def baseline_differences(cfg: StudyBase) -> list[str]:
+    """What ``cfg`` changes of the seed's §II-C baseline set-up (six tendons in the standard's
+    layout, the seed's tension limits), one phrase each; empty when the baseline is the seed's.
+
+    A baseline with any of them is the study's own: its numbers are not the seed's to compare with.
+
+    Examples
+    --------
+    >>> from cyclopt.study.config import load_preset
+    >>> cfg = load_preset("quick")
+    >>> baseline_differences(cfg)
+    []
+    >>> baseline_differences(cfg.model_copy(update={"design": cfg.design.model_copy(update={"n_tendons": 7})}))
+    ['7 tendons (the seed: 6)']
+    """
+    from ..reference import seed_reference
+
+    seed_t = seed_reference()["tension_N"]
+    out = []
+    if cfg.design.n_tendons != 6:
+        out.append(f"{cfg.design.n_tendons} tendons (the seed: 6)")
+    if (cfg.tension_min_N, cfg.tension_max_N) != (seed_t["min"], seed_t["max"]):
+        out.append(f"tensions {cfg.tension_min_N:g}-{cfg.tension_max_N:g} N (the seed: {seed_t['min']:g}-{seed_t['max']:g} N)")
+    if cfg.design.feed != "shared":
+        out.append("feeding x per tendon (the seed: one per triad)")
+    if cfg.design.attach != "per_tendon":
+        out.append("attachment points per triad (the seed: one per tendon)")
+    return out
 
 
 def build_baseline(cfg, track: Track | None = None):

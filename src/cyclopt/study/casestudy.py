@@ -40,6 +40,7 @@ from ..data.taskspace import TaskSpace, Track
 from ..design import Design, save_design
 from ..reference import seed_cases
 from .build import (
+    baseline_differences,
     build_baseline,
     case_problems,
     load_label,
@@ -595,6 +596,15 @@ def _designs(out: Path) -> Path:
     return p
 
 
+def _seed_columns(cfg: StudyConfig) -> dict[str, Any]:
+    """The baseline's seed columns: the seed's volumes when the set-up is the seed's, else none and
+    what differs (the baseline is then the study's own, issue 26)."""
+    differs = baseline_differences(cfg)
+    if not differs:
+        return {}
+    return {"seed_standard_volume_cm3": None, "seed_optimised_volume_cm3": None, "differs_from_seed": differs}
+
+
 def run_baseline(cfg: StudyConfig, *, out: Path, resume: bool, executor, echo, timer=None) -> dict[str, Any]:
     """The seed's §II-C comparison on the mock-up simple task (dexterous volume, straight tool)."""
     from ..problem.timing import StageTimer
@@ -633,6 +643,7 @@ def run_baseline(cfg: StudyConfig, *, out: Path, resume: bool, executor, echo, t
         "reduced_check": _check_entry(info["check"]),
         "task_positions_m": track.positions[_subsample_index(len(track), 400)].tolist(),
         **({"best_known": known} if (known := best_known_for(cfg, "baseline")) is not None else {}),
+        **_seed_columns(cfg),
         "_seed": seed,
         "_wall_time_s": time.perf_counter() - t0,
     }
@@ -654,19 +665,21 @@ def study_title(cfg: StudyConfig) -> str:
 def format_tables(results) -> str:
     """The seed's Tables I and II (and the baseline) as terminal text."""
     lines = []
-    if results.baseline is not None:
-        b = results.baseline
-        lines += [
-            "Baseline (seed §II-C), dexterous workspace volume, cm³   [mock-up task: synthetic]",
-            f"  {'':12}{'ours':>10}{'seed':>10}",
-            f"  {'standard':12}{b.standard.dexterous_volume_cm3:>10.2f}{b.seed_standard_volume_cm3:>10.2f}",
-            f"  {'optimised':12}{b.optimised.dexterous_volume_cm3:>10.2f}{b.seed_optimised_volume_cm3:>10.2f}",
-            f"  {'ratio':12}{b.ratio:>10.2f}{b.seed_ratio:>10.2f}",
-            "",
-        ]
-
     def cell(v, fmt):
         return "—" if v is None else format(v, fmt)
+
+    if results.baseline is not None:
+        b = results.baseline
+        title = ("Baseline (seed §II-C)" if not b.differs_from_seed else
+                 "Baseline, this study's own set-up (" + "; ".join(b.differs_from_seed) + "): not the seed's")
+        lines += [
+            f"{title}, dexterous workspace volume, cm³   [mock-up task: synthetic]",
+            f"  {'':12}{'ours':>10}{'seed':>10}",
+            f"  {'standard':12}{b.standard.dexterous_volume_cm3:>10.2f}{cell(b.seed_standard_volume_cm3, '.2f'):>10}",
+            f"  {'optimised':12}{b.optimised.dexterous_volume_cm3:>10.2f}{cell(b.seed_optimised_volume_cm3, '.2f'):>10}",
+            f"  {'ratio':12}{b.ratio:>10.2f}{cell(b.seed_ratio, '.2f'):>10}",
+            "",
+        ]
 
     task = results.meta.task_label or ("synthetic" if results.meta.synthetic else "recorded")
 

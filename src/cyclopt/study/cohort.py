@@ -493,7 +493,7 @@ def _run_cohort_study(cfg, out: Path, *, resume, force, dask, echo, command, rep
         # A hand the recordings lack is skipped (with a note), as in the case study.
         cfg = studied_config(cfg, {r.name: r.taskspace for r in cohort}, echo)
         names = [r.name for r in cohort]
-        reduced = [reduce_for_optimisation(r.taskspace, cfg.cohort.max_samples) for r in cohort]
+        reduced = [reduce_for_optimisation(r.taskspace, cfg.cohort.max_samples, "cohort.max_samples") for r in cohort]
         timings["cohort"] = time.perf_counter() - t
         folds = loo_folds(cohort, leave_one_out=cfg.cohort.leave_one_out)
         records: dict[tuple[str, str, str, str], dict] = {}

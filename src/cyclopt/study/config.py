@@ -394,7 +394,9 @@ def resolve_paths(data: dict[str, Any], base_dir: Path) -> dict[str, Any]:
 def read_config_data(path: str | os.PathLike, base: BaseModel | None = None) -> dict[str, Any]:
     """Parse a TOML file into a dict, with the keys it lacks filled from ``base`` (a preset).
 
-    Relative paths in ``[task]`` and ``[[recordings]]`` are made absolute against
+    A file that says ``resolved = true`` (as :func:`dump_config` writes ``out/config.resolved.toml``)
+    gives every key of its run: nothing is filled from ``base``, a key it lacks is unset (None),
+    so it reproduces that run whatever the preset. Relative paths in ``[task]`` and ``[[recordings]]`` are made absolute against
     the file's folder. Raises ``ConfigError`` naming the file when it cannot be
     read, decoded or parsed.
     """
@@ -407,8 +409,12 @@ def read_config_data(path: str | os.PathLike, base: BaseModel | None = None) -> 
         raise ConfigError(f"{path}: not a UTF-8 text file (byte {exc.start}): a study configuration is TOML") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: invalid TOML: {exc}") from None
+    complete = data.pop(RESOLVED_KEY, False)
+    if not isinstance(complete, bool):
+        raise ConfigError(f"{path}: invalid configuration:\n  {RESOLVED_KEY}: must be true or false "
+                          f"(true: the file gives every key, so no preset fills it)")
     data = resolve_paths(data, path.resolve().parent)
-    return merge_config(base.model_dump(), data) if base is not None else data
+    return merge_config(base.model_dump(), data) if base is not None and not complete else data
 
 
 def load_config(path: str | os.PathLike, base: StudyConfig | None = None) -> StudyConfig:
@@ -437,12 +443,30 @@ def load_preset(name: str) -> StudyConfig:
     return config_from_dict(tomllib.loads(text), f"preset {name!r}")
 
 
-def dump_config(cfg: StudyConfig, path: str | os.PathLike) -> Path:
-    """Write the fully resolved configuration as TOML, atomically."""
+#: The top-level key of a fully resolved configuration file (:func:`dump_config`, :func:`read_config_data`).
+RESOLVED_KEY = "resolved"
+
+
+def _unset_keys(data: Any, prefix: str = "") -> list[str]:
+    """Dotted keys whose value is None (TOML has no null, so a resolved file leaves them out)."""
+    if isinstance(data, dict):
+        return [k for key, v in data.items() for k in ([prefix + key] if v is None else _unset_keys(v, prefix + key + "."))]
+    if isinstance(data, list):
+        return [k for i, v in enumerate(data) for k in _unset_keys(v, f"{prefix[:-1]}[{i}].")]
+    return []
+
+
+def dump_config(cfg: StudyBase, path: str | os.PathLike) -> Path:
+    """Write the fully resolved configuration as TOML, atomically: every key with its value, and
+    ``resolved = true`` so that loading it fills nothing from a preset (its unset keys stay unset)."""
     import tomli_w
 
-    data = cfg.model_dump(exclude_none=True)
-    header = "# cyclopt study configuration, fully resolved (units in the key names)\n"
+    unset = _unset_keys(cfg.model_dump())
+    data = {RESOLVED_KEY: True, **cfg.model_dump(exclude_none=True)}
+    header = ("# cyclopt study configuration, fully resolved (units in the key names): `cyclopt optimise` of this\n"
+              "# file reproduces the run; no preset fills it (resolved = true).\n")
+    if unset:
+        header += "# unset (no value; TOML has no null): " + ", ".join(unset) + "\n"
     return atomic_write_text(path, header + tomli_w.dumps(data))
 
 
