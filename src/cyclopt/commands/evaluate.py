@@ -75,6 +75,30 @@ def _emit_reference(inputs, ours, as_json: bool) -> None:
         typer.echo(format_reference(ref, ours, approx, inputs.conversion_error))
 
 
+def _study_problem(config: Path, case: Optional[str], instrument: Optional[str], measure: str, design, track):
+    """The report's problem of ``config``'s case for this track, the design with the study's tension
+    limits (the run's designs have them), and the header line that says whose options these are."""
+    from ..design import DesignError
+    from ..study.build import case_report_problem
+    from ..study.config import ConfigError, load_config, load_preset
+
+    try:
+        cfg = load_config(config, base=load_preset("full"))
+        problem, instrument, ccase = case_report_problem(cfg, track, instrument=instrument, case=case,
+                                                         measure=measure)
+    except (ConfigError, ValueError) as exc:
+        _fail(str(exc))
+    note = ""
+    limits = (cfg.tension_min_N, cfg.tension_max_N)
+    if (design.tension.min, design.tension.max) != limits:
+        try:
+            design = design.replace(tension={"min": limits[0], "max": limits[1]})
+        except DesignError as exc:
+            _fail(f"{config}: {exc}")
+        note = f"; the study's tensions {limits[0]:g}-{limits[1]:g} N"
+    return problem, design, f" — the report's measure: the options of {config}, case {ccase.name!r}, {instrument}{note}"
+
+
 def register(app: typer.Typer) -> None:
     @app.command("evaluate")
     def evaluate_cmd(
@@ -121,11 +145,16 @@ def register(app: typer.Typer) -> None:
         near_mm: float = typer.Option(5.0, "--near-mm", help="ignored length near a shared attachment, mm"),
         bowel_mm: Optional[float] = typer.Option(None, "--bowel-mm",
                                                  help="bowel diameter, mm: the workspace grid's disc "
-                                                 "(default: max(70, scaffold diameter))"),
+                                                 "(default: the scaffold's diameter, as in the studies)"),
         method: str = typer.Option("numba", help="kernel: numba or numpy"),
         as_json: bool = typer.Option(False, "--json", help="print the diagnostics as JSON (SI units)"),
         misses: bool = typer.Option(True, "--misses/--no-misses",
                                     help="why each uncovered sample is missed, and the binding tendon pairs"),
+        config: Optional[Path] = typer.Option(None, "--config", help="study TOML (e.g. out/config.resolved.toml): "
+                                              "every measurement option from the study, so the numbers are the "
+                                              "report's (keys it lacks: the full preset's)"),
+        case: Optional[str] = typer.Option(None, "--case", help="with --config: the case ([[cases]] name; "
+                                           "default: the study's only one)"),
     ) -> None:
         """Score a design against a task-space with the tiered objective: band,
         value, coverage, dexterous workspace, constraint violations and timings."""
@@ -191,25 +220,49 @@ def register(app: typer.Typer) -> None:
                 check_task_frame(track, design, name=str(task))
             except TaskFrameError as exc:
                 _fail(f"{exc}; place it with `cyclopt place {task} --out placed.npz`")
-        weights: tuple[PointLoad, ...] = ()
-        if weight_n:
-            at = design.tool.length / 2 if weight_at_mm is None else weight_at_mm * 1e-3
-            weights = (PointLoad(force=(0.0, 0.0, -abs(weight_n)), at=at),)
+        header = ""
+        if config is not None:
+            if inputs is not None:
+                _fail("--config is for --model ours")
+            own = {"--step-mm": (step_mm, D.WORKSPACE_STEP_MM), "--x-mm": (x_mm, None),
+                   "--yaw-deg": (yaw_deg, D.DEXTEROUS_YAW_DEG), "--pitch-deg": (pitch_deg, D.DEXTEROUS_PITCH_DEG),
+                   "--angle-step-deg": (angle_step_deg, D.ORIENTATION_STEP_DEG), "--origin": (origin, "coverage"),
+                   "--position-weight": (position_weight, 0.0), "--coverage-load": (coverage_load, "measured"),
+                   "--workspace-load": (workspace_load, "weight"), "--weight-n": (weight_n, 0.0),
+                   "--weight-at-mm": (weight_at_mm, None), "--tension-n": (tension_n, None),
+                   "--clearance-mm": (clearance_mm, 1.0), "--near-mm": (near_mm, 5.0), "--bowel-mm": (bowel_mm, None),
+                   "--method": (method, "numba")}
+            given = [name for name, (value, default) in own.items() if value != default]
+            if given:
+                _fail(f"{', '.join(given)}: with --config the study sets every measurement option; leave them out")
+            problem, design, header = _study_problem(config, case, instrument, measure, design, track)
+        else:
+            if case is not None:
+                _fail("--case needs --config STUDY.toml")
+            weights: tuple[PointLoad, ...] = ()
+            if weight_n:
+                at = design.tool.length / 2 if weight_at_mm is None else weight_at_mm * 1e-3
+                weights = (PointLoad(force=(0.0, 0.0, -abs(weight_n)), at=at),)
+            try:
+                # the studies' bowel is the scaffold's diameter (a case's scaffold radius is half its bowel)
+                bowel = 2.0 * design.scaffold.radius if bowel_mm is None else bowel_mm * 1e-3
+                space = DesignSpace.for_design(design, bowel_diameter=bowel)
+                options = ObjectiveOptions(
+                    measure=measure, grid_step=step_mm * 1e-3, plane_x=None if x_mm is None else x_mm * 1e-3,
+                    dexterous_yaw=math.radians(yaw_deg), dexterous_pitch=math.radians(pitch_deg),
+                    orientation_step=math.radians(angle_step_deg), position_weight=position_weight,
+                    coverage_load=coverage_load, workspace_load=workspace_load, weights=weights,
+                    clearance=clearance_mm * 1e-3, near=near_mm * 1e-3, method=method, origin=origin,
+                )
+            except ValidationError as exc:
+                err = exc.errors()[0]
+                _fail(f"option {'.'.join(str(p) for p in err['loc'])}: {err['msg']}")
+            try:
+                problem = DesignProblem(space, track, options)
+            except ValueError as exc:
+                _fail(str(exc))
+        options = problem.options
         try:
-            space_kw = {} if bowel_mm is None else {"bowel_diameter": bowel_mm * 1e-3}
-            space = DesignSpace.for_design(design, **space_kw)
-            options = ObjectiveOptions(
-                measure=measure, grid_step=step_mm * 1e-3, plane_x=None if x_mm is None else x_mm * 1e-3,
-                dexterous_yaw=math.radians(yaw_deg), dexterous_pitch=math.radians(pitch_deg),
-                orientation_step=math.radians(angle_step_deg), position_weight=position_weight,
-                coverage_load=coverage_load, workspace_load=workspace_load, weights=weights,
-                clearance=clearance_mm * 1e-3, near=near_mm * 1e-3, method=method, origin=origin,
-            )
-        except ValidationError as exc:
-            err = exc.errors()[0]
-            _fail(f"option {'.'.join(str(p) for p in err['loc'])}: {err['msg']}")
-        try:
-            problem = DesignProblem(space, track, options)
             ev = problem.evaluate_design(design, full=True)
         except ValueError as exc:
             _fail(str(exc))
@@ -227,7 +280,7 @@ def register(app: typer.Typer) -> None:
                 out["misses"] = report.to_dict()
             typer.echo(strict_json.dumps(out, indent=2))
         else:
-            typer.echo(f"{design_file} on {task}" + (f" ({instrument})" if instrument else ""))
+            typer.echo(f"{design_file} on {task}" + (f" ({instrument})" if instrument else "") + header)
             typer.echo(format_evaluation(ev, problem))
             if report is not None:
                 typer.echo(report.format())

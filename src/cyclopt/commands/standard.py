@@ -43,6 +43,16 @@ def parse_range_mm(text: str, option: str) -> np.ndarray:
     return vals * 1e-3
 
 
+def _grid(text: Optional[str], option: str, default_mm) -> Optional[np.ndarray]:
+    """A fit grid in m: the studies' (``default_mm``) unless given; ``fine`` is fit_standard's own
+    5 mm grid (None). The same default as the case study and ``cyclopt place``: one coverage figure."""
+    if text is None:
+        return np.asarray(default_mm, float) / 1000  # as defaults.standard_fit_options converts them
+    if text.strip() == "fine":
+        return None
+    return parse_range_mm(text, option)
+
+
 def register(app: typer.Typer) -> None:
     @app.command("standard")
     def standard_cmd(
@@ -58,9 +68,12 @@ def register(app: typer.Typer) -> None:
         t_min: float = typer.Option(D.TENSION_MIN_N, "--t-min", help="minimum tension, N"),
         t_max: float = typer.Option(D.TENSION_MAX_N, "--t-max", help="maximum tension, N"),
         l_att_mm: Optional[str] = typer.Option(None, "--l-att-mm", help="L_att grid 'lo:hi:step' or list, mm "
-                                               "(default 10 mm to the attachment limit in 5 mm)"),
-        l_entry_mm: Optional[str] = typer.Option(None, "--l-entry-mm", help="L_entry grid, mm "
-                                                 "(default 10 mm to L_s in 5 mm)"),
+                                               "(default: the studies' and `cyclopt place`'s, "
+                                               + ",".join(f"{v:g}" for v in D.STANDARD_L_ATT_MM)
+                                               + "; 'fine': 10 mm to the attachment limit in 5 mm)"),
+        l_entry_mm: Optional[str] = typer.Option(None, "--l-entry-mm", help="L_entry grid, mm (default: the "
+                                                 "studies', " + ",".join(f"{v:g}" for v in D.STANDARD_L_ENTRY_MM)
+                                                 + "; 'fine': 10 mm to L_s in 5 mm)"),
         x_front_mm: Optional[float] = typer.Option(None, "--x-front-mm", help="front feeding x, mm (default: the "
                                                    "printable band's distal end, L_s − 6.58 mm)"),
         weight_n: float = typer.Option(0.0, "--weight-n", help="weight on the tool (acts along −z), N"),
@@ -101,8 +114,8 @@ def register(app: typer.Typer) -> None:
                 track, scaffold_radius=scaffold_radius_mm * 1e-3, scaffold_length=scaffold_length_mm * 1e-3,
                 tool_length=tool_length_mm * 1e-3, bend_at=bend_at, bend_y=math.radians(bend_y_deg),
                 bend_z=math.radians(bend_z_deg), t_min=t_min, t_max=t_max,
-                l_att=None if l_att_mm is None else parse_range_mm(l_att_mm, "--l-att-mm"),
-                l_entry=None if l_entry_mm is None else parse_range_mm(l_entry_mm, "--l-entry-mm"),
+                l_att=_grid(l_att_mm, "--l-att-mm", D.STANDARD_L_ATT_MM),
+                l_entry=_grid(l_entry_mm, "--l-entry-mm", D.STANDARD_L_ENTRY_MM),
                 x_front=None if x_front_mm is None else x_front_mm * 1e-3, weights=weights, loads=loads,
                 dexterous_range=math.radians(dexterous_deg), orientation_step=math.radians(angle_step_deg),
                 workspace_step=step_mm * 1e-3, measure=measure, method=method,

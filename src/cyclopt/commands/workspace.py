@@ -229,13 +229,21 @@ def register(app: typer.Typer) -> None:
                                       check_frame=False)
                 typer.echo(cov.summary())
                 if kind == "dexterous" and load in ("zero", "task") and orientations is None:
-                    from ..study.build import studied_area
+                    from ..study.build import studied_workspace
                     from ..study.config import WorkspaceConfig
 
                     wsc = WorkspaceConfig(step_mm=step_mm, yaw_deg=yaw_deg, pitch_deg=pitch_deg,
                                           orientation_step_deg=angle_step_deg)
-                    a = studied_area(design, track, weights=tuple(wrenches.weights), workspace=wsc)
+                    w = tuple(wrenches.weights)
+                    a = studied_workspace(design, track, "area", weights=w, workspace=wsc)
                     typer.echo(f"dexterous area as the studies measure it (results.json area_cm2): {a * 1e4:.3f} cm²")
+                    if grid.dims == 3:
+                        v = studied_workspace(design, track, "volume", weights=w, workspace=wsc)
+                        # this verb's volume counts every grid point the tool reaches (--region); the
+                        # studies' grid is the bowel's disc only, so theirs can be smaller
+                        typer.echo(f"dexterous volume as the studies and `cyclopt evaluate --measure volume` measure "
+                                   f"it (the objective's grid, the bowel's disc; this verb's above: --region "
+                                   f"{region}): {v * 1e6:.4f} cm³")
             if out is not None:
                 ws.save(out)
                 typer.echo(f"wrote {out}")

@@ -51,9 +51,9 @@ def reduce_track(track: Track, *, voxel: float = 0.002, angle_bin: float = np.ra
                  load_fraction: float = 0.01, keep_extremes: bool = True, max_keep: int | None = None):
     """Indices of a representative subset of ``track`` and, for every sample, its representative.
 
-    ``max_keep``: at most this many samples; the highest-load samples beyond one per voxel and the
-    extremes are cut to fit, and :class:`ReductionError` (naming the minimum) is raised when the
-    voxels and extremes alone exceed it.
+    ``max_keep``: at most this many samples; over it, the extremes are kept and then the
+    highest-load samples of the rest (voxel representatives and top loads) up to ``max_keep``;
+    :class:`ReductionError` (naming the minimum) when the extremes alone exceed it.
 
     Returns
     -------
@@ -76,23 +76,22 @@ def reduce_track(track: Track, *, voxel: float = 0.002, angle_bin: float = np.ra
     rep_of_voxel = np.empty(inv.max() + 1, np.int64)
     rep_of_voxel[inv[order][first]] = order[first]
     keep = set(order[first].tolist())
+    extremes: set[int] = set()
     if keep_extremes:
         for a in (track.positions, ypr, track.forces):
-            keep.update(np.argmin(a, axis=0).tolist())
-            keep.update(np.argmax(a, axis=0).tolist())
-    if max_keep is not None and len(keep) > max_keep:
-        raise ReductionError(f"at most {max_keep} samples asked, but the reduction always keeps {len(keep)} "
-                             f"(one per pose voxel and each coordinate's extremes)", len(keep))
+            extremes.update(np.argmin(a, axis=0).tolist())
+            extremes.update(np.argmax(a, axis=0).tolist())
+        keep |= extremes
     if load_fraction > 0:
         k = max(1, int(np.ceil(load_fraction * n)))
-        top = np.argsort(-load)[:k].tolist()
-        if max_keep is None:
-            keep.update(top)
-        else:  # the highest loads first, as many as the budget holds
-            for i in top:
-                if len(keep) >= max_keep:
-                    break
-                keep.add(i)
+        keep.update(np.argsort(-load)[:k].tolist())
+    if max_keep is not None and len(keep) > max_keep:
+        # over the budget: the extremes, then the hardest (highest-load) of the others, up to max_keep
+        if len(extremes) > max_keep:
+            raise ReductionError(f"at most {max_keep} samples asked, but the reduction always keeps each "
+                                 f"coordinate's, angle's and force's extremes: {len(extremes)} samples", len(extremes))
+        rest = sorted(keep - extremes, key=lambda i: (-load[i], i))
+        keep = extremes | set(rest[:max_keep - len(extremes)])
     return np.array(sorted(keep), np.int64), rep_of_voxel[inv]
 
 

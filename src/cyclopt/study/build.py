@@ -249,9 +249,9 @@ def reduce_for_optimisation(ts: TaskSpace, max_samples: int, key: str = "task.ma
     """Reduce with pose-space voxels, coarsening the voxel until every track fits ``max_samples``.
 
     When the coarsest voxel still keeps more (the extremes and the 1 % highest loads are always
-    kept: about 180 samples of the default task), the highest loads are cut to fit: ``max_samples``
-    is honoured. Below what the voxels and extremes alone keep, ``ConfigError`` names ``key`` and
-    the minimum (it was silently raised before issue 26).
+    kept: about 180 samples of the default task), the extremes and then the highest-load samples
+    are kept up to ``max_samples``: it is honoured. Below the extremes alone (at most 18 per
+    instrument), ``ConfigError`` names ``key`` and the minimum (before issue 26 it was silently raised).
     """
     from ..data import reduce_taskspace
     from ..data.reduce import ReductionError
@@ -388,26 +388,59 @@ def build_problem(cfg: StudyBase, instrument: str, case: CaseConfig, track: Trac
                          sample_weights=sample_weights)
 
 
-def studied_area(design: Design, track: Track, *, weights: tuple[PointLoad, ...] = (), workspace=None) -> float:
-    """The dexterous cross-section area (m²) of ``design`` as the studies measure it.
+def case_report_problem(cfg: StudyBase, track: Track, *, instrument: str | None = None, case: str | None = None,
+                        measure: str = "area"):
+    """The problem a study's report measures a design of ``instrument`` in ``case`` on: the study's
+    options over the whole ``track`` (no position weighting), as ``case_problems``' ``full``.
 
-    The disc of the scaffold's radius in the plane x = the task's centroid, the
-    orientation set of ``workspace`` (a :class:`~cyclopt.study.config.WorkspaceConfig`,
-    default the studies' ±5° in 5° steps, 2 mm grid) about the task's mean
-    orientation, ``weights`` acting: the ``area_cm2`` of results.json. The verbs
-    ``standard`` and ``workspace --task`` print it next to their own measures.
+    ``instrument`` and ``case`` (a ``[[cases]] name``) may be left out when the study has one.
+    Returns ``(problem, instrument, CaseConfig)``; ``ConfigError`` naming the choices otherwise.
+    """
+    if instrument is None:
+        if len(cfg.instruments) != 1:
+            raise ConfigError(f"the study has instruments {sorted(cfg.instruments)}: say which with --instrument")
+        instrument = next(iter(cfg.instruments))
+    if instrument not in cfg.instruments:
+        raise ConfigError(f"instrument {instrument!r} is not in the study's [instruments] ({sorted(cfg.instruments)})")
+    names = [c.name for c in cfg.cases]
+    if case is None:
+        if len(names) != 1:
+            raise ConfigError(f"the study has cases {names}: say which with --case")
+        case = names[0]
+    if case not in names:
+        raise ConfigError(f"case {case!r} is not in the study's [[cases]] ({names})")
+    ccfg = cfg.cases[names.index(case)]
+    return build_problem(cfg, instrument, ccfg, track, measure=measure, position_weight=0.0), instrument, ccfg
+
+
+def studied_workspace(design: Design, track: Track, measure: str = "area", *, weights: tuple[PointLoad, ...] = (),
+                      workspace=None) -> float:
+    """The dexterous cross-section area (m², ``measure="area"``) or volume (m³, ``"volume"``) of
+    ``design`` as the studies measure it.
+
+    The objective's grid: the disc of the scaffold's radius (the bowel, as in every case), in
+    the plane x = the task's centroid for the area; the orientation set of ``workspace`` (a
+    :class:`~cyclopt.study.config.WorkspaceConfig`, default :mod:`cyclopt.defaults`: ±5° in 5°
+    steps, 2 mm grid) about the task's mean orientation, ``weights`` acting: the ``area_cm2``
+    of results.json, and what ``cyclopt evaluate`` gives. The verbs ``standard`` and
+    ``workspace --task`` print it next to their own measures.
     """
     from ..problem import DesignProblem, DesignSpace, ObjectiveOptions
     from .config import WorkspaceConfig
 
     ws = workspace or WorkspaceConfig()
     options = ObjectiveOptions(
-        weights=tuple(weights), workspace_load="weight" if weights else "zero", measure="area",
+        weights=tuple(weights), workspace_load="weight" if weights else "zero", measure=measure,
         grid_step=ws.step_mm / 1000.0, dexterous_yaw=math.radians(ws.yaw_deg),
         dexterous_pitch=math.radians(ws.pitch_deg), orientation_step=math.radians(ws.orientation_step_deg),
         position_weight=0.0, origin="coverage")
     space = DesignSpace.for_design(design, bowel_diameter=2.0 * design.scaffold.radius)
-    return float(DesignProblem(space, track, options).workspace(design, "area")[0])
+    return float(DesignProblem(space, track, options).workspace(design, measure)[0])
+
+
+def studied_area(design: Design, track: Track, *, weights: tuple[PointLoad, ...] = (), workspace=None) -> float:
+    """:func:`studied_workspace`'s area, m²."""
+    return studied_workspace(design, track, "area", weights=weights, workspace=workspace)
 
 
 def fit_standard_for(cfg: StudyBase, track: Track, icfg: InstrumentConfig, radius: float, *, measure: str,
