@@ -13,7 +13,8 @@ def register(app: typer.Typer) -> None:
         config: Path = typer.Argument(..., help="study TOML (task-space source, cases, loads, budget, seeds)"),
         out: Path = typer.Option(Path("out"), "--out", help="output folder"),
         preset: str = typer.Option(None, "--preset", help="preset that fills keys the file lacks: full (default) "
-                                   "or quick; with --resume: as the run was started"),
+                                   "or quick (none for a resolved file, resolved = true); with --resume: as the run "
+                                   "was started"),
         resume: bool = typer.Option(False, "--resume", help="continue an interrupted run from its checkpoints"),
         force: bool = typer.Option(False, "--force", help="replace the results already in --out"),
         dask: str = typer.Option(None, "--dask", help="evaluate on Dask: 'local:N' or 'tcp://scheduler:8786'"),
