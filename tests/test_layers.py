@@ -24,7 +24,8 @@ LINT_IMPORTS = Path(sys.executable).parent / "lint-imports"
 #: component of the module import graph. A new cycle, or a known one growing, fails.
 KNOWN_CYCLES = [
     {"cyclopt.report.bimanual", "cyclopt.report.html", "cyclopt.report.misses"},
-    {"cyclopt.study.bimanual", "cyclopt.study.caseruns", "cyclopt.study.casestudy"},
+    # the case jobs call the driver's run_case and the driver the jobs: goes with the split of casestudy.py
+    {"cyclopt.study.caseruns", "cyclopt.study.casestudy"},
 ]
 
 
