@@ -23,9 +23,8 @@ LINT_IMPORTS = Path(sys.executable).parent / "lint-imports"
 #: The import cycles that exist today (issue 26 names them); each is one strongly connected
 #: component of the module import graph. A new cycle, or a known one growing, fails.
 KNOWN_CYCLES = [
-    {"cyclopt.optim.checkpoint", "cyclopt.optim.cmaes", "cyclopt.optim.minimize", "cyclopt.optim.registry"},
-    {"cyclopt.problem", "cyclopt.problem.esd", "cyclopt.study.build"},
-    {"cyclopt.bimanual.case", "cyclopt.study.caseruns", "cyclopt.study.casestudy"},
+    # the case jobs call the driver's run_case and the driver the jobs: goes with the split of casestudy.py
+    {"cyclopt.study.caseruns", "cyclopt.study.casestudy"},
 ]
 
 

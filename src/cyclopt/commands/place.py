@@ -3,7 +3,7 @@
 The tip centroid goes to ``--centroid-mm`` (default 120,0,0: on the
 scaffold axis) and the mean tool axis onto the scaffold axis (+x); prints
 the move (translation mm, rotation deg) and the standard configuration's
-coverage before and after (:func:`cyclopt.data.placement.place_taskspace`).
+coverage before and after (:func:`cyclopt.workspace.placement.place_taskspace`).
 Units at this boundary: mm and degrees; the files are SI.
 """
 
@@ -15,6 +15,8 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 import typer
+
+from .. import defaults as D  # every verb's and every study's measurement defaults: one place
 
 __all__ = ["LOW_COVERAGE_PCT", "parse_mm3", "register", "shared_placement_warnings"]
 
@@ -64,12 +66,12 @@ def shared_placement_warnings(report, hint: str = "--each") -> list[str]:
 
 
 def place_and_print(ts, echo=print, *, hint: str = "--each", **kwargs):
-    """Run :func:`~cyclopt.data.placement.place_taskspace`, print its summary (and
+    """Run :func:`~cyclopt.workspace.placement.place_taskspace`, print its summary (and
     :func:`shared_placement_warnings`, naming ``hint``), return the moved task-space.
 
     ``ValueError``/``KeyError`` (a bad instrument, centroid, axis) exit 2 with the message.
     """
-    from ..data.placement import place_taskspace
+    from ..workspace.placement import place_taskspace
 
     try:
         placed, report = place_taskspace(ts, **kwargs)
@@ -97,7 +99,7 @@ def register(app: typer.Typer) -> None:
         up_axis: str | None = typer.Option(None, "--up-axis", help="task-frame axis (+x, -z, ...) turned toward "
                                               "S's +z (default: the shortest rotation)"),
         bowel_diameter_mm: float = typer.Option(70.0, "--bowel-diameter-mm", help="bowel diameter (2 R_s), mm"),
-        tool_length_mm: float = typer.Option(100.0, "--tool-length-mm", help="L_tool, mm"),
+        tool_length_mm: float = typer.Option(D.TOOL_LENGTH_MM, "--tool-length-mm", help="L_tool, mm"),
         bend_at_mm: float | None = typer.Option(None, "--bend-at-mm", help="bend a_L, mm (curved tool)"),
         bend_y_deg: float = typer.Option(0.0, "--bend-y-deg", help="ξ_y, degrees"),
         bend_z_deg: float = typer.Option(0.0, "--bend-z-deg", help="ξ_z, degrees"),

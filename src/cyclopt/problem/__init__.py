@@ -9,7 +9,6 @@ Examples
 """
 
 from .constraints import CONSTRAINTS, check_constraints, segment_distances, tendon_distances, tool_origins
-from .esd import KNIFE_WEIGHT, default_esd_problem
 from .objective import (
     BAND_COVERED,
     BAND_UNCOVERED,
@@ -30,12 +29,10 @@ __all__ = [
     "DesignSpace",
     "EXTRA_PARAMETERS",
     "Evaluation",
-    "KNIFE_WEIGHT",
     "ObjectiveOptions",
     "Parameter",
     "RobustOptions",
     "check_constraints",
-    "default_esd_problem",
     "segment_distances",
     "tendon_distances",
     "tool_origins",

@@ -405,8 +405,11 @@ class Baseline(_Model):
 
     standard: BaselineDesign
     optimised: BaselineDesign
-    seed_standard_volume_cm3: NonNeg = SEED_BASELINE_STANDARD_CM3
-    seed_optimised_volume_cm3: NonNeg = SEED_BASELINE_OPTIMISED_CM3
+    seed_standard_volume_cm3: NonNeg | None = SEED_BASELINE_STANDARD_CM3
+    seed_optimised_volume_cm3: NonNeg | None = SEED_BASELINE_OPTIMISED_CM3
+    differs_from_seed: list[str] = Field(
+        default_factory=list, description="what the study's configuration changes of the seed's §II-C set-up "
+        "(tendon count, tensions, layout); when any, the baseline is the study's own and the seed columns are null")
     orientation_range_deg: NonNeg | None = Field(None, description="± yaw/pitch range of the dexterous workspace, degrees")
     task_positions_m: list[Vec3] | None = Field(None, description="(N, 3) the mock-up task, m")
     best_known: dict[str, Any] | None = Field(
@@ -420,8 +423,9 @@ class Baseline(_Model):
         return self.optimised.dexterous_volume_cm3 / s if s > 0 else math.inf
 
     @property
-    def seed_ratio(self) -> float:
-        return self.seed_optimised_volume_cm3 / self.seed_standard_volume_cm3
+    def seed_ratio(self) -> float | None:
+        s, o = self.seed_standard_volume_cm3, self.seed_optimised_volume_cm3
+        return None if s is None or o is None or s == 0 else o / s
 
 
 # ------------------------------------------------------------------------- study
@@ -576,22 +580,10 @@ def array_to_list(a) -> list:
 def collect_meta(*, synthetic: bool, config: dict | None = None, seeds: dict | None = None,
                  timings_s: dict | None = None, command: str | None = None, **extra) -> Meta:
     """A :class:`Meta` with this interpreter's versions, the git commit (if any) and the date now."""
-    import platform
-    import subprocess
+    from .._provenance import git_commit, versions
 
-    import numpy as np
-
-    from .. import __version__
-
-    try:
-        out = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5,
-                             cwd=Path(__file__).resolve().parent)
-        commit = out.stdout.strip() if out.returncode == 0 else None
-    except (OSError, subprocess.SubprocessError):
-        commit = None
     return Meta(
-        cyclopt_version=__version__, python_version=platform.python_version(), numpy_version=np.__version__,
-        git_commit=commit or None, date=_dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        **versions(), git_commit=git_commit(), date=_dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
         seeds=seeds or {}, timings_s=timings_s or {}, config=config or {}, synthetic=synthetic,
         command=command, **extra,
     )

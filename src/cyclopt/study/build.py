@@ -119,7 +119,7 @@ def load_recording(rc: RecordingConfig, *, out_dir: Path | None = None,
         echo(f"task-space: synthetic {preset} recording (seed {rc.seed}) → Motive + ATI files → ingest")
         ts = default_taskspace(rc.seed, preset=preset, duration=rc.duration_s, out_dir=out_dir)
     if rc.place != "none":
-        from ..data.placement import place_taskspace
+        from ..workspace.placement import place_taskspace
 
         ts, report = place_taskspace(ts, each=rc.place == "each", coverage=False)
         echo(report.summary())
@@ -268,18 +268,29 @@ def studied_config(cfg, tasks: dict[str, TaskSpace], echo: Callable[[str], Any] 
     return cfg.model_copy(update={"instruments": keep})
 
 
-def reduce_for_optimisation(ts: TaskSpace, max_samples: int) -> TaskSpace:
-    """Reduce with pose-space voxels, coarsening the voxel until every track fits ``max_samples``."""
-    from ..data import reduce_taskspace
+def reduce_for_optimisation(ts: TaskSpace, max_samples: int, key: str = "task.max_samples") -> TaskSpace:
+    """Reduce with pose-space voxels, coarsening the voxel until every track fits ``max_samples``.
 
-    voxel = 0.002
-    red = ts
+    When the coarsest voxel still keeps more (the extremes and the 1 % highest loads are always
+    kept: about 180 samples of the default task), the extremes and then the highest-load samples
+    are kept up to ``max_samples``: it is honoured. Below the extremes alone (at most 18 per
+    instrument), ``ConfigError`` names ``key`` and the minimum (before issue 26 it was silently raised).
+    """
+    from ..data import reduce_taskspace
+    from ..data.reduce import ReductionError
+
+    voxel = last = 0.002
     for _ in range(30):
         red = reduce_taskspace(ts, voxel=voxel, angle_bin=math.radians(10.0) * voxel / 0.002)
         if all(len(t) <= max_samples for t in red.tracks.values()):
             return red
-        voxel *= 1.25
-    return red
+        last, voxel = voxel, voxel * 1.25
+    voxel = last  # the coarsest voxel tried
+    try:
+        return reduce_taskspace(ts, voxel=voxel, angle_bin=math.radians(10.0) * voxel / 0.002, max_keep=max_samples)
+    except ReductionError as exc:
+        raise ConfigError(f"{key} = {max_samples}: below what the reduction can keep ({exc}); "
+                          f"set {key} to at least {exc.minimum}") from None
 
 
 def reduced_weights(cfg, full: Track, reduced: TaskSpace, instrument: str) -> np.ndarray | None:
@@ -400,26 +411,59 @@ def build_problem(cfg: StudyBase, instrument: str, case: CaseConfig, track: Trac
                          sample_weights=sample_weights)
 
 
-def studied_area(design: Design, track: Track, *, weights: tuple[PointLoad, ...] = (), workspace=None) -> float:
-    """The dexterous cross-section area (m²) of ``design`` as the studies measure it.
+def case_report_problem(cfg: StudyBase, track: Track, *, instrument: str | None = None, case: str | None = None,
+                        measure: str = "area"):
+    """The problem a study's report measures a design of ``instrument`` in ``case`` on: the study's
+    options over the whole ``track`` (no position weighting), as ``case_problems``' ``full``.
 
-    The disc of the scaffold's radius in the plane x = the task's centroid, the
-    orientation set of ``workspace`` (a :class:`~cyclopt.study.config.WorkspaceConfig`,
-    default the studies' ±5° in 5° steps, 2 mm grid) about the task's mean
-    orientation, ``weights`` acting: the ``area_cm2`` of results.json. The verbs
-    ``standard`` and ``workspace --task`` print it next to their own measures.
+    ``instrument`` and ``case`` (a ``[[cases]] name``) may be left out when the study has one.
+    Returns ``(problem, instrument, CaseConfig)``; ``ConfigError`` naming the choices otherwise.
+    """
+    if instrument is None:
+        if len(cfg.instruments) != 1:
+            raise ConfigError(f"the study has instruments {sorted(cfg.instruments)}: say which with --instrument")
+        instrument = next(iter(cfg.instruments))
+    if instrument not in cfg.instruments:
+        raise ConfigError(f"instrument {instrument!r} is not in the study's [instruments] ({sorted(cfg.instruments)})")
+    names = [c.name for c in cfg.cases]
+    if case is None:
+        if len(names) != 1:
+            raise ConfigError(f"the study has cases {names}: say which with --case")
+        case = names[0]
+    if case not in names:
+        raise ConfigError(f"case {case!r} is not in the study's [[cases]] ({names})")
+    ccfg = cfg.cases[names.index(case)]
+    return build_problem(cfg, instrument, ccfg, track, measure=measure, position_weight=0.0), instrument, ccfg
+
+
+def studied_workspace(design: Design, track: Track, measure: str = "area", *, weights: tuple[PointLoad, ...] = (),
+                      workspace=None) -> float:
+    """The dexterous cross-section area (m², ``measure="area"``) or volume (m³, ``"volume"``) of
+    ``design`` as the studies measure it.
+
+    The objective's grid: the disc of the scaffold's radius (the bowel, as in every case), in
+    the plane x = the task's centroid for the area; the orientation set of ``workspace`` (a
+    :class:`~cyclopt.study.config.WorkspaceConfig`, default :mod:`cyclopt.defaults`: ±5° in 5°
+    steps, 2 mm grid) about the task's mean orientation, ``weights`` acting: the ``area_cm2``
+    of results.json, and what ``cyclopt evaluate`` gives. The verbs ``standard`` and
+    ``workspace --task`` print it next to their own measures.
     """
     from ..problem import DesignProblem, DesignSpace, ObjectiveOptions
     from .config import WorkspaceConfig
 
     ws = workspace or WorkspaceConfig()
     options = ObjectiveOptions(
-        weights=tuple(weights), workspace_load="weight" if weights else "zero", measure="area",
+        weights=tuple(weights), workspace_load="weight" if weights else "zero", measure=measure,
         grid_step=ws.step_mm / 1000.0, dexterous_yaw=math.radians(ws.yaw_deg),
         dexterous_pitch=math.radians(ws.pitch_deg), orientation_step=math.radians(ws.orientation_step_deg),
         position_weight=0.0, origin="coverage")
     space = DesignSpace.for_design(design, bowel_diameter=2.0 * design.scaffold.radius)
-    return float(DesignProblem(space, track, options).workspace(design, "area")[0])
+    return float(DesignProblem(space, track, options).workspace(design, measure)[0])
+
+
+def studied_area(design: Design, track: Track, *, weights: tuple[PointLoad, ...] = (), workspace=None) -> float:
+    """:func:`studied_workspace`'s area, m²."""
+    return studied_workspace(design, track, "area", weights=weights, workspace=workspace)
 
 
 def fit_standard_for(cfg: StudyBase, track: Track, icfg: InstrumentConfig, radius: float, *, measure: str,
@@ -457,6 +501,36 @@ def baseline_track(cfg) -> Track:
     raw = default_taskspace(cfg.task.seed, preset="mockup", duration=cfg.task.duration_s)["left"]
     shift = np.array([0.0, -raw.positions[:, 1].mean(), -raw.positions[:, 2].mean()])
     return Track(raw.times, raw.positions + shift, raw.rotations, raw.forces, raw.torques)
+
+
+def baseline_differences(cfg: StudyBase) -> list[str]:
+    """What ``cfg`` changes of the seed's §II-C baseline set-up (six tendons in the standard's
+    layout, the seed's tension limits), one phrase each; empty when the baseline is the seed's.
+
+    A baseline with any of them is the study's own: its numbers are not the seed's to compare with.
+
+    Examples
+    --------
+    >>> from cyclopt.study.config import load_preset
+    >>> cfg = load_preset("quick")
+    >>> baseline_differences(cfg)
+    []
+    >>> baseline_differences(cfg.model_copy(update={"design": cfg.design.model_copy(update={"n_tendons": 7})}))
+    ['7 tendons (the seed: 6)']
+    """
+    from ..reference import seed_reference
+
+    seed_t = seed_reference()["tension_N"]
+    out = []
+    if cfg.design.n_tendons != 6:
+        out.append(f"{cfg.design.n_tendons} tendons (the seed: 6)")
+    if (cfg.tension_min_N, cfg.tension_max_N) != (seed_t["min"], seed_t["max"]):
+        out.append(f"tensions {cfg.tension_min_N:g}-{cfg.tension_max_N:g} N (the seed: {seed_t['min']:g}-{seed_t['max']:g} N)")
+    if cfg.design.feed != "shared":
+        out.append("feeding x per tendon (the seed: one per triad)")
+    if cfg.design.attach != "per_tendon":
+        out.append("attachment points per triad (the seed: one per tendon)")
+    return out
 
 
 def build_baseline(cfg, track: Track | None = None):

@@ -23,6 +23,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from .. import defaults as D
 from .._atomic import atomic_write_text
 
 __all__ = [
@@ -226,15 +227,15 @@ def start_methods(o: OptimiserConfig) -> list[str]:
 
 
 class WorkspaceConfig(FrozenModel):
-    """How workspaces are measured. These defaults are every verb's defaults too
-    (``cyclopt standard``, ``workspace``, ``evaluate``): one place."""
+    """How workspaces are measured. The defaults are :mod:`cyclopt.defaults`, every verb's defaults
+    too (``cyclopt standard``, ``workspace``, ``evaluate``, ``place``): one place."""
 
-    step_mm: float = Field(2.0, ge=0.25, le=50)
-    yaw_deg: float = Field(5.0, ge=0, le=90)
-    pitch_deg: float = Field(5.0, ge=0, le=90)
-    orientation_step_deg: float = Field(5.0, ge=0.5, le=90)
+    step_mm: float = Field(D.WORKSPACE_STEP_MM, ge=0.25, le=50)
+    yaw_deg: float = Field(D.DEXTEROUS_YAW_DEG, ge=0, le=90)
+    pitch_deg: float = Field(D.DEXTEROUS_PITCH_DEG, ge=0, le=90)
+    orientation_step_deg: float = Field(D.ORIENTATION_STEP_DEG, ge=0.5, le=90)
     position_weight: float = Field(
-        0.25, ge=0, le=1,
+        D.POSITION_WEIGHT, ge=0, le=1,
         description="objective's band 3: weight of reaching a grid point at some orientation vs at all "
                     "(0 = dexterous only, the seed's measure); the reported area is always the dexterous one",
     )
@@ -242,14 +243,14 @@ class WorkspaceConfig(FrozenModel):
 
 class StandardFitConfig(FrozenModel):
     l_att_mm: list[Annotated[float, Field(gt=0, le=500)]] = Field(
-        default_factory=lambda: [10.0, 20.0, 30.0, 40.0, 50.0], min_length=1)
+        default_factory=lambda: list(D.STANDARD_L_ATT_MM), min_length=1)
     l_entry_mm: list[Annotated[float, Field(gt=0, le=500)]] = Field(
-        default_factory=lambda: [20.0, 35.0, 50.0, 65.0, 80.0], min_length=1)
+        default_factory=lambda: list(D.STANDARD_L_ENTRY_MM), min_length=1)
 
 
 class DesignSpaceConfig(FrozenModel):
     n_tendons: int = Field(6, ge=6, le=8)
-    scaffold_length_mm: float = Field(100.0, gt=0, le=1000)
+    scaffold_length_mm: float = Field(D.SCAFFOLD_LENGTH_MM, gt=0, le=1000)
     tool_length_min_mm: float = Field(40.0, gt=0, le=1000)
     tool_length_max_mm: float = Field(140.0, gt=0, le=1000)
     feed: Literal["shared", "per_tendon"] = Field(
@@ -272,8 +273,8 @@ class StudyBase(FrozenModel):
     """What every study says: tensions, cases, instruments, design space, workspace, standard fit, optimiser."""
 
     name: str = Field("esd", min_length=1)
-    tension_min_N: float = Field(1.0, ge=0, le=MAX_TENSION_N)
-    tension_max_N: float = Field(60.0, gt=0, le=MAX_TENSION_N)
+    tension_min_N: float = Field(D.TENSION_MIN_N, ge=0, le=MAX_TENSION_N)
+    tension_max_N: float = Field(D.TENSION_MAX_N, gt=0, le=MAX_TENSION_N)
     cases: list[CaseConfig] = Field(min_length=1)
     instruments: dict[str, InstrumentConfig] = Field(min_length=1)
     missing_instrument: Literal["skip", "error"] = Field(
@@ -395,7 +396,9 @@ def resolve_paths(data: dict[str, Any], base_dir: Path) -> dict[str, Any]:
 def read_config_data(path: str | os.PathLike, base: BaseModel | None = None) -> dict[str, Any]:
     """Parse a TOML file into a dict, with the keys it lacks filled from ``base`` (a preset).
 
-    Relative paths in ``[task]`` and ``[[recordings]]`` are made absolute against
+    A file that says ``resolved = true`` (as :func:`dump_config` writes ``out/config.resolved.toml``)
+    gives every key of its run: nothing is filled from ``base``, a key it lacks is unset (None),
+    so it reproduces that run whatever the preset. Relative paths in ``[task]`` and ``[[recordings]]`` are made absolute against
     the file's folder. Raises ``ConfigError`` naming the file when it cannot be
     read, decoded or parsed.
     """
@@ -408,8 +411,12 @@ def read_config_data(path: str | os.PathLike, base: BaseModel | None = None) -> 
         raise ConfigError(f"{path}: not a UTF-8 text file (byte {exc.start}): a study configuration is TOML") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: invalid TOML: {exc}") from None
+    complete = data.pop(RESOLVED_KEY, False)
+    if not isinstance(complete, bool):
+        raise ConfigError(f"{path}: invalid configuration:\n  {RESOLVED_KEY}: must be true or false "
+                          f"(true: the file gives every key, so no preset fills it)")
     data = resolve_paths(data, path.resolve().parent)
-    return merge_config(base.model_dump(), data) if base is not None else data
+    return merge_config(base.model_dump(), data) if base is not None and not complete else data
 
 
 def load_config(path: str | os.PathLike, base: StudyConfig | None = None) -> StudyConfig:
@@ -438,12 +445,30 @@ def load_preset(name: str) -> StudyConfig:
     return config_from_dict(tomllib.loads(text), f"preset {name!r}")
 
 
-def dump_config(cfg: StudyConfig, path: str | os.PathLike) -> Path:
-    """Write the fully resolved configuration as TOML, atomically."""
+#: The top-level key of a fully resolved configuration file (:func:`dump_config`, :func:`read_config_data`).
+RESOLVED_KEY = "resolved"
+
+
+def _unset_keys(data: Any, prefix: str = "") -> list[str]:
+    """Dotted keys whose value is None (TOML has no null, so a resolved file leaves them out)."""
+    if isinstance(data, dict):
+        return [k for key, v in data.items() for k in ([prefix + key] if v is None else _unset_keys(v, prefix + key + "."))]
+    if isinstance(data, list):
+        return [k for i, v in enumerate(data) for k in _unset_keys(v, f"{prefix[:-1]}[{i}].")]
+    return []
+
+
+def dump_config(cfg: StudyBase, path: str | os.PathLike) -> Path:
+    """Write the fully resolved configuration as TOML, atomically: every key with its value, and
+    ``resolved = true`` so that loading it fills nothing from a preset (its unset keys stay unset)."""
     import tomli_w
 
-    data = cfg.model_dump(exclude_none=True)
-    header = "# cyclopt study configuration, fully resolved (units in the key names)\n"
+    unset = _unset_keys(cfg.model_dump())
+    data = {RESOLVED_KEY: True, **cfg.model_dump(exclude_none=True)}
+    header = ("# cyclopt study configuration, fully resolved (units in the key names): `cyclopt optimise` of this\n"
+              "# file reproduces the run; no preset fills it (resolved = true).\n")
+    if unset:
+        header += "# unset (no value; TOML has no null): " + ", ".join(unset) + "\n"
     return atomic_write_text(path, header + tomli_w.dumps(data))
 
 

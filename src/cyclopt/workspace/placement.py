@@ -45,7 +45,8 @@ from typing import Any
 
 import numpy as np
 
-from .taskspace import TaskSpace, Track, jsonable
+from ..data.taskspace import TaskSpace, Track, jsonable
+from ..defaults import TOOL_LENGTH_MM
 
 __all__ = [
     "DEFAULT_CENTROID",
@@ -115,7 +116,7 @@ def mean_tool_axis(positions, rotations, tool=None) -> np.ndarray:
         The tool model (default: straight, so ``d`` is the mean tip x axis).
     """
     from ..kinematics import tool_pose_from_tip_pose
-    from ..workspace.sets import mean_rotation
+    from .sets import mean_rotation
 
     R_c = mean_rotation(rotations)
     if tool is None:
@@ -175,7 +176,7 @@ def register_taskspace(ts: TaskSpace, *, view_axis=None, up_axis="+y", centroid=
     ``registration_before``).
     """
     from ..rotations import matrix_from_quaternion
-    from .processing import Registration, registration_from_view
+    from ..data.processing import Registration, registration_from_view
 
     if view_axis is not None:
         if rotation is not None or translation is not None:
@@ -197,28 +198,23 @@ def register_taskspace(ts: TaskSpace, *, view_axis=None, up_axis="+y", centroid=
     return transform_taskspace(ts, reg.rotation, reg.translation, meta=meta)
 
 
-def standard_coverage(track: Track, *, scaffold_radius: float, tool_length: float = 0.10,
+def standard_coverage(track: Track, *, scaffold_radius: float, tool_length: float = TOOL_LENGTH_MM / 1000,
                       bend_at: float | None = None, bend_y: float = 0.0, bend_z: float = 0.0,
                       **fit_options) -> tuple[float | None, str]:
     """Task coverage (%) of the standard configuration fitted to ``track``, and a note.
 
-    Uses :func:`cyclopt.workspace.standard.fit_standard` with the study's
-    defaults (:class:`cyclopt.study.config.StandardFitConfig` grid,
-    :class:`~cyclopt.study.config.WorkspaceConfig` ±yaw/pitch, step, grid
-    step; scaffold length 100 mm; measured loads) unless ``fit_options``
-    override them. A task the standard cannot be placed at (not in S, pointing
-    backwards, no valid grid point) gives ``(None, reason)``.
+    Uses :func:`cyclopt.workspace.standard.fit_standard` with the measurement defaults
+    (:func:`cyclopt.defaults.standard_fit_options`: the standard's L_att × L_entry grid, ±yaw/pitch,
+    orientation step, grid step; scaffold length 100 mm; measured loads), the studies' defaults too,
+    unless ``fit_options`` override them. A task the standard cannot be placed at (not in S,
+    pointing backwards, no valid grid point) gives ``(None, reason)``.
     """
+    from ..defaults import standard_fit_options
     from ..design import DesignError
-    from ..study.config import StandardFitConfig, WorkspaceConfig
-    from ..workspace.grids import GridError
-    from ..workspace.standard import fit_standard
+    from .grids import GridError
+    from .standard import fit_standard
 
-    ws, sf = WorkspaceConfig.model_validate({}), StandardFitConfig.model_validate({})  # the defaults
-    opts: dict[str, Any] = {"l_att": [v / 1000 for v in sf.l_att_mm], "l_entry": [v / 1000 for v in sf.l_entry_mm],
-                                "dexterous_range": math.radians(ws.yaw_deg),
-                                "orientation_step": math.radians(ws.orientation_step_deg),
-                                "workspace_step": ws.step_mm / 1000, "loads": "measured"}
+    opts: dict[str, Any] = standard_fit_options()
     opts.update(fit_options)
     try:
         fit = fit_standard(track, scaffold_radius=scaffold_radius, tool_length=tool_length, bend_at=bend_at,
@@ -367,7 +363,7 @@ def place_taskspace(ts: TaskSpace, *, instrument: str | None = None, each: bool 
         The moved task-space, with ``meta["placement"]`` (a list, this move
         appended) and ``meta["frame"] = "S"``.
     """
-    from .processing import axis_vector
+    from ..data.processing import axis_vector
 
     if not ts.tracks:
         raise ValueError("the task-space has no tracks")
