@@ -12,6 +12,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -43,6 +44,25 @@ def test_compare_runs_tells_equal_from_different(tmp_path):
     r = subprocess.run([sys.executable, "bench/compare_runs.py", str(a), str(b)], cwd=ROOT, capture_output=True,
                        text=True, timeout=120)
     assert "identical results" not in r.stdout and "value" in r.stdout + r.stderr
+
+
+def test_compare_runs_float32_equates_only_float32_rounding(tmp_path):
+    # A run from before results.npz (float64 inline) against one after (display arrays as float32).
+    a, b = tmp_path / "a", tmp_path / "b"
+    for d, v in ((a, 0.1), (b, float(np.float32(0.1)))):
+        d.mkdir()
+        (d / "results.json").write_text(json.dumps({"meta": {}, "cases": [{"tensions_n": [v, 2.0]}]}))
+    assert "identical results" not in _bench_rc("bench/compare_runs.py", str(a), str(b))
+    assert "identical results" in _bench("bench/compare_runs.py", "--float32", str(a), str(b))
+    (b / "results.json").write_text(json.dumps({"meta": {}, "cases": [{"tensions_n": [0.1001, 2.0]}]}))
+    assert "identical results" not in _bench_rc("bench/compare_runs.py", "--float32", str(a), str(b))
+
+
+def _bench_rc(*args: str) -> str:
+    """stdout of a bench script that may exit 1 (differences found)."""
+    r = subprocess.run([sys.executable, *args], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert r.returncode in (0, 1), r.stderr[-2000:]
+    return r.stdout
 
 
 @pytest.mark.slow
