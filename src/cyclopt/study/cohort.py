@@ -72,6 +72,7 @@ from .config import (
     format_validation_error,
     read_config_data,
 )
+from .names import case_slug
 from .outdir import (
     RESULTS_NAME,
     Keep,
@@ -368,14 +369,8 @@ class _Scorer:
 
 
 # ====================================================================== runner
-def _slug(instrument: str, case: str) -> str:
-    from .names import case_slug
-
-    return case_slug(instrument, case)
-
-
 def _fold_path(out: Path, instrument: str, case: str, method: str, fold: str) -> Path:
-    return out / "checkpoints" / _slug(instrument, case) / f"{method}.{fold}.json"
+    return out / "checkpoints" / case_slug(instrument, case) / f"{method}.{fold}.json"
 
 
 def _load_fold(path: Path, key: str) -> dict | None:
@@ -595,7 +590,7 @@ def _run_cohort_study(cfg, out: Path, *, resume, force, dask, echo, command, rep
                             echo(f"{label}: finished earlier, kept")
                             continue
                         jobs.append(_make_job(cfg, space, opts, [reduced[i][inst] for i in fold.train], agg,
-                                              seed, f"{_slug(inst, case.name)}.{method}.{fold.name}", x_std,
+                                              seed, f"{case_slug(inst, case.name)}.{method}.{fold.name}", x_std,
                                               label, echo if dask is None else None))
                         judge = functools.partial(_judge, space, opts, full_train, agg, cfg.cohort.floor_pct / 100.0,
                                                   x_std)
@@ -619,7 +614,7 @@ def _run_cohort_study(cfg, out: Path, *, resume, force, dask, echo, command, rep
     entries, notes = [], []
     for inst in cfg.instruments:
         for case in cfg.cases:
-            slug = _slug(inst, case.name)
+            slug = case_slug(inst, case.name)
             areas = []
             for method in methods:
                 full = records[(inst, case.name, method, "all")]
@@ -824,7 +819,7 @@ def write_study_figures(results, out_dir: str | os.PathLike) -> list[Path]:
         ax.legend(fontsize=7, ncol=4, loc="upper center", bbox_to_anchor=(0.5, -0.32), frameon=False)
         fig.tight_layout()
         try:
-            paths += _save(fig, out, "study-" + _slug(inst, case))
+            paths += _save(fig, out, "study-" + case_slug(inst, case))
         finally:
             plt.close(fig)
     return paths
