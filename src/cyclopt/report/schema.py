@@ -51,6 +51,7 @@ __all__ = [
     "TaskData",
     "DesignResult",
     "ReducedCheck",
+    "ViolatingStandard",
     "CaseResult",
     "BaselineDesign",
     "Baseline",
@@ -349,6 +350,21 @@ class ReducedCheck(_Model):
         return abs(self.gap_points) <= self.bound_points + 1e-9
 
 
+class ViolatingStandard(_HasDesign):
+    """The seed-style standard fit (the L_att × L_entry grid's best) when it breaks a constraint on
+    the full task (issue 28 item 3). With ``replaced`` the case's ``standard`` is the standard fitted
+    among the grid's admissible designs (the optimiser's start and the candidate it must beat);
+    without, the grid had no admissible design (``reason``) and ``standard`` is this fit, flagged."""
+
+    task_coverage_pct: Pct = Field(description="task samples feasible with their own loads, %")
+    area_cm2: NonNeg = Field(description="workspace cross-section area in the task plane, cm²")
+    violations_mm: dict[str, NonNeg] = Field(description="constraints it breaks on the full task, mm")
+    l_att_m: Finite
+    l_entry_m: Finite
+    replaced: bool = Field(True, description="whether an admissible standard stands in for it in the tables")
+    reason: str | None = Field(None, description="why no admissible standard was found (replaced false)")
+
+
 class CaseResult(_Model):
     """One instrument × case of the ESD study (a cell pair of Tables I and II)."""
 
@@ -370,6 +386,9 @@ class CaseResult(_Model):
                           "lever's coverage_pct at evals_per_lever evaluations")
     reduced_check: ReducedCheck | None = Field(
         None, description="the optimised design's full-task coverage against the objective's prediction")
+    violating_standard: ViolatingStandard | None = Field(
+        None, description="the seed-style standard fit, when it breaks a constraint on the full task; "
+                          "standard is then the one fitted among admissible designs (issue 28)")
 
     @model_validator(mode="after")
     def _rows(self):

@@ -56,6 +56,8 @@ __all__ = [
     "case_problems",
     "CaseProblems",
     "fit_standard_for",
+    "AdmissibleStandard",
+    "admissible_standard_for",
     "studied_area",
     "baseline_track",
     "build_baseline",
@@ -487,6 +489,77 @@ def fit_standard_for(cfg: StudyBase, track: Track, icfg: InstrumentConfig, radiu
     )
 
 
+@dataclass(frozen=True)
+class AdmissibleStandard:
+    """The standard a study uses: the seed-style fit, or the fit among admissible designs when the
+    seed-style one breaks a constraint on the full task (issue 28 item 3).
+
+    Attributes
+    ----------
+    fit : StandardFit
+        The seed-style fit (every grid point counts).
+    violation_mm : dict
+        ``{constraint: mm}`` that ``fit`` breaks on the full task (empty: admissible).
+    admissible : StandardFit or None
+        The fit restricted to the grid's admissible designs, when ``fit`` breaks one; None when
+        ``fit`` is admissible or the grid has no admissible design (``reason`` says why).
+    reason : str
+    """
+
+    fit: Any
+    violation_mm: dict[str, float]
+    admissible: Any = None
+    reason: str = ""
+
+    @property
+    def used(self):
+        """The standard the study starts from and must beat: the admissible fit where there is one."""
+        return self.admissible if self.admissible is not None else self.fit
+
+    @property
+    def replaced(self) -> bool:
+        """Whether the seed-style fit broke a constraint and an admissible standard stands in for it."""
+        return self.admissible is not None
+
+
+def admissible_standard_for(cfg: StudyBase, track: Track, icfg: InstrumentConfig, radius: float, checker, *,
+                            measure: str = "area", curvature: str | None = None, fit=None,
+                            echo: Callable[[str], Any] | None = None, label: str = "standard") -> AdmissibleStandard:
+    """:func:`fit_standard_for` on ``track``, checked against the constraints of ``checker`` (a
+    :class:`~cyclopt.problem.DesignProblem` on the full task, whose space the designs are put in);
+    when the fit breaks one, the standard is fitted again among the grid's admissible designs.
+
+    The one helper of the case study (:func:`case_problems`) and the cohort study. ``fit``: the
+    seed-style fit when the caller has it already. Amounts in mm (``bounds`` mixes mm and mrad).
+    """
+    from ..workspace.grids import GridError
+    from .robust import violation_mm
+
+    echo = echo or (lambda s: None)
+    space = checker.space
+    if fit is None:
+        fit = fit_standard_for(cfg, track, icfg, radius, measure=measure, curvature=curvature)
+    v = violation_mm(checker, vector_of(fit.design, space))
+    if not v:
+        return AdmissibleStandard(fit, {})
+    what = ", ".join(f"{k} by {a:.2f} mm" for k, a in v.items())
+    echo(f"{label}: the fitted standard breaks {what} on the full task; fitting the standard among "
+         "admissible designs")
+
+    def admissible(design) -> str:
+        w = violation_mm(checker, vector_of(design, space))
+        return "" if not w else "breaks " + ", ".join(f"{k} by {a:.2f} mm" for k, a in w.items()) + " on the task"
+
+    try:
+        adm = fit_standard_for(cfg, track, icfg, radius, measure=measure, curvature=curvature, admissible=admissible)
+    except GridError as exc:
+        echo(f"{label}: no admissible standard on the grid ({exc})")
+        return AdmissibleStandard(fit, v, None, str(exc))
+    echo(f"{label}: admissible standard L_att {1000 * adm.l_att:.0f} mm, L_entry {1000 * adm.l_entry:.0f} mm, "
+         f"{adm.coverage.percent:.1f} % of the task (the fitted one: {fit.coverage.percent:.1f} %)")
+    return AdmissibleStandard(fit, v, adm)
+
+
 #: m. The baseline comparison's scaffold radius and tool (seed §II-C: the standard's size limits).
 BASELINE_RADIUS = 0.035
 BASELINE_TOOL_LENGTH = STANDARD_TOOL_LENGTH
@@ -586,11 +659,15 @@ class CaseProblems:
     full : DesignProblem
         The same with position weight 0: the pure dexterous measure the results report.
     fit : StandardFit
-        The standard configuration with the case's curvature (seed §IV-C).
+        The standard configuration with the case's curvature (seed §IV-C), fitted among admissible
+        designs when the seed-style fit breaks a constraint on the full task (``standard``): the
+        first swarm's start and the candidate the optimised design must beat.
     straight : StandardFit or None
         The straight-tool standard (curved cases only): the first swarm's second start.
     x_std, x_straight : (D,) or None
         Their vectors in the case's space (None when not representable).
+    standard : AdmissibleStandard or None
+        The seed-style fit, what it breaks on the full task, and the admissible one.
     """
 
     reduced: Any
@@ -600,27 +677,34 @@ class CaseProblems:
     straight: Any
     x_std: np.ndarray | None
     x_straight: np.ndarray | None
+    standard: AdmissibleStandard | None = None
 
 
 def case_problems(cfg: StudyBase, instrument: str, case: CaseConfig, ts_full: TaskSpace, ts_red: TaskSpace, *,
-                  fit_stage: Callable[[], Any] | None = None) -> CaseProblems:
+                  fit_stage: Callable[[], Any] | None = None,
+                  echo: Callable[[str], Any] | None = None) -> CaseProblems:
     """The problems and standards of one instrument × case, built as every study and bench builds them.
 
     ``fit_stage`` (e.g. ``lambda: timer.stage("…/standard fit")``) gives a context manager the
-    standard fits run in, to time them."""
+    standard fits run in, to time them; ``echo`` gets the lines saying a fitted standard broke a
+    constraint and was fitted again among admissible designs."""
     import contextlib
 
     stage = fit_stage or contextlib.nullcontext
     icfg = cfg.instruments[instrument]
     radius = case.scaffold_radius_si
     track = track_of(ts_full, instrument)
-    with stage():
-        fit = fit_standard_for(cfg, track, icfg, radius, measure="area", curvature=case.curvature)
     space = design_space(cfg, case)
     reduced = build_problem(cfg, instrument, case, track_of(ts_red, instrument), space=space,
                             sample_weights=reduced_weights(cfg, track, ts_red, instrument))
     full_obj = build_problem(cfg, instrument, case, track, space=space)
     full = build_problem(cfg, instrument, case, track, space=space, position_weight=0.0)
+    with stage():
+        # The seed's standard, or the one fitted among admissible designs when it breaks a constraint
+        # on the full task (issue 28 item 3): a start that is itself inadmissible keeps the swarm there.
+        standard = admissible_standard_for(cfg, track, icfg, radius, full, measure="area", curvature=case.curvature,
+                                           echo=echo, label=f"{instrument}/{case.name}")
+    fit = standard.used
     straight = None
     if case.curvature != "straight":
         with stage():
@@ -629,7 +713,7 @@ def case_problems(cfg: StudyBase, instrument: str, case: CaseConfig, ts_full: Ta
     def vec(f):
         return vector_of(f.design, space) if f is not None and f.design is not None else None
 
-    return CaseProblems(reduced, full_obj, full, fit, straight, vec(fit), vec(straight))
+    return CaseProblems(reduced, full_obj, full, fit, straight, vec(fit), vec(straight), standard)
 
 
 def seed_for(base: int, label: str) -> int:

@@ -69,7 +69,7 @@ from .outdir import (
     run_lock,
     write_manifest,
 )
-from .robust import violation_mm
+from .robust import violating_standard_entry, violation_mm
 
 __all__ = ["run_study", "StudyInterrupted", "case_slug", "format_tables", "SEED_TABLES"]
 
@@ -423,7 +423,8 @@ def run_case(cfg: StudyConfig, ts_full: TaskSpace, ts_red: TaskSpace, instrument
     track = track_of(ts_full, instrument)
     # The seed's §IV-C standard (the case's curvature, bend from the task's mean orientation) and the
     # straight-tool one, whose basin differs: both join the first swarm.
-    cp = case_problems(cfg, instrument, case, ts_full, ts_red, fit_stage=lambda: timer.stage(f"{label}/standard fit"))
+    cp = case_problems(cfg, instrument, case, ts_full, ts_red, fit_stage=lambda: timer.stage(f"{label}/standard fit"),
+                       echo=echo)  # a standard that breaks a constraint on the full task: refitted (issue 28)
     problem, full_obj, full, fit = cp.reduced, cp.full_obj, cp.full, cp.fit
     space, x_std, x_straight = problem.space, cp.x_std, cp.x_straight
     seed = seed_for(cfg.optimiser.seed, label)
@@ -473,6 +474,9 @@ def run_case(cfg: StudyConfig, ts_full: TaskSpace, ts_red: TaskSpace, instrument
             "_seed": seed,
             "_optimiser": {"nfev": [int(r.nfev) for _, r in rounds], "stop": [str(r.stop) for _, r in rounds], **info},
         }
+        refit = violating_standard_entry(cp.standard, full)  # the seed-style fit the admissible one replaced
+        if refit is not None:
+            result["violating_standard"] = refit
     known = best_known_for(cfg, label)
     if known is not None:
         result["best_known"] = known
@@ -707,20 +711,15 @@ def format_tables(results) -> str:
         lines.append(f"  {'instrument':10} {'case':26}{'standard':>10}{'optimised':>11}{'seed std':>10}{'seed opt':>10}")
         for c in results.cases:
             fs, fo = ("!" if d.violations_mm else " " for d in (c.standard, c.optimised))
+            fs = "*" if fs == " " and c.violating_standard is not None else fs  # refitted: lines below
             lines.append(
                 f"  {c.instrument:10} {c.case:26}{getattr(c.standard, key):>9{fmt}}{fs}{getattr(c.optimised, key):>10{fmt}}"
                 f"{fo}{cell(getattr(c.standard, seed_key), fmt):>10}{cell(getattr(c.optimised, seed_key), fmt):>10}"
             )
         lines.append("")
-    for c in results.cases:
-        for which in ("standard", "optimised"):
-            v = getattr(c, which).violations_mm
-            if v:
-                from ..report.flags import format_mm
+    from ..report.flags import case_flag_lines
 
-                lines.append(f"! {c.instrument}, {c.case}, {which}: breaks "
-                             + ", ".join(f"{k} by {format_mm(a)}" for k, a in v.items())
-                             + " on the full task (its coverage is not an admissible design's)")
+    lines += case_flag_lines(results.cases)
     lines.append("Seed columns: the seed's published values (Tables I-II, arXiv:1712.03720), measured on its "
                  "unpublished recording; '—' where it publishes none.")
     known = [c for c in results.cases if c.best_known]

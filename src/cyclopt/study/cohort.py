@@ -693,36 +693,24 @@ def _judge(space, options, tracks, aggregation, floor, x_std, x):
     return keep_better(aggregate_problem(space, options, tracks, aggregation, floor), x, x_std)
 
 
-def _admissible_standard(cfg, fit, track, space, options, icfg, radius, scorer, echo, label) -> dict[str, Any]:
+def _admissible_standard(cfg, fit, track, space, options, icfg, radius, scorer, echo, label, *,
+                         curvature: str | None = None) -> dict[str, Any]:
     """The fold record's keys on the standard's constraints on the fold's full task ``track``:
     ``standard_violation_mm`` ({constraint: mm}, empty when admissible) and, when it breaks one,
     ``admissible_design`` (the standard fitted among the grid's admissible designs; None when the
-    grid has none) with its scores."""
+    grid has none) with its scores (:func:`cyclopt.study.build.admissible_standard_for`)."""
     from ..problem import DesignProblem
-    from ..workspace.grids import GridError
-    from .build import fit_standard_for, vector_of
+    from .build import admissible_standard_for
 
-    checker = DesignProblem(space, track, options)
-    v = violation_mm(checker, vector_of(fit.design, space))
-    if not v:
+    std = admissible_standard_for(cfg, track, icfg, radius, DesignProblem(space, track, options), measure="area",
+                                  curvature=curvature, fit=fit, echo=echo, label=label)
+    if not std.violation_mm:
         return {"standard_violation_mm": {}}
-    what = ", ".join(f"{k} by {a:.2f} mm" for k, a in v.items())
-    echo(f"{label}: the fitted standard breaks {what} on the fold's full recordings; fitting the standard "
-         "among admissible designs")
-
-    def admissible(design) -> str:
-        w = violation_mm(checker, vector_of(design, space))
-        return "" if not w else "breaks " + ", ".join(f"{k} by {a:.2f} mm" for k, a in w.items()) + " on the task"
-
-    try:
-        adm = fit_standard_for(cfg, track, icfg, radius, measure="area", admissible=admissible)
-    except GridError as exc:
-        echo(f"{label}: no admissible standard on the grid ({exc}); the optimisers start without one")
-        return {"standard_violation_mm": v, "admissible_design": None}
+    if std.admissible is None:
+        return {"standard_violation_mm": std.violation_mm, "admissible_design": None}
+    adm = std.admissible
     sc = scorer(adm.design)
-    echo(f"{label}: admissible standard L_att {1000 * adm.l_att:.0f} mm, L_entry {1000 * adm.l_entry:.0f} mm, "
-         f"{sc['pooled_coverage_pct']:.1f} % of the recordings pooled")
-    return {"standard_violation_mm": v, "admissible_design": adm.design.to_dict(),
+    return {"standard_violation_mm": std.violation_mm, "admissible_design": adm.design.to_dict(),
             "admissible_coverage_pct": sc["coverage_pct"], "admissible_l_att_m": adm.l_att,
             "admissible_l_entry_m": adm.l_entry}
 

@@ -8,6 +8,8 @@
 - :func:`keep_better`: the study's answer is the better of the optimised design and the
   (admissible) standard under the objective the design was optimised with, on the full
   training task, and it says which won.
+- :func:`violating_standard_entry`: the case study's record of a seed-style standard that broke
+  a constraint on the full task, kept beside the admissible standard that replaced it.
 
 Examples
 --------
@@ -27,7 +29,8 @@ from pydantic import Field
 from ..problem import RobustOptions
 from .config import FrozenModel
 
-__all__ = ["ObjectiveConfig", "RobustConfig", "keep_better", "method_name", "violation_mm"]
+__all__ = ["ObjectiveConfig", "RobustConfig", "keep_better", "method_name", "violating_standard_entry",
+           "violation_mm"]
 
 #: Violation amounts below this (m) are rounding, not a broken constraint.
 VIOLATION_TOL = 1e-9
@@ -80,3 +83,19 @@ def keep_better(problem, x_opt, x_std) -> tuple[np.ndarray, str, float, float | 
     if f_std < f_opt:
         return np.asarray(x_std, float), "standard", f_opt, f_std
     return np.asarray(x_opt, float), "optimised", f_opt, f_std
+
+
+def violating_standard_entry(standard, full) -> dict | None:
+    """results.json's ``violating_standard`` of a case (schema ``ViolatingStandard``), or None.
+
+    ``standard``: :class:`cyclopt.study.build.AdmissibleStandard` (None, or a seed-style fit that
+    is admissible: nothing to record); ``full``: the case's problem on the full task, which scores
+    the seed-style fit as the table scores its designs (coverage %, dexterous area cm²)."""
+    if standard is None or not standard.violation_mm:
+        return None
+    fit = standard.fit
+    cov = 100.0 * float(full.coverage(fit.design)[0])
+    area = float(full.workspace(fit.design, "area")[0]) * 1e4
+    return {"design": fit.design.to_dict(), "task_coverage_pct": cov, "area_cm2": area,
+            "violations_mm": dict(standard.violation_mm), "l_att_m": float(fit.l_att),
+            "l_entry_m": float(fit.l_entry), "replaced": bool(standard.replaced), "reason": standard.reason or None}
