@@ -224,6 +224,66 @@ def test_tiny_study_never_below_the_standard_and_flags_violations(tiny_study):
         assert (e.kept is None) == (e.method == "standard")
 
 
+def test_tiny_study_fits_the_cases_curved_standard_and_checks_constraints_on_the_full_recordings(tiny_study):
+    """Issue 28: the cohort's standard has the case's curvature (seed §IV-C, as the case study's), the
+    straight-tool fit is a second start; every optimised fold is checked against the constraints on
+    its full training recordings, with a constraint round when it breaks one, recorded in the fold."""
+    from cyclopt.design import Design
+
+    out, res, lines = tiny_study
+    d = out / "checkpoints" / "left-single-curvature-70-mm"
+    for k in ["all"] + [f"fold{i + 1}" for i in range(4)]:
+        std = json.loads((d / f"standard.{k}.json").read_text())
+        tool = Design.from_dict(std["design"]).tool
+        assert tool.curved and tool.bend_z == 0.0 and tool.bend_y != 0.0  # single curvature: bends about y only
+        assert not Design.from_dict(std["straight_design"]).tool.curved
+    n = 0
+    for p in d.glob("*.json"):
+        rec = json.loads(p.read_text())
+        if rec["method"] == "standard":
+            continue
+        cr = rec["constraint_round"]
+        assert set(cr) >= {"rounds", "violation_before_mm", "violation_after_mm", "added_samples", "kept"}
+        if not cr["violation_before_mm"]:
+            assert cr["rounds"] == 0 and cr["violation_after_mm"] == {}
+        else:
+            n += 1
+        train = [i for i, r in enumerate(res.study.recordings) if r.name in rec["train"]]
+        broken = any(rec["violation_mm"][i] > 0 for i in train)
+        # the answer is admissible on its training recordings, or the record says what it still breaks
+        assert broken == bool(cr["violation_after_mm"]) or rec["kept"] == "standard"
+    assert sum("constraint round" in ln for ln in lines) == 2 * n  # each round says it starts and how it ended
+
+
+def test_a_fold_that_breaks_a_constraint_on_its_full_recordings_gets_a_constraint_round(tmp_path):
+    """The right knife, double curvature 70 mm, 20 samples kept per recording: fold 2's optimised
+    design is admissible on the reduced recordings but crosses two tendons on the full ones. The
+    constraint round grows the sets with those poses; the fold ends admissible (or, were none found,
+    its coverage would be flagged: violation_mm), and its record says what was broken before and after."""
+    data = _tiny().model_dump()
+    data["cohort"].update(max_samples=20, aggregations=["pooled"], robust_aggregations=[])
+    data["cases"] = [{"name": "double curvature, 70 mm", "curvature": "double", "bowel_diameter_mm": 70.0}]
+    data["instruments"] = {"right": {"loads": "zero", "weight_N": 0.1, "weight_at_mm": 30.0}}
+    out, lines = tmp_path / "out", []
+    res = run_cohort_study(study_config_from_dict(data), out, echo=lines.append, report=False,
+                           keep=Keep(checkpoints=True))
+    d = out / "checkpoints" / "right-double-curvature-70-mm"
+    names = [r.name for r in res.study.recordings]
+    rounds = 0
+    for p in d.glob("pooled.*.json"):
+        rec = json.loads(p.read_text())
+        cr = rec["constraint_round"]
+        train = [names.index(n) for n in rec["train"]]
+        if cr["violation_before_mm"]:
+            rounds += 1
+            assert cr["rounds"] >= 1 and cr["added_samples"] > 0
+            still = bool(cr["violation_after_mm"])
+            # admissible on every full training recording, or flagged there
+            assert still == any(rec["violation_mm"][i] > 0 for i in train) or rec["kept"] == "standard"
+    assert rounds >= 1, "the case no longer has a fold whose design breaks a constraint on the full recordings"
+    assert any("constraint round" in ln for ln in lines)
+
+
 def test_same_seed_same_study_and_resume_skips_finished_folds(tiny_study, tmp_path):
     from cyclopt.study.casestudy import StudyInterrupted
 

@@ -140,3 +140,71 @@ def test_a_constraint_violating_standard_of_the_case_study_is_flagged(tmp_path):
     assert "!" not in format_tables(res)
     html = write_report(flagged, tmp_path).read_text()
     assert 'data-flags="cases"' in html and "breaks crossing by 0.96 mm on the full task" in html
+
+
+def _crossing_case():
+    """Tendon 2's feeding point 0.4 rad from tendon 1's: the two cross at a few of 200 poses near home
+    (not at the others). Two recordings; the reduced ones hold only poses where they do not cross."""
+    from functools import partial
+
+    from conftest import sample_poses
+
+    from cyclopt.study.cohort import aggregate_problem
+    from cyclopt.study.robust import violating_samples
+
+    P, R, _, _ = sample_poses(0, DESIGN, 200, spread=1.0)
+    full = Track(np.arange(200, dtype=float), P, R, np.zeros((200, 3)))
+    x = X_STD.copy()
+    x[SPACE.names.index("theta_2")] = x[SPACE.names.index("theta_1")] + 0.4
+    fulls = [full.subset(np.arange(0, 100)), full.subset(np.arange(100, 200))]
+    make = partial(aggregate_problem, SPACE, OPTS, aggregation="pooled", floor=0.8)
+    reds = []
+    for f, p in zip(fulls, make(fulls).problems):
+        ok = np.setdiff1d(np.arange(len(f)), violating_samples(p, x))
+        reds.append(f.subset(ok[::5]))
+    return make, reds, fulls, x
+
+
+def test_violating_samples_are_the_poses_where_tendons_cross():
+    from cyclopt.problem import tendon_distances
+    from cyclopt.study.robust import violating_samples
+
+    _, _, fulls, x = _crossing_case()
+    for f in fulls:
+        pr = DesignProblem(SPACE, f, OPTS)
+        dist, _ = tendon_distances(SPACE.arrays(x), f.positions, f.rotations)
+        want = np.flatnonzero(np.min(dist, axis=1) < OPTS.clearance)
+        np.testing.assert_array_equal(violating_samples(pr, x), want)
+        assert violating_samples(pr, X_STD).size == 0
+    assert sum(violating_samples(DesignProblem(SPACE, f, OPTS), x).size for f in fulls) > 0
+
+
+def test_constraint_round_ends_admissible_on_the_full_recordings():
+    """A design admissible on the reduced recordings breaks the crossing rule on the full ones: the
+    round grows the sets with those poses and ends with an admissible design, and says so."""
+    from cyclopt.study.robust import constraint_round
+
+    make, reds, fulls, x = _crossing_case()
+    assert violation_mm(make(reds).pooled, x) == {} and violation_mm(make(fulls).pooled, x)["crossing"] > 0
+    lines = []
+    xb, info = constraint_round(make, reds, fulls, x, None, max_evals=100, seed=0,
+                                minimize_options={"swarm_size": 10}, echo=lines.append, label="t")
+    assert info["rounds"] >= 1 and info["added_samples"] > 0 and info["evaluations"] > 0
+    assert info["violation_before_mm"]["crossing"] > 0 and info["violation_after_mm"] == {}
+    assert violation_mm(make(fulls).pooled, xb) == {} and info["kept"] == "round"
+    assert float(make(fulls)(xb)) < float(make(fulls)(x))  # better on the fold's own objective
+    assert "constraint round" in lines[0] and "admissible" in lines[-1]
+    # an admissible design: no round, unchanged
+    x0, info0 = constraint_round(make, reds, fulls, X_STD, None, max_evals=100, seed=0, minimize_options={})
+    assert info0["rounds"] == 0 and info0["violation_before_mm"] == {} and np.array_equal(x0, X_STD)
+
+
+def test_constraint_round_without_an_admissible_design_says_what_is_still_broken():
+    """No budget to search: the design stays as it is and the record says it still breaks the rule
+    (the fold's scores then flag it, violation_mm)."""
+    from cyclopt.study.robust import constraint_round
+
+    make, reds, fulls, x = _crossing_case()
+    xb, info = constraint_round(make, reds, fulls, x, None, max_evals=0, seed=0, minimize_options={})
+    assert np.array_equal(xb, x) and info["rounds"] == 0
+    assert info["violation_after_mm"] == info["violation_before_mm"] and info["violation_after_mm"]["crossing"] > 0

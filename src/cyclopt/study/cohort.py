@@ -84,7 +84,7 @@ from .outdir import (
     run_lock,
     write_manifest,
 )
-from .robust import ObjectiveConfig, keep_better, method_name, violation_mm
+from .robust import CONSTRAINT_ROUND, ObjectiveConfig, constraint_round, keep_better, method_name, violation_mm
 
 __all__ = [
     "STUDY_PRESETS",
@@ -492,6 +492,7 @@ def _run_cohort_study(cfg, out: Path, *, resume, force, dask, echo, command, rep
         design_space,
         fit_standard_for,
         objective_options,
+        optimiser_options,
         reduce_for_optimisation,
         seed_for,
         studied_config,
@@ -560,9 +561,16 @@ def _run_cohort_study(cfg, out: Path, *, resume, force, dask, echo, command, rep
                              f"{len(fold.train)} recordings pooled")
                         tf = time.perf_counter()
                         track = pool_tracks([cohort[i].taskspace[inst] for i in fold.train])
-                        fit = fit_standard_for(cfg, track, icfg, case.scaffold_radius_si, measure="area")
+                        # The seed's §IV-C standard: the case's curvature, as the case study fits it; the
+                        # straight-tool fit (another basin) joins the first swarm as a second start.
+                        fit = fit_standard_for(cfg, track, icfg, case.scaffold_radius_si, measure="area",
+                                               curvature=case.curvature)
                         extra = _admissible_standard(cfg, fit, track, space, options, icfg, case.scaffold_radius_si,
-                                                     scorer, echo, f"{inst}/{case.name}/standard/{fold.name}")
+                                                     scorer, echo, f"{inst}/{case.name}/standard/{fold.name}",
+                                                     curvature=case.curvature)
+                        if case.curvature != "straight":
+                            straight = fit_standard_for(cfg, track, icfg, case.scaffold_radius_si, measure="area")
+                            extra["straight_design"] = straight.design.to_dict()
                         store(_record(fold, "standard", fit.design, scorer(fit.design), names, key,
                                       l_att_m=fit.l_att, l_entry_m=fit.l_entry, wall_time_s=time.perf_counter() - tf,
                                       **extra),
@@ -576,6 +584,9 @@ def _run_cohort_study(cfg, out: Path, *, resume, force, dask, echo, command, rep
                     std_rec = records[(inst, case.name, "standard", fold.name)]
                     cand = std_rec["admissible_design"] if "admissible_design" in std_rec else std_rec["design"]
                     x_std = None if cand is None else vector_of(Design.from_dict(cand), space)
+                    sd = std_rec.get("straight_design")
+                    x_straight = None if sd is None else vector_of(Design.from_dict(sd), space)
+                    starts = [x for x in (x_std, x_straight) if x is not None]
                     full_train = [cohort[i].taskspace[inst] for i in fold.train]
                     for method in [*cfg.cohort.aggregations, *robust_methods]:
                         agg = robust_methods.get(method, method)
@@ -589,12 +600,21 @@ def _run_cohort_study(cfg, out: Path, *, resume, force, dask, echo, command, rep
                             records[(inst, case.name, method, fold.name)] = rec
                             echo(f"{label}: finished earlier, kept")
                             continue
-                        jobs.append(_make_job(cfg, space, opts, [reduced[i][inst] for i in fold.train], agg,
-                                              seed, f"{case_slug(inst, case.name)}.{method}.{fold.name}", x_std,
+                        red_train = [reduced[i][inst] for i in fold.train]
+                        jobs.append(_make_job(cfg, space, opts, red_train, agg,
+                                              seed, f"{case_slug(inst, case.name)}.{method}.{fold.name}",
+                                              np.vstack(starts) if starts else None,
                                               label, echo if dask is None else None))
-                        judge = functools.partial(_judge, space, opts, full_train, agg, cfg.cohort.floor_pct / 100.0,
-                                                  x_std)
-                        job_info[jobs[-1].name] = (inst, case.name, method, fold, path, seed, judge)
+                        floor = cfg.cohort.floor_pct / 100.0
+                        judge = functools.partial(_judge, space, opts, full_train, agg, floor, x_std)
+                        # The optimiser saw the reduced recordings only: a constraint round on the full ones.
+                        fix = functools.partial(
+                            constraint_round, functools.partial(aggregate_problem, space, opts, aggregation=agg,
+                                                                floor=floor),
+                            red_train, full_train, x_std=x_std, seed=seed + 7, echo=echo, label=label,
+                            max_evals=int(round(CONSTRAINT_ROUND * cfg.optimiser.max_evals)),
+                            minimize_options=optimiser_options(cfg))
+                        job_info[jobs[-1].name] = (inst, case.name, method, fold, path, seed, judge, fix)
         timings["standard fits"] = time.perf_counter() - t
 
         # -- run the optimisations ---------------------------------------------------------------
@@ -672,7 +692,8 @@ def _run_cohort_study(cfg, out: Path, *, resume, force, dask, echo, command, rep
         notes=[origin,
                (f"Aggregations: pooled (all samples in one track), worst (worst recording first), mean-floor (mean "
                f"coverage, penalised below a floor of {c.floor_pct:g} % on any recording); standard: the standard "
-               "configuration fitted to the recordings pooled. Held out: fold k fitted to every recording but k, "
+               "configuration (the case's curvature, seed §IV-C) fitted to the recordings pooled, or among "
+               "admissible designs where it breaks a constraint. Held out: fold k fitted to every recording but k, "
                "scored on k."), *notes],
     )
     results = Results(meta=meta, study={"recordings": recordings, "entries": entries})
@@ -715,15 +736,16 @@ def _admissible_standard(cfg, fit, track, space, options, icfg, radius, scorer, 
             "admissible_l_entry_m": adm.l_entry}
 
 
-def _make_job(cfg, space, options, tracks, method, seed, name, x_std, label, echo):
+def _make_job(cfg, space, options, tracks, method, seed, name, starts, label, echo):
+    """One optimisation job; ``starts`` ((k, D) or None): the standards placed in its first swarm."""
     from ..parallel import Job
 
     o = cfg.optimiser
     from .build import optimiser_options
 
     opts = {"max_evals": o.max_evals, **optimiser_options(cfg)}
-    if x_std is not None:
-        opts["initial"] = np.asarray(x_std, float)[None, :]
+    if starts is not None:
+        opts["initial"] = np.atleast_2d(np.asarray(starts, float))
     if echo is not None:  # local runs only: a closure does not travel to a Dask worker
         opts["callback"] = _Progress(echo, label, o.max_evals)
     factory = functools.partial(_job_problem, space, options, tracks, method, cfg.cohort.floor_pct / 100.0)
@@ -735,11 +757,14 @@ def _run_jobs(cfg, jobs, job_info, out, resume, dask, echo, scorers, names, key,
     from ..parallel import run_matrix
 
     def on_result(r):
-        inst, case, method, fold, path, seed, judge = job_info[r.name]
+        inst, case, method, fold, path, seed, judge, fix = job_info[r.name]
         scorer = scorers[(inst, case)]
-        # Never below the standard: the answer is the better of the two under the objective it was
-        # optimised with, on the full training recordings, and the record says which won.
-        x, kept, f_opt, f_std = judge(r.x)
+        # A design that breaks a constraint on the full training recordings (a pose the reduction
+        # dropped) gets a constraint round; then never below the standard: the answer is the better
+        # of the two under the objective it was optimised with, on the full training recordings, and
+        # the record says which won.
+        x1, cround = fix(r.x)
+        x, kept, f_opt, f_std = judge(x1)
         if kept == "standard":
             echo(f"{inst}/{case}/{method}/{fold.name}: the optimised design scores {f_opt:.5g} on the full training "
                  f"recordings, the standard {f_std:.5g}: the standard is kept")
@@ -747,7 +772,7 @@ def _run_jobs(cfg, jobs, job_info, out, resume, dask, echo, scorers, names, key,
         store(_record(fold, method, design, scorer(design), names, key, seed=seed, nfev=r.nfev, nit=r.nit,
                       optimiser=r.result.method, success=bool(r.result.success),
                       objective=r.fun, stop=r.stop, wall_time_s=r.wall_s, kept=kept, full_objective=f_opt,
-                      standard_full_objective=f_std), path, inst, case)
+                      standard_full_objective=f_std, constraint_round=cround), path, inst, case)
 
     ckdir = out / "checkpoints" / "jobs"
     try:
