@@ -282,6 +282,7 @@ def test_a_fold_that_breaks_a_constraint_on_its_full_recordings_gets_a_constrain
             assert still == any(rec["violation_mm"][i] > 0 for i in train) or rec["kept"] == "standard"
     assert rounds >= 1, "the case no longer has a fold whose design breaks a constraint on the full recordings"
     assert any("constraint round" in ln for ln in lines)
+    assert sum("constraint round(s)" in n for n in res.meta.notes) == rounds  # results.json says so too
 
 
 def test_same_seed_same_study_and_resume_skips_finished_folds(tiny_study, tmp_path):

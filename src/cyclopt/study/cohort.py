@@ -660,6 +660,17 @@ def _run_cohort_study(cfg, out: Path, *, resume, force, dask, echo, command, rep
                                     "the recordings) was the optimisers' start and the candidate they had to beat")
                             notes.append(f"{inst}, {case.name}, fold {f.name}: the standard configuration breaks "
                                          f"{what} on the fold's full recordings; {tail}.")
+                for f in folds if method != "standard" else []:
+                    cr = records[(inst, case.name, method, f.name)].get("constraint_round") or {}
+                    if cr.get("violation_before_mm"):
+                        after = cr["violation_after_mm"]
+                        notes.append(
+                            f"{inst}, {case.name}, {method}, fold {f.name}: the optimised design broke "
+                            + ", ".join(f"{k} by {a:.2f} mm" for k, a in cr["violation_before_mm"].items())
+                            + f" on the full training recordings; {cr['rounds']} constraint round(s) (+"
+                            f"{cr['added_samples']} samples) left it "
+                            + ("admissible" if not after else "breaking " + ", ".join(
+                                f"{k} by {a:.2f} mm" for k, a in after.items())) + ".")
                 areas.append(f"{method} {full['area_cm2']:.2f}")
                 save_design(Design.from_dict(full["design"]), designs / f"{slug}-{method}.json")
                 for f in folds[1:]:
