@@ -6,12 +6,16 @@ it) is run twice at equal budget, built by the study layer exactly as ``cyclopt
 run`` builds it:
 
 - ``curved``: the first swarm holds the seed's curved standard only;
-- ``both``: it also holds the straight-tool standard (the default since issue 11).
+- ``both``: it also holds the straight-tool standard (the default since issue 11);
+- ``seed-style`` (``--variants``): as ``both``, but with the seed-style standard fit where it breaks
+  a constraint on the full task and the study uses the one fitted among admissible designs instead
+  (issue 28; the case's ``both`` otherwise).
 
 Prints the % of the full task-space reached per seed and the median per variant.
 The task-space is SYNTHETIC (the embedded ESD recording).
 
     python bench/starts.py --cases "left/double curvature, 70 mm;right/single curvature, 70 mm" --seeds 0 1 2
+    python bench/starts.py --preset quick --cases "right/double curvature, 60 mm" --variants both seed-style
 """
 
 from __future__ import annotations
@@ -29,6 +33,7 @@ def main(argv=None) -> None:
     ap.add_argument("--cases", default="left/double curvature, 70 mm;right/single curvature, 70 mm",
                     help="';'-separated 'instrument/case name'")
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="optimiser seeds ([optimiser] seed)")
+    ap.add_argument("--variants", nargs="+", default=["curved", "both"], choices=["curved", "both", "seed-style"])
     args = ap.parse_args(argv)
 
     from cyclopt.optim.evaluate import ProcessPool
@@ -48,13 +53,17 @@ def main(argv=None) -> None:
             cp = build.case_problems(base, instrument, case, ts, red)
             reduced, full_obj, full, space = cp.reduced, cp.full_obj, cp.full, cp.reduced.space
             x_curved, x_straight = cp.x_std, cp.x_straight
+            # the seed-style fit, which the study replaces when it breaks a constraint on the full task
+            x_seed = build.vector_of(cp.standard.fit.design, space) if cp.standard is not None else x_curved
+            starts = {"curved": (x_curved, None), "both": (x_curved, x_straight), "seed-style": (x_seed, x_straight)}
             for seed in args.seeds:
                 cfg = base.model_copy(update={"optimiser": base.optimiser.model_copy(update={"seed": seed})})
-                for variant, extra in (("curved", None), ("both", x_straight)):
+                for variant in args.variants:
+                    x_std, extra = starts[variant]
                     t = time.perf_counter()
                     with tempfile.TemporaryDirectory() as d:
                         x, _, _ = optimise_verified(
-                            reduced, full_obj, x_curved, cfg=cfg, max_evals=cfg.optimiser.max_evals,
+                            reduced, full_obj, x_std, cfg=cfg, max_evals=cfg.optimiser.max_evals,
                             seed=build.seed_for(seed, key), ckpt=Path(d) / "c.ckpt", resume=False, executor=pool,
                             label=key, echo=lambda s: None, extra_initial=extra)
                     cov = 100.0 * float(full.coverage(space.to_design(x))[0])
@@ -67,7 +76,7 @@ def main(argv=None) -> None:
     print("\nmedian % of the task-space reached (synthetic), per case and variant:")
     for key in dict.fromkeys(r[0] for r in rows):
         cells = []
-        for variant in ("curved", "both"):
+        for variant in args.variants:
             v = [r[3] for r in rows if r[0] == key and r[1] == variant]
             cells.append(f"{variant} {statistics.median(v):.1f} [{min(v):.1f}, {max(v):.1f}]")
         print(f"  {key:34} " + "   ".join(cells))
