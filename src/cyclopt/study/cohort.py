@@ -84,7 +84,7 @@ from .outdir import (
     run_lock,
     write_manifest,
 )
-from .robust import ObjectiveConfig, keep_better, method_name, violation_mm
+from .robust import CONSTRAINT_ROUND, ObjectiveConfig, constraint_round, keep_better, method_name, violation_mm
 
 __all__ = [
     "STUDY_PRESETS",
@@ -492,6 +492,7 @@ def _run_cohort_study(cfg, out: Path, *, resume, force, dask, echo, command, rep
         design_space,
         fit_standard_for,
         objective_options,
+        optimiser_options,
         reduce_for_optimisation,
         seed_for,
         studied_config,
@@ -560,9 +561,16 @@ def _run_cohort_study(cfg, out: Path, *, resume, force, dask, echo, command, rep
                              f"{len(fold.train)} recordings pooled")
                         tf = time.perf_counter()
                         track = pool_tracks([cohort[i].taskspace[inst] for i in fold.train])
-                        fit = fit_standard_for(cfg, track, icfg, case.scaffold_radius_si, measure="area")
+                        # The seed's §IV-C standard: the case's curvature, as the case study fits it; the
+                        # straight-tool fit (another basin) joins the first swarm as a second start.
+                        fit = fit_standard_for(cfg, track, icfg, case.scaffold_radius_si, measure="area",
+                                               curvature=case.curvature)
                         extra = _admissible_standard(cfg, fit, track, space, options, icfg, case.scaffold_radius_si,
-                                                     scorer, echo, f"{inst}/{case.name}/standard/{fold.name}")
+                                                     scorer, echo, f"{inst}/{case.name}/standard/{fold.name}",
+                                                     curvature=case.curvature)
+                        if case.curvature != "straight":
+                            straight = fit_standard_for(cfg, track, icfg, case.scaffold_radius_si, measure="area")
+                            extra["straight_design"] = straight.design.to_dict()
                         store(_record(fold, "standard", fit.design, scorer(fit.design), names, key,
                                       l_att_m=fit.l_att, l_entry_m=fit.l_entry, wall_time_s=time.perf_counter() - tf,
                                       **extra),
@@ -576,6 +584,9 @@ def _run_cohort_study(cfg, out: Path, *, resume, force, dask, echo, command, rep
                     std_rec = records[(inst, case.name, "standard", fold.name)]
                     cand = std_rec["admissible_design"] if "admissible_design" in std_rec else std_rec["design"]
                     x_std = None if cand is None else vector_of(Design.from_dict(cand), space)
+                    sd = std_rec.get("straight_design")
+                    x_straight = None if sd is None else vector_of(Design.from_dict(sd), space)
+                    starts = [x for x in (x_std, x_straight) if x is not None]
                     full_train = [cohort[i].taskspace[inst] for i in fold.train]
                     for method in [*cfg.cohort.aggregations, *robust_methods]:
                         agg = robust_methods.get(method, method)
@@ -589,12 +600,21 @@ def _run_cohort_study(cfg, out: Path, *, resume, force, dask, echo, command, rep
                             records[(inst, case.name, method, fold.name)] = rec
                             echo(f"{label}: finished earlier, kept")
                             continue
-                        jobs.append(_make_job(cfg, space, opts, [reduced[i][inst] for i in fold.train], agg,
-                                              seed, f"{case_slug(inst, case.name)}.{method}.{fold.name}", x_std,
+                        red_train = [reduced[i][inst] for i in fold.train]
+                        jobs.append(_make_job(cfg, space, opts, red_train, agg,
+                                              seed, f"{case_slug(inst, case.name)}.{method}.{fold.name}",
+                                              np.vstack(starts) if starts else None,
                                               label, echo if dask is None else None))
-                        judge = functools.partial(_judge, space, opts, full_train, agg, cfg.cohort.floor_pct / 100.0,
-                                                  x_std)
-                        job_info[jobs[-1].name] = (inst, case.name, method, fold, path, seed, judge)
+                        floor = cfg.cohort.floor_pct / 100.0
+                        judge = functools.partial(_judge, space, opts, full_train, agg, floor, x_std)
+                        # The optimiser saw the reduced recordings only: a constraint round on the full ones.
+                        fix = functools.partial(
+                            constraint_round, functools.partial(aggregate_problem, space, opts, aggregation=agg,
+                                                                floor=floor),
+                            red_train, full_train, x_std=x_std, seed=seed + 7, echo=echo, label=label,
+                            max_evals=int(round(CONSTRAINT_ROUND * cfg.optimiser.max_evals)),
+                            minimize_options=optimiser_options(cfg))
+                        job_info[jobs[-1].name] = (inst, case.name, method, fold, path, seed, judge, fix)
         timings["standard fits"] = time.perf_counter() - t
 
         # -- run the optimisations ---------------------------------------------------------------
@@ -640,6 +660,17 @@ def _run_cohort_study(cfg, out: Path, *, resume, force, dask, echo, command, rep
                                     "the recordings) was the optimisers' start and the candidate they had to beat")
                             notes.append(f"{inst}, {case.name}, fold {f.name}: the standard configuration breaks "
                                          f"{what} on the fold's full recordings; {tail}.")
+                for f in folds if method != "standard" else []:
+                    cr = records[(inst, case.name, method, f.name)].get("constraint_round") or {}
+                    if cr.get("violation_before_mm"):
+                        after = cr["violation_after_mm"]
+                        notes.append(
+                            f"{inst}, {case.name}, {method}, fold {f.name}: the optimised design broke "
+                            + ", ".join(f"{k} by {a:.2f} mm" for k, a in cr["violation_before_mm"].items())
+                            + f" on the full training recordings; {cr['rounds']} constraint round(s) (+"
+                            f"{cr['added_samples']} samples) left it "
+                            + ("admissible" if not after else "breaking " + ", ".join(
+                                f"{k} by {a:.2f} mm" for k, a in after.items())) + ".")
                 areas.append(f"{method} {full['area_cm2']:.2f}")
                 save_design(Design.from_dict(full["design"]), designs / f"{slug}-{method}.json")
                 for f in folds[1:]:
@@ -672,7 +703,8 @@ def _run_cohort_study(cfg, out: Path, *, resume, force, dask, echo, command, rep
         notes=[origin,
                (f"Aggregations: pooled (all samples in one track), worst (worst recording first), mean-floor (mean "
                f"coverage, penalised below a floor of {c.floor_pct:g} % on any recording); standard: the standard "
-               "configuration fitted to the recordings pooled. Held out: fold k fitted to every recording but k, "
+               "configuration (the case's curvature, seed §IV-C) fitted to the recordings pooled, or among "
+               "admissible designs where it breaks a constraint. Held out: fold k fitted to every recording but k, "
                "scored on k."), *notes],
     )
     results = Results(meta=meta, study={"recordings": recordings, "entries": entries})
@@ -693,49 +725,38 @@ def _judge(space, options, tracks, aggregation, floor, x_std, x):
     return keep_better(aggregate_problem(space, options, tracks, aggregation, floor), x, x_std)
 
 
-def _admissible_standard(cfg, fit, track, space, options, icfg, radius, scorer, echo, label) -> dict[str, Any]:
+def _admissible_standard(cfg, fit, track, space, options, icfg, radius, scorer, echo, label, *,
+                         curvature: str | None = None) -> dict[str, Any]:
     """The fold record's keys on the standard's constraints on the fold's full task ``track``:
     ``standard_violation_mm`` ({constraint: mm}, empty when admissible) and, when it breaks one,
     ``admissible_design`` (the standard fitted among the grid's admissible designs; None when the
-    grid has none) with its scores."""
+    grid has none) with its scores (:func:`cyclopt.study.build.admissible_standard_for`)."""
     from ..problem import DesignProblem
-    from ..workspace.grids import GridError
-    from .build import fit_standard_for, vector_of
+    from .build import admissible_standard_for
 
-    checker = DesignProblem(space, track, options)
-    v = violation_mm(checker, vector_of(fit.design, space))
-    if not v:
+    std = admissible_standard_for(cfg, track, icfg, radius, DesignProblem(space, track, options), measure="area",
+                                  curvature=curvature, fit=fit, echo=echo, label=label)
+    if not std.violation_mm:
         return {"standard_violation_mm": {}}
-    what = ", ".join(f"{k} by {a:.2f} mm" for k, a in v.items())
-    echo(f"{label}: the fitted standard breaks {what} on the fold's full recordings; fitting the standard "
-         "among admissible designs")
-
-    def admissible(design) -> str:
-        w = violation_mm(checker, vector_of(design, space))
-        return "" if not w else "breaks " + ", ".join(f"{k} by {a:.2f} mm" for k, a in w.items()) + " on the task"
-
-    try:
-        adm = fit_standard_for(cfg, track, icfg, radius, measure="area", admissible=admissible)
-    except GridError as exc:
-        echo(f"{label}: no admissible standard on the grid ({exc}); the optimisers start without one")
-        return {"standard_violation_mm": v, "admissible_design": None}
+    if std.admissible is None:
+        return {"standard_violation_mm": std.violation_mm, "admissible_design": None}
+    adm = std.admissible
     sc = scorer(adm.design)
-    echo(f"{label}: admissible standard L_att {1000 * adm.l_att:.0f} mm, L_entry {1000 * adm.l_entry:.0f} mm, "
-         f"{sc['pooled_coverage_pct']:.1f} % of the recordings pooled")
-    return {"standard_violation_mm": v, "admissible_design": adm.design.to_dict(),
+    return {"standard_violation_mm": std.violation_mm, "admissible_design": adm.design.to_dict(),
             "admissible_coverage_pct": sc["coverage_pct"], "admissible_l_att_m": adm.l_att,
             "admissible_l_entry_m": adm.l_entry}
 
 
-def _make_job(cfg, space, options, tracks, method, seed, name, x_std, label, echo):
+def _make_job(cfg, space, options, tracks, method, seed, name, starts, label, echo):
+    """One optimisation job; ``starts`` ((k, D) or None): the standards placed in its first swarm."""
     from ..parallel import Job
 
     o = cfg.optimiser
     from .build import optimiser_options
 
     opts = {"max_evals": o.max_evals, **optimiser_options(cfg)}
-    if x_std is not None:
-        opts["initial"] = np.asarray(x_std, float)[None, :]
+    if starts is not None:
+        opts["initial"] = np.atleast_2d(np.asarray(starts, float))
     if echo is not None:  # local runs only: a closure does not travel to a Dask worker
         opts["callback"] = _Progress(echo, label, o.max_evals)
     factory = functools.partial(_job_problem, space, options, tracks, method, cfg.cohort.floor_pct / 100.0)
@@ -747,11 +768,14 @@ def _run_jobs(cfg, jobs, job_info, out, resume, dask, echo, scorers, names, key,
     from ..parallel import run_matrix
 
     def on_result(r):
-        inst, case, method, fold, path, seed, judge = job_info[r.name]
+        inst, case, method, fold, path, seed, judge, fix = job_info[r.name]
         scorer = scorers[(inst, case)]
-        # Never below the standard: the answer is the better of the two under the objective it was
-        # optimised with, on the full training recordings, and the record says which won.
-        x, kept, f_opt, f_std = judge(r.x)
+        # A design that breaks a constraint on the full training recordings (a pose the reduction
+        # dropped) gets a constraint round; then never below the standard: the answer is the better
+        # of the two under the objective it was optimised with, on the full training recordings, and
+        # the record says which won.
+        x1, cround = fix(r.x)
+        x, kept, f_opt, f_std = judge(x1)
         if kept == "standard":
             echo(f"{inst}/{case}/{method}/{fold.name}: the optimised design scores {f_opt:.5g} on the full training "
                  f"recordings, the standard {f_std:.5g}: the standard is kept")
@@ -759,7 +783,7 @@ def _run_jobs(cfg, jobs, job_info, out, resume, dask, echo, scorers, names, key,
         store(_record(fold, method, design, scorer(design), names, key, seed=seed, nfev=r.nfev, nit=r.nit,
                       optimiser=r.result.method, success=bool(r.result.success),
                       objective=r.fun, stop=r.stop, wall_time_s=r.wall_s, kept=kept, full_objective=f_opt,
-                      standard_full_objective=f_std), path, inst, case)
+                      standard_full_objective=f_std, constraint_round=cround), path, inst, case)
 
     ckdir = out / "checkpoints" / "jobs"
     try:
