@@ -75,13 +75,13 @@ class CaseProblem:
 
 
 def build_case_problems(cfg, keys=None):
-    """Every case's problems, built as ``study/casestudy.py::run_case`` / ``run_baseline`` build them.
+    """Every case's problems, built as ``study/casejobs.py::run_case`` / ``run_baseline`` build them.
 
     The one place this bench constructs problems: :func:`cyclopt.study.build.case_problems`
     and :func:`~cyclopt.study.build.build_baseline`, the calls ``run_case`` / ``run_baseline`` make.
     """
     from cyclopt.study import build as cb
-    from cyclopt.study import casestudy as cs
+    from cyclopt.study.names import case_slug
 
     out = []
     want = None if not keys else set(keys)
@@ -99,7 +99,7 @@ def build_case_problems(cfg, keys=None):
                 ts = cb.load_recording(cfg.task, out_dir=Path(tempfile.mkdtemp(prefix="bestknown-")))
                 red = cb.reduce_for_optimisation(ts, cfg.task.max_samples)
             p = cb.case_problems(cfg, instrument, case, ts, red)
-            out.append(CaseProblem(key, cs.case_slug(instrument, case.name), p.reduced, p.full_obj, p.full, p.x_std,
+            out.append(CaseProblem(key, case_slug(instrument, case.name), p.reduced, p.full_obj, p.full, p.x_std,
                                    p.x_straight, "area", cb.seed_for(cfg.optimiser.seed, key)))
     return out
 
@@ -116,7 +116,7 @@ def score(cp: CaseProblem, x) -> dict:
 
 def search(cp: CaseProblem, cfg, *, evals: int, runs: list[tuple[str, int]], echo) -> dict:
     """Run every (method, seed) of ``runs`` through the default pipeline; the best on the full task."""
-    from cyclopt.study.casestudy import optimise_verified
+    from cyclopt.study.verify import optimise_verified
 
     tried = []
     best = None

@@ -5,7 +5,7 @@ SYNTHETIC ESD recording (cyclopt.data.synth.default_taskspace): the joint
 problem on the synchronised recording reduced to ``max_samples`` synchronised
 samples (cyclopt.study.bimanual.build_bimanual_problem), and the case study's
 two single-instrument problems on their own reduced tracks (the same
-max_samples each, cyclopt.study.casestudy.reduce_for_optimisation). One core
+max_samples each, cyclopt.study.build.reduce_for_optimisation). One core
 (numba threads = 1, as the case study's workers).
 
 Designs: 40 perturbations (σ = 0.2 % of each range) of the standard pair (the right hand turned 60° so

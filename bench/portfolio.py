@@ -55,7 +55,7 @@ def optimise_case(preset: str, key: str, seed: int, **optimiser):
     ``seed`` with the preset's budget and ``optimiser`` overrides; ``(cp, x, rounds, info, wall_s)``.
     The one run both this bench and ``bench/spread.py`` time."""
     from cyclopt.study import build
-    from cyclopt.study.casestudy import optimise_verified
+    from cyclopt.study.verify import optimise_verified
     from cyclopt.study.config import load_preset
 
     base = load_preset(preset)

@@ -44,7 +44,7 @@ def _ranking(label: str, preset: str, seeds: list[int], evals: int | None = None
 
     from cyclopt.problem import DesignProblem
     from cyclopt.study import build
-    from cyclopt.study.casestudy import FIRST_ROUND
+    from cyclopt.study.verify import FIRST_ROUND
     from cyclopt.study.config import load_preset
 
     cfg = load_preset(preset)

@@ -33,7 +33,7 @@ def main(argv=None) -> None:
 
     from cyclopt.optim.evaluate import ProcessPool
     from cyclopt.study import build
-    from cyclopt.study.casestudy import optimise_verified
+    from cyclopt.study.verify import optimise_verified
     from cyclopt.study.config import load_preset
 
     base = load_preset(args.preset)

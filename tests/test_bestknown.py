@@ -69,7 +69,7 @@ def test_bench_search_store_index_and_gap(tmp_path):
 
 def test_a_stored_reference_is_shown_only_for_the_task_it_was_measured_on():
     from cyclopt.study.bestknown import task_tag
-    from cyclopt.study.casestudy import best_known_for
+    from cyclopt.study.bestknown import best_known_for
     from cyclopt.study.config import load_preset
 
     cfg = load_preset("full")

@@ -13,7 +13,8 @@ import time
 import pytest
 
 from cyclopt.report.schema import Results, load_results
-from cyclopt.study.casestudy import format_tables, run_study
+from cyclopt.report.text import format_tables
+from cyclopt.study.casestudy import run_study
 from cyclopt.study.config import ConfigError, config_from_dict, load_config, load_preset
 from cyclopt.study.outdir import Keep, OutDirError
 

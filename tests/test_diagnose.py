@@ -29,7 +29,7 @@ def esd():
 
 
 def _case_problems(esd):
-    """The case study's full-task problems, built as study/casestudy.py::run_case builds them."""
+    """The case study's full-task problems, built as study/casejobs.py::run_case builds them."""
     from cyclopt.study.build import build_problem
     from cyclopt.study.config import load_preset
 

@@ -22,10 +22,7 @@ LINT_IMPORTS = Path(sys.executable).parent / "lint-imports"
 
 #: The import cycles that exist today (issue 26 names them); each is one strongly connected
 #: component of the module import graph. A new cycle, or a known one growing, fails.
-KNOWN_CYCLES = [
-    # the case jobs call the driver's run_case and the driver the jobs: goes with the split of casestudy.py
-    {"cyclopt.study.caseruns", "cyclopt.study.casestudy"},
-]
+KNOWN_CYCLES: list[set[str]] = []
 
 
 def _cycles(package: str) -> list[set[str]]:

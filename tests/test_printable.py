@@ -167,7 +167,7 @@ def test_optimised_designs_of_the_quick_preset_export_without_violations(task):
 
 
 def test_the_run_writes_no_part_that_breaks_a_rule(tmp_path):
-    from cyclopt.study.casestudy import export_part
+    from cyclopt.study.casejobs import export_part
 
     rim = standard_design(x_front=0.10, l_entry=0.05)
     skipped = export_part(tmp_path, "rim", {"left": rim}, None, {"case": "rim"})

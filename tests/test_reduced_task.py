@@ -67,9 +67,9 @@ def test_weighted_objective_estimates_the_full_coverage_and_both_paths_agree():
     ref = weighted.evaluate(x, reference=True)
     assert (ref.value, ref.coverage, ref.miss) == (ev_w.value, ev_w.coverage, ev_w.miss)
     covered = np.ones(len(red), bool)
-    from cyclopt.study.casestudy import _missed_samples
+    from cyclopt.study.verify import missed_samples
 
-    covered[_missed_samples(plain, d)] = False
+    covered[missed_samples(plain, d)] = False
     assert ev_w.coverage == pytest.approx(w[covered].sum() / len(tr))
     assert m[3] == int(covered.sum())
     # band 2 counts uncovered full-task samples: the value is on the full objective's scale
@@ -90,7 +90,7 @@ def test_bad_weights_are_refused():
 
 def _verified(tmp_path, tag, evals=240, weighted=True):
     from cyclopt.study.build import reduce_for_optimisation
-    from cyclopt.study.casestudy import optimise_verified
+    from cyclopt.study.verify import optimise_verified
     from cyclopt.study.config import config_from_dict, load_preset
 
     d, tr = _track()
@@ -111,7 +111,7 @@ def _verified(tmp_path, tag, evals=240, weighted=True):
 
 
 def test_optimised_design_is_within_the_gap_bound_and_the_result_is_deterministic(tmp_path):
-    from cyclopt.study.casestudy import GAP_POINTS
+    from cyclopt.study.verify import GAP_POINTS
 
     x, info, full, said = _verified(tmp_path, "a")
     check = info["check"]
@@ -133,7 +133,7 @@ def test_unweighted_ranking_the_default_also_ends_within_the_gap_bound(tmp_path)
     """``[task] reduced_weights = "none"`` (the default): each kept sample counts once, and the grown
     rounds and the last full-task round still bring the kept design within the bound."""
     from cyclopt.study.build import reduced_weights
-    from cyclopt.study.casestudy import GAP_POINTS
+    from cyclopt.study.verify import GAP_POINTS
     from cyclopt.study.config import load_preset
 
     cfg = load_preset("quick")

@@ -199,7 +199,7 @@ def test_the_stored_seed_spread_is_rendered_and_matched_to_its_task(results):
     """bench/spread.py's stored spread (issue 22) reaches the report through results.json, and only for
     the task and budget it was measured with."""
     from cyclopt.study.bestknown import load_spread, task_tag
-    from cyclopt.study.casestudy import seed_spread_for
+    from cyclopt.study.bestknown import seed_spread_for
     from cyclopt.study.config import load_preset
 
     data = _data(results)

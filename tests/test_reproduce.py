@@ -151,7 +151,8 @@ def test_a_study_that_changes_the_seed_set_up_labels_the_baseline_its_own(tmp_pa
     from cyclopt.report.html import render_report
     from cyclopt.report.schema import validate_results
     from cyclopt.study.build import baseline_differences
-    from cyclopt.study.casestudy import _seed_columns, format_tables
+    from cyclopt.report.text import format_tables
+    from cyclopt.study.casejobs import _seed_columns
 
     quick = load_preset("quick")
     assert baseline_differences(quick) == [] and _seed_columns(quick) == {}

@@ -13,7 +13,7 @@ from cyclopt.report.schema import (
     SEED_BASELINE_OPTIMISED_CM3,
     SEED_BASELINE_STANDARD_CM3,
 )
-from cyclopt.study.casestudy import SEED_TABLES
+from cyclopt.study.casejobs import SEED_TABLES
 
 SHARED = Path(__file__).resolve().parents[1] / ".." / "shared" / "seed" / "results.json"
 

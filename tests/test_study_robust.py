@@ -126,7 +126,7 @@ def test_a_constraint_violating_standard_of_the_case_study_is_flagged(tmp_path):
     task (issue 28): Tables I-II (text and report) say so and by how much."""
     from cyclopt.report import write_report
     from cyclopt.report.example import example_results
-    from cyclopt.study.casestudy import format_tables
+    from cyclopt.report.text import format_tables
 
     res = example_results(0, cases=1, baseline=False, study=False)
     c = res.cases[0]

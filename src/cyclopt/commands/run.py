@@ -33,7 +33,8 @@ def execute(verb: str, settled, out: Path, *, resume: bool, force: bool, report:
             plotly_js: str = "inline") -> None:
     """Shared by ``run`` and ``optimise``: run the study, print the tables, map errors to exit codes.
     ``keep``: :class:`cyclopt.study.outdir.Keep` (what out/ keeps beyond the results)."""
-    from ..study.casestudy import format_tables, run_study
+    from ..report.text import format_tables
+    from ..study.casestudy import run_study
     from ._errors import study_errors
 
     with study_errors(settled.hint):

@@ -30,7 +30,7 @@ __all__ = ["full_size_results", "FULL_SAMPLES", "SHOWN_ROWS", "PART_FILES"]
 
 #: Synchronised samples per hand of the full preset's synthetic recording.
 FULL_SAMPLES = 16_000
-#: Task rows the run keeps for the strips (study/casestudy.py ``_subsample_index``).
+#: Task rows the run keeps for the strips (study/casejobs.py ``_subsample_index``).
 SHOWN_ROWS = 600
 #: The printable part's files of an optimised design, as the run lists them.
 PART_FILES = {"3mf": "part.3mf", "stl": "part.stl", "sheet_html": "sheet.html", "picture": "picture.png",

@@ -21,9 +21,13 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-__all__ = ["load_bestknown", "load_spread", "bestknown_dir", "case_key", "task_tag"]
+if TYPE_CHECKING:
+    from .config import StudyConfig
+
+__all__ = ["load_bestknown", "load_spread", "bestknown_dir", "case_key", "task_tag", "best_known_for",
+           "seed_spread_for", "what_it_takes_for"]
 
 #: Keys every index entry carries.
 REQUIRED = ("coverage_pct", "method")
@@ -117,3 +121,47 @@ def load_bestknown(path: str | os.PathLike | None = None, *, missing_ok: bool = 
         if missing:
             raise ValueError(f"{index}: case {key!r} lacks {', '.join(missing)}")
     return data
+
+
+# ------------------------------------------------- what a run shows beside its own numbers
+def best_known_for(cfg: StudyConfig, key: str) -> dict[str, Any] | None:
+    """The stored best-known design of a case (``bench/bestknown``), when this study's task is the one
+    it was found on (the default synthetic ESD recording, seed 0); None otherwise."""
+    tag = task_tag(cfg.task)
+    entry = load_bestknown(missing_ok=True).get(key)
+    if entry is None or entry.get("task_tag") != tag:
+        return None
+    keep = ("coverage_pct", "area_cm2", "volume_cm3", "method", "seed", "evaluations_used", "ratio_to_default",
+            "command", "design_file")
+    return {k: entry[k] for k in keep if k in entry} | {"source": f"bench/bestknown ({tag})"}
+
+
+def seed_spread_for(cfg: StudyConfig, key: str) -> dict[str, Any] | None:
+    """The stored seed-to-seed spread of a case (``bench/spread-results.json``, ``python bench/spread.py``),
+    when this study's task and preset budget are the ones it was measured with; None otherwise."""
+    data = load_spread()
+    if data is None or data["task"] != task_tag(cfg.task) or data.get("max_evals_per_start") != cfg.optimiser.max_evals:
+        return None
+    entry = data["cases"].get(key)
+    if entry is None:
+        return None
+    keep = ("seeds", "coverage_pct", "median_pct", "min_pct", "max_pct", "range_pp")
+    return {k: entry[k] for k in keep} | {"source": f"bench/spread-results.json ({data['command']}; {data['task']})"}
+
+
+def what_it_takes_for(cfg: StudyConfig, key: str) -> dict[str, Any] | None:
+    """The stored "what it takes to reach the target" of a case (``cyclopt explore``, results in
+    ``bench/explore-results/``), when this study's task is the one they were measured on; None otherwise."""
+    path = bestknown_dir().parent / "explore-results" / f"{key.split('/', 1)[0]}.json"
+    if not path.exists():
+        return None
+    data = json.loads(path.read_text())
+    if data.get("task_tag") != task_tag(cfg.task):
+        return None
+    case = next((c for c in data["cases"] if c["case"] == key), None)
+    if case is None:
+        return None
+    return {"answer": case["answer"], "target_pct": data["target_pct"], "evals_per_lever": data["evals_per_lever"],
+            "seeds": data["seeds"], "method": data["method"],
+            "levers": [{"lever": r["lever"], "coverage_pct": r["coverage_pct"]} for r in case["rows"]],
+            "source": f"bench/explore-results/{path.name} (cyclopt explore; {data['task_tag']})"}

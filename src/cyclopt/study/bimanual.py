@@ -24,13 +24,18 @@ from typing import Any, Callable
 
 import numpy as np
 
-from .._json import read_finished
-from ..data.reduce import reduce_track
-from ..data.taskspace import TaskSpace, Track
-from ..design import Design
 from ..bimanual.compat import compatibility
+from ..bimanual.design import save_bimanual
 from ..bimanual.problem import BimanualOptions, BimanualProblem, BimanualSpace, optimise_bimanual
 from ..bimanual.sync import synchronise
+from ..data.reduce import reduce_track
+from ..data.taskspace import TaskSpace, Track, jsonable
+from ..design import Design
+from ..problem import DesignProblem
+from .build import design_space, objective_options, optimiser_options, seed_for, vector_of
+from .names import case_slug
+from .outdir import atomic_write_json, finished_case
+from .verify import first_round_evals, pick_added
 
 __all__ = ["HANDS", "JOINT_CASES", "run_bimanual", "case_objectives", "reduce_synchronised", "build_bimanual_problem",
            "compatibility_table", "run_bimanual_case"]
@@ -38,17 +43,12 @@ __all__ = ["HANDS", "JOINT_CASES", "run_bimanual", "case_objectives", "reduce_sy
 HANDS = ("left", "right")
 #: The joint case(s) ``cyclopt run`` adds by default (issue 14).
 JOINT_CASES = ("double curvature, 70 mm",)
-#: Share of a joint case's budget for round 1, and most samples round 2 adds (as the case study).
-FIRST_ROUND = 0.75
-MAX_ADDED = 120
 #: Suggested budget of a joint case (docs/bimanual.md: about a minute on one core here).
 JOINT_MAX_EVALS = 3000
 
 
 def case_objectives(cfg, hands: Sequence[str] = HANDS) -> dict[str, Any]:
     """Each hand's :class:`~cyclopt.problem.ObjectiveOptions` as the case study builds them (its loads)."""
-    from .build import objective_options
-
     return {h: objective_options(cfg, cfg.instruments[h]) for h in hands}
 
 
@@ -109,9 +109,6 @@ def build_bimanual_problem(cfg, taskspace: TaskSpace, case, *, hands: Sequence[s
     max_samples : int, optional
         Synchronised samples kept for optimisation (default ``cfg.task.max_samples``).
     """
-    from ..problem import DesignProblem
-    from .build import design_space
-
     options = BimanualOptions() if options is None else options
     synced = synchronise({h: taskspace[h] for h in hands})
     idx = reduce_synchronised(synced, max_samples or cfg.task.max_samples)
@@ -126,8 +123,6 @@ def build_bimanual_problem(cfg, taskspace: TaskSpace, case, *, hands: Sequence[s
 
 
 def _pair_vector(problem: BimanualProblem, designs: Mapping[str, Design]) -> np.ndarray | None:
-    from .build import vector_of
-
     parts = {}
     for h in problem.hands:
         v = vector_of(designs[h], problem.space.spaces[h])
@@ -167,7 +162,7 @@ def compatibility_table(cfg, taskspace: TaskSpace, cases: Sequence[Mapping[str, 
     taskspace : TaskSpace
         The full recording.
     cases : sequence of dict
-        :func:`cyclopt.study.casestudy.run_case` results (``instrument``, ``case``,
+        :func:`cyclopt.study.casejobs.run_case` results (``instrument``, ``case``,
         ``standard.design``, ``optimised.design``); grouped by ``case``.
     options : BimanualOptions, optional
     n_frames : int
@@ -224,8 +219,8 @@ def run_bimanual_case(cfg, taskspace: TaskSpace, case, *, separate: Mapping[str,
         As the case study.
     verify : bool
         Spend the last quarter of the budget on a second round with up to
-        :data:`MAX_ADDED` full-recording samples the first round's design misses
-        (the case study's ``optimise_verified`` rule). Off by default: in the one
+        :data:`cyclopt.study.verify.MAX_ADDED` full-recording samples the first round's design misses
+        (the case study's budget split and pick, :mod:`cyclopt.study.verify`). Off by default: in the one
         comparison made (docs/bimanual.md) it did not pay at 3000 evaluations.
 
     Returns
@@ -237,10 +232,6 @@ def run_bimanual_case(cfg, taskspace: TaskSpace, case, *, separate: Mapping[str,
         ``optimiser`` {``nfev``, ``best_f``, ``stop``, ``wall_time_s``,
         ``n_samples``, ``start``}.
     """
-    from .build import optimiser_options, seed_for
-    from .names import case_slug
-    from ..bimanual.design import save_bimanual
-
     echo = echo or (lambda s: print(s, flush=True))
     options = BimanualOptions() if options is None else options
     slug = case_slug("bimanual", case.name)
@@ -248,12 +239,9 @@ def run_bimanual_case(cfg, taskspace: TaskSpace, case, *, separate: Mapping[str,
     ckpt: Path | None = None
     if out is not None:
         out = Path(out)
-        (out / "checkpoints").mkdir(parents=True, exist_ok=True)
-        done = out / "checkpoints" / f"{slug}.case.json"
+        done, kept = finished_case(out, slug, f"bimanual/{case.name}", resume=resume, echo=echo)
         ckpt = out / "checkpoints" / f"{slug}.ckpt"
-        kept = read_finished(done, echo) if resume else None
         if kept is not None:
-            echo(f"bimanual/{case.name}: finished earlier, kept ({done.name})")
             return kept
     t0 = time.perf_counter()
     reduced, full = build_bimanual_problem(cfg, taskspace, case, options=options, max_samples=max_samples)
@@ -269,7 +257,7 @@ def run_bimanual_case(cfg, taskspace: TaskSpace, case, *, separate: Mapping[str,
     budget = int(max_evals if max_evals is not None else max(200, cfg.optimiser.max_evals // 4))
     seed = seed_for(cfg.optimiser.seed, f"bimanual/{case.name}")
     o = cfg.optimiser
-    n1 = max(1, int(round(budget * FIRST_ROUND))) if verify else budget
+    n1 = first_round_evals(budget) if verify else budget
     echo(f"bimanual/{case.name}: joint optimisation, {reduced.dim} parameters, {reduced.n_samples} synchronised "
          f"samples, {budget} evaluations, seed {seed}")
     # the method and its own options as every study optimisation gets them (build.optimiser_options)
@@ -285,7 +273,7 @@ def run_bimanual_case(cfg, taskspace: TaskSpace, case, *, separate: Mapping[str,
         missed = np.flatnonzero(~full.covered(full.space.to_designs(res.x)))
         missed = np.setdiff1d(missed, reduced.index)
         if missed.size:
-            pick = missed[np.unique(np.linspace(0, missed.size - 1, min(MAX_ADDED, missed.size)).round().astype(int))]
+            pick = pick_added(missed)
             second = full.subset(np.union1d(reduced.index, pick))
             added = int(pick.size)
             echo(f"bimanual/{case.name}: round 2 adds {added} of the {missed.size} full-recording samples the "
@@ -318,12 +306,8 @@ def run_bimanual_case(cfg, taskspace: TaskSpace, case, *, separate: Mapping[str,
                       "wall_time_s": time.perf_counter() - t0, "n_samples": reduced.n_samples,
                       "kept": cands[best][0], "full_f": f_full[best], "seed": seed},
     }
-    from ..data.taskspace import jsonable
-
     result = jsonable(result)
     if out is not None:
-        from .outdir import atomic_write_json
-
         (out / "designs").mkdir(exist_ok=True)
         save_bimanual(joint, out / "designs" / f"{slug}-joint.json")
         assert done is not None  # set above whenever out is
@@ -350,7 +334,7 @@ def run_bimanual(cfg, taskspace: TaskSpace, cases: Sequence[Mapping[str, Any]], 
     taskspace : TaskSpace
         The full recording.
     cases : sequence of dict
-        :func:`cyclopt.study.casestudy.run_case` results (both instruments of a case needed).
+        :func:`cyclopt.study.casejobs.run_case` results (both instruments of a case needed).
     joint_cases : sequence of str
         Names of the cases (``cfg.cases``) to optimise jointly; those not run are skipped.
     max_evals : int, optional
@@ -403,7 +387,7 @@ def run_bimanual(cfg, taskspace: TaskSpace, cases: Sequence[Mapping[str, Any]], 
 
 
 def hands_by_case(cases: Sequence[Mapping[str, Any]]) -> dict[str, dict[str, Mapping[str, Any]]]:
-    """``{case name: {instrument: run_case result}}`` of :func:`cyclopt.study.casestudy.run_case` results."""
+    """``{case name: {instrument: run_case result}}`` of :func:`cyclopt.study.casejobs.run_case` results."""
     by_case: dict[str, dict[str, Mapping[str, Any]]] = {}
     for c in cases:
         by_case.setdefault(c["case"], {})[c["instrument"]] = c
@@ -412,7 +396,7 @@ def hands_by_case(cases: Sequence[Mapping[str, Any]]) -> dict[str, dict[str, Map
 
 def pair_designs(name: str, per_hand: Mapping[str, Mapping[str, Any]]) -> tuple[dict[str, Design], dict[str, Design]]:
     """``(optimised, standard)`` designs per hand of case ``name`` from its two
-    :func:`cyclopt.study.casestudy.run_case` results (``per_hand["left"]``, ``["right"]``)."""
+    :func:`cyclopt.study.casejobs.run_case` results (``per_hand["left"]``, ``["right"]``)."""
     sep = {h: Design.from_dict(per_hand[h]["optimised"]["design"], f"cases[{name}].{h}.optimised") for h in HANDS}
     std = {h: Design.from_dict(per_hand[h]["standard"]["design"], f"cases[{name}].{h}.standard") for h in HANDS}
     return sep, std

@@ -37,14 +37,21 @@ Examples
 
 from __future__ import annotations
 
+import multiprocessing
 import queue as _queue
 import time
+from concurrent.futures import FIRST_COMPLETED, wait
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
 from ..data.taskspace import TaskSpace
+from ..optim.evaluate import ProcessPool
+from ..problem.timing import StageTimer, TimedExecutor
+from .bimanual import compatibility_table, pair_designs, run_bimanual_case
+from .casejobs import run_baseline, run_case
 from .config import StudyConfig
+from .warm import PHASES, warm
 
 __all__ = ["CaseJob", "bimanual_on", "case_jobs", "run_jobs", "side_by_side"]
 
@@ -78,8 +85,6 @@ def side_by_side(cfg: StudyConfig, n_jobs: int, executor_spec: str | None) -> in
 
 def _run_job(cfg: StudyConfig, ts: TaskSpace, red: TaskSpace, job: CaseJob, *, out: Path, resume: bool, executor,
              echo, timer) -> dict[str, Any]:
-    from .casestudy import run_baseline, run_case
-
     if job.instrument is None:
         return run_baseline(cfg, out=out, resume=resume, executor=executor, echo=echo, timer=timer)
     case = next(c for c in cfg.cases if c.name == job.case)
@@ -111,8 +116,6 @@ def _worker_echo() -> Callable[[str], Any]:
 def _job_in_worker(cfg: StudyConfig, ts: TaskSpace, red: TaskSpace, job: CaseJob, out: Path,
                    resume: bool) -> tuple[dict[str, Any], dict[str, dict[str, Any]], float, dict[str, Any]]:
     """Run ``job`` here, evaluating serially: ``(result, stage times, wall s, stage spans)``."""
-    from ..problem.timing import StageTimer, TimedExecutor
-
     echo = _worker_echo()
     timer = StageTimer()
     t = time.perf_counter()
@@ -167,8 +170,6 @@ def _joint_cases(cfg: StudyConfig) -> list[str]:
 def _joint_in_worker(cfg: StudyConfig, ts: TaskSpace, name: str, per_hand: dict[str, dict[str, Any]], out: Path,
                      resume: bool) -> tuple[dict[str, Any], dict[str, dict[str, Any]], float, dict[str, Any]]:
     """One joint bimanual case (:func:`cyclopt.study.bimanual.run_bimanual_case`), evaluated serially."""
-    from .bimanual import pair_designs, run_bimanual_case
-
     echo = _worker_echo()
     t = time.perf_counter()
     case = next(c for c in cfg.cases if c.name == name)
@@ -183,8 +184,6 @@ def _joint_in_worker(cfg: StudyConfig, ts: TaskSpace, name: str, per_hand: dict[
 def _compatibility_in_worker(cfg: StudyConfig, ts: TaskSpace, cases: list[dict[str, Any]]
                              ) -> tuple[list[dict[str, Any]], dict[str, dict[str, Any]], float, dict[str, Any]]:
     """The bimanual compatibility table of the finished cases (:func:`cyclopt.study.bimanual.compatibility_table`)."""
-    from .bimanual import compatibility_table
-
     t = time.perf_counter()
     table = compatibility_table(cfg, ts, cases, options=cfg.bimanual.options())
     wall = time.perf_counter() - t
@@ -196,10 +195,6 @@ def _warm_workers(pool, timer) -> None:
     groups at the same time, one per worker, then the next phase, which loads what the first
     compiled from numba's cache. A fresh clone compiles each function once instead of once per
     worker; with a warm cache this only loads them (what the jobs would do anyway)."""
-    from concurrent.futures import wait
-
-    from .warm import PHASES, warm
-
     t = time.perf_counter()
     for phase in PHASES:
         futures = [pool.submit(warm, group) for group in phase]
@@ -213,11 +208,6 @@ def _run_side_by_side(cfg, ts, red, jobs, n, *, out, resume, echo, timer):
     """The jobs in ``n`` workers; as soon as both hands of a joint bimanual case are done its joint
     optimisation becomes a job too, and the compatibility table one when every case is done.
     Returns ``(results, walls, bimanual parts for run_bimanual(computed=...))``."""
-    import multiprocessing
-    from concurrent.futures import FIRST_COMPLETED, wait
-
-    from ..optim.evaluate import ProcessPool
-
     echo(f"running the {len(jobs)} jobs side by side in {n} worker processes (optimiser.parallel = \"cases\")")
     q = multiprocessing.get_context("spawn").Queue()
     pool = ProcessPool(n, initializer=_init_worker, initargs=(q,))

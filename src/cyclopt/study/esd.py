@@ -17,7 +17,10 @@ from __future__ import annotations
 import functools
 from typing import cast
 
+from ..problem import DesignProblem
 from ..statics import PointLoad
+from .build import build_problem, design_space, load_recording, reduce_for_optimisation, track_of
+from .config import CaseConfig, Curvature, load_preset
 
 __all__ = ["KNIFE_WEIGHT", "INSTRUMENTS", "CASES", "default_esd_problem"]
 
@@ -32,9 +35,6 @@ CASES = ("single", "double")
 @functools.lru_cache(maxsize=2)
 def _default_taskspace(reduce: bool):
     # Generating and ingesting the synthetic recording takes seconds: once per process.
-    from .build import load_recording, reduce_for_optimisation
-    from .config import load_preset
-
     cfg = load_preset("full")
     ts = load_recording(cfg.task)
     return reduce_for_optimisation(ts, cfg.task.max_samples) if reduce else ts
@@ -72,9 +72,6 @@ def default_esd_problem(
     **options
         Overrides of the case study's :class:`ObjectiveOptions` (e.g. ``method="numpy"``).
     """
-    from .build import build_problem, design_space, reduce_for_optimisation, track_of
-    from .config import CaseConfig, Curvature, load_preset
-
     if instrument not in INSTRUMENTS:
         raise ValueError(f"instrument must be one of {INSTRUMENTS}, got {instrument!r}")
     if case not in CASES:
@@ -90,7 +87,5 @@ def default_esd_problem(
     sp = design_space(cfg, case_cfg, **(space or {}))
     problem = build_problem(cfg, instrument, case_cfg, track_of(taskspace, instrument), space=sp)
     if options:
-        from ..problem import DesignProblem
-
         problem = DesignProblem(problem.space, problem.track, problem.options.model_copy(update=options))
     return problem

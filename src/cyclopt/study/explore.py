@@ -2,7 +2,7 @@
 
 For each case of a study configuration, each *lever* (a change to the design
 space or the clearance rule, named in the seed's discussion) is optimised with
-the case study's own pipeline (:func:`cyclopt.study.casestudy.optimise_verified`:
+the case study's own pipeline (:func:`cyclopt.study.verify.optimise_verified`:
 reduced task-space from the fitted standard, verified on the full one) at one
 budget, next to the unchanged problem at the same budget ("none"). The answer
 per case is the first lever, in the configuration's order (list the smallest
@@ -49,7 +49,12 @@ from typing import Any, Callable, Literal
 import numpy as np
 from pydantic import Field, ValidationError
 
-from .config import ConfigError, FrozenModel, format_validation_error
+from ..design import Design
+from ..problem import DesignProblem
+from . import build as cb
+from .bestknown import task_tag
+from .config import PRESETS, ConfigError, FrozenModel, format_validation_error, load_config, load_preset
+from .verify import optimise_verified
 
 __all__ = ["Lever", "ExploreConfig", "load_explore_config", "run_explore", "format_explore", "what_it_takes"]
 
@@ -108,8 +113,6 @@ def load_explore_config(path, *, evals: int | None = None, cases: list[str] | No
 
 
 def _study_config(name: str):
-    from .config import PRESETS, load_config, load_preset
-
     return load_preset(name) if name in PRESETS else load_config(name)
 
 
@@ -123,15 +126,10 @@ def _extend(design, n: int):
     for j in range(k):
         d["tendons"].append({"theta": float(np.mod(th0 + np.pi / 3 + 2 * np.pi * j / 3, 2 * np.pi)),
                              "feed_x": float(design.feed_x[3]), "attach": float(design.attach[3])})
-    from ..design import Design
-
     return Design.from_dict(d, source="extended standard")
 
 
 def _lever_problems(cfg, lever: Lever, case, instrument, full_track, red_track):
-    from ..problem import DesignProblem
-    from . import build as cb
-
     design = cfg.design
     upd: dict[str, Any] = {}
     if lever.n_tendons is not None:
@@ -174,10 +172,6 @@ def what_it_takes(rows: list[dict], target_pct: float) -> str:
 
 def run_explore(ecfg: ExploreConfig, *, echo: Callable[[str], Any] | None = None) -> dict[str, Any]:
     """Optimise every lever of every case; ``{"cases": [{"case", "rows", "answer"}], ...}`` (JSON-ready)."""
-    from . import build as cb
-    from . import casestudy as cs
-    from .bestknown import task_tag
-
     echo = echo or (lambda s: print(s, flush=True))
     cfg = _study_config(ecfg.study)
     keys = [f"{i}/{c.name}" for i in cfg.instruments for c in cfg.cases]
@@ -189,7 +183,7 @@ def run_explore(ecfg: ExploreConfig, *, echo: Callable[[str], Any] | None = None
     # Refused here, before any optimisation, if no scaffold of the study can hold it.
     ts = cb.load_study_task(cfg, cfg.task, out_dir=Path(tempfile.mkdtemp(prefix="explore-")), echo=echo)
     cfg = cb.studied_config(cfg, {cfg.task.label: ts}, echo)  # a hand the recording lacks: skipped, with a note
-    red = cs.reduce_for_optimisation(ts, cfg.task.max_samples)
+    red = cb.reduce_for_optimisation(ts, cfg.task.max_samples)
     levers = [Lever(name="none")] + list(ecfg.levers)
     out_cases = []
     for instrument in cfg.instruments:
@@ -209,7 +203,7 @@ def run_explore(ecfg: ExploreConfig, *, echo: Callable[[str], Any] | None = None
                     update={"method": ecfg.method, "starts": ecfg.seeds, "workers": 1})})
                 t = time.perf_counter()
                 with tempfile.TemporaryDirectory(prefix="explore-ckpt-") as d:
-                    x, rounds, info = cs.optimise_verified(
+                    x, rounds, info = optimise_verified(
                         reduced, full_obj, x0, cfg=ocfg, max_evals=ecfg.evals,
                         seed=cb.seed_for(cfg.optimiser.seed, f"explore/{key}/{lever.name}"),
                         ckpt=Path(d) / "l.ckpt", resume=False, executor=None, label=f"{key} [{lever.name}]",

@@ -27,7 +27,7 @@ from .._json import read_finished
 
 __all__ = ["OutDirError", "prepare_out_dir", "atomic_write_text", "atomic_write_json", "RESULTS_NAME",
            "LOCK_NAME", "MANIFEST_NAME", "run_lock", "read_manifest", "write_manifest", "read_finished", "Keep",
-           "finish_out_dir"]
+           "finish_out_dir", "finished_case"]
 
 RESULTS_NAME = "results.json"
 #: What a run writes beside results.json (cyclopt.report.schema: the arrays, the --pretty-results copy).
@@ -75,6 +75,24 @@ def prepare_out_dir(out: str | os.PathLike, *, resume: bool = False, force: bool
 
 def atomic_write_json(path: str | os.PathLike, data: Any) -> Path:
     return atomic_write_text(path, strict_json.dumps(data, indent=1) + "\n")
+
+
+def finished_case(out: str | os.PathLike, slug: str, label: str, *, resume: bool,
+                  echo) -> tuple[Path, dict | None]:
+    """A job's finished result: ``(out/checkpoints/<slug>.case.json, what it holds)``.
+
+    What it holds is returned only on ``resume`` (the job then says "finished earlier, kept" through
+    ``echo`` and is not run again); otherwise, or when there is none (or it is damaged,
+    :func:`cyclopt._json.read_finished`), None: the job runs and writes its result to that path.
+    ``out/checkpoints/`` is created if missing.
+    """
+    ckpt = Path(out) / "checkpoints"
+    ckpt.mkdir(parents=True, exist_ok=True)
+    done = ckpt / f"{slug}.case.json"
+    kept = read_finished(done, echo) if resume else None
+    if kept is not None:
+        echo(f"{label}: finished earlier, kept ({done.name})")
+    return done, kept
 
 
 # ------------------------------------------------------- what a finished run keeps

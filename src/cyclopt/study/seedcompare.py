@@ -40,9 +40,12 @@ from ..data.taskspace import Track
 from ..design import Design
 from ..feasibility import tension_margin
 from ..kinematics import bend_rotation, tip_pose_from_tool_pose, tool_pose_from_tip_pose
+from ..problem import DesignProblem
 from ..reference import seed_reference
+from ..report.schema import CASE_NAMES, load_results, validate_results
 from ..rotations import matrix_from_quaternion, yaw_pitch_roll_from_matrix
 from ..statics import PointLoad
+from ..workspace import dexterous_feasible, inside_scaffold, mean_rotation, orientation_grid, plane_grid, task_coverage
 
 __all__ = [
     "CAUSE_SWITCHES",
@@ -83,8 +86,6 @@ def area_sensitivity(problem, design: Design, ranges_deg: Iterable[float] = SENS
     dict
         ``range_deg → area`` in cm² (keys as given, e.g. ``{5: 2.1, 10: 0.4, 15: 0.0}``).
     """
-    from ..problem import DesignProblem
-
     out = {}
     for r in ranges_deg:
         opt = problem.options.model_copy(update={"dexterous_yaw": math.radians(r), "dexterous_pitch": math.radians(r),
@@ -95,8 +96,6 @@ def area_sensitivity(problem, design: Design, ranges_deg: Iterable[float] = SENS
 
 
 def _orientation_set(reference, half_range: float, step: float) -> np.ndarray:
-    from ..workspace import orientation_grid
-
     return orientation_grid(reference, half_range, half_range, step)
 
 
@@ -136,8 +135,6 @@ def dexterous_area_variant(design: Design, *, plane_x: float, radius: float, ste
     float
         cm².
     """
-    from ..workspace import dexterous_feasible, inside_scaffold, plane_grid
-
     Q = np.asarray(plane_grid(plane_x, radius, step))
     O = _orientation_set(reference, half_range, orientation_step)
     if pivot == "tip":
@@ -264,8 +261,6 @@ def _task_track(c) -> Track | None:
 
 
 def _mean_yaw_pitch_deg(c) -> tuple[float, float] | None:
-    from ..workspace import mean_rotation
-
     tr = _task_track(c)
     if tr is None:
         return None
@@ -275,8 +270,6 @@ def _mean_yaw_pitch_deg(c) -> tuple[float, float] | None:
 
 def _load_sensitivity(c, extreme_force) -> dict[str, float] | None:
     """Coverage (%) of the case's optimised design on its stored task samples under other loads."""
-    from ..workspace import task_coverage
-
     tr = _task_track(c)
     if tr is None:
         return None
@@ -307,8 +300,6 @@ def shape_table(results) -> list[dict[str, Any]]:
         seed's numbers, text), ``ours`` (text), ``holds`` (True, False, or None
         when our results lack what the claim needs) and ``why``.
     """
-    from ..report.schema import CASE_NAMES, validate_results
-
     res = validate_results(results)
     ref = seed_reference()
     tabs = ref["tables"]
@@ -471,8 +462,6 @@ def shape_table_markdown(results) -> str:
 def main(argv=None) -> int:
     """``python -m cyclopt.study.seedcompare OUT/results.json``: print the shape table (Markdown)."""
     import argparse
-
-    from ..report.schema import load_results
 
     ap = argparse.ArgumentParser(prog="python -m cyclopt.study.seedcompare", description=main.__doc__)
     ap.add_argument("results", help="a run's results.json")

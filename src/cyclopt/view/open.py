@@ -25,7 +25,7 @@ from ..data.taskspace import TaskSpace, read_taskspace
 from ..design import Design, DesignError
 from ..problem import DesignProblem, DesignSpace
 from ..study import build
-from ..study.casestudy import case_slug
+from ..study.names import case_slug
 from ..study.config import CaseConfig, ConfigError, InstrumentConfig, StudyConfig, load_config, load_preset
 from ..workspace import TaskFrameError, check_task_frame
 from .fields import Limits
