@@ -10,40 +10,17 @@ from typer.testing import CliRunner
 from cyclopt.cli import app
 from cyclopt.study.config import ConfigError
 from cyclopt.study.explore import ExploreConfig, Lever, load_explore_config, what_it_takes
+from studyfiles import study_toml
 
-STUDY = """
-name = "tiny"
-baseline = false
-tension_min_N = 1.0
-tension_max_N = 60.0
-[task]
-source = "synthetic-esd"
-seed = 3
-duration_s = 8.0
-max_samples = 40
-[[cases]]
-name = "single curvature, 70 mm"
-curvature = "single"
-bowel_diameter_mm = 70.0
-[instruments.right]
-loads = "zero"
-weight_N = 0.1
-weight_at_mm = 30.0
-[design]
-n_tendons = 6
-scaffold_length_mm = 100.0
-tool_length_min_mm = 40.0
-tool_length_max_mm = 140.0
-[workspace]
-step_mm = 6.0
-[standard]
-l_att_mm = [20.0, 40.0]
-l_entry_mm = [40.0, 60.0]
-[optimiser]
-max_evals = 100
-swarm_size = 8
-workers = 1
-"""
+#: The tiny study on a short synthetic recording: one hand with the knife's weight, a 6-tendon design.
+STUDY = study_toml(
+    tension_min_N=1.0, tension_max_N=60.0,
+    task={"source": "synthetic-esd", "seed": 3, "duration_s": 8.0, "max_samples": 40},
+    cases=[{"name": "single curvature, 70 mm", "curvature": "single", "bowel_diameter_mm": 70.0}],
+    instruments={"right": {"loads": "zero", "weight_N": 0.1, "weight_at_mm": 30.0}},
+    design={"n_tendons": 6, "scaffold_length_mm": 100.0, "tool_length_min_mm": 40.0, "tool_length_max_mm": 140.0},
+    optimiser={"max_evals": 100, "swarm_size": 8, "workers": 1},
+)
 
 EXPLORE = """
 study = "study.toml"

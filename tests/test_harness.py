@@ -34,6 +34,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from cyclopt.cli import run as cli
+from cyclopt.data.taskspace import TaskSpace
+from studyfiles import TASK, home_track, study_toml
 
 #: Task-space damage that only the one validation of every task-space (issue 29 item 1,
 #: ``cyclopt.data.check_taskspace``: rotations orthonormal with det +1, positions finite and
@@ -48,15 +50,7 @@ COUNTS: Counter = Counter()
 # ------------------------------------------------------------------ generated files
 def _task(rng, k=40):
     """A small valid task near the standard design's home pose (straight tool), one instrument 'left'."""
-    import cyclopt
-    from cyclopt.data.taskspace import TaskSpace, Track
-    from cyclopt.rotations import matrix_from_yaw_pitch_roll
-
-    d = cyclopt.standard_design()
-    p, R = cyclopt.home_pose(d)
-    P = p + rng.uniform(-0.004, 0.004, (k, 3))
-    Rs = R @ matrix_from_yaw_pitch_roll(rng.uniform(-0.04, 0.04, (k, 3)))
-    return TaskSpace({"left": Track(np.arange(k) / 30.0, P, Rs, np.zeros((k, 3)))})
+    return TaskSpace({"left": home_track(rng, k)})
 
 
 def _damage_bytes(kind: str, data: bytes, rng, *, lines: bool = False) -> bytes:
@@ -140,29 +134,14 @@ def write_design(folder: Path, kind: str, rng) -> Path:
     return path
 
 
-TOML = """
-name = "h"
-baseline = false
-[task]
-source = "file"
-path = "{task}"
-max_samples = 30
-[[cases]]
-name = "straight, 70 mm"
-curvature = "straight"
-bowel_diameter_mm = 70.0
-[instruments.left]
-loads = "zero"
-[optimiser]
-max_evals = {evals}
-swarm_size = 12
-workers = 1
-"""
+def _toml(task: str, evals: int) -> str:
+    return study_toml(name="h", task=dict(TASK, path=task, max_samples=30), workspace=None, standard=None,
+                      optimiser={"max_evals": evals, "swarm_size": 12, "workers": 1})
 
 
 def write_config(folder: Path, kind: str, rng, task: Path) -> Path:
     path = folder / f"study-{kind}.toml"
-    text = TOML.format(task=task.name, evals=60)
+    text = _toml(task.name, 60)
     if kind == "nonfinite":
         text = text.replace("bowel_diameter_mm = 70.0", "bowel_diameter_mm = inf")
     elif kind == "huge":

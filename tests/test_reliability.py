@@ -70,14 +70,15 @@ import pytest  # noqa: E402
 
 from cyclopt._json import loads_strict  # noqa: E402
 from cyclopt.cli import run as cli  # noqa: E402
+from studyfiles import write_task  # noqa: E402
 
 
 def _tiny(folder):
-    from test_study_layer import TINY, _write_task
+    from test_study_layer import tiny
 
-    _write_task(folder / "study")
+    write_task(folder / "study", "suture.csv")
     toml = folder / "study" / "study.toml"
-    toml.write_text(TINY.format(path="suture.csv"))
+    toml.write_text(tiny("suture.csv"))
     return toml
 
 
@@ -191,13 +192,11 @@ def test_a_full_disk_is_a_named_error_with_the_path_and_the_space_needed(tiny, t
 # ------------------------------------------------------------------ duplicates in a study
 def test_the_same_recording_twice_in_a_study_is_refused_by_content(tmp_path, capsys):
     """rec1.csv and a copy of its samples as other.npz: the "held-out" score would be in-sample."""
-    from test_study_layer import _write_task
-
     from cyclopt.data.taskspace import read_taskspace
 
     data = tmp_path / "data"
-    _write_task(data, "rec1.csv", seed=0)
-    _write_task(data, "rec2.csv", seed=1)
+    write_task(data, "rec1.csv", seed=0)
+    write_task(data, "rec2.csv", seed=1)
     read_taskspace(data / "rec1.csv").save(data / "other.npz")
     recs = "".join(f'[[recordings]]\nsource = "file"\npath = "{n}"\n' for n in ("rec1.csv", "rec2.csv", "other.npz"))
     (data / "s.toml").write_text(recs + """
@@ -224,11 +223,9 @@ workers = 1
 def test_evaluate_json_is_strict_when_a_value_is_not_finite(tmp_path, capsys):
     """A task at the edge of the tool's reach: nothing is reached, the smallest margin is -inf; it used to
     print -Infinity. (Farther away, 0.3 m, the task is now refused before any computation: issue 22.)"""
-    from test_study_layer import _write_task
-
     from cyclopt.design import standard_design
 
-    task = _write_task(tmp_path, "far.csv", shift=(0.08, 0.0, 0.0))
+    task = write_task(tmp_path, "far.csv", shift=(0.08, 0.0, 0.0))
     design = tmp_path / "d.json"
     design.write_text(standard_design().to_json())
     assert cli(["evaluate", str(design), str(task), "--instrument", "left", "--json"]) == 0

@@ -11,8 +11,9 @@ import pytest
 from typer.testing import CliRunner
 
 from cyclopt.cli import app
-from cyclopt.data.taskspace import TaskSpace, Track, write_taskspace_csv
+from cyclopt.data.taskspace import TaskSpace, Track
 from cyclopt.study.config import ConfigError, load_config, load_preset
+from studyfiles import OPTIMISER, study_toml, write_task
 
 runner = CliRunner()
 ROOT = Path(__file__).resolve().parents[1]
@@ -20,52 +21,15 @@ ROOT = Path(__file__).resolve().parents[1]
 #: One case on a small task-space file: a run of seconds. Keys it does not give come from the preset,
 #: among them ones the presets set differently (the full preset's portfolio of three starts,
 #: its baseline budget): exactly what a resolved file must not take from the preset again.
-TINY = """
-name = "reproduce"
-baseline = false
-export_parts = false
-[task]
-source = "file"
-path = "task.csv"
-max_samples = 40
-[[cases]]
-name = "straight, 70 mm"
-curvature = "straight"
-bowel_diameter_mm = 70.0
-[instruments.left]
-loads = "zero"
-[workspace]
-step_mm = 6.0
-[standard]
-l_att_mm = [20.0, 40.0]
-l_entry_mm = [40.0, 60.0]
-[optimiser]
-max_evals = 90
-swarm_size = 12
-workers = 1
-checkpoint_every = 1
-[bimanual]
-enabled = false
-"""
-
-
-def _track(rng, k=60):
-    """``k`` samples near the standard design's home pose (straight tool, 35 mm scaffold)."""
-    import cyclopt
-    from cyclopt.rotations import matrix_from_yaw_pitch_roll
-
-    d = cyclopt.standard_design()
-    p, R = cyclopt.home_pose(d)
-    P = p + rng.uniform(-0.004, 0.004, (k, 3))
-    Rs = R @ matrix_from_yaw_pitch_roll(rng.uniform(-0.04, 0.04, (k, 3)))
-    return Track(np.arange(k) / 30.0, P, Rs, np.zeros((k, 3)))
+TINY = study_toml(name="reproduce", export_parts=False, optimiser=dict(OPTIMISER, max_evals=90),
+                  bimanual={"enabled": False})
 
 
 @pytest.fixture()
 def study(tmp_path):
     data = tmp_path / "study"
     data.mkdir()
-    write_taskspace_csv(TaskSpace({"left": _track(np.random.default_rng(0))}), data / "task.csv")
+    write_task(data)
     (data / "study.toml").write_text(TINY)
     return data / "study.toml"
 

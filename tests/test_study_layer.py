@@ -16,64 +16,25 @@ import pytest
 from typer.testing import CliRunner
 
 from cyclopt.cli import app
-from cyclopt.data.taskspace import TaskSpace, Track, write_taskspace_csv
+from cyclopt.data.taskspace import TaskSpace
 from cyclopt.study.build import build_problem, design_space, objective_options
 from cyclopt.study.config import ConfigError, config_from_dict, load_config, load_preset
 from cyclopt.study.outdir import LOCK_NAME, OutDirError, run_lock
+from studyfiles import TASK, home_track, study_toml, write_task
 
 runner = CliRunner()
 
-TINY = """
-name = "suturing"
-baseline = false
-[task]
-source = "file"
-path = "{path}"
-max_samples = 40
-[[cases]]
-name = "straight, 70 mm"
-curvature = "straight"
-bowel_diameter_mm = 70.0
-[instruments.left]
-loads = "zero"
-[workspace]
-step_mm = 6.0
-[standard]
-l_att_mm = [20.0, 40.0]
-l_entry_mm = [40.0, 60.0]
-[optimiser]
-max_evals = 120
-swarm_size = 12
-workers = 1
-checkpoint_every = 1
-"""
-
-
-def _track(rng, k=60, shift=(0.0, 0.0, 0.0)):
-    """A small task near the standard design's home pose (straight tool, 35 mm scaffold)."""
-    import cyclopt
-    from cyclopt.rotations import matrix_from_yaw_pitch_roll
-
-    d = cyclopt.standard_design()
-    p, R = cyclopt.home_pose(d)
-    P = p + np.asarray(shift) + rng.uniform(-0.004, 0.004, (k, 3))
-    Rs = R @ matrix_from_yaw_pitch_roll(rng.uniform(-0.04, 0.04, (k, 3)))
-    return Track(np.arange(k) / 30.0, P, Rs, np.zeros((k, 3)))
-
-
-def _write_task(folder: Path, name="suture.csv", seed=0, shift=(0.0, 0.0, 0.0)) -> Path:
-    folder.mkdir(parents=True, exist_ok=True)
-    path = folder / name
-    write_taskspace_csv(TaskSpace({"left": _track(np.random.default_rng(seed), shift=shift)}), path)
-    return path
+def tiny(path: str) -> str:
+    """The tiny study TOML (one case, 120 evaluations, no baseline) on the task file ``path``."""
+    return study_toml(name="suturing", task=dict(TASK, path=path))
 
 
 @pytest.fixture()
 def project(tmp_path):
     """A TOML next to its task-space CSV (relative path), and another working directory."""
     data = tmp_path / "study"
-    _write_task(data)
-    (data / "study.toml").write_text(TINY.format(path="suture.csv"))
+    write_task(data, "suture.csv")
+    (data / "study.toml").write_text(tiny("suture.csv"))
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
     return data / "study.toml", elsewhere
@@ -86,7 +47,7 @@ def test_paths_are_relative_to_the_toml_and_checked_before_anything_runs(project
     assert Path(cfg.task.path) == (toml.parent / "suture.csv").resolve()
     assert cfg.task.label == "suture.csv" and not cfg.task.synthetic
     missing = tmp_path / "missing.toml"
-    missing.write_text(TINY.format(path="nope.csv"))
+    missing.write_text(tiny("nope.csv"))
     with pytest.raises(ConfigError, match=r"path: file not found: .*nope\.csv"):
         load_config(missing, base=load_preset("quick"))
     # The CLI refuses before it makes out/.
@@ -192,7 +153,7 @@ def test_optimise_a_task_csv_with_a_straight_case_from_another_directory(project
 def test_study_on_three_recordings_given_as_files(tmp_path):
     data = tmp_path / "data"
     for k in range(3):
-        _write_task(data, f"rec{k + 1}.csv", seed=k, shift=(0.0, 0.002 * k, 0.0))
+        write_task(data, f"rec{k + 1}.csv", seed=k, shift=(0.0, 0.002 * k, 0.0))
     (data / "study.toml").write_text("""
 name = "three"
 [[recordings]]
@@ -399,7 +360,7 @@ def test_cohort_study_runs_the_method_the_configuration_names(tmp_path):
     """`[optimiser] method = "cma-es"` in cyclopt study runs CMA-ES (it silently ran the hybrid before)."""
     data = tmp_path / "data"
     for k in range(2):
-        _write_task(data, f"rec{k + 1}.csv", seed=k)
+        write_task(data, f"rec{k + 1}.csv", seed=k)
     (data / "s.toml").write_text("""
 [[recordings]]
 source = "file"
@@ -451,7 +412,7 @@ def test_standard_workspace_and_evaluate_agree_on_coverage_area_and_band(tmp_pat
     import re
 
     rng = np.random.default_rng(7)
-    track = _track(rng, k=80, shift=(0.0, 0.012, 0.0))  # some samples put the tool origin outside
+    track = home_track(rng, k=80, shift=(0.0, 0.012, 0.0))  # some samples put the tool origin outside
     task = tmp_path / "t.npz"
     TaskSpace({"left": track}).save(task)
     design = tmp_path / "std.json"

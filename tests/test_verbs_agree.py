@@ -16,35 +16,18 @@ import pytest
 from typer.testing import CliRunner
 
 from cyclopt.cli import app
-from cyclopt.data.taskspace import TaskSpace, Track
+from cyclopt.data.taskspace import TaskSpace
+from studyfiles import home_track, study_toml
 
 runner = CliRunner()
 
-STUDY = """
-name = "agree"
-baseline = false
-[[cases]]
-name = "straight, 70 mm"
-curvature = "straight"
-bowel_diameter_mm = 70.0
-[instruments.left]
-loads = "measured"
-[optimiser]
-max_evals = 10
-"""
+STUDY = study_toml(name="agree", task=None, workspace=None, standard=None,
+                   instruments={"left": {"loads": "measured"}}, optimiser={"max_evals": 10})
 
 
 def _task(rng, k=70):
     """A small task near the standard design's home pose, partly out of its reach (some misses)."""
-    import cyclopt
-    from cyclopt.rotations import matrix_from_yaw_pitch_roll
-
-    d = cyclopt.standard_design()
-    p, R = cyclopt.home_pose(d)
-    P = p + np.array([0.0, 0.01, 0.0]) + rng.uniform(-0.02, 0.02, (k, 3))
-    Rs = R @ matrix_from_yaw_pitch_roll(rng.uniform(-0.3, 0.3, (k, 3)))
-    F = rng.uniform(-2.0, 2.0, (k, 3))
-    return Track(np.arange(k) / 30.0, P, Rs, F)
+    return home_track(rng, k, shift=(0.0, 0.01, 0.0), spread_m=0.02, angle_rad=0.3, force_n=2.0)
 
 
 def _ok(args):

@@ -45,8 +45,8 @@ from ..data.taskspace import TaskSpace
 from ..optim.evaluate import ProcessPool
 from ..parallel import connect
 from ..problem.timing import StageTimer, TimedExecutor
-from ..report.figures import figures_dir, write_figures
-from ..report.html import write_report
+from .. import report as reports  # its write_report / write_figures: the package's (lazy: plotly, matplotlib)
+from ..report.figures import figures_dir
 from ..report.schema import PaperClaim, Results, collect_meta, load_results, save_results
 from .bimanual import run_bimanual
 from .build import load_study_task, reduce_for_optimisation, regeneration, studied_config
@@ -216,10 +216,11 @@ def _run_study(cfg: StudyConfig, out: Path, *, resume: bool, force: bool, execut
                 # The static figures (matplotlib) in a second process while the HTML report is built;
                 # the report reads them last (its static section), so it waits only if they are not done.
                 with ProcessPool(1) as pool:
-                    later = pool.submit(write_figures, results, figures_dir(out))
-                    write_report(results, out, figures=_when_done(later), plotly_js_mode=plotly_js)
+                    later = pool.submit(reports.write_figures, results, figures_dir(out))
+                    reports.write_report(results, out, figures=_when_done(later), plotly_js_mode=plotly_js)
             else:
-                write_report(results, out, figures=write_figures(results, figures_dir(out)), plotly_js_mode=plotly_js)
+                reports.write_report(results, out, figures=reports.write_figures(results, figures_dir(out)),
+                                     plotly_js_mode=plotly_js)
         # The report's own time is known only once it is written: results.json gets it too.
         meta = meta.model_copy(update={"breakdown": timer.as_dict()})
         results = results.model_copy(update={"meta": meta})
