@@ -116,6 +116,7 @@ def score(cp: CaseProblem, x) -> dict:
 
 def search(cp: CaseProblem, cfg, *, evals: int, runs: list[tuple[str, int]], echo) -> dict:
     """Run every (method, seed) of ``runs`` through the default pipeline; the best on the full task."""
+    from cyclopt.study.plan import optimiser_plan
     from cyclopt.study.verify import optimise_verified
 
     tried = []
@@ -130,8 +131,9 @@ def search(cp: CaseProblem, cfg, *, evals: int, runs: list[tuple[str, int]], ech
         seed = cp.seed + 7919 * (k + 1)  # not the default run's seeds
         with tempfile.TemporaryDirectory(prefix="bestknown-ckpt-") as d:
             t = time.perf_counter()
-            x, rounds, info = optimise_verified(cp.reduced, cp.full_obj, cp.x_std, cfg=ocfg, max_evals=evals,
-                                                seed=seed, ckpt=Path(d) / "run.ckpt", resume=False, executor=None,
+            x, rounds, info = optimise_verified(cp.reduced, cp.full_obj, cp.x_std,
+                                                plan=optimiser_plan(ocfg, max_evals=evals, rng_seed=seed),
+                                                ckpt=Path(d) / "run.ckpt", resume=False, executor=None,
                                                 label=f"{cp.key} [{method} #{k}]", echo=echo,
                                                 extra_initial=cp.x_straight)
         s = score(cp, x)

@@ -49,13 +49,14 @@ def main():
     from cyclopt.problem import DesignProblem
     from cyclopt.study.build import fit_standard_for, objective_options, reduce_for_optimisation
     from cyclopt.study.config import load_preset
+    from cyclopt.study.plan import bimanual_plan, joint_plan
 
     cfg = load_preset("full")
     case = next(c for c in cfg.cases if c.curvature == "double" and c.bowel_diameter_mm == 70.0)
     max_samples = args.max_samples or cfg.task.max_samples
     t0 = time.perf_counter()
     ts = default_taskspace(cfg.task.seed)
-    joint, _ = build_bimanual_problem(cfg, ts, case, max_samples=max_samples)
+    joint, _ = build_bimanual_problem(bimanual_plan(cfg), joint_plan(cfg, case), ts, max_samples=max_samples)
     red = reduce_for_optimisation(ts, max_samples)
     single = {h: DesignProblem(joint.space.spaces[h], red[h], objective_options(cfg, cfg.instruments[h]))
               for h in joint.hands}
@@ -108,6 +109,7 @@ def main():
 
 def compare(cfg, ts, case, std, budget, verify=False):
     from cyclopt.study.bimanual import run_bimanual_case
+    from cyclopt.study.plan import bimanual_plan, joint_plan
     from cyclopt.optim import minimize
     from cyclopt.problem import DesignProblem
     from cyclopt.study.build import design_space, objective_options, reduce_for_optimisation, vector_of
@@ -123,7 +125,8 @@ def compare(cfg, ts, case, std, budget, verify=False):
         sep[h] = space.to_design(res.x)
         print(f"\n{h} alone: {budget} evaluations, best {res.fun:.4f}, {time.perf_counter() - t:.0f} s")
     t = time.perf_counter()
-    out = run_bimanual_case(cfg, ts, case, separate=sep, standard=std, max_evals=budget, n_frames=0, verify=verify)
+    out = run_bimanual_case(bimanual_plan(cfg), joint_plan(cfg, case), ts, separate=sep, standard=std, max_evals=budget,
+                            n_frames=0, verify=verify)
     print(f"joint: {budget} evaluations, {time.perf_counter() - t:.0f} s wall (build, optimise, score)")
     print(f"\n{'pair':22}{'holes':>6}{'colliding':>11}{'%':>6}{'t-t':>7}{'t-o':>7}{'o-o':>7}"
           f"{'left %':>8}{'right %':>8}{'both %':>8}")

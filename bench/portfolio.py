@@ -55,6 +55,7 @@ def optimise_case(preset: str, key: str, seed: int, **optimiser):
     ``seed`` with the preset's budget and ``optimiser`` overrides; ``(cp, x, rounds, info, wall_s)``.
     The one run both this bench and ``bench/spread.py`` time."""
     from cyclopt.study import build
+    from cyclopt.study.plan import optimiser_plan
     from cyclopt.study.verify import optimise_verified
     from cyclopt.study.config import load_preset
 
@@ -64,8 +65,9 @@ def optimise_case(preset: str, key: str, seed: int, **optimiser):
     t = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="bench-case-") as d:
         x, rounds, info = optimise_verified(
-            cp.reduced, cp.full_obj, cp.x_std, cfg=cfg, max_evals=base.optimiser.max_evals,
-            seed=build.seed_for(seed, key), ckpt=Path(d) / "c.ckpt", resume=False, executor=None, label=key,
+            cp.reduced, cp.full_obj, cp.x_std,
+            plan=optimiser_plan(cfg, max_evals=base.optimiser.max_evals, rng_seed=build.seed_for(seed, key)),
+            ckpt=Path(d) / "c.ckpt", resume=False, executor=None, label=key,
             echo=lambda s: None, extra_initial=cp.x_straight)
     return cp, x, rounds, info, time.perf_counter() - t
 

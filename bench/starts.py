@@ -33,6 +33,7 @@ def main(argv=None) -> None:
 
     from cyclopt.optim.evaluate import ProcessPool
     from cyclopt.study import build
+    from cyclopt.study.plan import optimiser_plan
     from cyclopt.study.verify import optimise_verified
     from cyclopt.study.config import load_preset
 
@@ -54,8 +55,10 @@ def main(argv=None) -> None:
                     t = time.perf_counter()
                     with tempfile.TemporaryDirectory() as d:
                         x, _, _ = optimise_verified(
-                            reduced, full_obj, x_curved, cfg=cfg, max_evals=cfg.optimiser.max_evals,
-                            seed=build.seed_for(seed, key), ckpt=Path(d) / "c.ckpt", resume=False, executor=pool,
+                            reduced, full_obj, x_curved,
+                            plan=optimiser_plan(cfg, max_evals=cfg.optimiser.max_evals,
+                                                rng_seed=build.seed_for(seed, key)),
+                            ckpt=Path(d) / "c.ckpt", resume=False, executor=pool,
                             label=key, echo=lambda s: None, extra_initial=extra)
                     cov = 100.0 * float(full.coverage(space.to_design(x))[0])
                     rows.append((key, variant, seed, cov))

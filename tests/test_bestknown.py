@@ -74,8 +74,8 @@ def test_a_stored_reference_is_shown_only_for_the_task_it_was_measured_on():
 
     cfg = load_preset("full")
     assert task_tag(cfg.task) == "synthetic-esd/2 seed 0"
-    assert best_known_for(cfg, "baseline")["volume_cm3"] > 0  # the mock-up baseline, carried over
+    assert best_known_for(task_tag(cfg.task), "baseline")["volume_cm3"] > 0  # the mock-up baseline, carried over
     other = cfg.model_copy(update={"task": cfg.task.model_copy(update={"seed": 1})})
-    assert best_known_for(other, "baseline") is None  # another recording: not this task's reference
+    assert best_known_for(task_tag(other.task), "baseline") is None  # another recording: not this task's reference
     index = load_bestknown(ROOT / "bench" / "bestknown-legacy")
     assert {e["task_tag"] for e in index.values()} == {"synthetic-esd-legacy seed 0"}

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from cyclopt.study.bimanual import compatibility_table, reduce_synchronised
+from cyclopt.study.plan import bimanual_plan, joint_plan
 from cyclopt.bimanual.collisions import check_collisions
 from cyclopt.bimanual.compat import compatibility
 from cyclopt.bimanual.problem import sample_margins
@@ -82,7 +83,7 @@ def test_compatibility_table_groups_case_results():
               "optimised": {"design": (d if h == "left" else turned(d, 1.0)).to_dict()}} for h in ("left", "right")]
     cases.append({"instrument": "left", "case": "lonely", "standard": {"design": d.to_dict()},
                   "optimised": {"design": d.to_dict()}})
-    rows = compatibility_table(cfg, ts, cases, n_frames=0)
+    rows = compatibility_table(bimanual_plan(cfg), ts, cases, n_frames=0)
     assert [r["case"] for r in rows] == ["c"]
     assert rows[0]["standard"]["holes"]["n_conflicts"] == 6
     assert rows[0]["optimised"]["holes"]["n_conflicts"] == 0
@@ -110,7 +111,8 @@ def test_run_bimanual_case_writes_compares_and_resumes(tmp_path):
     std = {"left": d, "right": d}
     sep = {"left": d, "right": turned(d, 1.0)}
     msgs = []
-    res = run_bimanual_case(cfg, ts, case, separate=sep, standard=std, max_evals=40, out=tmp_path,
+    plan, jp = bimanual_plan(cfg), joint_plan(cfg, case)
+    res = run_bimanual_case(plan, jp, ts, separate=sep, standard=std, max_evals=40, out=tmp_path,
                             echo=msgs.append, n_frames=5, max_samples=15, verify=True)
     json.dumps(res)
     assert set(res) >= {"joint", "separate", "standard", "joint_design", "optimiser"}
@@ -123,9 +125,9 @@ def test_run_bimanual_case_writes_compares_and_resumes(tmp_path):
     # the kept joint design is never worse on the full recording than the separate pair it started from
     from cyclopt.study.bimanual import _pair_vector, build_bimanual_problem
 
-    _, full = build_bimanual_problem(cfg, ts, case, max_samples=15)
+    _, full = build_bimanual_problem(plan, jp, ts, max_samples=15)
     assert full(full.space.from_designs(joint)) <= full(_pair_vector(full, sep)) + 1e-12
-    again = run_bimanual_case(cfg, ts, case, separate=sep, standard=std, max_evals=40, out=tmp_path, resume=True,
+    again = run_bimanual_case(plan, jp, ts, separate=sep, standard=std, max_evals=40, out=tmp_path, resume=True,
                               echo=msgs.append)
     assert again == res and "finished earlier" in msgs[-1]
 
@@ -146,7 +148,8 @@ def test_run_bimanual_assembles_the_report_entry(tmp_path):
     from cyclopt.study.config import BimanualConfig
 
     bcfg = BimanualConfig(joint_cases=[name, "not a case"], max_evals=30, overtube_radius_mm=1.5)
-    res = run_bimanual(cfg, ts, cases, out=tmp_path, echo=lambda s: None, config=bcfg)
+    res = run_bimanual(bimanual_plan(cfg.model_copy(update={"bimanual": bcfg})), ts, cases, out=tmp_path,
+                       echo=lambda s: None)
     assert res["options"]["overtube_radius"] == 0.0015
     json.dumps(res)
     assert len(res["compatibility"]) == 1 and len(res["joint"]) == 1

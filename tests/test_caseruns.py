@@ -6,7 +6,8 @@ import pytest
 
 from cyclopt.problem.timing import StageTimer
 from cyclopt.report.schema import load_results
-from cyclopt.study.caseruns import CaseJob, case_jobs, side_by_side
+from cyclopt.study.caseruns import side_by_side
+from cyclopt.study.plan import BaselinePlan, plan_run
 from cyclopt.study.casestudy import run_study
 from cyclopt.study.config import ConfigError, config_from_dict, load_config, load_preset
 
@@ -24,16 +25,19 @@ def _config(tmp_path, parallel: str):
 
 def test_jobs_and_when_they_run_side_by_side():
     quick = load_preset("quick")
-    jobs = case_jobs(quick)
-    assert jobs[0] == CaseJob() and jobs[0].label == "baseline"
+    plan = plan_run(quick)
+    jobs = plan.jobs
+    assert isinstance(jobs[0], BaselinePlan) and jobs[0].label == "baseline"
     assert [j.label for j in jobs[1:]] == [f"{i}/{c.name}" for i in quick.instruments for c in quick.cases]
-    assert side_by_side(quick, len(jobs), None) == 2
-    assert side_by_side(quick, 1, None) == 0          # one job: its swarms use the workers instead
-    assert side_by_side(quick, len(jobs), "local:2") == 0  # Dask evaluates the swarms
+    assert side_by_side(plan, None) == 2
+    alone = quick.model_copy(update={"baseline": False, "instruments": {"left": quick.instruments["left"]},
+                                     "cases": quick.cases[:1]})
+    assert side_by_side(plan_run(alone), None) == 0          # one job: its swarms use the workers instead
+    assert side_by_side(plan, "local:2") == 0  # Dask evaluates the swarms
     one = quick.model_copy(update={"optimiser": quick.optimiser.model_copy(update={"workers": 1})})
-    assert side_by_side(one, len(jobs), None) == 0
+    assert side_by_side(plan_run(one), None) == 0
     ev = quick.model_copy(update={"optimiser": quick.optimiser.model_copy(update={"parallel": "evaluations"})})
-    assert side_by_side(ev, len(jobs), None) == 0
+    assert side_by_side(plan_run(ev), None) == 0
     with pytest.raises(ConfigError, match="parallel"):
         config_from_dict({**quick.model_dump(), "optimiser": {**quick.optimiser.model_dump(), "parallel": "threads"}})
 

@@ -20,7 +20,7 @@ from cyclopt.cli import app
 from cyclopt.data.taskspace import TaskSpace, Track
 from cyclopt.rotations import matrix_from_yaw_pitch_roll
 from cyclopt.study.build import load_study_task, studied_config
-from cyclopt.study.caseruns import bimanual_on, case_jobs
+from cyclopt.study.plan import plan_run
 from cyclopt.study.config import ConfigError, load_config, load_preset
 
 runner = CliRunner()
@@ -59,13 +59,14 @@ workers = 1
 def test_the_missing_hand_is_skipped_with_a_note(tmp_path, hand, other):
     task = _one_hand(tmp_path / f"{hand}.npz", hand)
     cfg = load_config(_toml(tmp_path, task), base=load_preset("quick"))
-    assert set(cfg.instruments) == {"left", "right"} and bimanual_on(cfg)  # the quick preset studies both
+    assert set(cfg.instruments) == {"left", "right"} and plan_run(cfg).bimanual.enabled  # the quick preset studies both
     notes: list[str] = []
     ts = load_study_task(cfg, cfg.task)
     run = studied_config(cfg, {cfg.task.label: ts}, notes.append)
     assert list(run.instruments) == [hand]
-    assert [j.instrument for j in case_jobs(run)] == [hand]  # baseline off: only this hand's cases
-    assert not bimanual_on(run)  # one hand: no bimanual stage
+    plan = plan_run(run)
+    assert [j.instrument for j in plan.jobs] == [hand]  # baseline off: only this hand's cases
+    assert not plan.bimanual.enabled and not plan.bimanual.joint  # one hand: no bimanual stage
     assert len(notes) == 1 and f"no track for {other}" in notes[0] and "skipped" in notes[0]
 
 

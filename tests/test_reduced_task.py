@@ -90,6 +90,7 @@ def test_bad_weights_are_refused():
 
 def _verified(tmp_path, tag, evals=240, weighted=True):
     from cyclopt.study.build import reduce_for_optimisation
+    from cyclopt.study.plan import optimiser_plan
     from cyclopt.study.verify import optimise_verified
     from cyclopt.study.config import config_from_dict, load_preset
 
@@ -104,8 +105,9 @@ def _verified(tmp_path, tag, evals=240, weighted=True):
     base["optimiser"].update(max_evals=evals, swarm_size=12, workers=1, checkpoint_every=1)
     cfg = config_from_dict(base)
     said: list[str] = []
-    x, rounds, info = optimise_verified(reduced, full, space.from_design(d), cfg=cfg, max_evals=evals, seed=7,
-                                        ckpt=tmp_path / f"{tag}.ckpt", resume=False, executor=None, label="tiny",
+    x, rounds, info = optimise_verified(reduced, full, space.from_design(d),
+                                        plan=optimiser_plan(cfg, max_evals=evals, rng_seed=7), ckpt=tmp_path / f"{tag}.ckpt",
+                                        resume=False, executor=None, label="tiny",
                                         echo=said.append)
     return x, info, full, said
 

@@ -215,10 +215,11 @@ def test_the_stored_seed_spread_is_rendered_and_matched_to_its_task(results):
     cfg = load_preset("full")
     key = next(iter(stored["cases"]))
     if stored["task"] == task_tag(cfg.task):
-        got = seed_spread_for(cfg, key)
+        got = seed_spread_for(task_tag(cfg.task), key, max_evals=cfg.optimiser.max_evals)
         assert got is not None and got["median_pct"] == stored["cases"][key]["median_pct"]
     other = cfg.model_copy(update={"task": cfg.task.model_copy(update={"seed": 7})})
-    assert seed_spread_for(other, key) is None  # another recording: not this task's spread
+    # another recording: not this task's spread
+    assert seed_spread_for(task_tag(other.task), key, max_evals=other.optimiser.max_evals) is None
 
 
 # ------------------------------------------------------------- full size (issue 24)

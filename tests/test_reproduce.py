@@ -116,10 +116,10 @@ def test_a_study_that_changes_the_seed_set_up_labels_the_baseline_its_own(tmp_pa
     from cyclopt.report.schema import validate_results
     from cyclopt.study.build import baseline_differences
     from cyclopt.report.text import format_tables
-    from cyclopt.study.casejobs import _seed_columns
+    from cyclopt.study.casejobs import _paper_columns
 
     quick = load_preset("quick")
-    assert baseline_differences(quick) == [] and _seed_columns(quick) == {}
+    assert baseline_differences(quick) == [] and _paper_columns(baseline_differences(quick)) == {}
     seven = quick.model_copy(update={"design": quick.design.model_copy(update={"n_tendons": 7}),
                                      "tension_max_N": 80.0})
     differs = baseline_differences(seven)
@@ -127,7 +127,7 @@ def test_a_study_that_changes_the_seed_set_up_labels_the_baseline_its_own(tmp_pa
     data = example_results(0, cases=1, study=False).model_dump(mode="json")
     seed_table = format_tables(validate_results(data))
     assert "Baseline (seed §II-C)" in seed_table and "34.23" in seed_table
-    data["baseline"].update(_seed_columns(seven))
+    data["baseline"].update(_paper_columns(differs))
     res = validate_results(data)
     assert res.baseline is not None and res.baseline.seed_ratio is None
     table = format_tables(res)

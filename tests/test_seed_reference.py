@@ -13,7 +13,7 @@ from cyclopt.report.schema import (
     SEED_BASELINE_OPTIMISED_CM3,
     SEED_BASELINE_STANDARD_CM3,
 )
-from cyclopt.study.casejobs import SEED_TABLES
+from cyclopt.study.plan import PAPER_TABLES
 
 SHARED = Path(__file__).resolve().parents[1] / ".." / "shared" / "seed" / "results.json"
 
@@ -22,10 +22,10 @@ def test_every_case_of_the_study_has_the_seeds_row():
     # The study looks rows up by (instrument, case name): a spelling mismatch would show "—".
     for instrument in ("left", "right"):
         for case in CASE_NAMES:
-            row = SEED_TABLES[(instrument, case)]
+            row = PAPER_TABLES[(instrument, case)]
             assert set(row) == {"standard_pct", "standard_cm2", "optimised_pct", "optimised_cm2"}
             assert all(isinstance(v, float) for v in row.values())
-    assert len(SEED_TABLES) == 6
+    assert len(PAPER_TABLES) == 6
 
 
 def test_values_and_citation():

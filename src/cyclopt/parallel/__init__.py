@@ -12,7 +12,7 @@ Dask is imported only when used (the ``cyclopt[dask]`` extra).
 """
 
 from .dask_executor import DaskConnectionError, DaskExecutor, SchedulerLostError, connect
-from .matrix import Job, JobResult, Problem, checkpoint_paths, run_job, run_matrix
+from .matrix import Job, JobResult, Problem, checkpoint_paths, make_executor, run_job, run_matrix
 from .spec import DaskSpecError, ExecutorSpec, parse_dask_option, parse_executor_spec
 
 __all__ = [
@@ -26,6 +26,7 @@ __all__ = [
     "SchedulerLostError",
     "checkpoint_paths",
     "connect",
+    "make_executor",
     "parse_dask_option",
     "parse_executor_spec",
     "run_job",

@@ -326,24 +326,39 @@ def run_matrix(jobs: Sequence[Job], executor: str | ExecutorSpec | Any = None,
     )
 
 
+def make_executor(spec: str | ExecutorSpec | None):
+    """The evaluation executor ``spec`` names, for ``executor=`` of an optimisation: the one factory.
+
+    ``None`` or ``"serial"``: None (evaluated here); ``"processes:N"``: a local
+    :class:`cyclopt.optim.evaluate.ProcessPool` of N workers (closed with ``shutdown()``);
+    ``"local:N"`` or ``"tcp://HOST:PORT"``: a :class:`DaskExecutor` (closed with ``close()``). The
+    caller closes it (:meth:`cyclopt.problem.timing.TimedExecutor.shutdown` does either).
+
+    >>> make_executor("serial") is None
+    True
+    """
+    s = spec if isinstance(spec, ExecutorSpec) else parse_executor_spec(spec)
+    if s.kind == "serial":
+        return None
+    if s.kind == "processes":
+        from cyclopt.optim.evaluate import ProcessPool
+
+        return ProcessPool(s.workers or 1)  # the spec parser always sets a count for "processes"
+    from .dask_executor import connect
+
+    return connect(s)
+
+
 def _inner_executor(inner: Any):
-    """An executor for evaluations inside each optimisation, and whether we must close it."""
+    """An executor for evaluations inside each optimisation, and how to close it (None: we must not)."""
     if inner is None:
         return None, None
     if not isinstance(inner, (str, ExecutorSpec)):
         return inner, None
-    spec = inner if isinstance(inner, ExecutorSpec) else parse_executor_spec(inner)
-    if spec.kind == "serial":
+    ex = make_executor(inner)
+    if ex is None:
         return None, None
-    if spec.kind == "processes":
-        from cyclopt.optim.evaluate import ProcessPool
-
-        pool = ProcessPool(spec.workers or 1)  # the spec parser always sets a count for "processes"
-        return pool, pool.shutdown
-    from .dask_executor import connect
-
-    ex = connect(spec)
-    return ex, ex.close
+    return ex, (ex.shutdown if hasattr(ex, "shutdown") else ex.close)
 
 
 def _run_serial(jobs, ckdir, run_id, resume, inner, on_result):

@@ -21,10 +21,7 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
-
-if TYPE_CHECKING:
-    from .config import StudyConfig
+from typing import Any
 
 __all__ = ["load_bestknown", "load_spread", "bestknown_dir", "case_key", "task_tag", "best_known_for",
            "seed_spread_for", "what_it_takes_for"]
@@ -124,10 +121,10 @@ def load_bestknown(path: str | os.PathLike | None = None, *, missing_ok: bool = 
 
 
 # ------------------------------------------------- what a run shows beside its own numbers
-def best_known_for(cfg: StudyConfig, key: str) -> dict[str, Any] | None:
-    """The stored best-known design of a case (``bench/bestknown``), when this study's task is the one
-    it was found on (the default synthetic ESD recording, seed 0); None otherwise."""
-    tag = task_tag(cfg.task)
+def best_known_for(tag: str, key: str) -> dict[str, Any] | None:
+    """The stored best-known design of case ``key`` (``bench/bestknown``), when this study's task
+    (``tag``: :func:`task_tag` of its ``[task]``) is the one it was found on (the default synthetic ESD
+    recording, seed 0); None otherwise."""
     entry = load_bestknown(missing_ok=True).get(key)
     if entry is None or entry.get("task_tag") != tag:
         return None
@@ -136,11 +133,12 @@ def best_known_for(cfg: StudyConfig, key: str) -> dict[str, Any] | None:
     return {k: entry[k] for k in keep if k in entry} | {"source": f"bench/bestknown ({tag})"}
 
 
-def seed_spread_for(cfg: StudyConfig, key: str) -> dict[str, Any] | None:
-    """The stored seed-to-seed spread of a case (``bench/spread-results.json``, ``python bench/spread.py``),
-    when this study's task and preset budget are the ones it was measured with; None otherwise."""
+def seed_spread_for(tag: str, key: str, *, max_evals: int) -> dict[str, Any] | None:
+    """The stored seed-to-seed spread of case ``key`` (``bench/spread-results.json``, ``python bench/spread.py``),
+    when this study's task (``tag``) and budget per start (``max_evals``) are the ones it was measured
+    with; None otherwise."""
     data = load_spread()
-    if data is None or data["task"] != task_tag(cfg.task) or data.get("max_evals_per_start") != cfg.optimiser.max_evals:
+    if data is None or data["task"] != tag or data.get("max_evals_per_start") != max_evals:
         return None
     entry = data["cases"].get(key)
     if entry is None:
@@ -149,14 +147,15 @@ def seed_spread_for(cfg: StudyConfig, key: str) -> dict[str, Any] | None:
     return {k: entry[k] for k in keep} | {"source": f"bench/spread-results.json ({data['command']}; {data['task']})"}
 
 
-def what_it_takes_for(cfg: StudyConfig, key: str) -> dict[str, Any] | None:
-    """The stored "what it takes to reach the target" of a case (``cyclopt explore``, results in
-    ``bench/explore-results/``), when this study's task is the one they were measured on; None otherwise."""
+def what_it_takes_for(tag: str, key: str) -> dict[str, Any] | None:
+    """The stored "what it takes to reach the target" of case ``key`` (``cyclopt explore``, results in
+    ``bench/explore-results/``), when this study's task (``tag``) is the one they were measured on; None
+    otherwise."""
     path = bestknown_dir().parent / "explore-results" / f"{key.split('/', 1)[0]}.json"
     if not path.exists():
         return None
     data = json.loads(path.read_text())
-    if data.get("task_tag") != task_tag(cfg.task):
+    if data.get("task_tag") != tag:
         return None
     case = next((c for c in data["cases"] if c["case"] == key), None)
     if case is None:

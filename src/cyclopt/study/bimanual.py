@@ -26,30 +26,21 @@ import numpy as np
 
 from ..bimanual.compat import compatibility
 from ..bimanual.design import save_bimanual
-from ..bimanual.problem import BimanualOptions, BimanualProblem, BimanualSpace, optimise_bimanual
+from ..bimanual.problem import BimanualProblem, BimanualSpace, optimise_bimanual
 from ..bimanual.sync import synchronise
 from ..data.reduce import reduce_track
 from ..data.taskspace import TaskSpace, Track, jsonable
 from ..design import Design
 from ..problem import DesignProblem
-from .build import design_space, objective_options, optimiser_options, seed_for, vector_of
-from .names import case_slug
+from .build import vector_of
 from .outdir import atomic_write_json, finished_case
+from .plan import BimanualPlan, JointPlan
 from .verify import first_round_evals, pick_added
 
-__all__ = ["HANDS", "JOINT_CASES", "run_bimanual", "case_objectives", "reduce_synchronised", "build_bimanual_problem",
-           "compatibility_table", "run_bimanual_case"]
+__all__ = ["HANDS", "run_bimanual", "reduce_synchronised", "build_bimanual_problem", "compatibility_table",
+           "run_bimanual_case"]
 
 HANDS = ("left", "right")
-#: The joint case(s) ``cyclopt run`` adds by default (issue 14).
-JOINT_CASES = ("double curvature, 70 mm",)
-#: Suggested budget of a joint case (docs/bimanual.md: about a minute on one core here).
-JOINT_MAX_EVALS = 3000
-
-
-def case_objectives(cfg, hands: Sequence[str] = HANDS) -> dict[str, Any]:
-    """Each hand's :class:`~cyclopt.problem.ObjectiveOptions` as the case study builds them (its loads)."""
-    return {h: objective_options(cfg, cfg.instruments[h]) for h in hands}
 
 
 def reduce_synchronised(tracks: Mapping[str, Track], max_samples: int, *, voxel: float = 0.002,
@@ -91,29 +82,28 @@ def reduce_synchronised(tracks: Mapping[str, Track], max_samples: int, *, voxel:
     return out
 
 
-def build_bimanual_problem(cfg, taskspace: TaskSpace, case, *, hands: Sequence[str] = HANDS,
-                           options: BimanualOptions | None = None, max_samples: int | None = None):
+def build_bimanual_problem(plan: BimanualPlan, joint: JointPlan, taskspace: TaskSpace, *,
+                           hands: Sequence[str] = HANDS, max_samples: int | None = None):
     """The joint problem of one case: ``(reduced, full)`` :class:`BimanualProblem`
     (``reduced.index``: the reduced samples' indices in ``full``).
 
     Parameters
     ----------
-    cfg : cyclopt.study.config.StudyConfig
-        Design space, loads (``cfg.instruments``), workspace options as in the case study.
+    plan : cyclopt.study.plan.BimanualPlan
+        Each hand's objective options (its loads, as the case study has them), the collision options.
+    joint : cyclopt.study.plan.JointPlan
+        The case: its design space (curvature and bowel diameter).
     taskspace : TaskSpace
         The full recording (a track per hand); synchronised here.
-    case : cyclopt.study.config.CaseConfig
-        Curvature and bowel diameter.
     hands : sequence of str
-    options : BimanualOptions, optional
     max_samples : int, optional
-        Synchronised samples kept for optimisation (default ``cfg.task.max_samples``).
+        Synchronised samples kept for optimisation (default ``plan.max_samples``: ``[task] max_samples``).
     """
-    options = BimanualOptions() if options is None else options
+    options = plan.collision
     synced = synchronise({h: taskspace[h] for h in hands})
-    idx = reduce_synchronised(synced, max_samples or cfg.task.max_samples)
-    space = design_space(cfg, case)
-    objectives = case_objectives(cfg, hands)
+    idx = reduce_synchronised(synced, max_samples or plan.max_samples)
+    space = joint.space
+    objectives = plan.objectives
     bspace = BimanualSpace({h: space for h in hands})
     reduced = BimanualProblem(bspace, {h: DesignProblem(space, synced[h].subset(idx), objectives[h]) for h in hands},
                               options)
@@ -152,19 +142,19 @@ def _summary(rep: dict[str, Any]) -> dict[str, Any]:
             "compatible": rep["compatible"]}
 
 
-def compatibility_table(cfg, taskspace: TaskSpace, cases: Sequence[Mapping[str, Any]], *,
-                        options: BimanualOptions | None = None, n_frames: int = 0) -> list[dict[str, Any]]:
+def compatibility_table(plan: BimanualPlan, taskspace: TaskSpace, cases: Sequence[Mapping[str, Any]], *,
+                        n_frames: int = 0) -> list[dict[str, Any]]:
     """Compatibility of the separately optimised and the standard pairs, per case.
 
     Parameters
     ----------
-    cfg : StudyConfig
+    plan : cyclopt.study.plan.BimanualPlan
+        The collision options and each hand's objective options.
     taskspace : TaskSpace
         The full recording.
     cases : sequence of dict
         :func:`cyclopt.study.casejobs.run_case` results (``instrument``, ``case``,
         ``standard.design``, ``optimised.design``); grouped by ``case``.
-    options : BimanualOptions, optional
     n_frames : int
         Animation frames per pair.
 
@@ -174,8 +164,7 @@ def compatibility_table(cfg, taskspace: TaskSpace, cases: Sequence[Mapping[str, 
         Per case with both hands: ``case``, ``bowel_diameter_m``, ``optimised`` and
         ``standard`` (each a :func:`compatibility` report).
     """
-    options = BimanualOptions() if options is None else options
-    objectives = case_objectives(cfg)
+    options, objectives = plan.collision, plan.objectives
     rows = []
     for name, per in hands_by_case(cases).items():
         if not all(h in per for h in HANDS):
@@ -191,25 +180,26 @@ def compatibility_table(cfg, taskspace: TaskSpace, cases: Sequence[Mapping[str, 
     return rows
 
 
-def run_bimanual_case(cfg, taskspace: TaskSpace, case, *, separate: Mapping[str, Design],
-                      standard: Mapping[str, Design], options: BimanualOptions | None = None,
-                      max_evals: int | None = None, out: str | Path | None = None, resume: bool = False,
-                      executor=None, echo: Callable[[str], Any] | None = None, n_frames: int = 60,
-                      max_samples: int | None = None, verify: bool = False) -> dict[str, Any]:
+def run_bimanual_case(plan: BimanualPlan, joint_plan: JointPlan, taskspace: TaskSpace, *,
+                      separate: Mapping[str, Design], standard: Mapping[str, Design], max_evals: int | None = None,
+                      out: str | Path | None = None, resume: bool = False, executor=None,
+                      echo: Callable[[str], Any] | None = None, n_frames: int = 60, max_samples: int | None = None,
+                      verify: bool = False) -> dict[str, Any]:
     """Optimise both hands jointly for one case; compare with the separately optimised pair.
 
     Parameters
     ----------
-    cfg : StudyConfig
+    plan : cyclopt.study.plan.BimanualPlan
+        The run's bimanual stage: objective and collision options, the optimiser's method and options,
+        the budget.
+    joint_plan : cyclopt.study.plan.JointPlan
+        The case (e.g. double curvature, 70 mm): its design space, seed and slug.
     taskspace : TaskSpace
         The full recording.
-    case : CaseConfig
-        E.g. double curvature, 70 mm.
     separate, standard : mapping of hand → Design
         The case study's optimised and standard designs of this case.
-    options : BimanualOptions, optional
     max_evals : int, optional
-        Budget of the joint optimisation (default ``cfg.optimiser.max_evals // 4``;
+        Budget of the joint optimisation (default ``plan.max_evals``: ``[bimanual] max_evals``;
         see docs/bimanual.md for the measured cost per evaluation).
     out : path, optional
         Run folder: checkpoint ``checkpoints/bimanual-<case>.ckpt``, the finished
@@ -233,18 +223,17 @@ def run_bimanual_case(cfg, taskspace: TaskSpace, case, *, separate: Mapping[str,
         ``n_samples``, ``start``}.
     """
     echo = echo or (lambda s: print(s, flush=True))
-    options = BimanualOptions() if options is None else options
-    slug = case_slug("bimanual", case.name)
+    options, case, slug = plan.collision, joint_plan.case, joint_plan.slug
     done: Path | None = None
     ckpt: Path | None = None
     if out is not None:
         out = Path(out)
-        done, kept = finished_case(out, slug, f"bimanual/{case.name}", resume=resume, echo=echo)
+        done, kept = finished_case(out, slug, joint_plan.label, resume=resume, echo=echo)
         ckpt = out / "checkpoints" / f"{slug}.ckpt"
         if kept is not None:
             return kept
     t0 = time.perf_counter()
-    reduced, full = build_bimanual_problem(cfg, taskspace, case, options=options, max_samples=max_samples)
+    reduced, full = build_bimanual_problem(plan, joint_plan, taskspace, max_samples=max_samples)
     starts, labels = [], []
     x_std = _pair_vector(reduced, standard)
     if x_std is not None:
@@ -254,15 +243,14 @@ def run_bimanual_case(cfg, taskspace: TaskSpace, case, *, separate: Mapping[str,
     if x_sep is not None:
         starts.append(x_sep)
         labels.append("separately optimised pair")
-    budget = int(max_evals if max_evals is not None else max(200, cfg.optimiser.max_evals // 4))
-    seed = seed_for(cfg.optimiser.seed, f"bimanual/{case.name}")
-    o = cfg.optimiser
+    budget = int(max_evals if max_evals is not None else plan.max_evals)
+    seed = joint_plan.rng_seed
     n1 = first_round_evals(budget) if verify else budget
     echo(f"bimanual/{case.name}: joint optimisation, {reduced.dim} parameters, {reduced.n_samples} synchronised "
          f"samples, {budget} evaluations, seed {seed}")
     # the method and its own options as every study optimisation gets them (build.optimiser_options)
-    kw = dict(optimiser_options(cfg), progress=None, executor=executor, resume=resume)
-    pid = f"{cfg.name}/bimanual/{case.name}/{o.method}"
+    kw = dict(plan.options, progress=None, executor=executor, resume=resume)
+    pid = f"{plan.study}/{joint_plan.label}/{plan.options['method']}"
     res = optimise_bimanual(reduced, starts or None, max_evals=n1, rng=seed, checkpoint=ckpt, problem_id=pid, **kw)
     cands = [("joint optimum", np.asarray(res.x))] + list(zip(labels, starts))
     rounds = [res]
@@ -288,7 +276,7 @@ def run_bimanual_case(cfg, taskspace: TaskSpace, case, *, separate: Mapping[str,
     best = int(np.argmin(f_full))
     joint = full.space.to_bimanual(cands[best][1], options.overtube_radius, options.instrument_radius)
     copt, ov, oi = options.collision_options(), options.overtube_radius, options.instrument_radius
-    objectives = case_objectives(cfg)
+    objectives = plan.objectives
     reps = {"joint": compatibility(joint, taskspace, options=copt, objective=objectives, n_frames=n_frames),
             "separate": compatibility(separate, taskspace, options=copt, overtube_radius=ov, instrument_radius=oi,
                                       objective=objectives,
@@ -320,29 +308,23 @@ def run_bimanual_case(cfg, taskspace: TaskSpace, case, *, separate: Mapping[str,
     return result
 
 
-def run_bimanual(cfg, taskspace: TaskSpace, cases: Sequence[Mapping[str, Any]], *, joint_cases=JOINT_CASES,
-                 max_evals: int | None = JOINT_MAX_EVALS, options: BimanualOptions | None = None,
+def run_bimanual(plan: BimanualPlan, taskspace: TaskSpace, cases: Sequence[Mapping[str, Any]], *,
                  out: str | Path | None = None, resume: bool = False, executor=None,
-                 echo: Callable[[str], Any] | None = None, config=None,
-                 computed: Mapping[str, Any] | None = None) -> dict[str, Any]:
+                 echo: Callable[[str], Any] | None = None, computed: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """Everything bimanual for ``cyclopt run``, in one call after the cases: the results'
     ``bimanual`` entry that :func:`cyclopt.report.bimanual.bimanual_section` shows.
 
     Parameters
     ----------
-    cfg : StudyConfig
+    plan : cyclopt.study.plan.BimanualPlan
+        The joint cases (``[bimanual] joint_cases`` the run has; the others are skipped with a line),
+        their budget, the collision options.
     taskspace : TaskSpace
         The full recording.
     cases : sequence of dict
         :func:`cyclopt.study.casejobs.run_case` results (both instruments of a case needed).
-    joint_cases : sequence of str
-        Names of the cases (``cfg.cases``) to optimise jointly; those not run are skipped.
-    max_evals : int, optional
-        Budget per joint case (None: :func:`run_bimanual_case`'s default).
-    options, out, resume, executor, echo
+    out, resume, executor, echo
         As :func:`run_bimanual_case`.
-    config : cyclopt.study.config.BimanualConfig, optional
-        When given, its ``joint_cases``, ``max_evals`` and options replace the arguments.
     computed : dict, optional
         Parts already computed elsewhere (a run's worker processes, with the same
         arguments): ``"compatibility"`` (the table) and ``"joint"`` ({case name: result
@@ -355,13 +337,9 @@ def run_bimanual(cfg, taskspace: TaskSpace, cases: Sequence[Mapping[str, Any]], 
         "options": BimanualOptions as a dict (SI)}``.
     """
     echo = echo or (lambda s: print(s, flush=True))
-    if config is not None:
-        joint_cases, max_evals, options = config.joint_cases, config.max_evals, config.options()
-    options = BimanualOptions() if options is None else options
     computed = computed or {}
     echo("bimanual: both instruments of each case in one scaffold (compatibility)")
-    table = computed["compatibility"] if "compatibility" in computed else \
-        compatibility_table(cfg, taskspace, cases, options=options)
+    table = computed["compatibility"] if "compatibility" in computed else compatibility_table(plan, taskspace, cases)
     for row in table:
         o, s = row["optimised"], row["standard"]
         echo(f"  {row['case']}: optimised pair {o['collisions']['n_samples']} colliding samples "
@@ -371,19 +349,19 @@ def run_bimanual(cfg, taskspace: TaskSpace, cases: Sequence[Mapping[str, Any]], 
     by_case = hands_by_case(cases)
     joint = []
     done = computed.get("joint", {})
-    for name in joint_cases:
+    for name in plan.requested:
         per = by_case.get(name, {})
-        ccfg = next((c for c in cfg.cases if c.name == name), None)
-        if ccfg is None or not all(h in per for h in HANDS):
+        jp = plan.joint_case(name)
+        if jp is None or not all(h in per for h in HANDS):
             echo(f"bimanual: case {name!r} not run for both instruments; no joint design")
             continue
         if name in done:
             joint.append(done[name])
             continue
         sep, std = pair_designs(name, per)
-        joint.append(run_bimanual_case(cfg, taskspace, ccfg, separate=sep, standard=std, options=options,
-                                       max_evals=max_evals, out=out, resume=resume, executor=executor, echo=echo))
-    return {"compatibility": table, "joint": joint, "options": options.model_dump()}
+        joint.append(run_bimanual_case(plan, jp, taskspace, separate=sep, standard=std, out=out, resume=resume,
+                                       executor=executor, echo=echo))
+    return {"compatibility": table, "joint": joint, "options": plan.collision.model_dump()}
 
 
 def hands_by_case(cases: Sequence[Mapping[str, Any]]) -> dict[str, dict[str, Mapping[str, Any]]]:

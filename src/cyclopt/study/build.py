@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, cast
@@ -656,22 +657,33 @@ def optimiser_options(cfg: StudyBase, method: str | None = None) -> dict[str, An
 
 def optimise(problem, initial, *, cfg: StudyBase, max_evals: int, seed: int, checkpoint: Path, resume: bool,
              executor, label: str, echo, callback=None, method: str | None = None):
-    """Run the configuration's optimiser (or ``method``) on ``problem``: the one optimiser call of every study.
+    """Run the configuration's optimiser (or ``method``) on ``problem``: :func:`run_optimiser` with the
+    keywords the configuration sets (:func:`optimiser_options`)."""
+    return run_optimiser(problem, initial, optimiser_options(cfg, method), study=cfg.name, max_evals=max_evals,
+                         rng_seed=seed, checkpoint=checkpoint, resume=resume, executor=executor, label=label,
+                         echo=echo, callback=callback)
 
+
+def run_optimiser(problem, initial, options: Mapping[str, Any], *, study: str, max_evals: int, rng_seed: int,
+                  checkpoint: Path | None, resume: bool, executor, label: str, echo, callback=None):
+    """The one optimiser call of every study: :func:`cyclopt.optim.minimize` on ``problem`` with
+    ``options`` (its keywords, ``method`` among them; a plan's, :mod:`cyclopt.study.plan`).
+
+    ``initial`` (k, D) joins the first batch; the checkpoint's problem id is ``study/label/method``.
     A run whose evaluations mostly failed is not a success (``res.success`` False); it is
     reported here, and the caller keeps the standard configuration if nothing better was found.
     The result carries ``res.method``.
     """
     from ..optim import minimize
 
-    opts = optimiser_options(cfg, method)
+    opts = dict(options)
     method = opts["method"]
     echo(f"  optimising {label} ({method}): {problem.dim} parameters, {len(problem.track)} task "
-         f"samples, {max_evals} evaluations, seed {seed}")
+         f"samples, {max_evals} evaluations, seed {rng_seed}")
     res = minimize(
-        problem, problem.bounds, rng=seed, max_evals=max_evals, periodic=problem.periodic,
+        problem, problem.bounds, rng=rng_seed, max_evals=max_evals, periodic=problem.periodic,
         executor=executor, checkpoint=checkpoint, resume=resume,
-        problem_id=f"{cfg.name}/{label}/{method}", progress=None, progress_desc=label,
+        problem_id=f"{study}/{label}/{method}", progress=None, progress_desc=label,
         initial=initial, callback=callback, **opts,
     )
     res["method"] = method

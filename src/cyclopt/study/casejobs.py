@@ -13,8 +13,8 @@ The driver (:mod:`cyclopt.study.casestudy`) runs them through :mod:`cyclopt.stud
 
 from __future__ import annotations
 
-import importlib.util
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -28,33 +28,17 @@ from ..export import ExportOptions, check_designs, export_case
 from ..feasibility import tension_margin, tensions
 from ..optim.hybrid import STAGES
 from ..problem.timing import StageTimer, optimisation_breakdown
-from ..reference import seed_cases
 from ..report.schema import array_to_list
 from ..rotations import quaternion_from_matrix
 from ..workspace import dexterous_feasible
-from .bestknown import best_known_for, seed_spread_for, what_it_takes_for
-from .build import (
-    baseline_differences,
-    build_baseline,
-    case_problems,
-    load_label,
-    seed_for,
-    track_of,
-    vector_of,
-)
-from .config import CaseConfig, ConfigError, StudyConfig
-from .names import case_slug
+from .build import track_of, vector_of
 from .outdir import atomic_write_json, finished_case
+from .plan import BaselinePlan, CasePlan
 from .robust import violation_mm
 from .seedcompare import seed_extras
 from .verify import check_entry, optimise_verified
 
-__all__ = ["run_case", "run_baseline", "export_part", "check_export_extra", "SEED_TABLES"]
-
-#: The seed's Tables I and II (cyclopt/reference/seed.json, with its citation):
-#: (instrument, case) → standard_pct, standard_cm2, optimised_pct, optimised_cm2,
-#: measured by the seed on its unpublished recording.
-SEED_TABLES: dict[tuple[str, str], dict[str, float]] = seed_cases()
+__all__ = ["run_case", "run_baseline", "export_part"]
 
 
 @dataclass
@@ -163,9 +147,10 @@ def _grid_entry(fit) -> dict[str, Any]:
     return {"l_att_m": l_att, "l_entry_m": l_entry, "coverage_pct": cov, "best": best}
 
 
-def run_case(cfg: StudyConfig, ts_full: TaskSpace, ts_red: TaskSpace, instrument: str, case: CaseConfig, *,
-             out: Path, resume: bool, executor, echo, timer=None) -> dict[str, Any]:
-    """One instrument × case: standard fit, optimisation, verification, scores, misses, export.
+def run_case(plan: CasePlan, ts_full: TaskSpace, ts_red: TaskSpace, *, out: Path, resume: bool, executor, echo,
+             timer=None) -> dict[str, Any]:
+    """One instrument × case (``plan``, :class:`cyclopt.study.plan.CasePlan`): standard fit, optimisation,
+    verification, scores, misses, export.
 
     ``timer`` (a :class:`cyclopt.problem.timing.StageTimer`) collects where the time
     went; ``executor`` may be a :class:`cyclopt.problem.timing.TimedExecutor`, whose
@@ -173,25 +158,22 @@ def run_case(cfg: StudyConfig, ts_full: TaskSpace, ts_red: TaskSpace, instrument
     """
     timer = timer or StageTimer()
 
-    label = f"{instrument}/{case.name}"
-    slug = case_slug(instrument, case.name)
+    label, slug, instrument, case = plan.label, plan.slug, plan.instrument, plan.case
     done, kept = finished_case(out, slug, label, resume=resume, echo=echo)
     if kept is not None:
         return kept
     t0 = time.perf_counter()
-    icfg = cfg.instruments[instrument]
-    echo(f"{label}: fitting the standard configuration ({len(cfg.standard.l_att_mm)}×{len(cfg.standard.l_entry_mm)} grid)")
+    echo(f"{label}: fitting the standard configuration ({plan.standard_grid[0]}×{plan.standard_grid[1]} grid)")
     track = track_of(ts_full, instrument)
     # The seed's §IV-C standard (the case's curvature, bend from the task's mean orientation) and the
     # straight-tool one, whose basin differs: both join the first swarm.
-    cp = case_problems(cfg, instrument, case, ts_full, ts_red, fit_stage=lambda: timer.stage(f"{label}/standard fit"))
+    cp = plan.problems(ts_full, ts_red, fit_stage=lambda: timer.stage(f"{label}/standard fit"))
     problem, full_obj, full, fit = cp.reduced, cp.full_obj, cp.full, cp.fit
     space, x_std, x_straight = problem.space, cp.x_std, cp.x_straight
-    seed = seed_for(cfg.optimiser.seed, label)
     _take(executor)
     with timer.stage(f"{label}/optimisation") as st:
         x_best, rounds, info = optimise_verified(
-            problem, full_obj, x_std, cfg=cfg, max_evals=cfg.optimiser.max_evals, seed=seed,
+            problem, full_obj, x_std, plan=plan.optimiser,
             ckpt=out / "checkpoints" / f"{slug}.ckpt", resume=resume, executor=executor, label=label, echo=echo,
             extra_initial=x_straight)
     _record_optimisation(timer, f"{label}/optimisation", executor, st.elapsed, full_obj)
@@ -200,16 +182,16 @@ def run_case(cfg: StudyConfig, ts_full: TaskSpace, ts_red: TaskSpace, instrument
         s_std = _score(full, fit.design)
         s_opt = _score(full, d_opt)
         idx = _subsample_index(len(track))
-        step = cfg.workspace.step_mm / 1000.0
+        step = plan.figure_step_m
         task = {
             "positions_m": track.positions[idx].tolist(),
             "quaternions_wxyz": quaternion_from_matrix(track.rotations[idx]).tolist(),
             "forces_n": track.forces[idx].tolist(),
             "times_s": track.times[idx].tolist(),
             "n_samples_total": len(track),
-            "load": load_label(icfg),
+            "load": plan.load_label,
         }
-        seedvals = SEED_TABLES.get((instrument, case.name), {})
+        paper = plan.paper
 
         def entry(s: _Scored, **extra):
             e = {"design": s.design.to_dict(), "task_coverage_pct": s.coverage_pct, "area_cm2": s.area_cm2,
@@ -222,23 +204,21 @@ def run_case(cfg: StudyConfig, ts_full: TaskSpace, ts_red: TaskSpace, instrument
         result = {
             "instrument": instrument, "case": case.name, "bowel_diameter_m": case.bowel_diameter_mm / 1000.0,
             "task": task, "view_sample": int(len(idx) // 2),
-            "standard": entry(s_std, grid=_grid_entry(fit), seed_coverage_pct=seedvals.get("standard_pct"),
-                              seed_area_cm2=seedvals.get("standard_cm2"), **seed_extras(full, s_std.design, causes=True)),
-            "optimised": entry(s_opt, history=_history(rounds, cfg.optimiser.method), wall_time_s=time.perf_counter() - t0,
-                               seed_coverage_pct=seedvals.get("optimised_pct"),
-                               seed_area_cm2=seedvals.get("optimised_cm2"), **seed_extras(full, s_opt.design)),
+            "standard": entry(s_std, grid=_grid_entry(fit), seed_coverage_pct=paper.get("standard_pct"),
+                              seed_area_cm2=paper.get("standard_cm2"), **seed_extras(full, s_std.design, causes=True)),
+            "optimised": entry(s_opt, history=_history(rounds, plan.method), wall_time_s=time.perf_counter() - t0,
+                               seed_coverage_pct=paper.get("optimised_pct"),
+                               seed_area_cm2=paper.get("optimised_cm2"), **seed_extras(full, s_opt.design)),
             "reduced_check": check_entry(info["check"]),
-            "_seed": seed,
+            "_rng_seed": plan.optimiser.rng_seed,
             "_optimiser": {"nfev": [int(r.nfev) for _, r in rounds], "stop": [str(r.stop) for _, r in rounds], **info},
         }
-    known = best_known_for(cfg, label)
-    if known is not None:
-        result["best_known"] = known
-    spread = seed_spread_for(cfg, label)
-    if spread is not None:
-        result["seed_spread"] = spread
-    takes = what_it_takes_for(cfg, label)
-    if takes is not None:
+    if plan.best_known is not None:
+        result["best_known"] = dict(plan.best_known)
+    if plan.seed_spread is not None:
+        result["seed_spread"] = dict(plan.seed_spread)
+    if plan.what_it_takes is not None:
+        takes = dict(plan.what_it_takes)  # its answer may be extended below: the plan's stays as it is
         best_lever = max((r["coverage_pct"] for r in takes["levers"]), default=0.0)
         if s_opt.coverage_pct > best_lever + 0.05:
             # The explore table is a smaller, single-method search: say when this run did better unchanged.
@@ -246,15 +226,16 @@ def run_case(cfg: StudyConfig, ts_full: TaskSpace, ts_red: TaskSpace, instrument
                                 f"larger than the explore's {takes['evals_per_lever']} evaluations × "
                                 f"{takes['seeds']} start(s) per lever)")
         result["what_it_takes"] = takes
-    if cfg.export_parts:
+    if plan.export is not None:
+        write_violations = bool(plan.export["write_violations"])
         with timer.stage(f"{label}/export"):
             result["optimised"]["export"] = export_part(out, slug, {instrument: d_opt}, track,
-                                                        {"task": cfg.task.label, "case": case.name,
+                                                        {"task": plan.export["task"], "case": case.name,
                                                          "instrument": instrument, "design": "optimised"},
-                                                        write_violations=cfg.export_violations)
+                                                        write_violations=write_violations)
             for v in result["optimised"]["export"]["violations"]:
                 echo(f"  {label}: the optimised part breaks a printing rule: {v}"
-                     + ("" if cfg.export_violations else " (no mesh written; export_violations = true writes it)"))
+                     + ("" if write_violations else " (no mesh written; export_violations = true writes it)"))
     save_design(fit.design, _designs(out) / f"{slug}-standard.json")
     save_design(d_opt, _designs(out) / f"{slug}-optimised.json")
     atomic_write_json(done, result)
@@ -299,47 +280,40 @@ def export_part(out: Path, slug: str, designs: dict[str, Design], track: Track |
             "preview_faces": np.asarray(r.preview_faces, int).tolist()}
 
 
-def check_export_extra(cfg: StudyConfig) -> None:
-    missing = [m for m in ("trimesh", "manifold3d") if importlib.util.find_spec(m) is None]
-    if cfg.export_parts and missing:
-        raise ConfigError(f"export_parts = true needs the 'export' extra ({', '.join(missing)} not installed): "
-                          "pip install 'cyclopt[export]', or set export_parts = false")
-
-
 def _designs(out: Path) -> Path:
     p = out / "designs"
     p.mkdir(exist_ok=True)
     return p
 
 
-def _seed_columns(cfg: StudyConfig) -> dict[str, Any]:
-    """The baseline's seed columns: the seed's volumes when the set-up is the seed's, else none and
-    what differs (the baseline is then the study's own, issue 26)."""
-    differs = baseline_differences(cfg)
+def _paper_columns(differs: Sequence[str]) -> dict[str, Any]:
+    """The baseline's paper columns (results.json ``seed_*``): the seed paper's volumes when the set-up
+    is the paper's (``differs`` empty), else none and what differs (the baseline is then the study's
+    own, issue 26)."""
     if not differs:
         return {}
-    return {"seed_standard_volume_cm3": None, "seed_optimised_volume_cm3": None, "differs_from_seed": differs}
+    return {"seed_standard_volume_cm3": None, "seed_optimised_volume_cm3": None, "differs_from_seed": list(differs)}
 
 
-def run_baseline(cfg: StudyConfig, *, out: Path, resume: bool, executor, echo, timer=None) -> dict[str, Any]:
-    """The seed's §II-C comparison on the mock-up simple task (dexterous volume, straight tool)."""
+def run_baseline(plan: BaselinePlan, *, out: Path, resume: bool, executor, echo, timer=None) -> dict[str, Any]:
+    """The seed's §II-C comparison on the mock-up simple task (dexterous volume, straight tool);
+    ``plan``: :class:`cyclopt.study.plan.BaselinePlan`."""
     timer = timer or StageTimer()
 
-    done, kept = finished_case(out, "baseline", "baseline", resume=resume, echo=echo)
+    done, kept = finished_case(out, plan.slug, plan.label, resume=resume, echo=echo)
     if kept is not None:
         return kept
     t0 = time.perf_counter()
     echo("baseline (seed §II-C): mock-up simple task, standard vs optimised, dexterous volume")
     with timer.stage("baseline/standard fit"):
         # Same size limits: same scaffold, the standard's tool length, straight tool; the seed's measure.
-        problem, full, fit, track = build_baseline(cfg)
+        problem, full, fit, track = plan.problems()
     space = problem.space
     x_std = vector_of(fit.design, space)
-    seed = seed_for(cfg.optimiser.seed, "baseline")
     _take(executor)
     with timer.stage("baseline/optimisation") as st:
         x_best, _, info = optimise_verified(
-            problem, full, x_std, cfg=cfg, max_evals=cfg.baseline_max_evals or cfg.optimiser.max_evals, seed=seed,
+            problem, full, x_std, plan=plan.optimiser,
             ckpt=out / "checkpoints" / "baseline.ckpt", resume=resume, executor=executor, label="baseline", echo=echo)
     _record_optimisation(timer, "baseline/optimisation", executor, st.elapsed, full)
     d_opt = space.to_design(x_best)
@@ -351,12 +325,12 @@ def run_baseline(cfg: StudyConfig, *, out: Path, resume: bool, executor, echo, t
                      "task_coverage_pct": s_std.coverage_pct, "grid": _grid_entry(fit)},
         "optimised": {"design": d_opt.to_dict(), "dexterous_volume_cm3": s_opt.volume_cm3,
                       "task_coverage_pct": s_opt.coverage_pct},
-        "orientation_range_deg": cfg.workspace.yaw_deg,
+        "orientation_range_deg": plan.orientation_range_deg,
         "reduced_check": check_entry(info["check"]),
         "task_positions_m": track.positions[_subsample_index(len(track), 400)].tolist(),
-        **({"best_known": known} if (known := best_known_for(cfg, "baseline")) is not None else {}),
-        **_seed_columns(cfg),
-        "_seed": seed,
+        **({"best_known": dict(plan.best_known)} if plan.best_known is not None else {}),
+        **_paper_columns(plan.differs_from_paper),
+        "_rng_seed": plan.optimiser.rng_seed,
         "_wall_time_s": time.perf_counter() - t0,
     }
     save_design(fit.design, _designs(out) / "baseline-standard.json")

@@ -28,11 +28,15 @@ Ctrl-C (or SIGTERM) while jobs run side by side terminates the workers with SIGT
 which each running optimisation answers by writing its checkpoint
 (:mod:`cyclopt.optim.interrupt`); ``--resume`` then continues every job.
 
+The jobs are the plan's (:class:`cyclopt.study.plan.RunPlan`): its baseline, its cases, its joint
+bimanual cases; nothing here reads the study configuration.
+
 Examples
 --------
 >>> from cyclopt.study.config import load_preset
->>> [j.label for j in case_jobs(load_preset("quick"))][:2]
-['baseline', 'left/single curvature, 70 mm']
+>>> from cyclopt.study.plan import plan_run
+>>> side_by_side(plan_run(load_preset("quick")), None)
+2
 """
 
 from __future__ import annotations
@@ -41,7 +45,6 @@ import multiprocessing
 import queue as _queue
 import time
 from concurrent.futures import FIRST_COMPLETED, wait
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
@@ -50,46 +53,27 @@ from ..optim.evaluate import ProcessPool
 from ..problem.timing import StageTimer, TimedExecutor
 from .bimanual import compatibility_table, pair_designs, run_bimanual_case
 from .casejobs import run_baseline, run_case
-from .config import StudyConfig
+from .plan import BaselinePlan, BimanualPlan, CasePlan, RunPlan
 from .warm import PHASES, warm
 
-__all__ = ["CaseJob", "bimanual_on", "case_jobs", "run_jobs", "side_by_side"]
+__all__ = ["run_jobs", "side_by_side"]
+
+Job = BaselinePlan | CasePlan
 
 
-@dataclass(frozen=True)
-class CaseJob:
-    """One job of the case study: the baseline (``instrument`` and ``case`` None) or one instrument × case."""
-
-    instrument: str | None = None
-    case: str | None = None
-
-    @property
-    def label(self) -> str:
-        return "baseline" if self.instrument is None else f"{self.instrument}/{self.case}"
-
-
-def case_jobs(cfg: StudyConfig) -> list[CaseJob]:
-    """The run's jobs in order: the baseline (if enabled), then instrument × case."""
-    jobs = [CaseJob()] if cfg.baseline else []
-    jobs += [CaseJob(instrument, case.name) for instrument in cfg.instruments for case in cfg.cases]
-    return jobs
-
-
-def side_by_side(cfg: StudyConfig, n_jobs: int, executor_spec: str | None) -> int:
-    """How many worker processes run the jobs side by side (0: one after the other, here)."""
-    o = cfg.optimiser
-    if executor_spec or o.parallel != "cases" or o.workers < 2 or n_jobs < 2:
+def side_by_side(plan: RunPlan, executor_spec: str | None) -> int:
+    """How many worker processes run the plan's jobs side by side (0: one after the other, here)."""
+    n_jobs = len(plan.jobs)
+    if executor_spec or plan.parallel != "cases" or plan.workers < 2 or n_jobs < 2:
         return 0
-    return min(o.workers, n_jobs)
+    return min(plan.workers, n_jobs)
 
 
-def _run_job(cfg: StudyConfig, ts: TaskSpace, red: TaskSpace, job: CaseJob, *, out: Path, resume: bool, executor,
-             echo, timer) -> dict[str, Any]:
-    if job.instrument is None:
-        return run_baseline(cfg, out=out, resume=resume, executor=executor, echo=echo, timer=timer)
-    case = next(c for c in cfg.cases if c.name == job.case)
-    return run_case(cfg, ts, red, job.instrument, case, out=out, resume=resume, executor=executor, echo=echo,
-                    timer=timer)
+def _run_job(ts: TaskSpace, red: TaskSpace, job: Job, *, out: Path, resume: bool, executor, echo,
+             timer) -> dict[str, Any]:
+    if isinstance(job, BaselinePlan):
+        return run_baseline(job, out=out, resume=resume, executor=executor, echo=echo, timer=timer)
+    return run_case(job, ts, red, out=out, resume=resume, executor=executor, echo=echo, timer=timer)
 
 
 # ---------------------------------------------------------------- in a worker
@@ -113,21 +97,21 @@ def _worker_echo() -> Callable[[str], Any]:
     return q.put if q is not None else (lambda s: None)
 
 
-def _job_in_worker(cfg: StudyConfig, ts: TaskSpace, red: TaskSpace, job: CaseJob, out: Path,
+def _job_in_worker(ts: TaskSpace, red: TaskSpace, job: Job, out: Path,
                    resume: bool) -> tuple[dict[str, Any], dict[str, dict[str, Any]], float, dict[str, Any]]:
     """Run ``job`` here, evaluating serially: ``(result, stage times, wall s, stage spans)``."""
     echo = _worker_echo()
     timer = StageTimer()
     t = time.perf_counter()
-    result = _run_job(cfg, ts, red, job, out=out, resume=resume, executor=TimedExecutor(None), echo=echo, timer=timer)
+    result = _run_job(ts, red, job, out=out, resume=resume, executor=TimedExecutor(None), echo=echo, timer=timer)
     return result, timer.as_dict(), time.perf_counter() - t, timer.spans()
 
 
 # ---------------------------------------------------------------- the driver
-def run_jobs(cfg: StudyConfig, ts: TaskSpace, red: TaskSpace, jobs: list[CaseJob], *, out: Path, resume: bool,
+def run_jobs(plan: RunPlan, ts: TaskSpace, red: TaskSpace, *, out: Path, resume: bool,
              executor, echo: Callable[[str], Any], timer, executor_spec: str | None = None
              ) -> tuple[list[dict[str, Any]], dict[str, float], dict[str, Any] | None]:
-    """Run ``jobs``: their results in job order, each job's wall time (s) by label, and the
+    """Run the plan's jobs: their results in job order, each job's wall time (s) by label, and the
     bimanual parts computed side by side (None when the jobs ran here).
 
     ``executor`` (the run's evaluation executor) is used only when the jobs run here,
@@ -135,17 +119,16 @@ def run_jobs(cfg: StudyConfig, ts: TaskSpace, red: TaskSpace, jobs: list[CaseJob
     optimisations and compatibility table run in the workers too (for
     ``run_bimanual(computed=...)``).
     """
-    n = side_by_side(cfg, len(jobs), executor_spec)
+    n = side_by_side(plan, executor_spec)
     results: list[dict[str, Any]] = []
     walls: dict[str, float] = {}
     if n == 0:
-        for job in jobs:
+        for job in plan.jobs:
             t = time.perf_counter()
-            results.append(_run_job(cfg, ts, red, job, out=out, resume=resume, executor=executor, echo=echo,
-                                    timer=timer))
+            results.append(_run_job(ts, red, job, out=out, resume=resume, executor=executor, echo=echo, timer=timer))
             walls[job.label] = time.perf_counter() - t
         return results, walls, None
-    return _run_side_by_side(cfg, ts, red, jobs, n, out=out, resume=resume, echo=echo, timer=timer)
+    return _run_side_by_side(plan, ts, red, n, out=out, resume=resume, echo=echo, timer=timer)
 
 
 def _drain(q, echo) -> None:
@@ -156,36 +139,25 @@ def _drain(q, echo) -> None:
             return
 
 
-def bimanual_on(cfg: StudyConfig) -> bool:
-    """Whether a run has a bimanual stage: enabled, and both hands studied."""
-    return cfg.bimanual.enabled and all(h in cfg.instruments for h in ("left", "right"))
-
-
-def _joint_cases(cfg: StudyConfig) -> list[str]:
-    """The joint cases the bimanual stage optimises (those of ``bimanual.joint_cases`` the run has)."""
-    names = {c.name for c in cfg.cases}
-    return [n for n in cfg.bimanual.joint_cases if n in names] if bimanual_on(cfg) else []
-
-
-def _joint_in_worker(cfg: StudyConfig, ts: TaskSpace, name: str, per_hand: dict[str, dict[str, Any]], out: Path,
+def _joint_in_worker(plan: BimanualPlan, ts: TaskSpace, name: str, per_hand: dict[str, dict[str, Any]], out: Path,
                      resume: bool) -> tuple[dict[str, Any], dict[str, dict[str, Any]], float, dict[str, Any]]:
     """One joint bimanual case (:func:`cyclopt.study.bimanual.run_bimanual_case`), evaluated serially."""
     echo = _worker_echo()
     t = time.perf_counter()
-    case = next(c for c in cfg.cases if c.name == name)
+    joint = plan.joint_case(name)
+    assert joint is not None  # only the plan's joint cases are submitted
     sep, std = pair_designs(name, per_hand)
-    b = cfg.bimanual
-    result = run_bimanual_case(cfg, ts, case, separate=sep, standard=std, options=b.options(), max_evals=b.max_evals,
-                               out=out, resume=resume, executor=None, echo=echo)
+    result = run_bimanual_case(plan, joint, ts, separate=sep, standard=std, out=out, resume=resume, executor=None,
+                               echo=echo)
     wall = time.perf_counter() - t
     return result, {f"bimanual/{name} (joint)": {"wall_s": wall}}, wall, {}
 
 
-def _compatibility_in_worker(cfg: StudyConfig, ts: TaskSpace, cases: list[dict[str, Any]]
+def _compatibility_in_worker(plan: BimanualPlan, ts: TaskSpace, cases: list[dict[str, Any]]
                              ) -> tuple[list[dict[str, Any]], dict[str, dict[str, Any]], float, dict[str, Any]]:
     """The bimanual compatibility table of the finished cases (:func:`cyclopt.study.bimanual.compatibility_table`)."""
     t = time.perf_counter()
-    table = compatibility_table(cfg, ts, cases, options=cfg.bimanual.options())
+    table = compatibility_table(plan, ts, cases)
     wall = time.perf_counter() - t
     return table, {"bimanual/compatibility": {"wall_s": wall}}, wall, {}
 
@@ -204,10 +176,11 @@ def _warm_workers(pool, timer) -> None:
     timer.record("kernels compiled or loaded, side by side", {"wall_s": time.perf_counter() - t})
 
 
-def _run_side_by_side(cfg, ts, red, jobs, n, *, out, resume, echo, timer):
+def _run_side_by_side(plan: RunPlan, ts, red, n, *, out, resume, echo, timer):
     """The jobs in ``n`` workers; as soon as both hands of a joint bimanual case are done its joint
     optimisation becomes a job too, and the compatibility table one when every case is done.
     Returns ``(results, walls, bimanual parts for run_bimanual(computed=...))``."""
+    jobs = plan.jobs
     echo(f"running the {len(jobs)} jobs side by side in {n} worker processes (optimiser.parallel = \"cases\")")
     q = multiprocessing.get_context("spawn").Queue()
     pool = ProcessPool(n, initializer=_init_worker, initargs=(q,))
@@ -219,9 +192,9 @@ def _run_side_by_side(cfg, ts, red, jobs, n, *, out, resume, echo, timer):
     # compatibility table) goes before the case jobs still waiting: it is last to become ready, and the
     # run ends with it otherwise. The case jobs go in job order: the baseline, the longest, first.
     ready: list[tuple[tuple[str, str], Callable, tuple]] = [
-        (("job", job.label), _job_in_worker, (cfg, ts, red, job, out, resume)) for job in jobs]
-    joint_left = _joint_cases(cfg)
-    compat_wanted = bimanual_on(cfg)
+        (("job", job.label), _job_in_worker, (ts, red, job, out, resume)) for job in jobs]
+    joint_left = [j.case.name for j in plan.bimanual.joint]
+    compat_wanted = plan.bimanual.enabled
     try:
         while ready or len(finished) < len(tasks):
             while ready and len(tasks) - len(finished) < n:
@@ -236,11 +209,11 @@ def _run_side_by_side(cfg, ts, red, jobs, n, *, out, resume, echo, timer):
             for name in list(joint_left):
                 hands = {h: results.get(f"{h}/{name}") for h in ("left", "right")}
                 if all(v is not None for v in hands.values()):
-                    ready.insert(0, (("joint", name), _joint_in_worker, (cfg, ts, name, hands, out, resume)))
+                    ready.insert(0, (("joint", name), _joint_in_worker, (plan.bimanual, ts, name, hands, out, resume)))
                     joint_left.remove(name)
             if compat_wanted and len(results) == len(jobs):
-                cases = [results[j.label] for j in jobs if j.instrument is not None]
-                ready.insert(0, (("compatibility", ""), _compatibility_in_worker, (cfg, ts, cases)))
+                cases = [results[j.label] for j in jobs if isinstance(j, CasePlan)]
+                ready.insert(0, (("compatibility", ""), _compatibility_in_worker, (plan.bimanual, ts, cases)))
                 compat_wanted = False
     except BaseException:
         pool.terminate()  # SIGTERM: running optimisations write their checkpoints
@@ -257,9 +230,9 @@ def _run_side_by_side(cfg, ts, red, jobs, n, *, out, resume, echo, timer):
         out_results.append(result)
         walls[job.label] = wall
     parts: dict[str, Any] = {"joint": {}}
-    for (kind, key), (value, stages, _, spans) in finished.items():
+    for (kind, name), (value, stages, _, spans) in finished.items():
         if kind == "joint":
-            parts["joint"][key] = value
+            parts["joint"][name] = value
         elif kind == "compatibility":
             parts["compatibility"] = value
         if kind != "job":

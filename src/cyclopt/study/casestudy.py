@@ -34,6 +34,7 @@ best-known entries (:mod:`cyclopt.study.bestknown`), the terminal tables
 
 from __future__ import annotations
 
+import importlib.util
 import sys
 import time
 from pathlib import Path
@@ -43,17 +44,17 @@ from ..data.contact import impossible_poses
 from ..data.pipeline import format_impossible
 from ..data.taskspace import TaskSpace
 from ..optim.evaluate import ProcessPool
-from ..parallel import connect
+from ..parallel import make_executor
 from ..problem.timing import StageTimer, TimedExecutor
 from .. import report as reports  # its write_report / write_figures: the package's (lazy: plotly, matplotlib)
 from ..report.figures import figures_dir
 from ..report.schema import PaperClaim, Results, collect_meta, load_results, save_results
 from .bimanual import run_bimanual
 from .build import load_study_task, reduce_for_optimisation, regeneration, studied_config
-from .casejobs import check_export_extra
-from .caseruns import bimanual_on, case_jobs, run_jobs
-from .config import StudyConfig, dump_config
+from .caseruns import run_jobs
+from .config import ConfigError, StudyConfig, dump_config
 from .outdir import RESULTS_NAME, Keep, finish_out_dir, prepare_out_dir, read_manifest, run_lock, write_manifest
+from .plan import plan_run
 from .seedcompare import paper_claims
 
 __all__ = ["run_study", "StudyInterrupted", "study_title", "task_summary_of"]
@@ -76,12 +77,23 @@ def _when_done(future):
     yield from future.result()
 
 
+def _rng_seed(job_result: dict[str, Any]) -> int:
+    """A job's random seed, taken out of its result (``_seed`` in a finished case kept from before the rename)."""
+    return job_result.pop("_rng_seed") if "_rng_seed" in job_result else job_result.pop("_seed")
+
+
+def check_export_extra(cfg: StudyConfig) -> None:
+    """Refuse ``export_parts = true`` without the 'export' extra, before anything runs."""
+    missing = [m for m in ("trimesh", "manifold3d") if importlib.util.find_spec(m) is None]
+    if cfg.export_parts and missing:
+        raise ConfigError(f"export_parts = true needs the 'export' extra ({', '.join(missing)} not installed): "
+                          "pip install 'cyclopt[export]', or set export_parts = false")
+
+
 def _make_executor(cfg: StudyConfig, executor_spec: str | None):
-    if executor_spec:
-        return connect(executor_spec)
-    if cfg.optimiser.workers > 1:
-        return ProcessPool(cfg.optimiser.workers)
-    return None
+    """The run's evaluation executor: ``--dask`` (``executor_spec``), else ``optimiser.workers`` local processes."""
+    w = cfg.optimiser.workers
+    return make_executor(executor_spec or (f"processes:{w}" if w > 1 else None))
 
 
 def task_summary_of(ts: TaskSpace, scaffold_length: float) -> dict[str, Any]:
@@ -168,18 +180,18 @@ def _run_study(cfg: StudyConfig, out: Path, *, resume: bool, force: bool, execut
         task_summary = task_summary_of(ts, cfg.design.scaffold_length_mm * 1e-3)
         echo(format_impossible(task_summary["impossible_poses"]))
         timings["task-space"] = time.perf_counter() - t
-        jobs = case_jobs(cfg)
-        done, walls, bimanual_parts = run_jobs(cfg, ts, red, jobs, out=out, resume=resume, executor=executor,
+        plan = plan_run(cfg)  # the configuration translated once: the jobs see the plan only
+        done, walls, bimanual_parts = run_jobs(plan, ts, red, out=out, resume=resume, executor=executor,
                                                echo=echo, timer=timer, executor_spec=executor_spec)
         timings.update(walls)
-        baseline = done[0] if cfg.baseline else None
-        cases = done[1:] if cfg.baseline else done
+        baseline = done[0] if plan.baseline is not None else None
+        cases = done[1:] if plan.baseline is not None else done
         bimanual = None
-        if bimanual_on(cfg):
+        if plan.bimanual.enabled:
             t = time.perf_counter()
             with timer.stage("bimanual"):
-                bimanual = run_bimanual(cfg, ts, cases, out=out, resume=resume, executor=executor, echo=echo,
-                                        config=cfg.bimanual, computed=bimanual_parts)
+                bimanual = run_bimanual(plan.bimanual, ts, cases, out=out, resume=resume, executor=executor,
+                                        echo=echo, computed=bimanual_parts)
             timings["bimanual"] = time.perf_counter() - t
     except KeyboardInterrupt:
         raise StudyInterrupted(f"checkpoints kept in {out / 'checkpoints'}: "
@@ -187,12 +199,13 @@ def _run_study(cfg: StudyConfig, out: Path, *, resume: bool, force: bool, execut
     finally:
         executor.shutdown()
     timings["total"] = time.perf_counter() - t0
+    # results.json's meta.seeds: the recording's seed, the study's optimiser seed, each job's rng_seed
     seeds = {"task": cfg.task.seed, "optimiser": cfg.optimiser.seed}
     if baseline is not None:
-        seeds["baseline"] = baseline.pop("_seed")
+        seeds["baseline"] = _rng_seed(baseline)
         baseline.pop("_wall_time_s", None)
     for c in cases:
-        seeds[f"{c['instrument']}/{c['case']}"] = c.pop("_seed")
+        seeds[f"{c['instrument']}/{c['case']}"] = _rng_seed(c)
         c.pop("_optimiser", None)
     meta = collect_meta(
         seeds=seeds, timings_s=timings, config=cfg.model_dump(), synthetic=cfg.task.synthetic,

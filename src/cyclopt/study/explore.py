@@ -54,6 +54,7 @@ from ..problem import DesignProblem
 from . import build as cb
 from .bestknown import task_tag
 from .config import PRESETS, ConfigError, FrozenModel, format_validation_error, load_config, load_preset
+from .plan import optimiser_plan
 from .verify import optimise_verified
 
 __all__ = ["Lever", "ExploreConfig", "load_explore_config", "run_explore", "format_explore", "what_it_takes"]
@@ -204,8 +205,9 @@ def run_explore(ecfg: ExploreConfig, *, echo: Callable[[str], Any] | None = None
                 t = time.perf_counter()
                 with tempfile.TemporaryDirectory(prefix="explore-ckpt-") as d:
                     x, rounds, info = optimise_verified(
-                        reduced, full_obj, x0, cfg=ocfg, max_evals=ecfg.evals,
-                        seed=cb.seed_for(cfg.optimiser.seed, f"explore/{key}/{lever.name}"),
+                        reduced, full_obj, x0,
+                        plan=optimiser_plan(ocfg, max_evals=ecfg.evals,
+                                            rng_seed=cb.seed_for(cfg.optimiser.seed, f"explore/{key}/{lever.name}")),
                         ckpt=Path(d) / "l.ckpt", resume=False, executor=None, label=f"{key} [{lever.name}]",
                         echo=lambda s: None)
                 design = full.space.to_design(x)

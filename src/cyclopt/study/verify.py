@@ -12,6 +12,8 @@ last small round on the full task when the prediction is still off. The budget s
 from __future__ import annotations
 
 import time
+from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -23,10 +25,9 @@ from ..design import Design
 from ..feasibility import tension_margin
 from ..problem import DesignProblem
 from ..workspace import inside_scaffold
-from .build import optimise
-from .config import StudyConfig, start_methods
+from .build import run_optimiser
 
-__all__ = ["FIRST_ROUND", "FULL_ROUND", "FULL_ROUND_MAX", "GROW_ROUNDS", "MAX_ADDED", "GAP_POINTS",
+__all__ = ["Start", "OptimiserPlan", "FIRST_ROUND", "FULL_ROUND", "FULL_ROUND_MAX", "GROW_ROUNDS", "MAX_ADDED", "GAP_POINTS",
            "optimise_verified", "check_entry", "missed_samples", "first_round_evals", "pick_added"]
 
 #: Share of the budget of the first round; the rest goes to the verification rounds, if needed.
@@ -43,6 +44,42 @@ MAX_ADDED = 120
 #: Points. The optimised design's full-task coverage must be within this of the prediction of the
 #: objective it was optimised on; the rounds go on (budget left) until it is.
 GAP_POINTS = 0.5
+
+
+@dataclass(frozen=True)
+class Start:
+    """One start of a job's first round: ``method`` with its ``options`` (the keywords of
+    :func:`cyclopt.optim.minimize`, ``method`` among them), its own ``rng_seed`` and budget."""
+
+    method: str
+    options: Mapping[str, Any]
+    rng_seed: int
+    max_evals: int
+
+
+@dataclass(frozen=True)
+class OptimiserPlan:
+    """How one job optimises (see the module notes).
+
+    Attributes
+    ----------
+    study : str
+        The study's name: the prefix of every checkpoint's problem id.
+    max_evals : int
+        The job's whole budget (first round, verification rounds and the full-task round).
+    rng_seed : int
+        The job's random seed; start ``k`` has ``rng_seed + 1000 k``, the rounds after it their offsets.
+    starts : tuple of Start
+        The first round, in order (``optimiser.portfolio``, else ``starts`` × ``method``).
+    options : mapping of method → mapping
+        Every method's :func:`cyclopt.optim.minimize` keywords, for the rounds after the first.
+    """
+
+    study: str
+    max_evals: int
+    rng_seed: int
+    starts: tuple[Start, ...]
+    options: Mapping[str, Mapping[str, Any]]
 
 
 def first_round_evals(max_evals: int) -> int:
@@ -84,13 +121,13 @@ def _grown(problem, full, add: np.ndarray):
     return DesignProblem(problem.space, track, problem.options, sample_weights=w)
 
 
-def optimise_verified(reduced, full, x_std, *, cfg: StudyConfig, max_evals: int, seed: int, ckpt: Path,
-                      resume: bool, executor, label: str, echo, extra_initial=None):
+def optimise_verified(reduced, full, x_std, *, plan: OptimiserPlan, ckpt: Path, resume: bool, executor, label: str,
+                      echo, extra_initial=None):
     """Optimise on the reduced task-space, then verify on the full one.
 
     Round 1 optimises on ``reduced`` (the standard's vector, and ``extra_initial`` — the straight-tool
-    standard — in the first swarm), once per start with different seeds and each start's method
-    (:func:`cyclopt.study.config.start_methods`: ``portfolio``, else ``starts`` × ``method``);
+    standard — in the first swarm), once per start of ``plan`` (:class:`OptimiserPlan`: each start's
+    method, options, seed and budget; ``portfolio``, else ``starts`` × ``method``);
     the start whose best design scores best on the full task-space goes on.
     A verification round follows (constraint generation, an active set that grows) when that design
     scores worse on the full task-space than on the reduced one (samples the reduction dropped are
@@ -107,15 +144,16 @@ def optimise_verified(reduced, full, x_std, *, cfg: StudyConfig, max_evals: int,
     """
     rows = [x for x in (x_std, extra_initial) if x is not None]
     init = np.vstack(rows) if rows else None
+    max_evals, seed = plan.max_evals, plan.rng_seed
     n1 = first_round_evals(max_evals)
     rounds, f_fulls = [], []
-    for k, method in enumerate(start_methods(cfg.optimiser)):
+    for k, first in enumerate(plan.starts):
         # Each start has its own seed and checkpoint; start 0 keeps the plain names.
         tag = "" if k == 0 else f".s{k}"
-        res = optimise(reduced, init, cfg=cfg, max_evals=n1, seed=seed + 1000 * k,
-                        checkpoint=ckpt.with_name(ckpt.stem + tag + ckpt.suffix), resume=resume,
-                        executor=executor, label=label + ("" if k == 0 else f" (start {k + 1})"), echo=echo,
-                        method=method)
+        res = run_optimiser(reduced, init, first.options, study=plan.study, max_evals=first.max_evals,
+                            rng_seed=first.rng_seed, checkpoint=ckpt.with_name(ckpt.stem + tag + ckpt.suffix),
+                            resume=resume, executor=executor, label=label + ("" if k == 0 else f" (start {k + 1})"),
+                            echo=echo)
         rounds.append(("" if k == 0 else f"start {k + 1}", res))
         f_fulls.append(float(full(res.x)))
     best = int(np.argmin(f_fulls))
@@ -144,12 +182,12 @@ def optimise_verified(reduced, full, x_std, *, cfg: StudyConfig, max_evals: int,
         echo(f"  {label}: the best design's verdict differs from its representative's at {add.size} full-task "
              f"samples; round {r} adds {pick.size} of them ({len(problem.track)} samples)")
         start = np.vstack([x_cur] + ([] if x_std is None else [x_std]))
-        res = optimise(problem, start, cfg=cfg, max_evals=budget, seed=seed + r - 1,
-                       checkpoint=ckpt.with_name(ckpt.stem + f".r{r}" + ckpt.suffix), resume=resume,
-                       executor=executor, label=label + f" (round {r})", echo=echo, method=res1["method"])
+        res = run_optimiser(problem, start, plan.options[res1["method"]], study=plan.study, max_evals=budget,
+                            rng_seed=seed + r - 1, checkpoint=ckpt.with_name(ckpt.stem + f".r{r}" + ckpt.suffix),
+                            resume=resume, executor=executor, label=label + f" (round {r})", echo=echo)
         rounds.append((f"round {r}", res))
         x_cur, f_cur_red, f_cur_full = np.asarray(res.x), float(res.fun), float(full(res.x))
-        info.update(rounds=len(rounds) - len(start_methods(cfg.optimiser)) + 1,
+        info.update(rounds=len(rounds) - len(plan.starts) + 1,
                     added_samples=info["added_samples"] + int(pick.size), **{f"full_f_round{r}": f_cur_full})
         if f_cur_full < best_f:
             best_x, best_f = x_cur, f_cur_full
@@ -171,9 +209,9 @@ def optimise_verified(reduced, full, x_std, *, cfg: StudyConfig, max_evals: int,
         # worse than the best design so far and the design kept is this round's (a CMA-ES start samples
         # around its mean and, in 300 evaluations, can end worse: measured on the full preset, right
         # double 70 and 60 mm kept the grown round's design 10.6 and 22.6 points off its prediction).
-        res = optimise(full, start, cfg=cfg, max_evals=full_budget, seed=seed + 10,
-                       checkpoint=ckpt.with_name(ckpt.stem + ".full" + ckpt.suffix), resume=resume,
-                       executor=executor, label=label + " (full task)", echo=echo, method="hybrid")
+        res = run_optimiser(full, start, plan.options["hybrid"], study=plan.study, max_evals=full_budget,
+                            rng_seed=seed + 10, checkpoint=ckpt.with_name(ckpt.stem + ".full" + ckpt.suffix),
+                            resume=resume, executor=executor, label=label + " (full task)", echo=echo)
         rounds.append(("full task", res))
         info.update(rounds=info["rounds"] + 1, full_round_s=time.perf_counter() - t, full_round_evals=int(res.nfev))
         if float(res.fun) <= best_f:
