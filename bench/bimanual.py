@@ -121,7 +121,7 @@ def compare(cfg, ts, case, std, budget, verify=False):
         p = DesignProblem(space, red[h], objective_options(cfg, cfg.instruments[h]))
         t = time.perf_counter()
         res = minimize(p, p.bounds, rng=1, max_evals=budget, periodic=p.periodic,
-                       initial=vector_of(std[h], space)[None], swarm_size=cfg.optimiser.swarm_size)
+                       initial=vector_of(std[h], space)[None], swarm_size=cfg.optimiser.hybrid.swarm_size)
         sep[h] = space.to_design(res.x)
         print(f"\n{h} alone: {budget} evaluations, best {res.fun:.4f}, {time.perf_counter() - t:.0f} s")
     t = time.perf_counter()

@@ -83,8 +83,7 @@ def _record(problem, x_std, seed, cfg, n_evals):
 
     o = cfg.optimiser
     minimize(problem, problem.bounds, rng=seed, max_evals=n_evals, periodic=problem.periodic, executor=Recorder(),
-             initial=None if x_std is None else x_std[None], swarm_size=o.swarm_size, pattern_search=o.pattern_search,
-             annealing=o.annealing, pfo=o.pfo, progress=False)
+             initial=None if x_std is None else x_std[None], options=o.method_options("hybrid"), progress=False)
     return batches
 
 

@@ -30,9 +30,9 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 
 VARIANTS = {
-    "hybrid×3": {"portfolio": ["hybrid", "hybrid", "hybrid"], "cma_restarts": 0},
-    "hybrid+cma×2": {"portfolio": ["hybrid", "cma-es", "cma-es"], "cma_restarts": 9},
-    "cma×3": {"portfolio": ["cma-es", "cma-es", "cma-es"], "cma_restarts": 9},
+    "hybrid×3": {"portfolio": ["hybrid", "hybrid", "hybrid"], "cma_es": {"restarts": 0}},
+    "hybrid+cma×2": {"portfolio": ["hybrid", "cma-es", "cma-es"], "cma_es": {"restarts": 9}},
+    "cma×3": {"portfolio": ["cma-es", "cma-es", "cma-es"], "cma_es": {"restarts": 9}},
 }
 
 
@@ -60,7 +60,10 @@ def optimise_case(preset: str, key: str, seed: int, **optimiser):
     from cyclopt.study.config import load_preset
 
     base = load_preset(preset)
-    cfg = base.model_copy(update={"optimiser": base.optimiser.model_copy(update={"seed": seed, **optimiser})})
+    o = base.optimiser
+    if "cma_es" in optimiser:  # [optimiser.cma-es]: the preset's table with the variant's keys
+        optimiser = {**optimiser, "cma_es": o.cma_es.model_copy(update=optimiser["cma_es"])}
+    cfg = base.model_copy(update={"optimiser": o.model_copy(update={"seed": seed, **optimiser})})
     cp = _case(preset, key)
     t = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="bench-case-") as d:

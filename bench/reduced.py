@@ -60,7 +60,7 @@ def _ranking(label: str, preset: str, seeds: list[int], evals: int | None = None
     for seed in seeds:
         for kind, p in (("plain", plain), ("weighted", cp.reduced)):
             t = time.perf_counter()
-            res = build.optimise(p, init, cfg=cfg, max_evals=n1, seed=seed, checkpoint=None, resume=False,
+            res = build.optimise(p, init, cfg=cfg, max_evals=n1, rng_seed=seed, checkpoint=None, resume=False,
                                  executor=None, label=kind, echo=lambda s: None)
             print(f"  seed {seed:3d} {kind:8s}: predicted {100 * p.evaluate(res.x).coverage:6.2f} %, full "
                   f"{100 * cp.full_obj.evaluate(res.x).coverage:6.2f} %  ({time.perf_counter() - t:.0f} s)")

@@ -27,7 +27,7 @@ TASK: dict[str, Any] = {"source": "file", "path": "task.csv", "max_samples": 40}
 #: The one case: straight tool, 70 mm bowel.
 CASE: dict[str, Any] = {"name": "straight, 70 mm", "curvature": "straight", "bowel_diameter_mm": 70.0}
 #: A small serial budget, a checkpoint every iteration (so an interrupt always finds one).
-OPTIMISER: dict[str, Any] = {"max_evals": 120, "swarm_size": 12, "workers": 1, "checkpoint_every": 1}
+OPTIMISER: dict[str, Any] = {"max_evals": 120, "workers": 1, "checkpoint_every": 1, "hybrid": {"swarm_size": 12}}
 #: The whole tiny study: one instrument without loads, a coarse workspace grid, a 2×2 standard grid.
 TINY: dict[str, Any] = {
     "name": "tiny",

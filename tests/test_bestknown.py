@@ -44,7 +44,7 @@ def test_bench_search_store_index_and_gap(tmp_path):
         "cases": base.cases[:1],
         "standard": base.standard.model_copy(update={"l_att_mm": [20.0, 40.0], "l_entry_mm": [35.0, 65.0]}),
         "workspace": base.workspace.model_copy(update={"step_mm": 6.0}),
-        "optimiser": base.optimiser.model_copy(update={"swarm_size": 8}),
+        "optimiser": base.optimiser.model_copy(update={"hybrid": base.optimiser.hybrid.model_copy(update={"swarm_size": 8})}),
     })
     (cp,) = bench.build_case_problems(cfg, ["right/single curvature, 70 mm"])
     res = bench.search(cp, cfg, evals=40, runs=[("hybrid", 0), ("cma-es", 0)], echo=lambda s: None)

@@ -139,7 +139,7 @@ def test_a_portfolio_runs_each_start_with_its_method(tmp_path):
     assert start_methods(quick.optimiser) == ["hybrid"] * quick.optimiser.starts
     path = tmp_path / "p.toml"
     path.write_text(TINY.format(evals=200, baseline="false")
-                    + 'portfolio = ["hybrid", "cma-es"]\ncma_restarts = 3\n')
+                    + 'portfolio = ["hybrid", "cma-es"]\ncma-es.restarts = 3\n')
     cfg = load_config(path, base=load_preset("quick"))
     assert start_methods(cfg.optimiser) == ["hybrid", "cma-es"]
     res = run_study(cfg, tmp_path / "out", echo=lambda s: None, report=False)

@@ -40,7 +40,7 @@ l_att_mm = [20.0, 40.0]
 l_entry_mm = [40.0, 60.0]
 [optimiser]
 max_evals = {evals}
-swarm_size = 12
+hybrid.swarm_size = 12
 workers = 1
 checkpoint_every = 1
 """

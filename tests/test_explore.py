@@ -19,7 +19,7 @@ STUDY = study_toml(
     cases=[{"name": "single curvature, 70 mm", "curvature": "single", "bowel_diameter_mm": 70.0}],
     instruments={"right": {"loads": "zero", "weight_N": 0.1, "weight_at_mm": 30.0}},
     design={"n_tendons": 6, "scaffold_length_mm": 100.0, "tool_length_min_mm": 40.0, "tool_length_max_mm": 140.0},
-    optimiser={"max_evals": 100, "swarm_size": 8, "workers": 1},
+    optimiser={"max_evals": 100, "workers": 1, "hybrid": {"swarm_size": 8}},
 )
 
 EXPLORE = """

@@ -136,7 +136,7 @@ def write_design(folder: Path, kind: str, rng) -> Path:
 
 def _toml(task: str, evals: int) -> str:
     return study_toml(name="h", task=dict(TASK, path=task, max_samples=30), workspace=None, standard=None,
-                      optimiser={"max_evals": evals, "swarm_size": 12, "workers": 1})
+                      optimiser={"max_evals": evals, "workers": 1, "hybrid": {"swarm_size": 12}})
 
 
 def write_config(folder: Path, kind: str, rng, task: Path) -> Path:

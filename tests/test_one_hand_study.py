@@ -49,8 +49,9 @@ curvature = "single"
 bowel_diameter_mm = 70.0
 [optimiser]
 max_evals = 40
-swarm_size = 12
 workers = 1
+[optimiser.hybrid]
+swarm_size = 12
 """)
     return cfg
 

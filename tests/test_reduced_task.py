@@ -102,7 +102,8 @@ def _verified(tmp_path, tag, evals=240, weighted=True):
     reduced = DesignProblem(space, red, opts, sample_weights=w if weighted else None)
     full = DesignProblem(space, tr, opts)
     base = load_preset("quick").model_dump()
-    base["optimiser"].update(max_evals=evals, swarm_size=12, workers=1, checkpoint_every=1)
+    base["optimiser"].update(max_evals=evals, workers=1, checkpoint_every=1)
+    base["optimiser"]["hybrid"]["swarm_size"] = 12
     cfg = config_from_dict(base)
     said: list[str] = []
     x, rounds, info = optimise_verified(reduced, full, space.from_design(d),

@@ -211,8 +211,9 @@ bowel_diameter_mm = 70.0
 loads = "zero"
 [optimiser]
 max_evals = 60
-swarm_size = 12
 workers = 1
+[optimiser.hybrid]
+swarm_size = 12
 """)
     assert cli(["study", str(data / "s.toml"), "--quick", "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err

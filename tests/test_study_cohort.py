@@ -149,7 +149,8 @@ def test_cli_bad_key_exits_2_naming_file_and_key(tmp_path):
 def _tiny() -> CohortStudyConfig:
     data = load_study_preset("study-quick").model_dump()
     data["cohort"].update(n_surgeons=2, n_repeats=2, duration_s=15.0, max_samples=40)
-    data["optimiser"].update(max_evals=48, swarm_size=12, workers=1, checkpoint_every=1)
+    data["optimiser"].update(max_evals=48, workers=1, checkpoint_every=1)
+    data["optimiser"]["hybrid"]["swarm_size"] = 12
     data["workspace"].update(step_mm=4.0)
     data["standard"].update(l_att_mm=[20.0, 40.0], l_entry_mm=[35.0, 65.0])
     return study_config_from_dict(data)

@@ -61,7 +61,9 @@ def test_paths_are_relative_to_the_toml_and_checked_before_anything_runs(project
     ({"tension_max_N": "60"}, "tension_max_N"),
     ({"tension_max_N": float("inf")}, "tension_max_N"),
     ({"optimiser": {"max_evals": True}}, "optimiser.max_evals"),
-    ({"optimiser": {"swarm_size": 100_000_000}}, "optimiser.swarm_size"),
+    ({"optimiser": {"hybrid": {"swarm_size": 1}}}, "optimiser.hybrid.swarm_size"),
+    ({"optimiser": {"hybrid": {"swarm_size": "12"}}}, "optimiser.hybrid.swarm_size"),
+    ({"optimiser": {"cma_es": {"restarts": 51}}}, "optimiser.cma_es.restarts"),
     ({"instruments": {"left": {"weight_N": float("inf")}}}, "instruments.left.weight_N"),
     ({"cases": []}, "cases"),
     ({"instruments": {}}, "instruments"),
@@ -181,8 +183,9 @@ l_att_mm = [20.0, 40.0]
 l_entry_mm = [40.0, 60.0]
 [optimiser]
 max_evals = 60
-swarm_size = 12
 workers = 1
+[optimiser.hybrid]
+swarm_size = 12
 """)
     cwd = os.getcwd()
     os.chdir(tmp_path)

@@ -648,19 +648,16 @@ def optimiser_options(cfg: StudyBase, method: str | None = None) -> dict[str, An
     method = method or o.method
     opts: dict[str, Any] = {"method": method, "checkpoint_every": o.checkpoint_every,
                             "checkpoint_interval": o.checkpoint_interval_s}
-    if method == "hybrid":
-        opts.update(swarm_size=o.swarm_size, pattern_search=o.pattern_search, annealing=o.annealing, pfo=o.pfo)
-    elif method == "cma-es" and o.cma_restarts:
-        opts.update(restarts=o.cma_restarts)
+    opts.update(o.method_options(method))  # its own table, validated by its option model
     return opts
 
 
-def optimise(problem, initial, *, cfg: StudyBase, max_evals: int, seed: int, checkpoint: Path, resume: bool,
-             executor, label: str, echo, callback=None, method: str | None = None):
+def optimise(problem, initial, *, cfg: StudyBase, max_evals: int, rng_seed: int, checkpoint: Path | None,
+             resume: bool, executor, label: str, echo, callback=None, method: str | None = None):
     """Run the configuration's optimiser (or ``method``) on ``problem``: :func:`run_optimiser` with the
     keywords the configuration sets (:func:`optimiser_options`)."""
     return run_optimiser(problem, initial, optimiser_options(cfg, method), study=cfg.name, max_evals=max_evals,
-                         rng_seed=seed, checkpoint=checkpoint, resume=resume, executor=executor, label=label,
+                         rng_seed=rng_seed, checkpoint=checkpoint, resume=resume, executor=executor, label=label,
                          echo=echo, callback=callback)
 
 

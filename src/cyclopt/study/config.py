@@ -24,6 +24,8 @@ from typing import Annotated, Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from .. import defaults as D
+from ..optim.cmaes import CMAOptions
+from ..optim.hybrid import HybridOptions
 from .._atomic import atomic_write_text
 
 __all__ = [
@@ -187,23 +189,44 @@ class InstrumentConfig(FrozenModel):
     weight_at_mm: float = Field(0.0, ge=0, le=1000, description="axial position of the weight from the tool origin, mm")
 
 
+class HybridTable(HybridOptions):
+    """``[optimiser.hybrid]``: the hybrid's own options (:class:`cyclopt.optim.hybrid.HybridOptions`, its
+    fields, bounds and defaults), read as strictly as every study key (no number as a string, no inf)."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid", strict=True, allow_inf_nan=False)
+
+
+class CMATable(CMAOptions):
+    """``[optimiser.cma-es]``: CMA-ES's own options (:class:`cyclopt.optim.cmaes.CMAOptions`), read strictly."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid", strict=True, allow_inf_nan=False)
+
+
+#: The flat ``[optimiser]`` keys of before issue 26, and where each is now (refused with that message).
+MOVED_OPTIMISER_KEYS = {"swarm_size": "[optimiser.hybrid] swarm_size", "pattern_search": "[optimiser.hybrid] pattern_search",
+                        "annealing": "[optimiser.hybrid] annealing", "pfo": "[optimiser.hybrid] pfo",
+                        "cma_restarts": "[optimiser.cma-es] restarts"}
+
+
 class OptimiserConfig(FrozenModel):
+    """``[optimiser]``: the run's optimisation (method, budget, seed, starts, workers, checkpoints) and,
+    in a table per method, that method's own options (``[optimiser.hybrid]``, ``[optimiser.cma-es]``)."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid", strict=True, allow_inf_nan=False, populate_by_name=True)
+
     method: Literal["hybrid", "cma-es"] = Field(
         "hybrid", description="the seed's hybrid (PSwarm + annealing + PFO) or CMA-ES (bench/optimisers.py)")
     max_evals: int = Field(gt=0, le=MAX_EVALS)
     seed: int = Field(0, ge=0)
-    swarm_size: int = Field(42, ge=4, le=10_000)
     starts: int = Field(1, ge=1, le=20, description="independent optimiser runs per case (different seeds); "
                                                     "the best on the full task-space is kept")
     portfolio: list[Literal["hybrid", "cma-es"]] | None = Field(
         None, min_length=1, max_length=20,
         description="the method of each start, in order (replaces method × starts), e.g. "
                     "[\"hybrid\", \"cma-es\", \"cma-es\"] (docs/optimiser.md)")
-    cma_restarts: int = Field(0, ge=0, le=50, description="IPOP restarts of a CMA-ES run: when it stops by its own "
-                                                          "criteria with budget left, it starts again")
-    pattern_search: bool = True
-    annealing: bool = True
-    pfo: bool = True
+    hybrid: HybridTable = Field(default_factory=HybridTable, description="the hybrid's options (docs/optimiser.md)")
+    cma_es: CMATable = Field(default_factory=CMATable, alias="cma-es",
+                             description="CMA-ES's options, e.g. restarts = 9 (IPOP restarts; docs/optimiser.md)")
     workers: int = Field(2, ge=1, le=256, description="local worker processes (1 = serial)")
     parallel: Literal["cases", "evaluations"] = Field(
         "cases", description="what the workers share out: whole cases (each evaluated serially in its worker; "
@@ -213,12 +236,30 @@ class OptimiserConfig(FrozenModel):
     checkpoint_interval_s: float = Field(0.0, ge=0, le=3600, description="least seconds between two periodic "
                                                                            "checkpoints (Ctrl-C and the end always write one)")
 
+    @model_validator(mode="before")
+    @classmethod
+    def _moved_keys(cls, data: Any) -> Any:
+        if isinstance(data, dict):
+            for old, new in MOVED_OPTIMISER_KEYS.items():
+                if old in data:
+                    raise ValueError(f"{old} is now {new}: each method's options are in its own table "
+                                     "(docs/configuration.md)")
+            if isinstance(data.get("cma_es"), dict) and isinstance(data.get("cma-es"), dict):
+                # A file's [optimiser.cma-es] merged onto a preset's dump (field name cma_es): one table, the file's keys win.
+                data = {**data, "cma-es": {**data["cma_es"], **data["cma-es"]}}
+                del data["cma_es"]
+        return data
+
     @model_validator(mode="after")
     def _one_way_to_the_starts(self):
         if self.portfolio and self.starts != 1:
             raise ValueError(f"set either portfolio (the method of each start) or starts (= {self.starts}), "
                              "not both: a portfolio's length is its number of starts")
         return self
+
+    def method_options(self, method: str) -> dict[str, Any]:
+        """``method``'s own options (its table), as the keywords its option model takes."""
+        return (self.hybrid if method == "hybrid" else self.cma_es).model_dump()
 
 
 def start_methods(o: OptimiserConfig) -> list[str]:
@@ -463,8 +504,8 @@ def dump_config(cfg: StudyBase, path: str | os.PathLike) -> Path:
     ``resolved = true`` so that loading it fills nothing from a preset (its unset keys stay unset)."""
     import tomli_w
 
-    unset = _unset_keys(cfg.model_dump())
-    data = {RESOLVED_KEY: True, **cfg.model_dump(exclude_none=True)}
+    unset = _unset_keys(cfg.model_dump(by_alias=True))
+    data = {RESOLVED_KEY: True, **cfg.model_dump(exclude_none=True, by_alias=True)}
     header = ("# cyclopt study configuration, fully resolved (units in the key names): `cyclopt optimise` of this\n"
               "# file reproduces the run; no preset fills it (resolved = true).\n")
     if unset:

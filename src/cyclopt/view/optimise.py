@@ -110,7 +110,7 @@ class OptimiseJob:
 
         try:
             with tempfile.TemporaryDirectory(prefix="cyclopt-view-") as tmp:
-                res = optimise(self.problem, self.x0[None, :], cfg=self.cfg, max_evals=self.max_evals, seed=self.seed,
+                res = optimise(self.problem, self.x0[None, :], cfg=self.cfg, max_evals=self.max_evals, rng_seed=self.seed,
                                checkpoint=Path(tmp) / "view.ckpt", resume=False, executor=None, label=self.label,
                                echo=self.log.append, callback=self._callback)
             self._callback(res)
