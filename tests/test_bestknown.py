@@ -44,7 +44,7 @@ def test_bench_search_store_index_and_gap(tmp_path):
         "cases": base.cases[:1],
         "standard": base.standard.model_copy(update={"l_att_mm": [20.0, 40.0], "l_entry_mm": [35.0, 65.0]}),
         "workspace": base.workspace.model_copy(update={"step_mm": 6.0}),
-        "optimiser": base.optimiser.model_copy(update={"swarm_size": 8}),
+        "optimiser": base.optimiser.model_copy(update={"hybrid": base.optimiser.hybrid.model_copy(update={"swarm_size": 8})}),
     })
     (cp,) = bench.build_case_problems(cfg, ["right/single curvature, 70 mm"])
     res = bench.search(cp, cfg, evals=40, runs=[("hybrid", 0), ("cma-es", 0)], echo=lambda s: None)
@@ -69,13 +69,13 @@ def test_bench_search_store_index_and_gap(tmp_path):
 
 def test_a_stored_reference_is_shown_only_for_the_task_it_was_measured_on():
     from cyclopt.study.bestknown import task_tag
-    from cyclopt.study.casestudy import best_known_for
+    from cyclopt.study.bestknown import best_known_for
     from cyclopt.study.config import load_preset
 
     cfg = load_preset("full")
     assert task_tag(cfg.task) == "synthetic-esd/2 seed 0"
-    assert best_known_for(cfg, "baseline")["volume_cm3"] > 0  # the mock-up baseline, carried over
+    assert best_known_for(task_tag(cfg.task), "baseline")["volume_cm3"] > 0  # the mock-up baseline, carried over
     other = cfg.model_copy(update={"task": cfg.task.model_copy(update={"seed": 1})})
-    assert best_known_for(other, "baseline") is None  # another recording: not this task's reference
+    assert best_known_for(task_tag(other.task), "baseline") is None  # another recording: not this task's reference
     index = load_bestknown(ROOT / "bench" / "bestknown-legacy")
     assert {e["task_tag"] for e in index.values()} == {"synthetic-esd-legacy seed 0"}

@@ -24,7 +24,8 @@ CASE = "double curvature, 60 mm"
 def tiny():
     cfg = load_preset("quick")
     cfg = cfg.model_copy(update={
-        "optimiser": cfg.optimiser.model_copy(update={"max_evals": 40, "swarm_size": 8, "workers": 1}),
+        "optimiser": cfg.optimiser.model_copy(update={
+            "max_evals": 40, "workers": 1, "hybrid": cfg.optimiser.hybrid.model_copy(update={"swarm_size": 8})}),
         "workspace": cfg.workspace.model_copy(update={"step_mm": 4.0})})
     ts = default_taskspace(0, preset="esd", duration=12.0)
     ts = TaskSpace({k: ts[k].subset(np.arange(0, len(ts[k]), 4)) for k in ts.instruments}, ts.meta)
@@ -72,17 +73,20 @@ def test_run_case_starts_from_the_admissible_standard_and_records_the_violating_
     from cyclopt.report import write_report
     from cyclopt.report.example import example_results
     from cyclopt.report.schema import CaseResult
-    from cyclopt.study.casestudy import format_tables, run_case
+    from cyclopt.report.text import format_tables
+    from cyclopt.study.casejobs import run_case
+    from cyclopt.study.plan import plan_run
 
     cfg, ts, red, case = tiny
     lines = []
-    r = run_case(cfg, ts, red, "right", case, out=tmp_path, resume=False, executor=None, echo=lines.append)
+    plan = next(p for p in plan_run(cfg).cases if p.label == f"right/{CASE}")
+    r = run_case(plan, ts, red, out=tmp_path, resume=False, executor=None, echo=lines.append)
     v = r["violating_standard"]
     assert v["replaced"] and v["violations_mm"]["crossing"] > 0.1 and 0.0 <= v["task_coverage_pct"] <= 100.0
     assert r["standard"]["violations_mm"] == {}  # the table's standard is admissible
     assert r["standard"]["design"] != v["design"]
     assert r["optimised"]["task_coverage_pct"] >= r["standard"]["task_coverage_pct"] - 1e-9  # never below it
-    for k in ("_seed", "_optimiser"):
+    for k in ("_rng_seed", "_optimiser"):
         r.pop(k)
     c = CaseResult.model_validate(r)
     res = example_results(0, cases=1, baseline=False, study=False)

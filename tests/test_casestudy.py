@@ -13,7 +13,8 @@ import time
 import pytest
 
 from cyclopt.report.schema import Results, load_results
-from cyclopt.study.casestudy import format_tables, run_study
+from cyclopt.report.text import format_tables
+from cyclopt.study.casestudy import run_study
 from cyclopt.study.config import ConfigError, config_from_dict, load_config, load_preset
 from cyclopt.study.outdir import Keep, OutDirError
 
@@ -39,7 +40,7 @@ l_att_mm = [20.0, 40.0]
 l_entry_mm = [40.0, 60.0]
 [optimiser]
 max_evals = {evals}
-swarm_size = 12
+hybrid.swarm_size = 12
 workers = 1
 checkpoint_every = 1
 """

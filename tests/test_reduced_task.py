@@ -67,9 +67,9 @@ def test_weighted_objective_estimates_the_full_coverage_and_both_paths_agree():
     ref = weighted.evaluate(x, reference=True)
     assert (ref.value, ref.coverage, ref.miss) == (ev_w.value, ev_w.coverage, ev_w.miss)
     covered = np.ones(len(red), bool)
-    from cyclopt.study.casestudy import _missed_samples
+    from cyclopt.study.verify import missed_samples
 
-    covered[_missed_samples(plain, d)] = False
+    covered[missed_samples(plain, d)] = False
     assert ev_w.coverage == pytest.approx(w[covered].sum() / len(tr))
     assert m[3] == int(covered.sum())
     # band 2 counts uncovered full-task samples: the value is on the full objective's scale
@@ -90,7 +90,8 @@ def test_bad_weights_are_refused():
 
 def _verified(tmp_path, tag, evals=240, weighted=True):
     from cyclopt.study.build import reduce_for_optimisation
-    from cyclopt.study.casestudy import optimise_verified
+    from cyclopt.study.plan import optimiser_plan
+    from cyclopt.study.verify import optimise_verified
     from cyclopt.study.config import config_from_dict, load_preset
 
     d, tr = _track()
@@ -101,17 +102,19 @@ def _verified(tmp_path, tag, evals=240, weighted=True):
     reduced = DesignProblem(space, red, opts, sample_weights=w if weighted else None)
     full = DesignProblem(space, tr, opts)
     base = load_preset("quick").model_dump()
-    base["optimiser"].update(max_evals=evals, swarm_size=12, workers=1, checkpoint_every=1)
+    base["optimiser"].update(max_evals=evals, workers=1, checkpoint_every=1)
+    base["optimiser"]["hybrid"]["swarm_size"] = 12
     cfg = config_from_dict(base)
     said: list[str] = []
-    x, rounds, info = optimise_verified(reduced, full, space.from_design(d), cfg=cfg, max_evals=evals, seed=7,
-                                        ckpt=tmp_path / f"{tag}.ckpt", resume=False, executor=None, label="tiny",
+    x, rounds, info = optimise_verified(reduced, full, space.from_design(d),
+                                        plan=optimiser_plan(cfg, max_evals=evals, rng_seed=7), ckpt=tmp_path / f"{tag}.ckpt",
+                                        resume=False, executor=None, label="tiny",
                                         echo=said.append)
     return x, info, full, said
 
 
 def test_optimised_design_is_within_the_gap_bound_and_the_result_is_deterministic(tmp_path):
-    from cyclopt.study.casestudy import GAP_POINTS
+    from cyclopt.study.verify import GAP_POINTS
 
     x, info, full, said = _verified(tmp_path, "a")
     check = info["check"]
@@ -133,7 +136,7 @@ def test_unweighted_ranking_the_default_also_ends_within_the_gap_bound(tmp_path)
     """``[task] reduced_weights = "none"`` (the default): each kept sample counts once, and the grown
     rounds and the last full-task round still bring the kept design within the bound."""
     from cyclopt.study.build import reduced_weights
-    from cyclopt.study.casestudy import GAP_POINTS
+    from cyclopt.study.verify import GAP_POINTS
     from cyclopt.study.config import load_preset
 
     cfg = load_preset("quick")
