@@ -24,7 +24,8 @@ from typing import Any, Callable, Protocol, TypeVar
 import numpy as np
 from pydantic import BaseModel
 
-__all__ = ["ObjectiveError", "AskTell", "Setup", "check_bounds", "check_setup", "resolve_options"]
+__all__ = ["ObjectiveError", "AskTell", "Setup", "check_bounds", "check_setup", "check_told", "no_finite_value",
+           "resolve_options"]
 
 
 class ObjectiveError(RuntimeError):
@@ -135,6 +136,30 @@ def check_setup(bounds, *, periodic, max_evals, max_iter, initial, capacity: Cal
             raise ValueError("initial points must be finite")
     return Setup(lower, upper, per, None if max_evals is None else int(max_evals),
                  None if max_iter is None else int(max_iter), init)
+
+
+def check_told(expected: np.ndarray, X, f) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """What every ``tell(X, f)`` checks first (``ValueError`` otherwise): ``X`` (k, D) is exactly the
+    batch ``expected`` that :meth:`AskTell.ask` gave, ``f`` holds one value per row.
+
+    Returns ``(X, f, bad)``: ``X`` and ``f`` as float arrays, ``f`` (k,) with its NaN and −inf set to
+    +inf, and ``bad`` (k,) where they were (they count as failed evaluations).
+    """
+    X = np.asarray(X, dtype=float)
+    if X.shape != expected.shape or not np.array_equal(X, expected):
+        raise ValueError(f"tell() needs exactly the batch from ask() (shape {expected.shape}), got shape {X.shape}")
+    f = np.asarray(f, dtype=float).reshape(-1)
+    if f.shape != (X.shape[0],):
+        raise ValueError(f"f must have shape ({X.shape[0]},), got {f.shape}")
+    bad = np.isnan(f) | (f == -np.inf)
+    return X, np.where(bad, np.inf, f), bad
+
+
+def no_finite_value(batch: int, n_failed: int) -> ObjectiveError:
+    """The error an optimiser raises when no value of its first batch (``batch`` points, ``n_failed``
+    of them raised or were NaN/−inf) is finite: the objective fails everywhere."""
+    return ObjectiveError(f"no finite objective value among the {batch} points of the first batch "
+                          f"({n_failed} raised or returned NaN/-inf, the rest +inf); the objective fails everywhere")
 
 
 M = TypeVar("M", bound=BaseModel)

@@ -46,7 +46,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 from scipy.optimize import OptimizeResult
 
-from .base import ObjectiveError, check_setup, resolve_options
+from .base import check_setup, check_told, no_finite_value, resolve_options
 
 __all__ = ["CMAES", "CMAOptions"]
 
@@ -188,23 +188,12 @@ class CMAES:
 
     def tell(self, X, f, *, n_failed: int = 0) -> None:
         """Give the values of the batch from :meth:`ask` (NaN and -inf count as failures, +inf)."""
-        expected = self.ask()
-        X = np.asarray(X, dtype=float)
-        if X.shape != expected.shape or not np.array_equal(X, expected):
-            raise ValueError(f"tell() needs exactly the batch from ask() (shape {expected.shape}), got shape {X.shape}")
-        f = np.asarray(f, dtype=float).reshape(-1)
-        if f.shape != (X.shape[0],):
-            raise ValueError(f"f must have shape ({X.shape[0]},), got {f.shape}")
-        bad = np.isnan(f) | (f == -np.inf)
-        f = np.where(bad, np.inf, f)
+        X, f, bad = check_told(self.ask(), X, f)
         self.n_failed += int(bad.sum()) + int(n_failed)
         self.nfev += f.size
         self.n_finite += int(np.isfinite(f).sum())
         if self.nit == 0 and self.n_finite == 0:
-            raise ObjectiveError(
-                f"no finite objective value among the {f.size} points of the first batch "
-                f"({self.n_failed} raised or returned NaN/-inf, the rest +inf); the objective fails everywhere"
-            )
+            raise no_finite_value(f.size, self.n_failed)
         k = int(np.argmin(f))
         if f[k] < self.best_f:
             self.best_f, self.best_x = float(f[k]), X[k].copy()

@@ -42,7 +42,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 from scipy.optimize import OptimizeResult
 
-from .base import ObjectiveError, check_bounds, check_setup, resolve_options
+from .base import ObjectiveError, check_bounds, check_setup, check_told, no_finite_value, resolve_options
 
 __all__ = ["Hybrid", "HybridOptions", "ABLATIONS", "ObjectiveError", "check_bounds", "STAGES"]
 
@@ -321,25 +321,14 @@ class Hybrid:
         ObjectiveError
             If no value of the first batch is finite.
         """
-        expected = self.ask()
-        X = np.asarray(X, dtype=float)
-        if X.shape != expected.shape or not np.array_equal(X, expected):
-            raise ValueError(f"tell() needs exactly the batch from ask() (shape {expected.shape}), got shape {X.shape}")
-        f = np.asarray(f, dtype=float).reshape(-1)
-        if f.shape != (X.shape[0],):
-            raise ValueError(f"f must have shape ({X.shape[0]},), got {f.shape}")
-        bad = np.isnan(f) | (f == -np.inf)
+        X, f, bad = check_told(self.ask(), X, f)
         if bad.any():
             logger.warning("%d of %d objective values were NaN or -inf; counted as +inf", int(bad.sum()), f.size)
-            f = np.where(bad, np.inf, f)
         self.n_failed += int(bad.sum()) + int(n_failed)
         self.nfev += f.size
         self.n_finite += int(np.isfinite(f).sum())
         if self.nit == 0 and self.phase == "swarm" and self.n_finite == 0:
-            raise ObjectiveError(
-                f"no finite objective value among the {f.size} points of the first batch "
-                f"({self.n_failed} raised or returned NaN/-inf, the rest +inf); the objective fails everywhere"
-            )
+            raise no_finite_value(f.size, self.n_failed)
         self._prev_best = self.best_f  # transient: only used inside this tell
         if f.size:
             i = int(np.argmin(f))
