@@ -16,6 +16,25 @@ settings.register_profile("dev", max_examples=300, deadline=None)
 settings.load_profile("ci")
 
 
+def pytest_sessionstart(session):
+    """Before the xdist workers start: compile the numba kernels once, side by side, into numba's
+    cache (:mod:`cyclopt.study.warm`, as a run's case workers do). In a fresh clone every worker would
+    otherwise compile the same kernels itself, at the same time (about 40 s of CPU each, measured); now
+    they load them. Only in the controller of a distributed run: a plain run compiles as it goes."""
+    config = session.config
+    if hasattr(config, "workerinput") or not config.getoption("numprocesses", None):
+        return
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    from cyclopt.study.warm import PHASES, warm
+
+    with ProcessPoolExecutor(max(len(p) for p in PHASES), mp_context=multiprocessing.get_context("spawn")) as pool:
+        for phase in PHASES:  # phase 2's groups load what phase 1 compiled
+            for f in [pool.submit(warm, group) for group in phase]:
+                f.result()
+
+
 def sample_poses(rng, design, n_poses, *, spread=0.8):
     """Random tip poses and loads around the design's home pose.
 

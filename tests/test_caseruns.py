@@ -54,6 +54,16 @@ def test_stage_timer_merge_adds_a_workers_stages_in_order():
     assert d["x/optimisation"]["per_evaluation_ms"] == pytest.approx(150.0)
 
 
+@pytest.fixture(scope="module")
+def cases_run(tmp_path_factory):
+    """The two-job run with its jobs side by side: ``(config path, echo lines, results)``, shared by the
+    tests that compare against it (one run instead of one per test)."""
+    tmp = tmp_path_factory.mktemp("cases")
+    path, cfg = _config(tmp, "cases")
+    lines: list[str] = []
+    return path, lines, run_study(cfg, tmp / "a", echo=lines.append, report=False)
+
+
 def _same(a, b):
     assert a.baseline.optimised.design == b.baseline.optimised.design
     assert a.baseline.optimised.dexterous_volume_cm3 == b.baseline.optimised.dexterous_volume_cm3
@@ -65,11 +75,9 @@ def _same(a, b):
         assert ca.optimised.misses == cb.optimised.misses
 
 
-def test_side_by_side_gives_the_results_of_one_after_the_other(tmp_path):
-    lines: list[str] = []
-    _, cases = _config(tmp_path, "cases")
+def test_side_by_side_gives_the_results_of_one_after_the_other(tmp_path, cases_run):
+    _, lines, a = cases_run
     _, evals = _config(tmp_path, "evaluations")
-    a = run_study(cases, tmp_path / "a", echo=lines.append, report=False)
     b = run_study(evals, tmp_path / "b", echo=lambda s: None, report=False)
     _same(a, b)
     # The workers' messages reached echo, and their stage times the breakdown.
@@ -90,9 +98,8 @@ def test_side_by_side_gives_the_results_of_one_after_the_other(tmp_path):
     assert side["per_evaluation_ms"] == pytest.approx(1e3 * side["wall_s"] / side["evaluations"])
 
 
-def test_ctrl_c_while_jobs_run_side_by_side_keeps_checkpoints_and_resume_is_exact(tmp_path):
-    cfg_path, cfg = _config(tmp_path, "cases")
-    ref = run_study(cfg, tmp_path / "ref", echo=lambda s: None, report=False)
+def test_ctrl_c_while_jobs_run_side_by_side_keeps_checkpoints_and_resume_is_exact(tmp_path, cases_run):
+    cfg_path, _, ref = cases_run
     out = tmp_path / "out"
     interrupt_once_checkpointed(cfg_path, out, "left-single-curvature-70-mm.ckpt", cwd=tmp_path)
     resumed = _cli("run", "--quick", "--config", str(cfg_path), "--out", str(out), "--no-report", "--resume",
