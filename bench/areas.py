@@ -42,7 +42,7 @@ def main(argv=None):
     from cyclopt.design import load_design
     from cyclopt.problem import DesignProblem
     from cyclopt.reference import seed_case
-    from cyclopt.study.build import design_space, fit_standard_for, objective_options
+    from cyclopt.study.build import design_space, fit_standard_for, objective_options, standard_fit_plan
     from cyclopt.study.names import case_slug
     from cyclopt.study.config import load_preset
     from cyclopt.study.seedcompare import CAUSE_SWITCHES, area_causes
@@ -63,7 +63,7 @@ def main(argv=None):
             if args.case and not any(label.startswith(f) for f in args.case):
                 continue
             t = time.perf_counter()
-            fit = fit_standard_for(cfg, ts[instrument], icfg, case.scaffold_radius_si, measure="area",
+            fit = fit_standard_for(standard_fit_plan(cfg, icfg), ts[instrument], case.scaffold_radius_si, measure="area",
                                 curvature=case.curvature)
             space = design_space(cfg, case)
             opt = objective_options(cfg, icfg, threads=None).model_copy(update={"position_weight": 0.0})
@@ -78,7 +78,8 @@ def main(argv=None):
                 print(f"\n{label}, {kind} (seed's {kind}: {seed[kind + '_cm2']:.2f} cm², "
                       f"{seed[kind + '_pct']:.1f} % of its task)")
                 if kind == "standard":
-                    straight = fit_standard_for(cfg, ts[instrument], icfg, case.scaffold_radius_si, measure="area")
+                    straight = fit_standard_for(standard_fit_plan(cfg, icfg), ts[instrument], case.scaffold_radius_si,
+                                                measure="area")
                     print(f"  the straight-tool standard instead (the project's former default): coverage "
                           f"{straight.coverage.percent:.1f} %, area {straight.workspace:.2f} cm², overtube tilt "
                           f"{math.degrees(straight.options['overtube_tilt']):.2f}°")

@@ -33,12 +33,12 @@ def main(argv=None):
     from functools import partial
 
     from cyclopt.optim import minimize
-    from cyclopt.study.build import build_baseline, vector_of
+    from cyclopt.study.build import baseline_problem_plan, build_baseline, vector_of
     from cyclopt.study.config import load_preset
     from cyclopt.workspace.standard import place_standard
 
     cfg = load_preset("full")
-    problem, full, fit, track = build_baseline(cfg)
+    problem, full, fit, track = build_baseline(baseline_problem_plan(cfg))
     space = problem.space
     x_std = vector_of(fit.design, space)
     V_std = full.evaluate(x_std).workspace_volume * 1e6

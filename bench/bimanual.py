@@ -47,7 +47,7 @@ def main():
     from cyclopt.data.synth import default_taskspace
     from cyclopt.kernels.numba_kernel import numba_threads
     from cyclopt.problem import DesignProblem
-    from cyclopt.study.build import fit_standard_for, objective_options, reduce_for_optimisation
+    from cyclopt.study.build import fit_standard_for, objective_options, reduce_for_optimisation, standard_fit_plan
     from cyclopt.study.config import load_preset
     from cyclopt.study.plan import bimanual_plan, joint_plan
 
@@ -60,7 +60,8 @@ def main():
     red = reduce_for_optimisation(ts, max_samples)
     single = {h: DesignProblem(joint.space.spaces[h], red[h], objective_options(cfg, cfg.instruments[h]))
               for h in joint.hands}
-    std = {h: fit_standard_for(cfg, ts[h], cfg.instruments[h], case.bowel_diameter_mm / 2000.0, measure="area").design
+    std = {h: fit_standard_for(standard_fit_plan(cfg, cfg.instruments[h]), ts[h], case.bowel_diameter_mm / 2000.0,
+                               measure="area").design
            for h in joint.hands}
     x_std = _rotated(joint, _pair_vector(joint, std), "right", math.pi / 3)
     print(f"case {case.name!r} (synthetic ESD recording): joint D = {joint.dim}, "

@@ -52,7 +52,7 @@ def _problems(cfg, ts, red, only):
     from cyclopt.study import build
 
     if cfg.baseline and (not only or "baseline" in only):
-        problem, _, fit, _ = build.build_baseline(cfg)
+        problem, _, fit, _ = build.build_baseline(build.baseline_problem_plan(cfg))
         yield "baseline", problem, build.vector_of(fit.design, problem.space), build.seed_for(cfg.optimiser.seed,
                                                                                            "baseline")
     for instrument, icfg in cfg.instruments.items():
@@ -60,8 +60,8 @@ def _problems(cfg, ts, red, only):
             label = f"{instrument}/{case.name}"
             if only and label not in only:
                 continue
-            fit = build.fit_standard_for(cfg, ts[instrument], icfg, case.scaffold_radius_si, measure="area",
-                                         curvature=case.curvature)
+            fit = build.fit_standard_for(build.standard_fit_plan(cfg, icfg), ts[instrument], case.scaffold_radius_si,
+                                         measure="area", curvature=case.curvature)
             problem = build.build_problem(cfg, instrument, case, red[instrument])
             x_std = build.vector_of(fit.design, problem.space) if fit.design is not None else None
             yield label, problem, x_std, build.seed_for(cfg.optimiser.seed, label)

@@ -47,7 +47,7 @@ def _case(preset: str, key: str):
     ts = build.load_recording(base.task)
     red = build.reduce_for_optimisation(ts, base.task.max_samples)
     instrument, name = key.split("/", 1)
-    return build.case_problems(base, instrument, next(c for c in base.cases if c.name == name), ts, red)
+    return build.case_problems(build.case_problem_plan(base, instrument, next(c for c in base.cases if c.name == name)), ts, red)
 
 
 def optimise_case(preset: str, key: str, seed: int, **optimiser):

@@ -52,7 +52,7 @@ def _ranking(label: str, preset: str, seeds: list[int], evals: int | None = None
     case = next(c for c in cfg.cases if c.name == name)
     ts = build.load_recording(cfg.task, out_dir=None, echo=lambda s: None)
     red = build.reduce_for_optimisation(ts, cfg.task.max_samples)
-    cp = build.case_problems(cfg, instrument, case, ts, red)
+    cp = build.case_problems(build.case_problem_plan(cfg, instrument, case), ts, red)
     plain = DesignProblem(cp.reduced.space, cp.reduced.track, cp.reduced.options)
     init = np.vstack([x for x in (cp.x_std, cp.x_straight) if x is not None])
     n1 = evals or int(round(cfg.optimiser.max_evals * FIRST_ROUND))
@@ -103,7 +103,7 @@ def main(argv=None) -> int:
             path = args.run / "designs" / f"{case_slug(instrument, case.name)}-optimised.json"
             if not path.exists():
                 continue
-            cp = build.case_problems(cfg, instrument, case, ts, red)
+            cp = build.case_problems(build.case_problem_plan(cfg, instrument, case), ts, red)
             d = load_design(path)
             x = cp.reduced.space.from_design(d)
             plain = DesignProblem(cp.reduced.space, cp.reduced.track, cp.reduced.options)

@@ -51,7 +51,7 @@ def main(argv=None) -> None:
         for key in [k.strip() for k in args.cases.split(";") if k.strip()]:
             instrument, name = key.split("/", 1)
             case = next(c for c in base.cases if c.name == name)
-            cp = build.case_problems(base, instrument, case, ts, red)
+            cp = build.case_problems(build.case_problem_plan(base, instrument, case), ts, red)
             reduced, full_obj, full, space = cp.reduced, cp.full_obj, cp.full, cp.reduced.space
             x_curved, x_straight = cp.x_std, cp.x_straight
             # the seed-style fit, which the study replaces when it breaks a constraint on the full task

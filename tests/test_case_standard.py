@@ -13,7 +13,14 @@ import pytest
 
 from cyclopt.data.synth import default_taskspace
 from cyclopt.data.taskspace import TaskSpace
-from cyclopt.study.build import admissible_standard_for, case_problems, fit_standard_for, reduce_for_optimisation
+from cyclopt.study.build import (
+    admissible_standard_for,
+    case_problem_plan,
+    case_problems,
+    fit_standard_for,
+    reduce_for_optimisation,
+    standard_fit_plan,
+)
 from cyclopt.study.config import load_preset
 from cyclopt.study.robust import violation_mm
 
@@ -37,7 +44,7 @@ def tiny():
 def test_a_violating_standard_is_fitted_again_among_admissible_designs(tiny):
     cfg, ts, red, case = tiny
     lines = []
-    cp = case_problems(cfg, "right", case, ts, red, echo=lines.append)
+    cp = case_problems(case_problem_plan(cfg, "right", case), ts, red, echo=lines.append)
     std = cp.standard
     assert std.violation_mm and std.violation_mm["crossing"] > 0.1  # the seed-style fit breaks the rule
     assert violation_mm(cp.full, cp.x_std) == {}  # the standard used (the start) is admissible
@@ -47,25 +54,25 @@ def test_a_violating_standard_is_fitted_again_among_admissible_designs(tiny):
                                                                                  cp.full.space.upper))
     assert any("breaks crossing by" in ln for ln in lines) and any("admissible standard L_att" in ln for ln in lines)
     # an admissible seed-style fit is kept as it is (the left grasper on the same task)
-    left = case_problems(cfg, "left", case, ts, red)
+    left = case_problems(case_problem_plan(cfg, "left", case), ts, red)
     assert left.standard.violation_mm == {} and not left.standard.replaced and left.fit is left.standard.fit
 
 
 def test_no_admissible_design_on_the_grid_keeps_the_fit_and_says_why(tiny):
     cfg, ts, red, case = tiny
-    cp = case_problems(cfg, "right", case, ts, red)
+    cp = case_problems(case_problem_plan(cfg, "right", case), ts, red)
     bad = (cp.standard.fit.l_att, cp.standard.fit.l_entry)
     # a grid of the violating point alone: nothing admissible to fit
     one = cfg.model_copy(update={"standard": cfg.standard.model_copy(
         update={"l_att_mm": [1000 * bad[0]], "l_entry_mm": [1000 * bad[1]]})})
     track = ts["right"]
-    std = admissible_standard_for(one, track, one.instruments["right"], case.scaffold_radius_si, cp.full,
+    std = admissible_standard_for(standard_fit_plan(one, one.instruments["right"]), track, case.scaffold_radius_si, cp.full,
                                   curvature=case.curvature)
     assert std.violation_mm and std.admissible is None and not std.replaced and std.used is std.fit
     assert "no point" in std.reason
-    fit = fit_standard_for(one, track, one.instruments["right"], case.scaffold_radius_si, measure="area",
+    fit = fit_standard_for(standard_fit_plan(one, one.instruments["right"]), track, case.scaffold_radius_si, measure="area",
                            curvature=case.curvature)
-    assert admissible_standard_for(one, track, one.instruments["right"], case.scaffold_radius_si, cp.full,
+    assert admissible_standard_for(standard_fit_plan(one, one.instruments["right"]), track, case.scaffold_radius_si, cp.full,
                                    fit=fit).fit is fit  # a fit the caller has is not fitted again
 
 

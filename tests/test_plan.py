@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 import pickle
 
 import grimp
+import numpy as np
 import pytest
 
 from cyclopt.study.build import seed_for
@@ -83,3 +85,70 @@ def test_a_files_method_table_goes_onto_the_presets(tmp_path):
     path.write_text('[optimiser]\nmax_evals = 100\ncma-es.restarts = 3\nhybrid.swarm_size = 12\n')
     o = load_config(path, base=load_preset("full")).optimiser
     assert (o.cma_es.restarts, o.hybrid.swarm_size, o.hybrid.pfo) == (3, 12, True)
+
+
+def _reachable(obj, seen=None):
+    """Every object reachable from ``obj`` through dataclass fields, pydantic fields, mappings, sequences,
+    partials, bound methods and closures (what a job that holds ``obj`` can reach)."""
+    import types
+
+    from pydantic import BaseModel
+
+    seen = set() if seen is None else seen
+    if id(obj) in seen or isinstance(obj, (str, bytes, int, float, bool, type(None))):
+        return
+    seen.add(id(obj))
+    yield obj
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        parts = [getattr(obj, f.name) for f in dataclasses.fields(obj)]
+    elif isinstance(obj, BaseModel):
+        parts = [getattr(obj, k) for k in type(obj).model_fields]
+    elif isinstance(obj, dict):
+        parts = [*obj.keys(), *obj.values()]
+    elif isinstance(obj, (list, tuple, set, frozenset)):
+        parts = list(obj)
+    elif isinstance(obj, functools.partial):
+        parts = [obj.func, *obj.args, *obj.keywords.values()]
+    elif isinstance(obj, (type, types.ModuleType, types.BuiltinFunctionType)):
+        parts = []
+    elif isinstance(obj, (types.FunctionType, types.MethodType)):
+        parts = [getattr(obj, "__self__", None), *[c.cell_contents for c in (getattr(obj, "__closure__", None) or ())]]
+    else:
+        parts = list(vars(obj).values()) if hasattr(obj, "__dict__") else []
+    for p in parts:
+        yield from _reachable(p, seen)
+
+
+def test_no_configuration_is_reachable_from_the_plan():
+    from cyclopt.study.build import BaselineProblemPlan, CaseProblemPlan, StandardFitPlan
+    from cyclopt.study.config import StudyBase
+
+    plan = plan_run(load_preset("full"))
+    seen = list(_reachable(plan))
+    assert not [type(o).__name__ for o in seen if isinstance(o, StudyBase)]
+    # what the walk went through: the problems' plans, not a callable with the configuration bound
+    kinds = {type(o) for o in seen}
+    assert {CaseProblemPlan, BaselineProblemPlan, StandardFitPlan} <= kinds
+    assert not [o for o in seen if isinstance(o, functools.partial)]
+    case = plan.cases[0]
+    want = design_space_of(case)
+    assert (case.build.space.curvature, case.build.space.bowel_diameter) == (want.curvature, want.bowel_diameter)
+    assert np.array_equal(case.build.space.lower, want.lower) and np.array_equal(case.build.space.upper, want.upper)
+    assert case.build.options.position_weight > 0
+    assert case.build.full_options.position_weight == 0.0
+    assert case.build.standard.l_att == tuple(v / 1000 for v in load_preset("full").standard.l_att_mm)
+
+
+def test_the_walk_finds_a_bound_configuration():
+    # the check above could fail: a partial with the configuration bound, as CasePlan.problems once was
+    from cyclopt.study.config import StudyBase
+
+    cfg = load_preset("quick")
+    holder = {"problems": functools.partial(dict, cfg), "later": lambda: cfg}
+    assert any(isinstance(o, StudyBase) for o in _reachable(holder))
+
+
+def design_space_of(case):
+    from cyclopt.study.build import design_space
+
+    return design_space(load_preset("full"), case.case)

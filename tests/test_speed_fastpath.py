@@ -43,7 +43,7 @@ def _case_problems(cfg, ts, red):
         for case in cfg.cases:
             space = cs.design_space(cfg, case)
             problem = DesignProblem(space, red[inst], cs.objective_options(cfg, icfg))
-            fit = cs.fit_standard_for(cfg, red[inst], icfg, case.scaffold_radius_si, measure="area")
+            fit = cs.fit_standard_for(cs.standard_fit_plan(cfg, icfg), red[inst], case.scaffold_radius_si, measure="area")
             yield f"{inst}/{case.name}", problem, cs.vector_of(fit.design, space)
 
 
@@ -109,7 +109,7 @@ def test_fast_path_equals_reference_for_the_baseline(study):
     track = type(track)(track.times, track.positions - np.array([0.0, *track.positions[:, 1:].mean(axis=0)]),
                         track.rotations, track.forces, track.torques)
     problem = DesignProblem(space, track, options.model_copy(update={"position_weight": 0.0}))
-    fit = cs.fit_standard_for(cfg, track, InstrumentConfig(loads="zero"), 0.035, measure="volume")
+    fit = cs.fit_standard_for(cs.standard_fit_plan(cfg, InstrumentConfig(loads="zero")), track, 0.035, measure="volume")
     bands = _check(problem, _vectors(problem, cs.vector_of(fit.design, space), np.random.default_rng(5)))
     assert 1 in bands and len(set(bands)) >= 2, np.bincount(bands)
 

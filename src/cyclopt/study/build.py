@@ -27,6 +27,7 @@ Examples
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import math
 from collections.abc import Mapping
@@ -56,12 +57,19 @@ __all__ = [
     "build_problem",
     "case_problems",
     "CaseProblems",
+    "CaseProblemPlan",
+    "case_problem_plan",
+    "StandardFitPlan",
+    "standard_fit_plan",
     "fit_standard_for",
     "AdmissibleStandard",
     "admissible_standard_for",
     "studied_area",
     "baseline_track",
     "build_baseline",
+    "BaselineProblemPlan",
+    "baseline_problem_plan",
+    "sample_weights_for",
     "as_space_design",
     "vector_of",
     "seed_for",
@@ -299,7 +307,12 @@ def reduce_for_optimisation(ts: TaskSpace, max_samples: int, key: str = "task.ma
 def reduced_weights(cfg, full: Track, reduced: TaskSpace, instrument: str) -> np.ndarray | None:
     """The weights the reduced problem of ``cfg`` (a StudyConfig) counts its samples with, as ``[task] reduced_weights`` says:
     None (each kept sample counts 1) or :func:`representation_weights`."""
-    return representation_weights(full, reduced, instrument) if cfg.task.reduced_weights == "representation" else None
+    return sample_weights_for(cfg.task.reduced_weights, full, reduced, instrument)
+
+
+def sample_weights_for(mode: str, full: Track, reduced: TaskSpace, instrument: str) -> np.ndarray | None:
+    """:func:`reduced_weights` by its ``[task] reduced_weights`` value (``"none"`` or ``"representation"``)."""
+    return representation_weights(full, reduced, instrument) if mode == "representation" else None
 
 
 def representation_weights(full: Track, reduced: TaskSpace, instrument: str) -> np.ndarray:
@@ -469,9 +482,57 @@ def studied_area(design: Design, track: Track, *, weights: tuple[PointLoad, ...]
     return studied_workspace(design, track, "area", weights=weights, workspace=workspace)
 
 
-def fit_standard_for(cfg: StudyBase, track: Track, icfg: InstrumentConfig, radius: float, *, measure: str,
-                     tool_length: float = STANDARD_TOOL_LENGTH, curvature: str | None = None, admissible=None):
-    """The standard configuration fitted to ``track`` with the study's grid, tensions and workspace settings.
+@dataclass(frozen=True)
+class StandardFitPlan:
+    """What a study fits the standard configuration with, for one instrument (SI; :func:`standard_fit_plan`).
+
+    Attributes
+    ----------
+    l_att, l_entry : tuple of float
+        The grid, m (``[standard] l_att_mm``, ``l_entry_mm``).
+    t_min, t_max : float
+        Tension limits, N.
+    weights : tuple of PointLoad
+        The loads on the tool's axis that always act (:func:`point_loads`).
+    loads : {"measured", "zero"}
+        The tip loads counted for coverage.
+    dexterous_range, orientation_step : float
+        rad (``[workspace] yaw_deg``, ``orientation_step_deg``).
+    workspace_step : float
+        m (``[workspace] step_mm``).
+    scaffold_length, tool_length : float
+        m (``[design] scaffold_length_mm``; the standard's tool, seed §II-C).
+    """
+
+    l_att: tuple[float, ...]
+    l_entry: tuple[float, ...]
+    t_min: float
+    t_max: float
+    weights: tuple[PointLoad, ...]
+    loads: str
+    dexterous_range: float
+    orientation_step: float
+    workspace_step: float
+    scaffold_length: float
+    tool_length: float = STANDARD_TOOL_LENGTH
+
+
+def standard_fit_plan(cfg: StudyBase, icfg: InstrumentConfig, *,
+                      tool_length: float = STANDARD_TOOL_LENGTH) -> StandardFitPlan:
+    """The :class:`StandardFitPlan` of ``cfg`` (a study configuration) for an instrument's loads ``icfg``."""
+    ws = cfg.workspace
+    return StandardFitPlan(
+        l_att=tuple(v / 1000.0 for v in cfg.standard.l_att_mm), l_entry=tuple(v / 1000.0 for v in cfg.standard.l_entry_mm),
+        t_min=cfg.tension_min_N, t_max=cfg.tension_max_N, weights=point_loads(icfg), loads=icfg.loads,
+        dexterous_range=math.radians(ws.yaw_deg), orientation_step=math.radians(ws.orientation_step_deg),
+        workspace_step=ws.step_mm / 1000.0, scaffold_length=cfg.design.scaffold_length_mm / 1000.0,
+        tool_length=tool_length)
+
+
+def fit_standard_for(plan: StandardFitPlan, track: Track, radius: float, *, measure: str,
+                     curvature: str | None = None, admissible=None):
+    """The standard configuration fitted to ``track`` in a scaffold of ``radius`` (m) as ``plan`` says
+    (:func:`standard_fit_plan`: the study's grid, tensions and workspace settings).
 
     ``admissible``: :func:`cyclopt.workspace.standard.fit_standard`'s filter (the fit restricted
     to designs it passes).
@@ -479,14 +540,13 @@ def fit_standard_for(cfg: StudyBase, track: Track, icfg: InstrumentConfig, radiu
     curved tools, the bend set from the task's mean orientation; None: the straight tool."""
     from ..workspace.standard import fit_standard
 
-    ws = cfg.workspace
+    p = plan
     return fit_standard(
-        track, scaffold_radius=radius, scaffold_length=cfg.design.scaffold_length_mm / 1000.0,
-        tool_length=tool_length, t_min=cfg.tension_min_N, t_max=cfg.tension_max_N,
-        l_att=[v / 1000.0 for v in cfg.standard.l_att_mm], l_entry=[v / 1000.0 for v in cfg.standard.l_entry_mm],
-        weights=list(point_loads(icfg)) or None, loads=icfg.loads,
-        dexterous_range=math.radians(ws.yaw_deg), orientation_step=math.radians(ws.orientation_step_deg),
-        workspace_step=ws.step_mm / 1000.0, measure=measure, curvature=curvature, admissible=admissible,
+        track, scaffold_radius=radius, scaffold_length=p.scaffold_length, tool_length=p.tool_length,
+        t_min=p.t_min, t_max=p.t_max, l_att=list(p.l_att), l_entry=list(p.l_entry),
+        weights=list(p.weights) or None, loads=p.loads, dexterous_range=p.dexterous_range,
+        orientation_step=p.orientation_step, workspace_step=p.workspace_step, measure=measure,
+        curvature=curvature, admissible=admissible,
     )
 
 
@@ -523,10 +583,10 @@ class AdmissibleStandard:
         return self.admissible is not None
 
 
-def admissible_standard_for(cfg: StudyBase, track: Track, icfg: InstrumentConfig, radius: float, checker, *,
+def admissible_standard_for(plan: StandardFitPlan, track: Track, radius: float, checker, *,
                             measure: str = "area", curvature: str | None = None, fit=None,
                             echo: Callable[[str], Any] | None = None, label: str = "standard") -> AdmissibleStandard:
-    """:func:`fit_standard_for` on ``track``, checked against the constraints of ``checker`` (a
+    """:func:`fit_standard_for` of ``plan`` on ``track``, checked against the constraints of ``checker`` (a
     :class:`~cyclopt.problem.DesignProblem` on the full task, whose space the designs are put in);
     when the fit breaks one, the standard is fitted again among the grid's admissible designs.
 
@@ -539,7 +599,7 @@ def admissible_standard_for(cfg: StudyBase, track: Track, icfg: InstrumentConfig
     echo = echo or (lambda s: None)
     space = checker.space
     if fit is None:
-        fit = fit_standard_for(cfg, track, icfg, radius, measure=measure, curvature=curvature)
+        fit = fit_standard_for(plan, track, radius, measure=measure, curvature=curvature)
     v = violation_mm(checker, vector_of(fit.design, space))
     if not v:
         return AdmissibleStandard(fit, {})
@@ -552,7 +612,7 @@ def admissible_standard_for(cfg: StudyBase, track: Track, icfg: InstrumentConfig
         return "" if not w else "breaks " + ", ".join(f"{k} by {a:.2f} mm" for k, a in w.items()) + " on the task"
 
     try:
-        adm = fit_standard_for(cfg, track, icfg, radius, measure=measure, curvature=curvature, admissible=admissible)
+        adm = fit_standard_for(plan, track, radius, measure=measure, curvature=curvature, admissible=admissible)
     except GridError as exc:
         echo(f"{label}: no admissible standard on the grid ({exc})")
         return AdmissibleStandard(fit, v, None, str(exc))
@@ -566,13 +626,13 @@ BASELINE_RADIUS = 0.035
 BASELINE_TOOL_LENGTH = STANDARD_TOOL_LENGTH
 
 
-def baseline_track(cfg) -> Track:
+def baseline_track(recording_seed: int, duration_s: float | None = None) -> Track:
     """The seed's §II-C mock-up simple task, "placed conveniently for the standard configuration":
-    the synthetic mock-up recording (``cfg.task.seed``) with its centroid moved onto the scaffold axis
-    (its x and orientations kept). ``meta`` is not kept; ``track.positions`` (n, 3) m."""
+    the synthetic mock-up recording of ``recording_seed`` (a study's ``[task] seed``) with its centroid
+    moved onto the scaffold axis (its x and orientations kept). ``meta`` is not kept; ``track.positions`` (n, 3) m."""
     from ..data.synth import default_taskspace
 
-    raw = default_taskspace(cfg.task.seed, preset="mockup", duration=cfg.task.duration_s)["left"]
+    raw = default_taskspace(recording_seed, preset="mockup", duration=duration_s)["left"]
     shift = np.array([0.0, -raw.positions[:, 1].mean(), -raw.positions[:, 2].mean()])
     return Track(raw.times, raw.positions + shift, raw.rotations, raw.forces, raw.torques)
 
@@ -607,26 +667,52 @@ def baseline_differences(cfg: StudyBase) -> list[str]:
     return out
 
 
-def build_baseline(cfg, track: Track | None = None):
+@dataclass(frozen=True)
+class BaselineProblemPlan:
+    """What the baseline comparison builds its problems from (:func:`baseline_problem_plan`, :func:`build_baseline`).
+
+    ``recording_seed``, ``duration_s``: the mock-up recording (the study's ``[task] seed`` and
+    ``duration_s``); ``max_samples``, ``reduced_weights``: its reduction (``[task]``); ``standard``: the
+    standard's fit (no tip load); ``space``, ``options``: the straight tool of the standard's length in the
+    standard's scaffold, the seed's measure (dexterous volume, no position weighting).
+    """
+
+    recording_seed: int
+    duration_s: float | None
+    max_samples: int
+    reduced_weights: str
+    standard: StandardFitPlan
+    space: Any
+    options: Any
+
+
+def baseline_problem_plan(cfg) -> BaselineProblemPlan:
+    """The :class:`BaselineProblemPlan` of ``cfg`` (a StudyConfig)."""
+    icfg = InstrumentConfig(loads="zero")
+    return BaselineProblemPlan(
+        recording_seed=cfg.task.seed, duration_s=cfg.task.duration_s, max_samples=cfg.task.max_samples,
+        reduced_weights=cfg.task.reduced_weights,
+        standard=standard_fit_plan(cfg, icfg, tool_length=BASELINE_TOOL_LENGTH),
+        space=design_space(cfg, curvature="straight", bowel_diameter=2 * BASELINE_RADIUS,
+                           fixed={"L_tool": BASELINE_TOOL_LENGTH}),
+        options=objective_options(cfg, icfg, measure="volume", position_weight=0.0))
+
+
+def build_baseline(plan: BaselineProblemPlan, track: Track | None = None):
     """The baseline comparison's problems, as the case study builds them: ``(problem, full, fit, track)``.
 
-    ``problem`` over the reduced mock-up task, ``full`` over all of it (both the seed's measure:
-    dexterous volume, no position weighting; straight tool of the standard's length in the standard's
-    scaffold), ``fit`` the standard configuration's grid search (volume measure).
+    ``plan``: :func:`baseline_problem_plan`. ``problem`` over the reduced mock-up task, ``full`` over all of
+    it (both the seed's measure: dexterous volume, no position weighting; straight tool of the standard's
+    length in the standard's scaffold), ``fit`` the standard configuration's grid search (volume measure).
     """
     from ..problem import DesignProblem
-    from .config import InstrumentConfig
 
-    track = baseline_track(cfg) if track is None else track
-    icfg = InstrumentConfig(loads="zero")
-    red_ts = reduce_for_optimisation(TaskSpace({"left": track}), cfg.task.max_samples)
-    fit = fit_standard_for(cfg, track, icfg, BASELINE_RADIUS, measure="volume", tool_length=BASELINE_TOOL_LENGTH)
-    space = design_space(cfg, curvature="straight", bowel_diameter=2 * BASELINE_RADIUS,
-                         fixed={"L_tool": BASELINE_TOOL_LENGTH})
-    options = objective_options(cfg, icfg, measure="volume", position_weight=0.0)
-    reduced = DesignProblem(space, red_ts["left"], options,
-                            sample_weights=reduced_weights(cfg, track, red_ts, "left"))
-    return reduced, DesignProblem(space, track, options), fit, track
+    track = baseline_track(plan.recording_seed, plan.duration_s) if track is None else track
+    red_ts = reduce_for_optimisation(TaskSpace({"left": track}), plan.max_samples)
+    fit = fit_standard_for(plan.standard, track, BASELINE_RADIUS, measure="volume")
+    reduced = DesignProblem(plan.space, red_ts["left"], plan.options,
+                            sample_weights=sample_weights_for(plan.reduced_weights, track, red_ts, "left"))
+    return reduced, DesignProblem(plan.space, track, plan.options), fit, track
 
 
 def as_space_design(design: Design, space) -> Design:
@@ -681,35 +767,82 @@ class CaseProblems:
     standard: AdmissibleStandard | None = None
 
 
-def case_problems(cfg: StudyBase, instrument: str, case: CaseConfig, ts_full: TaskSpace, ts_red: TaskSpace, *,
+@dataclass(frozen=True)
+class CaseProblemPlan:
+    """What one instrument × case builds its problems from (:func:`case_problem_plan`, :func:`case_problems`).
+
+    Attributes
+    ----------
+    instrument : str
+        The track it runs on.
+    label : str
+        ``instrument/case``, in the lines a refitted standard prints.
+    curvature : {"straight", "single", "double"}
+        The case's tool (the standard's too, seed §IV-C).
+    radius : float
+        The scaffold's radius, m.
+    space : DesignSpace
+        The case's design space.
+    options, full_options : ObjectiveOptions
+        The study's objective (the optimiser's), and the same with position weight 0 (the pure
+        dexterous measure the results report).
+    reduced_weights : {"none", "representation"}
+        ``[task] reduced_weights``: how the reduced problem counts its samples.
+    standard : StandardFitPlan
+        The standard's fit.
+    """
+
+    instrument: str
+    label: str
+    curvature: str
+    radius: float
+    space: Any
+    options: Any
+    full_options: Any
+    reduced_weights: str
+    standard: StandardFitPlan
+
+
+def case_problem_plan(cfg, instrument: str, case: CaseConfig) -> CaseProblemPlan:
+    """The :class:`CaseProblemPlan` of ``instrument`` in ``case`` of ``cfg`` (a StudyConfig)."""
+    if instrument not in cfg.instruments:
+        raise ConfigError(f"instrument {instrument!r} is not in the configuration's [instruments]")
+    icfg = cfg.instruments[instrument]
+    return CaseProblemPlan(
+        instrument=instrument, label=f"{instrument}/{case.name}", curvature=case.curvature,
+        radius=case.scaffold_radius_si, space=design_space(cfg, case), options=objective_options(cfg, icfg),
+        full_options=objective_options(cfg, icfg, position_weight=0.0), reduced_weights=cfg.task.reduced_weights,
+        standard=standard_fit_plan(cfg, icfg))
+
+
+def case_problems(plan: CaseProblemPlan, ts_full: TaskSpace, ts_red: TaskSpace, *,
                   fit_stage: Callable[[], Any] | None = None,
                   echo: Callable[[str], Any] | None = None) -> CaseProblems:
-    """The problems and standards of one instrument × case, built as every study and bench builds them.
+    """The problems and standards of one instrument × case (``plan``: :func:`case_problem_plan`), built as
+    every study and bench builds them.
 
     ``fit_stage`` (e.g. ``lambda: timer.stage("…/standard fit")``) gives a context manager the
     standard fits run in, to time them; ``echo`` gets the lines saying a fitted standard broke a
     constraint and was fitted again among admissible designs."""
-    import contextlib
+    from ..problem import DesignProblem
 
     stage = fit_stage or contextlib.nullcontext
-    icfg = cfg.instruments[instrument]
-    radius = case.scaffold_radius_si
+    instrument, radius, space = plan.instrument, plan.radius, plan.space
     track = track_of(ts_full, instrument)
-    space = design_space(cfg, case)
-    reduced = build_problem(cfg, instrument, case, track_of(ts_red, instrument), space=space,
-                            sample_weights=reduced_weights(cfg, track, ts_red, instrument))
-    full_obj = build_problem(cfg, instrument, case, track, space=space)
-    full = build_problem(cfg, instrument, case, track, space=space, position_weight=0.0)
+    reduced = DesignProblem(space, track_of(ts_red, instrument), plan.options,
+                            sample_weights=sample_weights_for(plan.reduced_weights, track, ts_red, instrument))
+    full_obj = DesignProblem(space, track, plan.options)
+    full = DesignProblem(space, track, plan.full_options)
     with stage():
         # The seed's standard, or the one fitted among admissible designs when it breaks a constraint
         # on the full task (issue 28 item 3): a start that is itself inadmissible keeps the swarm there.
-        standard = admissible_standard_for(cfg, track, icfg, radius, full, measure="area", curvature=case.curvature,
-                                           echo=echo, label=f"{instrument}/{case.name}")
+        standard = admissible_standard_for(plan.standard, track, radius, full, measure="area",
+                                           curvature=plan.curvature, echo=echo, label=plan.label)
     fit = standard.used
     straight = None
-    if case.curvature != "straight":
+    if plan.curvature != "straight":
         with stage():
-            straight = fit_standard_for(cfg, track, icfg, radius, measure="area")
+            straight = fit_standard_for(plan.standard, track, radius, measure="area")
 
     def vec(f):
         return vector_of(f.design, space) if f is not None and f.design is not None else None

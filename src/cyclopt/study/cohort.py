@@ -495,6 +495,7 @@ def _run_cohort_study(cfg, out: Path, *, resume, force, dask, echo, command, rep
         optimiser_options,
         reduce_for_optimisation,
         seed_for,
+        standard_fit_plan,
         studied_config,
         vector_of,
     )
@@ -563,13 +564,14 @@ def _run_cohort_study(cfg, out: Path, *, resume, force, dask, echo, command, rep
                         track = pool_tracks([cohort[i].taskspace[inst] for i in fold.train])
                         # The seed's §IV-C standard: the case's curvature, as the case study fits it; the
                         # straight-tool fit (another basin) joins the first swarm as a second start.
-                        fit = fit_standard_for(cfg, track, icfg, case.scaffold_radius_si, measure="area",
+                        std_plan = standard_fit_plan(cfg, icfg)
+                        fit = fit_standard_for(std_plan, track, case.scaffold_radius_si, measure="area",
                                                curvature=case.curvature)
-                        extra = _admissible_standard(cfg, fit, track, space, options, icfg, case.scaffold_radius_si,
+                        extra = _admissible_standard(std_plan, fit, track, space, options, case.scaffold_radius_si,
                                                      scorer, echo, f"{inst}/{case.name}/standard/{fold.name}",
                                                      curvature=case.curvature)
                         if case.curvature != "straight":
-                            straight = fit_standard_for(cfg, track, icfg, case.scaffold_radius_si, measure="area")
+                            straight = fit_standard_for(std_plan, track, case.scaffold_radius_si, measure="area")
                             extra["straight_design"] = straight.design.to_dict()
                         store(_record(fold, "standard", fit.design, scorer(fit.design), names, key,
                                       l_att_m=fit.l_att, l_entry_m=fit.l_entry, wall_time_s=time.perf_counter() - tf,
@@ -725,7 +727,7 @@ def _judge(space, options, tracks, aggregation, floor, x_std, x):
     return keep_better(aggregate_problem(space, options, tracks, aggregation, floor), x, x_std)
 
 
-def _admissible_standard(cfg, fit, track, space, options, icfg, radius, scorer, echo, label, *,
+def _admissible_standard(std_plan, fit, track, space, options, radius, scorer, echo, label, *,
                          curvature: str | None = None) -> dict[str, Any]:
     """The fold record's keys on the standard's constraints on the fold's full task ``track``:
     ``standard_violation_mm`` ({constraint: mm}, empty when admissible) and, when it breaks one,
@@ -734,7 +736,7 @@ def _admissible_standard(cfg, fit, track, space, options, icfg, radius, scorer, 
     from ..problem import DesignProblem
     from .build import admissible_standard_for
 
-    std = admissible_standard_for(cfg, track, icfg, radius, DesignProblem(space, track, options), measure="area",
+    std = admissible_standard_for(std_plan, track, radius, DesignProblem(space, track, options), measure="area",
                                   curvature=curvature, fit=fit, echo=echo, label=label)
     if not std.violation_mm:
         return {"standard_violation_mm": {}}

@@ -192,8 +192,8 @@ def run_explore(ecfg: ExploreConfig, *, echo: Callable[[str], Any] | None = None
             key = f"{instrument}/{case.name}"
             if key not in want:
                 continue
-            fit = cb.fit_standard_for(cfg, ts[instrument], cfg.instruments[instrument], case.scaffold_radius_si,
-                                      measure="area", curvature=case.curvature)
+            fit = cb.fit_standard_for(cb.standard_fit_plan(cfg, cfg.instruments[instrument]), ts[instrument],
+                                      case.scaffold_radius_si, measure="area", curvature=case.curvature)
             rows = []
             for lever in levers:
                 lcfg, reduced, full_obj, full = _lever_problems(cfg, lever, case, instrument, ts[instrument],

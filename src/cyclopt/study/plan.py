@@ -14,8 +14,11 @@ study's ``optimiser.seed`` and the job's label), the starts of its first round a
 verification rounds (which go on with a start's method; the last, full-task one is the hybrid's).
 
 The problems are built by the functions every study and bench shares (``case_problems``,
-``build_baseline``; :attr:`CasePlan.problems` holds the call, its configuration bound): the plan
-says what to build, the job builds it on the task-space it is given.
+``build_baseline``) from plan-shaped arguments (:class:`~cyclopt.study.build.CaseProblemPlan`,
+:class:`~cyclopt.study.build.BaselineProblemPlan`: the design space, the objective options, the
+standard's :class:`~cyclopt.study.build.StandardFitPlan`): the plan says what to build, the job builds
+it on the task-space it is given. No job holds the configuration: nothing in a :class:`RunPlan` is a
+``StudyConfig`` (tests/test_plan.py walks it).
 
 Examples
 --------
@@ -31,8 +34,7 @@ True
 
 from __future__ import annotations
 
-import functools
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -42,7 +44,11 @@ from ..reference import seed_cases
 from .bestknown import best_known_for, seed_spread_for, task_tag, what_it_takes_for
 from .build import (
     baseline_differences,
+    BaselineProblemPlan,
+    CaseProblemPlan,
+    baseline_problem_plan,
     build_baseline,
+    case_problem_plan,
     case_problems,
     design_space,
     load_label,
@@ -84,7 +90,8 @@ class CasePlan:
     """One instrument × case.
 
     ``problems(ts_full, ts_red, fit_stage=None)`` builds its :class:`cyclopt.study.build.CaseProblems`
-    (the reduced and full problems, the fitted standard configurations and their vectors).
+    (the reduced and full problems, the fitted standard configurations and their vectors) from ``build``
+    (:class:`cyclopt.study.build.CaseProblemPlan`: the case's design space, objective options and standard fit).
     ``paper`` holds the seed paper's published numbers of the case (empty if it publishes none);
     ``best_known``, ``seed_spread``, ``what_it_takes`` the stored bench entries of this task
     (:mod:`cyclopt.study.bestknown`), None where there are none. ``export`` is None when no part is
@@ -97,7 +104,7 @@ class CasePlan:
     slug: str
     load_label: str
     standard_grid: tuple[int, int]
-    problems: Callable[..., Any] = field(repr=False)
+    build: CaseProblemPlan = field(repr=False)
     optimiser: OptimiserPlan
     figure_step_m: float
     method: str
@@ -106,6 +113,10 @@ class CasePlan:
     seed_spread: Mapping[str, Any] | None
     what_it_takes: Mapping[str, Any] | None
     export: Mapping[str, Any] | None
+
+    def problems(self, ts_full, ts_red, **kw):
+        """:func:`cyclopt.study.build.case_problems` of this case on ``ts_full`` and its reduction ``ts_red``."""
+        return case_problems(self.build, ts_full, ts_red, **kw)
 
 
 @dataclass(frozen=True)
@@ -116,11 +127,15 @@ class BaselinePlan:
 
     label: str
     slug: str
-    problems: Callable[[], Any] = field(repr=False)
+    build: BaselineProblemPlan = field(repr=False)
     optimiser: OptimiserPlan
     orientation_range_deg: float
     best_known: Mapping[str, Any] | None
     differs_from_paper: tuple[str, ...]
+
+    def problems(self):
+        """:func:`cyclopt.study.build.build_baseline` of this plan."""
+        return build_baseline(self.build)
 
 
 @dataclass(frozen=True)
@@ -190,7 +205,7 @@ def _case_plan(cfg: StudyConfig, instrument: str, case: CaseConfig) -> CasePlan:
         instrument=instrument, case=case, label=label, slug=case_slug(instrument, case.name),
         load_label=load_label(cfg.instruments[instrument]),
         standard_grid=(len(cfg.standard.l_att_mm), len(cfg.standard.l_entry_mm)),
-        problems=functools.partial(case_problems, cfg, instrument, case),
+        build=case_problem_plan(cfg, instrument, case),
         optimiser=optimiser_plan(cfg, max_evals=o.max_evals, rng_seed=seed_for(o.seed, label)),
         figure_step_m=cfg.workspace.step_mm / 1000.0, method=o.method,
         paper=_frozen(PAPER_TABLES.get((instrument, case.name), {})),
@@ -202,7 +217,7 @@ def _case_plan(cfg: StudyConfig, instrument: str, case: CaseConfig) -> CasePlan:
 def _baseline_plan(cfg: StudyConfig) -> BaselinePlan:
     o = cfg.optimiser
     return BaselinePlan(
-        label="baseline", slug="baseline", problems=functools.partial(build_baseline, cfg),
+        label="baseline", slug="baseline", build=baseline_problem_plan(cfg),
         optimiser=optimiser_plan(cfg, max_evals=cfg.baseline_max_evals or o.max_evals,
                                  rng_seed=seed_for(o.seed, "baseline")),
         orientation_range_deg=cfg.workspace.yaw_deg, best_known=best_known_for(task_tag(cfg.task), "baseline"),

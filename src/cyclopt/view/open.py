@@ -114,11 +114,11 @@ def open_session(design_path: Path | None, *, task_path: Path | None = None, con
 
     def standard(h: str) -> Design:
         if the_case is not None:
-            fit = build.fit_standard_for(cfg, tracks[h], icfg(h), the_case.scaffold_radius_si, measure="area",
-                                         curvature=the_case.curvature)
+            fit = build.fit_standard_for(build.standard_fit_plan(cfg, icfg(h)), tracks[h], the_case.scaffold_radius_si,
+                                         measure="area", curvature=the_case.curvature)
         else:
             radius = designs[h].scaffold.radius if designs else build.BASELINE_RADIUS
-            fit = build.fit_standard_for(cfg, tracks[h], icfg(h), radius, measure="area")
+            fit = build.fit_standard_for(build.standard_fit_plan(cfg, icfg(h)), tracks[h], radius, measure="area")
         if fit.design is None:
             raise DesignError(f"no standard configuration of the fitted grid reaches {task_label} ({h})")
         return fit.design
