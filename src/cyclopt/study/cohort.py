@@ -49,28 +49,25 @@ import json
 import os
 import sys
 import time
-import tomllib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
-from pydantic import Field, ValidationError, model_validator
+from pydantic import Field, model_validator
 
 from ..data.taskspace import TaskSpace
 from .aggregate import AGGREGATIONS, AggregateProblem, Aggregation, pool_tracks
 from .config import (
     CaseConfig,
     ConfigError,
+    ConfigFamily,
     FrozenModel,
     InstrumentConfig,
     RecordingConfig,
     StudyBase,
     dump_config,
-    format_validation_error,
-    read_config_data,
 )
 from .names import case_slug
 from .outdir import (
@@ -94,6 +91,7 @@ __all__ = [
     "Fold",
     "aggregate_problem",
     "format_study_tables",
+    "COHORT_STUDY",
     "load_study_config",
     "load_study_preset",
     "loo_folds",
@@ -170,28 +168,15 @@ class CohortStudyConfig(StudyBase):
         return not self.recordings or all(r.synthetic for r in self.recordings)
 
 
-def study_config_from_dict(data: dict[str, Any], source: str = "configuration") -> CohortStudyConfig:
-    try:
-        return CohortStudyConfig.model_validate(data)
-    except ValidationError as exc:
-        raise ConfigError(format_validation_error(exc, source)) from None
-
-
-def load_study_preset(name: str) -> CohortStudyConfig:
-    """The packaged study presets: ``study`` (default) and ``study-quick`` (CI)."""
-    if name not in STUDY_PRESETS:
-        raise ConfigError(f"unknown study preset {name!r}; presets are {STUDY_PRESETS}")
-    text = resources.files("cyclopt.presets").joinpath(f"{name}.toml").read_text()
-    return study_config_from_dict(tomllib.loads(text), f"preset {name!r}")
-
-
-def load_study_config(path: str | os.PathLike, base: CohortStudyConfig | None = None) -> CohortStudyConfig:
-    """Read a study TOML; keys the file lacks come from ``base`` (a preset) if given.
-
-    Unknown keys are errors naming the file and the key (``cohort.n_surgeon: unknown key``).
-    """
-    data = read_config_data(path, base)
-    return study_config_from_dict(data, str(path))
+#: The cohort study's configuration family (``cyclopt study``; presets ``study``, ``study-quick``): the one loader
+#: of :class:`cyclopt.study.config.ConfigFamily`, as the case study's.
+COHORT_STUDY: ConfigFamily[CohortStudyConfig] = ConfigFamily(CohortStudyConfig, STUDY_PRESETS, "study preset")
+#: :meth:`~cyclopt.study.config.ConfigFamily.from_dict` of the cohort study.
+study_config_from_dict = COHORT_STUDY.from_dict
+#: The packaged study presets: ``study`` (default) and ``study-quick`` (CI).
+load_study_preset = COHORT_STUDY.preset
+#: A cohort study TOML; keys the file lacks come from ``base`` (a preset) if given: ``load_study_config(path, base=None)``.
+load_study_config = COHORT_STUDY.load
 
 
 def _config_key(cfg: CohortStudyConfig) -> str:

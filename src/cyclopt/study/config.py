@@ -19,7 +19,8 @@ import os
 import tomllib
 from importlib import resources
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from dataclasses import dataclass
+from typing import Annotated, Any, Generic, Literal, TypeVar
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
@@ -41,6 +42,8 @@ __all__ = [
     "StandardFitConfig",
     "DesignSpaceConfig",
     "StudyConfig",
+    "ConfigFamily",
+    "CASE_STUDY",
     "load_config",
     "read_config_data",
     "merge_config",
@@ -406,13 +409,6 @@ def format_validation_error(exc: ValidationError, source: str) -> str:
     return f"{source}: invalid configuration:\n  " + "\n  ".join(lines)
 
 
-def config_from_dict(data: dict[str, Any], source: str = "configuration") -> StudyConfig:
-    try:
-        return StudyConfig.model_validate(data)
-    except ValidationError as exc:
-        raise ConfigError(format_validation_error(exc, source)) from None
-
-
 #: Keys that hold file paths, resolved against the TOML file's folder when relative.
 PATH_KEYS = ("path", "motive", "ft", "ingest_options")
 
@@ -460,11 +456,6 @@ def read_config_data(path: str | os.PathLike, base: BaseModel | None = None) -> 
     return merge_config(base.model_dump(), data) if base is not None and not complete else data
 
 
-def load_config(path: str | os.PathLike, base: StudyConfig | None = None) -> StudyConfig:
-    """Read a study TOML. Keys missing from the file come from ``base`` (a preset) if given."""
-    return config_from_dict(read_config_data(path, base), str(path))
-
-
 #: Tables a file gives whole, not merged into the preset's (instruments named are the ones studied).
 _REPLACED = {"instruments"}
 
@@ -478,12 +469,51 @@ def merge_config(base: dict, override: dict, top: bool = True) -> dict:
     return out
 
 
-def load_preset(name: str) -> StudyConfig:
-    """The packaged presets: ``full`` (the default study) and ``quick`` (minutes, used in CI)."""
-    if name not in PRESETS:
-        raise ConfigError(f"unknown preset {name!r}; presets are {PRESETS}")
-    text = resources.files("cyclopt.presets").joinpath(f"{name}.toml").read_text()
-    return config_from_dict(tomllib.loads(text), f"preset {name!r}")
+M = TypeVar("M", bound=BaseModel)
+
+
+@dataclass(frozen=True)
+class ConfigFamily(Generic[M]):
+    """One family of study configuration (the case study's :class:`StudyConfig`, the cohort study's
+    ``CohortStudyConfig``): its model and packaged presets, and the one way a file, a dict or a preset
+    becomes a validated configuration of it (:func:`read_config_data`: a file's keys over a preset's,
+    ``resolved = true``, relative paths; :func:`format_validation_error`: one line per invalid key).
+
+    ``what`` names the presets in the refusal of an unknown one (``"preset"``, ``"study preset"``).
+    """
+
+    model: type[M]
+    presets: tuple[str, ...]
+    what: str = "preset"
+
+    def from_dict(self, data: dict[str, Any], source: str = "configuration") -> M:
+        """``data`` validated by the family's model; ``ConfigError`` naming ``source`` and each invalid key."""
+        try:
+            return self.model.model_validate(data)
+        except ValidationError as exc:
+            raise ConfigError(format_validation_error(exc, source)) from None
+
+    def preset(self, name: str) -> M:
+        """The packaged preset ``name`` (``cyclopt/presets/NAME.toml``)."""
+        if name not in self.presets:
+            raise ConfigError(f"unknown {self.what} {name!r}; presets are {self.presets}")
+        text = resources.files("cyclopt.presets").joinpath(f"{name}.toml").read_text()
+        return self.from_dict(tomllib.loads(text), f"preset {name!r}")
+
+    def load(self, path: str | os.PathLike, base: M | None = None) -> M:
+        """Read a study TOML; keys the file lacks come from ``base`` (a preset) if given. Unknown keys are
+        errors naming the file and the key (``optimiser.max_evalz: unknown key``)."""
+        return self.from_dict(read_config_data(path, base), str(path))
+
+
+#: The case study's configuration family (``cyclopt run`` / ``optimise``; presets ``full``, ``quick``).
+CASE_STUDY: ConfigFamily[StudyConfig] = ConfigFamily(StudyConfig, PRESETS)
+#: :meth:`ConfigFamily.from_dict` of the case study.
+config_from_dict = CASE_STUDY.from_dict
+#: :meth:`ConfigFamily.load` of the case study: ``load_config(path, base=None)``.
+load_config = CASE_STUDY.load
+#: :meth:`ConfigFamily.preset` of the case study: ``full`` (the default study) and ``quick`` (minutes, used in CI).
+load_preset = CASE_STUDY.preset
 
 
 #: The top-level key of a fully resolved configuration file (:func:`dump_config`, :func:`read_config_data`).
