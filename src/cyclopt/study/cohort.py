@@ -752,7 +752,7 @@ def _make_job(cfg, space, options, tracks, method, seed, name, starts, label, ec
 
 def _run_jobs(cfg, jobs, job_info, out, resume, dask, echo, scorers, names, key, store):
     from ..optim.checkpoint import CheckpointMismatch
-    from ..parallel import run_matrix
+    from ..parallel import make_executor, run_matrix
 
     def on_result(r):
         inst, case, method, fold, path, seed, judge, fix = job_info[r.name]
@@ -781,11 +781,8 @@ def _run_jobs(cfg, jobs, job_info, out, resume, dask, echo, scorers, names, key,
         w = cfg.optimiser.workers
         echo(f"optimisations: {len(jobs)} jobs one after another, "
              + (f"each evaluating its swarm on {w} local processes" if w > 1 else "serial"))
-        pool = None
-        if w > 1:
-            from ..optim.evaluate import ProcessPool
-
-            pool = ProcessPool(w)  # one pool shared by every job
+        # One pool shared by every job, from the one executor factory (None: serial).
+        pool = make_executor(f"processes:{w}" if w > 1 else None)
         try:
             for j in jobs:
                 echo(f"{j.tags['label']}: optimising, {j.options['max_evals']} evaluations, seed {j.seed}")
