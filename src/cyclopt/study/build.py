@@ -37,10 +37,26 @@ from typing import Any, Callable, cast
 
 import numpy as np
 
-from ..data.taskspace import TaskSpace, Track
+from .._provenance import __version__
+from ..data import reduce_taskspace
+from ..data.checks import check_taskspace
+from ..data.jigsaws import read_jigsaws
+from ..data.pipeline import IngestOptions, format_report, ingest, load_options
+from ..data.reduce import ReductionError, representation
+from ..data.synth import Preset, default_taskspace, esd_recording
+from ..data.taskspace import TaskSpace, Track, read_taskspace
 from ..design import Design
+from ..optim import minimize
+from ..problem import DesignProblem, DesignSpace, ObjectiveOptions
+from ..reference import seed_reference
 from ..statics import PointLoad
-from .config import CaseConfig, ConfigError, InstrumentConfig, RecordingConfig, StudyBase
+from ..workspace.coverage import TaskFrameError, check_task_frame, task_reach_problem
+from ..workspace.grids import GridError
+from ..workspace.placement import place_taskspace
+from ..workspace.standard import fit_standard
+from .bestknown import SYNTHETIC_ESD_GENERATION
+from .config import CaseConfig, ConfigError, InstrumentConfig, RecordingConfig, StudyBase, WorkspaceConfig
+from .robust import violation_mm
 
 __all__ = [
     "load_recording",
@@ -104,34 +120,24 @@ def load_recording(rc: RecordingConfig, *, out_dir: Path | None = None,
     """
     echo = echo or (lambda s: None)
     if rc.source == "file":
-        from ..data.taskspace import read_taskspace
-
         echo(f"task-space: {rc.path}")
         ts = read_taskspace(rc.path)
     elif rc.source == "recording":
-        from ..data.pipeline import IngestOptions, format_report, ingest, load_options
-
         opts = load_options(rc.ingest_options) if rc.ingest_options else IngestOptions()
         echo(f"task-space: recording {rc.motive}" + (f" + {rc.ft}" if rc.ft else "") + " → ingest")
         base = Path(rc.ingest_options).parent if rc.ingest_options else None
         ts = ingest(rc.motive, rc.ft, opts, base_dir=base)
         echo(format_report(ts))
     elif rc.source == "jigsaws":
-        from ..data.jigsaws import read_jigsaws
-
         echo(f"task-space: JIGSAWS kinematics {rc.path} (no loads recorded: zero loads)")
         kw: dict[str, Any] = {k: v for k, v in (("manipulators", rc.manipulators), ("axis_column", rc.axis_column),
                                 ("subsample", rc.subsample)) if v is not None}
         ts = read_jigsaws(rc.path, **kw)
     else:
-        from ..data.synth import Preset, default_taskspace
-
         preset = cast(Preset, SYNTH_PRESETS[rc.source])
         echo(f"task-space: synthetic {preset} recording (seed {rc.seed}) → Motive + ATI files → ingest")
         ts = default_taskspace(rc.seed, preset=preset, duration=rc.duration_s, out_dir=out_dir)
     if rc.place != "none":
-        from ..workspace.placement import place_taskspace
-
         ts, report = place_taskspace(ts, each=rc.place == "each", coverage=False)
         echo(report.summary())
     files = [p for p in (rc.path, rc.motive, rc.ft) if p]
@@ -147,10 +153,6 @@ def regeneration(rc: RecordingConfig, kept: bool) -> dict[str, Any] | None:
     files, and whether they were kept in ``out/recording/``. None for a recording read from files (the files are the user's)."""
     if not rc.synthetic:
         return None
-    from .. import __version__
-    from ..data.synth import esd_recording
-    from .bestknown import SYNTHETIC_ESD_GENERATION
-
     preset = SYNTH_PRESETS[rc.source]
     words = ["cyclopt", "synth", preset, "--seed", str(rc.seed)]
     if rc.duration_s is not None:
@@ -213,9 +215,6 @@ def check_study_task(cfg: StudyBase, ts: TaskSpace, rc: RecordingConfig) -> list
     TaskFrameError
         A task no scaffold of the study can hold; the message ends with the fix.
     """
-    from ..data.checks import check_taskspace
-    from ..workspace.coverage import TaskFrameError, check_task_frame, task_reach_problem
-
     src = _source_of(rc)
     present = [k for k in cfg.instruments if k in ts.tracks]
     if not present:
@@ -287,9 +286,6 @@ def reduce_for_optimisation(ts: TaskSpace, max_samples: int, key: str = "task.ma
     are kept up to ``max_samples``: it is honoured. Below the extremes alone (at most 18 per
     instrument), ``ConfigError`` names ``key`` and the minimum (before issue 26 it was silently raised).
     """
-    from ..data import reduce_taskspace
-    from ..data.reduce import ReductionError
-
     voxel = last = 0.002
     for _ in range(30):
         red = reduce_taskspace(ts, voxel=voxel, angle_bin=math.radians(10.0) * voxel / 0.002)
@@ -319,8 +315,6 @@ def representation_weights(full: Track, reduced: TaskSpace, instrument: str) -> 
     """``(K,)`` int: how many samples of ``full`` each of ``reduced[instrument]``'s samples stands for
     (:func:`cyclopt.data.reduce.representation` at the reduction's own voxel and angle bin); they sum
     to ``len(full)``, so the objective's weighted coverage estimates the full task's."""
-    from ..data.reduce import representation
-
     how = reduced.meta.get("reduction", {})
     _, w = representation(full, track_of(reduced, instrument), voxel=float(how.get("voxel_m", 0.002)),
                           angle_bin=float(how.get("angle_bin_rad", math.radians(10.0))))
@@ -353,8 +347,6 @@ def load_label(icfg: InstrumentConfig) -> str:
 def objective_options(cfg: StudyBase, icfg: InstrumentConfig, *, measure: str = "area", threads: int | None = 1,
                       position_weight: float | None = None):
     """The :class:`~cyclopt.problem.ObjectiveOptions` of a study's instrument (SI)."""
-    from ..problem import ObjectiveOptions
-
     ws = cfg.workspace
     return ObjectiveOptions(
         coverage_load="measured" if icfg.loads == "measured" else ("weight" if icfg.weight_N > 0 else "zero"),
@@ -377,8 +369,6 @@ def objective_options(cfg: StudyBase, icfg: InstrumentConfig, *, measure: str = 
 def design_space(cfg: StudyBase, case: CaseConfig | None = None, *, curvature: str | None = None,
                  bowel_diameter: float | None = None, **extra):
     """The :class:`~cyclopt.problem.DesignSpace` of a case (or of ``curvature`` and ``bowel_diameter``, m)."""
-    from ..problem import DesignSpace
-
     if case is not None:
         curvature = case.curvature if curvature is None else curvature
         bowel_diameter = case.bowel_diameter_mm / 1000.0 if bowel_diameter is None else bowel_diameter
@@ -418,8 +408,6 @@ def build_problem(cfg: StudyBase, instrument: str, case: CaseConfig, track: Trac
     sample_weights : (n,) int, optional
         Full-task samples each sample of ``track`` stands for (:func:`representation_weights`).
     """
-    from ..problem import DesignProblem
-
     if instrument not in cfg.instruments:
         raise ConfigError(f"instrument {instrument!r} is not in the configuration's [instruments]")
     options = objective_options(cfg, cfg.instruments[instrument], measure=measure, position_weight=position_weight)
@@ -464,9 +452,6 @@ def studied_workspace(design: Design, track: Track, measure: str = "area", *, we
     of results.json, and what ``cyclopt evaluate`` gives. The verbs ``standard`` and
     ``workspace --task`` print it next to their own measures.
     """
-    from ..problem import DesignProblem, DesignSpace, ObjectiveOptions
-    from .config import WorkspaceConfig
-
     ws = workspace or WorkspaceConfig()
     options = ObjectiveOptions(
         weights=tuple(weights), workspace_load="weight" if weights else "zero", measure=measure,
@@ -538,8 +523,6 @@ def fit_standard_for(plan: StandardFitPlan, track: Track, radius: float, *, meas
     to designs it passes).
     ``curvature`` (a case's ``straight``/``single``/``double``): the seed's §IV-C standard for
     curved tools, the bend set from the task's mean orientation; None: the straight tool."""
-    from ..workspace.standard import fit_standard
-
     p = plan
     return fit_standard(
         track, scaffold_radius=radius, scaffold_length=p.scaffold_length, tool_length=p.tool_length,
@@ -593,9 +576,6 @@ def admissible_standard_for(plan: StandardFitPlan, track: Track, radius: float, 
     The one helper of the case study (:func:`case_problems`) and the cohort study. ``fit``: the
     seed-style fit when the caller has it already. Amounts in mm (``bounds`` mixes mm and mrad).
     """
-    from ..workspace.grids import GridError
-    from .robust import violation_mm
-
     echo = echo or (lambda s: None)
     space = checker.space
     if fit is None:
@@ -630,8 +610,6 @@ def baseline_track(recording_seed: int, duration_s: float | None = None) -> Trac
     """The seed's §II-C mock-up simple task, "placed conveniently for the standard configuration":
     the synthetic mock-up recording of ``recording_seed`` (a study's ``[task] seed``) with its centroid
     moved onto the scaffold axis (its x and orientations kept). ``meta`` is not kept; ``track.positions`` (n, 3) m."""
-    from ..data.synth import default_taskspace
-
     raw = default_taskspace(recording_seed, preset="mockup", duration=duration_s)["left"]
     shift = np.array([0.0, -raw.positions[:, 1].mean(), -raw.positions[:, 2].mean()])
     return Track(raw.times, raw.positions + shift, raw.rotations, raw.forces, raw.torques)
@@ -652,8 +630,6 @@ def baseline_differences(cfg: StudyBase) -> list[str]:
     >>> baseline_differences(cfg.model_copy(update={"design": cfg.design.model_copy(update={"n_tendons": 7})}))
     ['7 tendons (the seed: 6)']
     """
-    from ..reference import seed_reference
-
     seed_t = seed_reference()["tension_N"]
     out = []
     if cfg.design.n_tendons != 6:
@@ -705,8 +681,6 @@ def build_baseline(plan: BaselineProblemPlan, track: Track | None = None):
     it (both the seed's measure: dexterous volume, no position weighting; straight tool of the standard's
     length in the standard's scaffold), ``fit`` the standard configuration's grid search (volume measure).
     """
-    from ..problem import DesignProblem
-
     track = baseline_track(plan.recording_seed, plan.duration_s) if track is None else track
     red_ts = reduce_for_optimisation(TaskSpace({"left": track}), plan.max_samples)
     fit = fit_standard_for(plan.standard, track, BASELINE_RADIUS, measure="volume")
@@ -824,8 +798,6 @@ def case_problems(plan: CaseProblemPlan, ts_full: TaskSpace, ts_red: TaskSpace, 
     ``fit_stage`` (e.g. ``lambda: timer.stage("…/standard fit")``) gives a context manager the
     standard fits run in, to time them; ``echo`` gets the lines saying a fitted standard broke a
     constraint and was fitted again among admissible designs."""
-    from ..problem import DesignProblem
-
     stage = fit_stage or contextlib.nullcontext
     instrument, radius, space = plan.instrument, plan.radius, plan.space
     track = track_of(ts_full, instrument)
@@ -888,8 +860,6 @@ def run_optimiser(problem, initial, options: Mapping[str, Any], *, study: str, m
     reported here, and the caller keeps the standard configuration if nothing better was found.
     The result carries ``res.method``.
     """
-    from ..optim import minimize
-
     opts = dict(options)
     method = opts["method"]
     echo(f"  optimising {label} ({method}): {problem.dim} parameters, {len(problem.track)} task "

@@ -57,7 +57,15 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import Field, model_validator
 
-from ..data.taskspace import TaskSpace
+from ..data.pipeline import ingest
+from ..data.synth import cohort_profiles, cohort_recordings
+from ..data.taskspace import TaskSpace, load_taskspace, save_taskspace
+from ..design import Design, save_design
+from ..optim.checkpoint import CheckpointMismatch
+from ..parallel import Job, Problem, make_executor, parse_dask_option, run_matrix
+from ..problem import DesignProblem
+from ..report.figures import _plt, _save, figures_dir
+from ..report.schema import Results, collect_meta, save_results
 from .aggregate import AGGREGATIONS, AggregateProblem, Aggregation, pool_tracks
 from .config import (
     CaseConfig,
@@ -69,6 +77,20 @@ from .config import (
     StudyBase,
     dump_config,
 )
+from .build import (
+    admissible_standard_for,
+    design_space,
+    fit_standard_for,
+    load_study_task,
+    objective_options,
+    optimiser_options,
+    reduce_for_optimisation,
+    seed_for,
+    standard_fit_plan,
+    studied_config,
+    vector_of,
+)
+from .casestudy import StudyInterrupted
 from .names import case_slug
 from .outdir import (
     RESULTS_NAME,
@@ -217,10 +239,6 @@ def make_cohort(cohort: CohortConfig, out_dir: str | os.PathLike, *, reuse: bool
         Surgeon-major order (surgeon-1/rep1, surgeon-1/rep2, surgeon-2/rep1, ...);
         deterministic for ``cohort.seed``. The recordings are synthetic.
     """
-    from ..data.pipeline import ingest
-    from ..data.synth import cohort_profiles, cohort_recordings
-    from ..data.taskspace import load_taskspace, save_taskspace
-
     echo = echo or (lambda s: None)
     out = Path(out_dir)
     names = [p.name for p in cohort_profiles(0, cohort.n_surgeons)]  # names only (surgeon-1, ...)
@@ -255,8 +273,6 @@ def load_recordings(cfg: "CohortStudyConfig", out_dir: str | os.PathLike, *, reu
                     echo: Callable[[str], Any] | None = None) -> list[CohortRecording]:
     """The study's recordings: the ``[[recordings]]`` named (each through
     :func:`cyclopt.study.build.load_recording`), else the synthetic ``[cohort]``."""
-    from .build import load_study_task
-
     if not cfg.recordings:
         return make_cohort(cfg.cohort, out_dir, reuse=reuse, echo=echo)
     echo = echo or (lambda s: None)
@@ -316,15 +332,11 @@ def loo_folds(recordings: Sequence[Any], *, leave_one_out: bool = True) -> list[
 # ==================================================================== problems
 def aggregate_problem(space, options, tracks, aggregation: Aggregation, floor: float) -> AggregateProblem:
     """An :class:`AggregateProblem` over ``tracks`` (one DesignProblem per track)."""
-    from ..problem import DesignProblem
-
     return AggregateProblem([DesignProblem(space, t, options) for t in tracks], aggregation, floor)
 
 
 def _job_problem(space, options, tracks, aggregation: Aggregation, floor: float):
     """Job factory (module level, so a Dask worker can unpickle it): builds the problem where it runs."""
-    from ..parallel import Problem
-
     agg = aggregate_problem(space, options, tracks, aggregation, floor)
     return Problem(agg, agg.bounds, agg.periodic, False)
 
@@ -333,15 +345,11 @@ class _Scorer:
     """Coverage of a design on every full recording, and its area on all of them pooled."""
 
     def __init__(self, space, options, tracks):
-        from ..problem import DesignProblem
-
         self.problems = [DesignProblem(space, t, options) for t in tracks]
         self.pooled = DesignProblem(space, pool_tracks(tracks), options)
         self.space = space
 
     def __call__(self, design) -> dict[str, Any]:
-        from .build import vector_of
-
         cov = [100.0 * float(p.coverage(design)[0]) for p in self.problems]
         pooled = 100.0 * float(self.pooled.coverage(design)[0])
         area, _ = self.pooled.workspace(design, "area")
@@ -460,8 +468,6 @@ def run_cohort_study(cfg: CohortStudyConfig, out: str | os.PathLike = "out-study
     preloaded = None
     if cfg.recordings and not any(r.synthetic for r in cfg.recordings):
         preloaded = load_recordings(cfg, Path(out) / "recording", echo=echo)
-        from .build import studied_config
-
         studied_config(cfg, {r.name: r.taskspace for r in preloaded})  # a required hand missing: refused here
     with run_lock(out, command):
         return _run_cohort_study(cfg, Path(out), resume=resume, force=force, dask=dask, echo=echo, command=command,
@@ -471,24 +477,7 @@ def run_cohort_study(cfg: CohortStudyConfig, out: str | os.PathLike = "out-study
 
 def _run_cohort_study(cfg, out: Path, *, resume, force, dask, echo, command, report, on_fold, resume_hint,
                       manifest, preloaded, keep: Keep):
-    from ..design import save_design
-    from ..report.schema import Results, collect_meta, save_results
-    from .build import (
-        design_space,
-        fit_standard_for,
-        objective_options,
-        optimiser_options,
-        reduce_for_optimisation,
-        seed_for,
-        standard_fit_plan,
-        studied_config,
-        vector_of,
-    )
-    from .casestudy import StudyInterrupted
-
     if dask is not None:
-        from ..parallel import parse_dask_option
-
         parse_dask_option(dask)  # a bad spec fails before any work
     if resume:
         keep = keep.resumed(read_manifest(out))
@@ -563,8 +552,6 @@ def _run_cohort_study(cfg, out: Path, *, resume, force, dask, echo, command, rep
                                       **extra),
                               path, inst, case.name)
                     # -- the optimisations of this fold, as jobs --------------------------------------
-                    from ..design import Design
-
                     # The optimisers' start and the candidate they must beat: the standard, or the
                     # standard fitted among admissible designs when it breaks a constraint on the
                     # fold's full task (none: no such standard on the grid).
@@ -616,8 +603,6 @@ def _run_cohort_study(cfg, out: Path, *, resume, force, dask, echo, command, rep
     # -- assemble the results -----------------------------------------------------------------
     designs = out / "designs"
     (designs / "folds").mkdir(parents=True, exist_ok=True)
-    from ..design import Design
-
     entries, notes = [], []
     for inst in cfg.instruments:
         for case in cfg.cases:
@@ -697,8 +682,7 @@ def _run_cohort_study(cfg, out: Path, *, resume, force, dask, echo, command, rep
     results = Results(meta=meta, study={"recordings": recordings, "entries": entries})
     save_results(results, out / RESULTS_NAME, pretty=keep.pretty_results)
     if report:
-        from ..report import write_report
-        from ..report.figures import figures_dir
+        from ..report import write_report  # plotly, an optional extra: imported only to write the report
 
         figs = write_study_figures(results, figures_dir(out))
         write_report(results, out, figures=figs)
@@ -718,9 +702,6 @@ def _admissible_standard(std_plan, fit, track, space, options, radius, scorer, e
     ``standard_violation_mm`` ({constraint: mm}, empty when admissible) and, when it breaks one,
     ``admissible_design`` (the standard fitted among the grid's admissible designs; None when the
     grid has none) with its scores (:func:`cyclopt.study.build.admissible_standard_for`)."""
-    from ..problem import DesignProblem
-    from .build import admissible_standard_for
-
     std = admissible_standard_for(std_plan, track, radius, DesignProblem(space, track, options), measure="area",
                                   curvature=curvature, fit=fit, echo=echo, label=label)
     if not std.violation_mm:
@@ -736,11 +717,7 @@ def _admissible_standard(std_plan, fit, track, space, options, radius, scorer, e
 
 def _make_job(cfg, space, options, tracks, method, seed, name, starts, label, echo):
     """One optimisation job; ``starts`` ((k, D) or None): the standards placed in its first swarm."""
-    from ..parallel import Job
-
     o = cfg.optimiser
-    from .build import optimiser_options
-
     opts = {"max_evals": o.max_evals, **optimiser_options(cfg)}
     if starts is not None:
         opts["initial"] = np.atleast_2d(np.asarray(starts, float))
@@ -751,9 +728,6 @@ def _make_job(cfg, space, options, tracks, method, seed, name, starts, label, ec
 
 
 def _run_jobs(cfg, jobs, job_info, out, resume, dask, echo, scorers, names, key, store):
-    from ..optim.checkpoint import CheckpointMismatch
-    from ..parallel import make_executor, run_matrix
-
     def on_result(r):
         inst, case, method, fold, path, seed, judge, fix = job_info[r.name]
         scorer = scorers[(inst, case)]
@@ -797,8 +771,6 @@ def _run_jobs(cfg, jobs, job_info, out, resume, dask, echo, scorers, names, key,
 # ===================================================================== output
 def write_study_figures(results, out_dir: str | os.PathLike) -> list[Path]:
     """Static PNG + SVG per instrument × case: in-sample and held-out coverage per recording and method."""
-    from ..report.figures import _plt, _save
-
     st = results.study
     if st is None:
         return []
