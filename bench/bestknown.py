@@ -88,7 +88,7 @@ def build_case_problems(cfg, keys=None):
     if cfg.baseline and (want is None or "baseline" in want):
         problem, full, fit, _ = cb.build_baseline(cb.baseline_problem_plan(cfg))
         out.append(CaseProblem("baseline", "baseline", problem, full, full, cb.vector_of(fit.design, problem.space),
-                               None, "volume", cb.seed_for(cfg.optimiser.seed, "baseline")))
+                               None, "volume", cb.rng_seed_for(cfg.optimiser.seed, "baseline")))
     ts = None
     for instrument in cfg.instruments:
         for case in cfg.cases:
@@ -100,7 +100,7 @@ def build_case_problems(cfg, keys=None):
                 red = cb.reduce_for_optimisation(ts, cfg.task.max_samples)
             p = cb.case_problems(cb.case_problem_plan(cfg, instrument, case), ts, red)
             out.append(CaseProblem(key, case_slug(instrument, case.name), p.reduced, p.full_obj, p.full, p.x_std,
-                                   p.x_straight, "area", cb.seed_for(cfg.optimiser.seed, key)))
+                                   p.x_straight, "area", cb.rng_seed_for(cfg.optimiser.seed, key)))
     return out
 
 

@@ -53,7 +53,7 @@ def _problems(cfg, ts, red, only):
 
     if cfg.baseline and (not only or "baseline" in only):
         problem, _, fit, _ = build.build_baseline(build.baseline_problem_plan(cfg))
-        yield "baseline", problem, build.vector_of(fit.design, problem.space), build.seed_for(cfg.optimiser.seed,
+        yield "baseline", problem, build.vector_of(fit.design, problem.space), build.rng_seed_for(cfg.optimiser.seed,
                                                                                            "baseline")
     for instrument, icfg in cfg.instruments.items():
         for case in cfg.cases:
@@ -64,7 +64,7 @@ def _problems(cfg, ts, red, only):
                                          measure="area", curvature=case.curvature)
             problem = build.build_problem(cfg, instrument, case, red[instrument])
             x_std = build.vector_of(fit.design, problem.space) if fit.design is not None else None
-            yield label, problem, x_std, build.seed_for(cfg.optimiser.seed, label)
+            yield label, problem, x_std, build.rng_seed_for(cfg.optimiser.seed, label)
 
 
 def _record(problem, x_std, seed, cfg, n_evals):

@@ -69,7 +69,7 @@ def optimise_case(preset: str, key: str, seed: int, **optimiser):
     with tempfile.TemporaryDirectory(prefix="bench-case-") as d:
         x, rounds, info = optimise_verified(
             cp.reduced, cp.full_obj, cp.x_std,
-            plan=optimiser_plan(cfg, max_evals=base.optimiser.max_evals, rng_seed=build.seed_for(seed, key)),
+            plan=optimiser_plan(cfg, max_evals=base.optimiser.max_evals, rng_seed=build.rng_seed_for(seed, key)),
             ckpt=Path(d) / "c.ckpt", resume=False, executor=None, label=key,
             echo=lambda s: None, extra_initial=cp.x_straight)
     return cp, x, rounds, info, time.perf_counter() - t

@@ -66,7 +66,7 @@ def main(argv=None) -> None:
                         x, _, _ = optimise_verified(
                             reduced, full_obj, x_std,
                             plan=optimiser_plan(cfg, max_evals=cfg.optimiser.max_evals,
-                                                rng_seed=build.seed_for(seed, key)),
+                                                rng_seed=build.rng_seed_for(seed, key)),
                             ckpt=Path(d) / "c.ckpt", resume=False, executor=pool,
                             label=key, echo=lambda s: None, extra_initial=extra)
                     cov = 100.0 * float(full.coverage(space.to_design(x))[0])

@@ -10,7 +10,7 @@ import grimp
 import numpy as np
 import pytest
 
-from cyclopt.study.build import seed_for
+from cyclopt.study.build import rng_seed_for
 from cyclopt.study.config import ConfigError, config_from_dict, load_preset, merge_config
 from cyclopt.study.plan import BaselinePlan, CasePlan, plan_run
 from cyclopt.study.verify import first_round_evals
@@ -31,7 +31,7 @@ def test_the_plan_holds_each_jobs_starts_seeds_and_budgets():
     assert isinstance(plan.jobs[0], BaselinePlan) and all(isinstance(j, CasePlan) for j in plan.jobs[1:])
     case = plan.cases[0]
     o = case.optimiser
-    assert case.label == f"{case.instrument}/{case.case.name}" and o.rng_seed == seed_for(full.optimiser.seed, case.label)
+    assert case.label == f"{case.instrument}/{case.case.name}" and o.rng_seed == rng_seed_for(full.optimiser.seed, case.label)
     # the preset's portfolio: one start per method, each with its own seed, the first round's budget each
     assert [s.method for s in o.starts] == list(full.optimiser.portfolio or [])
     assert [s.rng_seed for s in o.starts] == [o.rng_seed + 1000 * k for k in range(len(o.starts))]

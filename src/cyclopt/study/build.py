@@ -88,7 +88,7 @@ __all__ = [
     "sample_weights_for",
     "as_space_design",
     "vector_of",
-    "seed_for",
+    "rng_seed_for",
     "optimise",
     "STANDARD_TOOL_LENGTH",
 ]
@@ -630,12 +630,12 @@ def baseline_differences(cfg: StudyBase) -> list[str]:
     >>> baseline_differences(cfg.model_copy(update={"design": cfg.design.model_copy(update={"n_tendons": 7})}))
     ['7 tendons (the seed: 6)']
     """
-    seed_t = seed_reference()["tension_N"]
+    paper_t = seed_reference()["tension_N"]
     out = []
     if cfg.design.n_tendons != 6:
         out.append(f"{cfg.design.n_tendons} tendons (the seed: 6)")
-    if (cfg.tension_min_N, cfg.tension_max_N) != (seed_t["min"], seed_t["max"]):
-        out.append(f"tensions {cfg.tension_min_N:g}-{cfg.tension_max_N:g} N (the seed: {seed_t['min']:g}-{seed_t['max']:g} N)")
+    if (cfg.tension_min_N, cfg.tension_max_N) != (paper_t["min"], paper_t["max"]):
+        out.append(f"tensions {cfg.tension_min_N:g}-{cfg.tension_max_N:g} N (the seed: {paper_t['min']:g}-{paper_t['max']:g} N)")
     if cfg.design.feed != "shared":
         out.append("feeding x per tendon (the seed: one per triad)")
     if cfg.design.attach != "per_tendon":
@@ -822,8 +822,9 @@ def case_problems(plan: CaseProblemPlan, ts_full: TaskSpace, ts_red: TaskSpace, 
     return CaseProblems(reduced, full_obj, full, fit, straight, vec(fit), vec(straight), standard)
 
 
-def seed_for(base: int, label: str) -> int:
-    """A stable per-task seed from the study seed and a label (independent of order)."""
+def rng_seed_for(base: int, label: str) -> int:
+    """A stable per-task random seed (a job's ``rng_seed``) from the study's ``[optimiser] seed`` and a label
+    (independent of order). Named ``seed_for`` before issue 26: "seed" alone also means the seed paper."""
     digest = hashlib.sha256(f"{base}/{label}".encode()).digest()
     return int.from_bytes(digest[:4], "little")
 

@@ -35,7 +35,7 @@ from .build import track_of, vector_of
 from .outdir import atomic_write_json, finished_case
 from .plan import BaselinePlan, CasePlan
 from .robust import violating_standard_entry, violation_mm
-from .seedcompare import seed_extras
+from .seedcompare import design_extras
 from .verify import check_entry, optimise_verified
 
 __all__ = ["run_case", "run_baseline", "export_part"]
@@ -206,10 +206,10 @@ def run_case(plan: CasePlan, ts_full: TaskSpace, ts_red: TaskSpace, *, out: Path
             "instrument": instrument, "case": case.name, "bowel_diameter_m": case.bowel_diameter_mm / 1000.0,
             "task": task, "view_sample": int(len(idx) // 2),
             "standard": entry(s_std, grid=_grid_entry(fit), seed_coverage_pct=paper.get("standard_pct"),
-                              seed_area_cm2=paper.get("standard_cm2"), **seed_extras(full, s_std.design, causes=True)),
+                              seed_area_cm2=paper.get("standard_cm2"), **design_extras(full, s_std.design, causes=True)),
             "optimised": entry(s_opt, history=_history(rounds, plan.method), wall_time_s=time.perf_counter() - t0,
                                seed_coverage_pct=paper.get("optimised_pct"),
-                               seed_area_cm2=paper.get("optimised_cm2"), **seed_extras(full, s_opt.design)),
+                               seed_area_cm2=paper.get("optimised_cm2"), **design_extras(full, s_opt.design)),
             "reduced_check": check_entry(info["check"]),
             "_rng_seed": plan.optimiser.rng_seed,
             "_optimiser": {"nfev": [int(r.nfev) for _, r in rounds], "stop": [str(r.stop) for _, r in rounds], **info},

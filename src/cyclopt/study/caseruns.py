@@ -18,7 +18,7 @@ clone each function is compiled once, not once per worker; stage ``kernels compi
 loaded, side by side``).
 
 The results are the same either way: each job has its own seed
-(:func:`cyclopt.study.build.seed_for` of its label, not of its position), its own
+(:func:`cyclopt.study.build.rng_seed_for` of its label, not of its position), its own
 checkpoints, and an evaluation does not depend on where it runs (a test compares the
 two modes on the quick preset). The jobs' messages reach ``echo`` as they happen,
 through a queue; their stage times are merged into the run's

@@ -23,7 +23,7 @@ validation. ``cyclopt study`` runs it (``docs/study.md``).
 4. ``out/results.json`` (its ``study`` section), the designs, ``report.html``.
 
 Each optimisation is one job of :func:`cyclopt.parallel.run_matrix` with its own
-seed (``_seed_for(optimiser.seed, "instrument/case/method/fold")``) and checkpoint
+seed (``rng_seed_for(optimiser.seed, "instrument/case/method/fold")``) and checkpoint
 (``out/checkpoints/jobs/``); a finished fold is stored as JSON
 (``out/checkpoints/<instrument-case>/<method>.<fold>.json``, written atomically), so
 ``resume=True`` skips it. A study that finishes removes ``out/checkpoints/`` after its
@@ -85,7 +85,7 @@ from .build import (
     objective_options,
     optimiser_options,
     reduce_for_optimisation,
-    seed_for,
+    rng_seed_for,
     standard_fit_plan,
     studied_config,
     vector_of,
@@ -567,7 +567,7 @@ def _run_cohort_study(cfg, out: Path, *, resume, force, dask, echo, command, rep
                         opts = options if method not in robust_methods else options.model_copy(
                             update={"robust": cfg.objective.robust.options()})
                         label = f"{inst}/{case.name}/{method}/{fold.name}"
-                        seed = seeds[label] = seed_for(cfg.optimiser.seed, label)
+                        seed = seeds[label] = rng_seed_for(cfg.optimiser.seed, label)
                         path = _fold_path(out, inst, case.name, method, fold.name)
                         rec = _load_fold(path, key) if resume else None
                         if rec is not None:

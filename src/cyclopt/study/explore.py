@@ -207,7 +207,7 @@ def run_explore(ecfg: ExploreConfig, *, echo: Callable[[str], Any] | None = None
                     x, rounds, info = optimise_verified(
                         reduced, full_obj, x0,
                         plan=optimiser_plan(ocfg, max_evals=ecfg.evals,
-                                            rng_seed=cb.seed_for(cfg.optimiser.seed, f"explore/{key}/{lever.name}")),
+                                            rng_seed=cb.rng_seed_for(cfg.optimiser.seed, f"explore/{key}/{lever.name}")),
                         ckpt=Path(d) / "l.ckpt", resume=False, executor=None, label=f"{key} [{lever.name}]",
                         echo=lambda s: None)
                 design = full.space.to_design(x)

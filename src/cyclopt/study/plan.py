@@ -8,7 +8,7 @@ their plan and never see the configuration; the driver (:mod:`cyclopt.study.case
 that reads it.
 
 What a job optimises with is an :class:`OptimiserPlan`: the study's name (the checkpoints' problem
-ids), the job's budget and random seed (``rng_seed``: :func:`cyclopt.study.build.seed_for` of the
+ids), the job's budget and random seed (``rng_seed``: :func:`cyclopt.study.build.rng_seed_for` of the
 study's ``optimiser.seed`` and the job's label), the starts of its first round as
 ``(method, options, rng_seed, max_evals)`` (:class:`Start`), and every method's options for the
 verification rounds (which go on with a start's method; the last, full-task one is the hybrid's).
@@ -54,7 +54,7 @@ from .build import (
     load_label,
     objective_options,
     optimiser_options,
-    seed_for,
+    rng_seed_for,
 )
 from .config import CaseConfig, StudyConfig, start_methods
 from .names import case_slug
@@ -206,7 +206,7 @@ def _case_plan(cfg: StudyConfig, instrument: str, case: CaseConfig) -> CasePlan:
         load_label=load_label(cfg.instruments[instrument]),
         standard_grid=(len(cfg.standard.l_att_mm), len(cfg.standard.l_entry_mm)),
         build=case_problem_plan(cfg, instrument, case),
-        optimiser=optimiser_plan(cfg, max_evals=o.max_evals, rng_seed=seed_for(o.seed, label)),
+        optimiser=optimiser_plan(cfg, max_evals=o.max_evals, rng_seed=rng_seed_for(o.seed, label)),
         figure_step_m=cfg.workspace.step_mm / 1000.0, method=o.method,
         paper=_frozen(PAPER_TABLES.get((instrument, case.name), {})),
         best_known=best_known_for(tag, label), seed_spread=spread, what_it_takes=takes,
@@ -219,7 +219,7 @@ def _baseline_plan(cfg: StudyConfig) -> BaselinePlan:
     return BaselinePlan(
         label="baseline", slug="baseline", build=baseline_problem_plan(cfg),
         optimiser=optimiser_plan(cfg, max_evals=cfg.baseline_max_evals or o.max_evals,
-                                 rng_seed=seed_for(o.seed, "baseline")),
+                                 rng_seed=rng_seed_for(o.seed, "baseline")),
         orientation_range_deg=cfg.workspace.yaw_deg, best_known=best_known_for(task_tag(cfg.task), "baseline"),
         differs_from_paper=tuple(baseline_differences(cfg)),
     )
@@ -229,7 +229,7 @@ def joint_plan(cfg: StudyConfig, case: CaseConfig) -> JointPlan:
     """The :class:`JointPlan` of ``case`` optimised for both hands of ``cfg`` (its design space, its seed)."""
     label = f"bimanual/{case.name}"
     return JointPlan(case=case, label=label, slug=case_slug("bimanual", case.name), space=design_space(cfg, case),
-                     rng_seed=seed_for(cfg.optimiser.seed, label))
+                     rng_seed=rng_seed_for(cfg.optimiser.seed, label))
 
 
 def bimanual_plan(cfg: StudyConfig) -> BimanualPlan:

@@ -55,7 +55,7 @@ __all__ = [
     "causes_entry",
     "dexterous_area_variant",
     "paper_claims",
-    "seed_extras",
+    "design_extras",
     "sensitivity_entry",
     "shape_table",
     "shape_table_markdown",
@@ -314,10 +314,10 @@ def shape_table(results) -> list[dict[str, Any]]:
 
     # (a) optimised % >= standard %
     fails = [f"{i}/{k}" for i, k, c in have if c.optimised.task_coverage_pct < c.standard.task_coverage_pct - 1e-9]
-    seed_ok = all(tabs[i][k]["optimised_pct"] >= tabs[i][k]["standard_pct"] for i, k in pairs)
+    paper_ok = all(tabs[i][k]["optimised_pct"] >= tabs[i][k]["standard_pct"] for i, k in pairs)
     order = " (cases in the order right single 70 mm, double 70 mm, double 60 mm, then left the same)"
     row("a", "the optimised design reaches at least as much of the task as the standard, in all six cases" + order,
-        f"{'holds' if seed_ok else 'fails'}: optimised − standard = "
+        f"{'holds' if paper_ok else 'fails'}: optimised − standard = "
         + ", ".join(f"{tabs[i][k]['optimised_pct'] - tabs[i][k]['standard_pct']:+.1f}" for i, k in pairs) + " pts",
         f"{len(have) - len(fails)}/{len(have)} cases; optimised − standard = "
         + ", ".join(f"{c.optimised.task_coverage_pct - c.standard.task_coverage_pct:+.1f}" for _, _, c in have)
@@ -435,7 +435,7 @@ def causes_entry(problem, design: Design, ranges_deg: Iterable[float] = (0, 5, 1
             for r in area_causes(problem, design, ranges_deg, **kw)]
 
 
-def seed_extras(problem, design: Design, *, causes: bool = False) -> dict[str, Any]:
+def design_extras(problem, design: Design, *, causes: bool = False) -> dict[str, Any]:
     """The optional results.json fields of one design: ``area_sensitivity_cm2`` and,
     with ``causes``, ``area_causes`` (a few seconds at a 2 mm grid; the standard's)."""
     out: dict[str, Any] = {"area_sensitivity_cm2": sensitivity_entry(problem, design)}

@@ -209,13 +209,13 @@ def create_app(session: ViewSession, *, allowed_hosts: list[str], export_dir: Pa
             raise FieldError("optimise", "an optimisation is running: cancel it first")
         if session.source.optimiser is None:
             raise FieldError("optimise", "no optimiser for this task")
-        from ..study.build import seed_for
+        from ..study.build import rng_seed_for
 
         with session.lock:
             design = session.design[hand]
         problem, x0, cfg, label = session.source.optimiser(hand, design)
         model = session.models[hand]
-        job = OptimiseJob(problem, x0, cfg=cfg, max_evals=n, seed=seed_for(cfg.optimiser.seed, label), label=label,
+        job = OptimiseJob(problem, x0, cfg=cfg, max_evals=n, seed=rng_seed_for(cfg.optimiser.seed, label), label=label,
                           evaluate_full=lambda d: model.evaluate(d, rules=False), hand=hand)
         jobs["current"] = job.start()
         return job.status()
