@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import errno
 import os
+import secrets
 import shutil
 from contextlib import contextmanager
 from pathlib import Path
@@ -51,7 +52,8 @@ def _full(path: Path, tmp: Path, exc: OSError, needed: int | None) -> DiskFullEr
 
 
 @contextmanager
-def atomic_path(path: str | os.PathLike, *, suffix: str = "", needed: int | None = None) -> Iterator[Path]:
+def atomic_path(path: str | os.PathLike, *, suffix: str = "", needed: int | None = None, unique: bool = False,
+                fsync: bool = False) -> Iterator[Path]:
     """Yield a temporary path next to ``path``; on success it is renamed to ``path``.
 
     ``suffix`` is appended to the temporary name for writers that choose the
@@ -59,12 +61,22 @@ def atomic_path(path: str | os.PathLike, *, suffix: str = "", needed: int | None
     temporary file is removed and the exception propagates; a write that ran out of
     room (ENOSPC, EFBIG, EDQUOT) becomes a :class:`DiskFullError` naming ``path`` and
     the space needed (``needed`` bytes when the caller knows it).
+
+    ``unique``: a temporary name of its own (the PID and a random part) instead of the fixed
+    ``.NAME.tmp``, for writers that may race on one ``path`` (a Dask job run twice at once, on a
+    worker thought lost): each renames a whole file of its own, so a reader sees one or the other,
+    never half of one. ``fsync``: the temporary file's data is on disk before the rename (a
+    checkpoint that must survive a power cut, not only a killed process).
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp{suffix}")
+    tag = f".{os.getpid()}.{secrets.token_hex(4)}" if unique else ""
+    tmp = path.with_name(f".{path.name}{tag}.tmp{suffix}")
     try:
         yield tmp
+        if fsync:
+            with open(tmp, "rb+") as fh:
+                os.fsync(fh.fileno())
         os.replace(tmp, path)
     except OSError as exc:
         if exc.errno in _FULL and not isinstance(exc, DiskFullError):
@@ -79,16 +91,16 @@ def atomic_path(path: str | os.PathLike, *, suffix: str = "", needed: int | None
 
 
 def atomic_write_text(path: str | os.PathLike, text: str, *, newline: str | None = None,
-                      encoding: str = "utf-8") -> Path:
-    """Write ``text`` to ``path`` atomically; returns the path."""
-    with atomic_path(path, needed=len(text.encode(encoding, "replace"))) as tmp:
+                      encoding: str = "utf-8", unique: bool = False) -> Path:
+    """Write ``text`` to ``path`` atomically; returns the path. ``unique``: as :func:`atomic_path`'s."""
+    with atomic_path(path, needed=len(text.encode(encoding, "replace")), unique=unique) as tmp:
         with open(tmp, "w", encoding=encoding, newline=newline) as fh:
             fh.write(text)
     return Path(path)
 
 
-def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
-    """Write ``data`` to ``path`` atomically; returns the path."""
-    with atomic_path(path, needed=len(data)) as tmp:
+def atomic_write_bytes(path: str | os.PathLike, data: bytes, *, unique: bool = False) -> Path:
+    """Write ``data`` to ``path`` atomically; returns the path. ``unique``: as :func:`atomic_path`'s."""
+    with atomic_path(path, needed=len(data), unique=unique) as tmp:
         tmp.write_bytes(data)
     return Path(path)

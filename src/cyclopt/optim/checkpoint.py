@@ -39,12 +39,14 @@ from __future__ import annotations
 import io
 import json
 import os
-import tempfile
+import shutil
 import zipfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from .._atomic import atomic_path
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "CheckpointError", "CheckpointMismatch", "previous_path", "save_checkpoint",
            "read_checkpoint", "differences", "remedy"]
@@ -119,40 +121,21 @@ def save_checkpoint(path, solver, problem_id: str | None = None) -> None:
     # Not strict JSON on purpose: this string lives inside the .npz and must round-trip the solver's
     # state exactly, where ±inf is a real value (e.g. no best value yet); no browser or jq reads it.
     np.savez(buf, __meta__=np.array(json.dumps(meta)), **arrays)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(buf.getvalue())
-            fh.flush()
-            os.fsync(fh.fileno())
+    # fsync: a checkpoint is what a long run resumes from, so it must survive a power cut, not only a
+    # killed process; unique: a job run twice at once (Dask) writes a temporary file of its own.
+    with atomic_path(path, unique=True, fsync=True) as tmp:
+        tmp.write_bytes(buf.getvalue())
         if path.exists():
             _keep_previous(path)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 def _keep_previous(path: Path) -> None:
     """Make ``<path>.prev`` the current ``path`` (a hard link; a copy where links are not supported)."""
-    prev = previous_path(path)
-    fd, tmp = tempfile.mkstemp(prefix=prev.name + ".", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    os.unlink(tmp)
-    try:
+    with atomic_path(previous_path(path), unique=True) as tmp:
         try:
             os.link(path, tmp)
         except OSError:  # a file system without hard links (some network/FUSE mounts): copy instead
-            import shutil
-
             shutil.copyfile(path, tmp)
-        os.replace(tmp, prev)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 def read_checkpoint(path) -> tuple[dict[str, Any], dict[str, Any]]:

@@ -53,6 +53,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from .._atomic import atomic_write_bytes
 from .spec import ExecutorSpec, parse_executor_spec
 
 __all__ = ["Job", "JobResult", "Problem", "run_matrix", "checkpoint_paths"]
@@ -169,12 +170,6 @@ def checkpoint_paths(checkpoint_dir: str | os.PathLike, name: str) -> dict[str, 
     return {"checkpoint": d / f"{name}.ckpt.npz", "result": d / f"{name}.result.pkl", "run": d / f"{name}.run"}
 
 
-def _write_atomic(path: Path, data: bytes) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_bytes(data)
-    os.replace(tmp, path)
-
-
 def _as_problem(obj: Any, name: str) -> Problem:
     if isinstance(obj, Problem):
         return obj
@@ -225,7 +220,7 @@ def run_job(job: Job, checkpoint_dir: str, run_id: str, resume: bool, executor: 
     if not resume and owner != run_id:
         for p in (paths["checkpoint"], previous_path(paths["checkpoint"]), paths["result"]):
             p.unlink(missing_ok=True)
-        _write_atomic(paths["run"], run_id.encode())
+        atomic_write_bytes(paths["run"], run_id.encode(), unique=True)  # a job may run twice at once (Dask)
     cont = paths["checkpoint"].exists()
     problem = _as_problem(job.factory(), job.name)
     t0 = time.perf_counter()
@@ -235,7 +230,7 @@ def run_job(job: Job, checkpoint_dir: str, run_id: str, resume: bool, executor: 
         nfev=int(res.nfev), nit=int(res.nit), stop=res.get("stop"), wall_s=time.perf_counter() - t0,
         resumed=cont, worker=f"{socket.gethostname()}:{os.getpid()}", result=res,
     )
-    _write_atomic(paths["result"], pickle.dumps(out))
+    atomic_write_bytes(paths["result"], pickle.dumps(out), unique=True)
     return out
 
 
