@@ -30,19 +30,19 @@ def register(app: typer.Typer) -> None:
         unknown keys are errors; relative paths are relative to the TOML). The fully
         resolved configuration is written next to the results, so any result can be
         reproduced with `cyclopt optimise out/config.resolved.toml`."""
-        from ..study.config import PRESETS, ConfigError, load_config, load_preset
+        from ..study.config import CASE_STUDY, PRESETS, ConfigError
         from ..study.outdir import Keep
         from ._errors import study_errors
         from ._resume import settle
         from .run import execute
 
         def build(p: str, cfg_path: Path | None):
-            return load_config(cfg_path or config, base=load_preset(p))
+            return CASE_STUDY.from_preset(p, cfg_path or config)
 
         with study_errors(f"cyclopt optimise {config} --resume --out {out}"):
             if preset is not None and preset not in PRESETS:
                 raise ConfigError(f"--preset: unknown preset {preset!r}; presets are {PRESETS}")
             settled = settle("optimise", out, resume=resume, preset=preset, config=config, dask=dask,
-                             default_preset="full", build=build, load_resolved=load_config)
+                             default_preset="full", build=build, load_resolved=CASE_STUDY.load)
         execute("optimise", settled, out, resume=resume, force=force, report=report, plotly_js=plotly_js,
                 keep=Keep(checkpoints=keep_checkpoints, recording=keep_recording, pretty_results=pretty_results))

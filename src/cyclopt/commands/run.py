@@ -73,19 +73,15 @@ def register(app: typer.Typer) -> None:
         """Run the seed's baseline comparison and the ESD case study on the embedded
         synthetic recording; print Tables I and II; write out/ (report.html,
         results.json, designs, figures)."""
-        from ..study.config import load_config, load_preset
+        from ..study.config import CASE_STUDY
         from ..study.outdir import Keep
         from ._errors import study_errors
         from ._resume import settle
 
-        def build(preset: str, cfg_path: Path | None):
-            base = load_preset(preset)
-            return load_config(cfg_path, base=base) if cfg_path else base
-
         preset = None if quick is None else ("quick" if quick else "full")
         with study_errors(f"cyclopt run --resume --out {out}"):
             settled = settle("run", out, resume=resume, preset=preset, config=config, dask=dask,
-                             default_preset="full", build=build, load_resolved=load_config)
+                             default_preset="full", build=CASE_STUDY.from_preset, load_resolved=CASE_STUDY.load)
         if export_violations:
             import dataclasses
 

@@ -31,19 +31,15 @@ def register(app: typer.Typer) -> None:
         validate them leave-one-recording-out. Prints in-sample and held-out coverage; writes
         results.json (its study section), report.html, the designs and the resolved
         configuration. Ctrl-C stops cleanly; --resume continues."""
-        from ..study.cohort import format_study_tables, load_study_config, load_study_preset, run_cohort_study
+        from ..study.cohort import COHORT_STUDY, format_study_tables, run_cohort_study
         from ..study.outdir import Keep
         from ._errors import study_errors
         from ._resume import settle
 
-        def build(preset: str, cfg_path: Path | None):
-            base = load_study_preset(preset)
-            return load_study_config(cfg_path, base=base) if cfg_path else base
-
         preset = None if quick is None else ("study-quick" if quick else "study")
         with study_errors(f"cyclopt study --resume --out {out}"):
             settled = settle("study", out, resume=resume, preset=preset, config=config, dask=dask,
-                             default_preset="study", build=build, load_resolved=load_study_config)
+                             default_preset="study", build=COHORT_STUDY.from_preset, load_resolved=COHORT_STUDY.load)
         with study_errors(settled.hint):
             results = settled.results(out, resume=resume, noun="study", run=lambda: run_cohort_study(
                 settled.cfg, out, resume=resume, force=force, dask=settled.dask, report=report,

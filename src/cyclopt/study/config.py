@@ -505,6 +505,12 @@ class ConfigFamily(Generic[M]):
         errors naming the file and the key (``optimiser.max_evalz: unknown key``)."""
         return self.from_dict(read_config_data(path, base), str(path))
 
+    def from_preset(self, preset: str, path: str | os.PathLike | None = None) -> M:
+        """The preset ``preset`` with the study TOML ``path`` over it (the preset alone without ``path``): what
+        a study verb runs (``cyclopt run``, ``cyclopt study``)."""
+        base = self.preset(preset)
+        return self.load(path, base=base) if path else base
+
 
 #: The case study's configuration family (``cyclopt run`` / ``optimise``; presets ``full``, ``quick``).
 CASE_STUDY: ConfigFamily[StudyConfig] = ConfigFamily(StudyConfig, PRESETS)
