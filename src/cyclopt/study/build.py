@@ -27,6 +27,7 @@ Examples
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import math
 from collections.abc import Mapping
@@ -36,10 +37,26 @@ from typing import Any, Callable, cast
 
 import numpy as np
 
-from ..data.taskspace import TaskSpace, Track
+from .._provenance import __version__
+from ..data import reduce_taskspace
+from ..data.checks import check_taskspace
+from ..data.jigsaws import read_jigsaws
+from ..data.pipeline import IngestOptions, format_report, ingest, load_options
+from ..data.reduce import ReductionError, representation
+from ..data.synth import Preset, default_taskspace, esd_recording
+from ..data.taskspace import TaskSpace, Track, read_taskspace
 from ..design import Design
+from ..optim import minimize
+from ..problem import DesignProblem, DesignSpace, ObjectiveOptions
+from ..reference import seed_reference
 from ..statics import PointLoad
-from .config import CaseConfig, ConfigError, InstrumentConfig, RecordingConfig, StudyBase
+from ..workspace.coverage import TaskFrameError, check_task_frame, task_reach_problem
+from ..workspace.grids import GridError
+from ..workspace.placement import place_taskspace
+from ..workspace.standard import fit_standard
+from .bestknown import SYNTHETIC_ESD_GENERATION
+from .config import CaseConfig, ConfigError, InstrumentConfig, RecordingConfig, StudyBase, WorkspaceConfig
+from .robust import violation_mm
 
 __all__ = [
     "load_recording",
@@ -56,15 +73,22 @@ __all__ = [
     "build_problem",
     "case_problems",
     "CaseProblems",
+    "CaseProblemPlan",
+    "case_problem_plan",
+    "StandardFitPlan",
+    "standard_fit_plan",
     "fit_standard_for",
     "AdmissibleStandard",
     "admissible_standard_for",
     "studied_area",
     "baseline_track",
     "build_baseline",
+    "BaselineProblemPlan",
+    "baseline_problem_plan",
+    "sample_weights_for",
     "as_space_design",
     "vector_of",
-    "seed_for",
+    "rng_seed_for",
     "optimise",
     "STANDARD_TOOL_LENGTH",
 ]
@@ -96,34 +120,24 @@ def load_recording(rc: RecordingConfig, *, out_dir: Path | None = None,
     """
     echo = echo or (lambda s: None)
     if rc.source == "file":
-        from ..data.taskspace import read_taskspace
-
         echo(f"task-space: {rc.path}")
         ts = read_taskspace(rc.path)
     elif rc.source == "recording":
-        from ..data.pipeline import IngestOptions, format_report, ingest, load_options
-
         opts = load_options(rc.ingest_options) if rc.ingest_options else IngestOptions()
         echo(f"task-space: recording {rc.motive}" + (f" + {rc.ft}" if rc.ft else "") + " → ingest")
         base = Path(rc.ingest_options).parent if rc.ingest_options else None
         ts = ingest(rc.motive, rc.ft, opts, base_dir=base)
         echo(format_report(ts))
     elif rc.source == "jigsaws":
-        from ..data.jigsaws import read_jigsaws
-
         echo(f"task-space: JIGSAWS kinematics {rc.path} (no loads recorded: zero loads)")
         kw: dict[str, Any] = {k: v for k, v in (("manipulators", rc.manipulators), ("axis_column", rc.axis_column),
                                 ("subsample", rc.subsample)) if v is not None}
         ts = read_jigsaws(rc.path, **kw)
     else:
-        from ..data.synth import Preset, default_taskspace
-
         preset = cast(Preset, SYNTH_PRESETS[rc.source])
         echo(f"task-space: synthetic {preset} recording (seed {rc.seed}) → Motive + ATI files → ingest")
         ts = default_taskspace(rc.seed, preset=preset, duration=rc.duration_s, out_dir=out_dir)
     if rc.place != "none":
-        from ..workspace.placement import place_taskspace
-
         ts, report = place_taskspace(ts, each=rc.place == "each", coverage=False)
         echo(report.summary())
     files = [p for p in (rc.path, rc.motive, rc.ft) if p]
@@ -139,10 +153,6 @@ def regeneration(rc: RecordingConfig, kept: bool) -> dict[str, Any] | None:
     files, and whether they were kept in ``out/recording/``. None for a recording read from files (the files are the user's)."""
     if not rc.synthetic:
         return None
-    from .. import __version__
-    from ..data.synth import esd_recording
-    from .bestknown import SYNTHETIC_ESD_GENERATION
-
     preset = SYNTH_PRESETS[rc.source]
     words = ["cyclopt", "synth", preset, "--seed", str(rc.seed)]
     if rc.duration_s is not None:
@@ -205,9 +215,6 @@ def check_study_task(cfg: StudyBase, ts: TaskSpace, rc: RecordingConfig) -> list
     TaskFrameError
         A task no scaffold of the study can hold; the message ends with the fix.
     """
-    from ..data.checks import check_taskspace
-    from ..workspace.coverage import TaskFrameError, check_task_frame, task_reach_problem
-
     src = _source_of(rc)
     present = [k for k in cfg.instruments if k in ts.tracks]
     if not present:
@@ -279,9 +286,6 @@ def reduce_for_optimisation(ts: TaskSpace, max_samples: int, key: str = "task.ma
     are kept up to ``max_samples``: it is honoured. Below the extremes alone (at most 18 per
     instrument), ``ConfigError`` names ``key`` and the minimum (before issue 26 it was silently raised).
     """
-    from ..data import reduce_taskspace
-    from ..data.reduce import ReductionError
-
     voxel = last = 0.002
     for _ in range(30):
         red = reduce_taskspace(ts, voxel=voxel, angle_bin=math.radians(10.0) * voxel / 0.002)
@@ -299,15 +303,18 @@ def reduce_for_optimisation(ts: TaskSpace, max_samples: int, key: str = "task.ma
 def reduced_weights(cfg, full: Track, reduced: TaskSpace, instrument: str) -> np.ndarray | None:
     """The weights the reduced problem of ``cfg`` (a StudyConfig) counts its samples with, as ``[task] reduced_weights`` says:
     None (each kept sample counts 1) or :func:`representation_weights`."""
-    return representation_weights(full, reduced, instrument) if cfg.task.reduced_weights == "representation" else None
+    return sample_weights_for(cfg.task.reduced_weights, full, reduced, instrument)
+
+
+def sample_weights_for(mode: str, full: Track, reduced: TaskSpace, instrument: str) -> np.ndarray | None:
+    """:func:`reduced_weights` by its ``[task] reduced_weights`` value (``"none"`` or ``"representation"``)."""
+    return representation_weights(full, reduced, instrument) if mode == "representation" else None
 
 
 def representation_weights(full: Track, reduced: TaskSpace, instrument: str) -> np.ndarray:
     """``(K,)`` int: how many samples of ``full`` each of ``reduced[instrument]``'s samples stands for
     (:func:`cyclopt.data.reduce.representation` at the reduction's own voxel and angle bin); they sum
     to ``len(full)``, so the objective's weighted coverage estimates the full task's."""
-    from ..data.reduce import representation
-
     how = reduced.meta.get("reduction", {})
     _, w = representation(full, track_of(reduced, instrument), voxel=float(how.get("voxel_m", 0.002)),
                           angle_bin=float(how.get("angle_bin_rad", math.radians(10.0))))
@@ -340,8 +347,6 @@ def load_label(icfg: InstrumentConfig) -> str:
 def objective_options(cfg: StudyBase, icfg: InstrumentConfig, *, measure: str = "area", threads: int | None = 1,
                       position_weight: float | None = None):
     """The :class:`~cyclopt.problem.ObjectiveOptions` of a study's instrument (SI)."""
-    from ..problem import ObjectiveOptions
-
     ws = cfg.workspace
     return ObjectiveOptions(
         coverage_load="measured" if icfg.loads == "measured" else ("weight" if icfg.weight_N > 0 else "zero"),
@@ -364,8 +369,6 @@ def objective_options(cfg: StudyBase, icfg: InstrumentConfig, *, measure: str = 
 def design_space(cfg: StudyBase, case: CaseConfig | None = None, *, curvature: str | None = None,
                  bowel_diameter: float | None = None, **extra):
     """The :class:`~cyclopt.problem.DesignSpace` of a case (or of ``curvature`` and ``bowel_diameter``, m)."""
-    from ..problem import DesignSpace
-
     if case is not None:
         curvature = case.curvature if curvature is None else curvature
         bowel_diameter = case.bowel_diameter_mm / 1000.0 if bowel_diameter is None else bowel_diameter
@@ -405,8 +408,6 @@ def build_problem(cfg: StudyBase, instrument: str, case: CaseConfig, track: Trac
     sample_weights : (n,) int, optional
         Full-task samples each sample of ``track`` stands for (:func:`representation_weights`).
     """
-    from ..problem import DesignProblem
-
     if instrument not in cfg.instruments:
         raise ConfigError(f"instrument {instrument!r} is not in the configuration's [instruments]")
     options = objective_options(cfg, cfg.instruments[instrument], measure=measure, position_weight=position_weight)
@@ -451,9 +452,6 @@ def studied_workspace(design: Design, track: Track, measure: str = "area", *, we
     of results.json, and what ``cyclopt evaluate`` gives. The verbs ``standard`` and
     ``workspace --task`` print it next to their own measures.
     """
-    from ..problem import DesignProblem, DesignSpace, ObjectiveOptions
-    from .config import WorkspaceConfig
-
     ws = workspace or WorkspaceConfig()
     options = ObjectiveOptions(
         weights=tuple(weights), workspace_load="weight" if weights else "zero", measure=measure,
@@ -469,24 +467,69 @@ def studied_area(design: Design, track: Track, *, weights: tuple[PointLoad, ...]
     return studied_workspace(design, track, "area", weights=weights, workspace=workspace)
 
 
-def fit_standard_for(cfg: StudyBase, track: Track, icfg: InstrumentConfig, radius: float, *, measure: str,
-                     tool_length: float = STANDARD_TOOL_LENGTH, curvature: str | None = None, admissible=None):
-    """The standard configuration fitted to ``track`` with the study's grid, tensions and workspace settings.
+@dataclass(frozen=True)
+class StandardFitPlan:
+    """What a study fits the standard configuration with, for one instrument (SI; :func:`standard_fit_plan`).
+
+    Attributes
+    ----------
+    l_att, l_entry : tuple of float
+        The grid, m (``[standard] l_att_mm``, ``l_entry_mm``).
+    t_min, t_max : float
+        Tension limits, N.
+    weights : tuple of PointLoad
+        The loads on the tool's axis that always act (:func:`point_loads`).
+    loads : {"measured", "zero"}
+        The tip loads counted for coverage.
+    dexterous_range, orientation_step : float
+        rad (``[workspace] yaw_deg``, ``orientation_step_deg``).
+    workspace_step : float
+        m (``[workspace] step_mm``).
+    scaffold_length, tool_length : float
+        m (``[design] scaffold_length_mm``; the standard's tool, seed §II-C).
+    """
+
+    l_att: tuple[float, ...]
+    l_entry: tuple[float, ...]
+    t_min: float
+    t_max: float
+    weights: tuple[PointLoad, ...]
+    loads: str
+    dexterous_range: float
+    orientation_step: float
+    workspace_step: float
+    scaffold_length: float
+    tool_length: float = STANDARD_TOOL_LENGTH
+
+
+def standard_fit_plan(cfg: StudyBase, icfg: InstrumentConfig, *,
+                      tool_length: float = STANDARD_TOOL_LENGTH) -> StandardFitPlan:
+    """The :class:`StandardFitPlan` of ``cfg`` (a study configuration) for an instrument's loads ``icfg``."""
+    ws = cfg.workspace
+    return StandardFitPlan(
+        l_att=tuple(v / 1000.0 for v in cfg.standard.l_att_mm), l_entry=tuple(v / 1000.0 for v in cfg.standard.l_entry_mm),
+        t_min=cfg.tension_min_N, t_max=cfg.tension_max_N, weights=point_loads(icfg), loads=icfg.loads,
+        dexterous_range=math.radians(ws.yaw_deg), orientation_step=math.radians(ws.orientation_step_deg),
+        workspace_step=ws.step_mm / 1000.0, scaffold_length=cfg.design.scaffold_length_mm / 1000.0,
+        tool_length=tool_length)
+
+
+def fit_standard_for(plan: StandardFitPlan, track: Track, radius: float, *, measure: str,
+                     curvature: str | None = None, admissible=None):
+    """The standard configuration fitted to ``track`` in a scaffold of ``radius`` (m) as ``plan`` says
+    (:func:`standard_fit_plan`: the study's grid, tensions and workspace settings).
 
     ``admissible``: :func:`cyclopt.workspace.standard.fit_standard`'s filter (the fit restricted
     to designs it passes).
     ``curvature`` (a case's ``straight``/``single``/``double``): the seed's §IV-C standard for
     curved tools, the bend set from the task's mean orientation; None: the straight tool."""
-    from ..workspace.standard import fit_standard
-
-    ws = cfg.workspace
+    p = plan
     return fit_standard(
-        track, scaffold_radius=radius, scaffold_length=cfg.design.scaffold_length_mm / 1000.0,
-        tool_length=tool_length, t_min=cfg.tension_min_N, t_max=cfg.tension_max_N,
-        l_att=[v / 1000.0 for v in cfg.standard.l_att_mm], l_entry=[v / 1000.0 for v in cfg.standard.l_entry_mm],
-        weights=list(point_loads(icfg)) or None, loads=icfg.loads,
-        dexterous_range=math.radians(ws.yaw_deg), orientation_step=math.radians(ws.orientation_step_deg),
-        workspace_step=ws.step_mm / 1000.0, measure=measure, curvature=curvature, admissible=admissible,
+        track, scaffold_radius=radius, scaffold_length=p.scaffold_length, tool_length=p.tool_length,
+        t_min=p.t_min, t_max=p.t_max, l_att=list(p.l_att), l_entry=list(p.l_entry),
+        weights=list(p.weights) or None, loads=p.loads, dexterous_range=p.dexterous_range,
+        orientation_step=p.orientation_step, workspace_step=p.workspace_step, measure=measure,
+        curvature=curvature, admissible=admissible,
     )
 
 
@@ -523,23 +566,20 @@ class AdmissibleStandard:
         return self.admissible is not None
 
 
-def admissible_standard_for(cfg: StudyBase, track: Track, icfg: InstrumentConfig, radius: float, checker, *,
+def admissible_standard_for(plan: StandardFitPlan, track: Track, radius: float, checker, *,
                             measure: str = "area", curvature: str | None = None, fit=None,
                             echo: Callable[[str], Any] | None = None, label: str = "standard") -> AdmissibleStandard:
-    """:func:`fit_standard_for` on ``track``, checked against the constraints of ``checker`` (a
+    """:func:`fit_standard_for` of ``plan`` on ``track``, checked against the constraints of ``checker`` (a
     :class:`~cyclopt.problem.DesignProblem` on the full task, whose space the designs are put in);
     when the fit breaks one, the standard is fitted again among the grid's admissible designs.
 
     The one helper of the case study (:func:`case_problems`) and the cohort study. ``fit``: the
     seed-style fit when the caller has it already. Amounts in mm (``bounds`` mixes mm and mrad).
     """
-    from ..workspace.grids import GridError
-    from .robust import violation_mm
-
     echo = echo or (lambda s: None)
     space = checker.space
     if fit is None:
-        fit = fit_standard_for(cfg, track, icfg, radius, measure=measure, curvature=curvature)
+        fit = fit_standard_for(plan, track, radius, measure=measure, curvature=curvature)
     v = violation_mm(checker, vector_of(fit.design, space))
     if not v:
         return AdmissibleStandard(fit, {})
@@ -552,7 +592,7 @@ def admissible_standard_for(cfg: StudyBase, track: Track, icfg: InstrumentConfig
         return "" if not w else "breaks " + ", ".join(f"{k} by {a:.2f} mm" for k, a in w.items()) + " on the task"
 
     try:
-        adm = fit_standard_for(cfg, track, icfg, radius, measure=measure, curvature=curvature, admissible=admissible)
+        adm = fit_standard_for(plan, track, radius, measure=measure, curvature=curvature, admissible=admissible)
     except GridError as exc:
         echo(f"{label}: no admissible standard on the grid ({exc})")
         return AdmissibleStandard(fit, v, None, str(exc))
@@ -566,13 +606,11 @@ BASELINE_RADIUS = 0.035
 BASELINE_TOOL_LENGTH = STANDARD_TOOL_LENGTH
 
 
-def baseline_track(cfg) -> Track:
+def baseline_track(recording_seed: int, duration_s: float | None = None) -> Track:
     """The seed's §II-C mock-up simple task, "placed conveniently for the standard configuration":
-    the synthetic mock-up recording (``cfg.task.seed``) with its centroid moved onto the scaffold axis
-    (its x and orientations kept). ``meta`` is not kept; ``track.positions`` (n, 3) m."""
-    from ..data.synth import default_taskspace
-
-    raw = default_taskspace(cfg.task.seed, preset="mockup", duration=cfg.task.duration_s)["left"]
+    the synthetic mock-up recording of ``recording_seed`` (a study's ``[task] seed``) with its centroid
+    moved onto the scaffold axis (its x and orientations kept). ``meta`` is not kept; ``track.positions`` (n, 3) m."""
+    raw = default_taskspace(recording_seed, preset="mockup", duration=duration_s)["left"]
     shift = np.array([0.0, -raw.positions[:, 1].mean(), -raw.positions[:, 2].mean()])
     return Track(raw.times, raw.positions + shift, raw.rotations, raw.forces, raw.torques)
 
@@ -592,14 +630,12 @@ def baseline_differences(cfg: StudyBase) -> list[str]:
     >>> baseline_differences(cfg.model_copy(update={"design": cfg.design.model_copy(update={"n_tendons": 7})}))
     ['7 tendons (the seed: 6)']
     """
-    from ..reference import seed_reference
-
-    seed_t = seed_reference()["tension_N"]
+    paper_t = seed_reference()["tension_N"]
     out = []
     if cfg.design.n_tendons != 6:
         out.append(f"{cfg.design.n_tendons} tendons (the seed: 6)")
-    if (cfg.tension_min_N, cfg.tension_max_N) != (seed_t["min"], seed_t["max"]):
-        out.append(f"tensions {cfg.tension_min_N:g}-{cfg.tension_max_N:g} N (the seed: {seed_t['min']:g}-{seed_t['max']:g} N)")
+    if (cfg.tension_min_N, cfg.tension_max_N) != (paper_t["min"], paper_t["max"]):
+        out.append(f"tensions {cfg.tension_min_N:g}-{cfg.tension_max_N:g} N (the seed: {paper_t['min']:g}-{paper_t['max']:g} N)")
     if cfg.design.feed != "shared":
         out.append("feeding x per tendon (the seed: one per triad)")
     if cfg.design.attach != "per_tendon":
@@ -607,26 +643,50 @@ def baseline_differences(cfg: StudyBase) -> list[str]:
     return out
 
 
-def build_baseline(cfg, track: Track | None = None):
+@dataclass(frozen=True)
+class BaselineProblemPlan:
+    """What the baseline comparison builds its problems from (:func:`baseline_problem_plan`, :func:`build_baseline`).
+
+    ``recording_seed``, ``duration_s``: the mock-up recording (the study's ``[task] seed`` and
+    ``duration_s``); ``max_samples``, ``reduced_weights``: its reduction (``[task]``); ``standard``: the
+    standard's fit (no tip load); ``space``, ``options``: the straight tool of the standard's length in the
+    standard's scaffold, the seed's measure (dexterous volume, no position weighting).
+    """
+
+    recording_seed: int
+    duration_s: float | None
+    max_samples: int
+    reduced_weights: str
+    standard: StandardFitPlan
+    space: Any
+    options: Any
+
+
+def baseline_problem_plan(cfg) -> BaselineProblemPlan:
+    """The :class:`BaselineProblemPlan` of ``cfg`` (a StudyConfig)."""
+    icfg = InstrumentConfig(loads="zero")
+    return BaselineProblemPlan(
+        recording_seed=cfg.task.seed, duration_s=cfg.task.duration_s, max_samples=cfg.task.max_samples,
+        reduced_weights=cfg.task.reduced_weights,
+        standard=standard_fit_plan(cfg, icfg, tool_length=BASELINE_TOOL_LENGTH),
+        space=design_space(cfg, curvature="straight", bowel_diameter=2 * BASELINE_RADIUS,
+                           fixed={"L_tool": BASELINE_TOOL_LENGTH}),
+        options=objective_options(cfg, icfg, measure="volume", position_weight=0.0))
+
+
+def build_baseline(plan: BaselineProblemPlan, track: Track | None = None):
     """The baseline comparison's problems, as the case study builds them: ``(problem, full, fit, track)``.
 
-    ``problem`` over the reduced mock-up task, ``full`` over all of it (both the seed's measure:
-    dexterous volume, no position weighting; straight tool of the standard's length in the standard's
-    scaffold), ``fit`` the standard configuration's grid search (volume measure).
+    ``plan``: :func:`baseline_problem_plan`. ``problem`` over the reduced mock-up task, ``full`` over all of
+    it (both the seed's measure: dexterous volume, no position weighting; straight tool of the standard's
+    length in the standard's scaffold), ``fit`` the standard configuration's grid search (volume measure).
     """
-    from ..problem import DesignProblem
-    from .config import InstrumentConfig
-
-    track = baseline_track(cfg) if track is None else track
-    icfg = InstrumentConfig(loads="zero")
-    red_ts = reduce_for_optimisation(TaskSpace({"left": track}), cfg.task.max_samples)
-    fit = fit_standard_for(cfg, track, icfg, BASELINE_RADIUS, measure="volume", tool_length=BASELINE_TOOL_LENGTH)
-    space = design_space(cfg, curvature="straight", bowel_diameter=2 * BASELINE_RADIUS,
-                         fixed={"L_tool": BASELINE_TOOL_LENGTH})
-    options = objective_options(cfg, icfg, measure="volume", position_weight=0.0)
-    reduced = DesignProblem(space, red_ts["left"], options,
-                            sample_weights=reduced_weights(cfg, track, red_ts, "left"))
-    return reduced, DesignProblem(space, track, options), fit, track
+    track = baseline_track(plan.recording_seed, plan.duration_s) if track is None else track
+    red_ts = reduce_for_optimisation(TaskSpace({"left": track}), plan.max_samples)
+    fit = fit_standard_for(plan.standard, track, BASELINE_RADIUS, measure="volume")
+    reduced = DesignProblem(plan.space, red_ts["left"], plan.options,
+                            sample_weights=sample_weights_for(plan.reduced_weights, track, red_ts, "left"))
+    return reduced, DesignProblem(plan.space, track, plan.options), fit, track
 
 
 def as_space_design(design: Design, space) -> Design:
@@ -681,35 +741,80 @@ class CaseProblems:
     standard: AdmissibleStandard | None = None
 
 
-def case_problems(cfg: StudyBase, instrument: str, case: CaseConfig, ts_full: TaskSpace, ts_red: TaskSpace, *,
+@dataclass(frozen=True)
+class CaseProblemPlan:
+    """What one instrument × case builds its problems from (:func:`case_problem_plan`, :func:`case_problems`).
+
+    Attributes
+    ----------
+    instrument : str
+        The track it runs on.
+    label : str
+        ``instrument/case``, in the lines a refitted standard prints.
+    curvature : {"straight", "single", "double"}
+        The case's tool (the standard's too, seed §IV-C).
+    radius : float
+        The scaffold's radius, m.
+    space : DesignSpace
+        The case's design space.
+    options, full_options : ObjectiveOptions
+        The study's objective (the optimiser's), and the same with position weight 0 (the pure
+        dexterous measure the results report).
+    reduced_weights : {"none", "representation"}
+        ``[task] reduced_weights``: how the reduced problem counts its samples.
+    standard : StandardFitPlan
+        The standard's fit.
+    """
+
+    instrument: str
+    label: str
+    curvature: str
+    radius: float
+    space: Any
+    options: Any
+    full_options: Any
+    reduced_weights: str
+    standard: StandardFitPlan
+
+
+def case_problem_plan(cfg, instrument: str, case: CaseConfig) -> CaseProblemPlan:
+    """The :class:`CaseProblemPlan` of ``instrument`` in ``case`` of ``cfg`` (a StudyConfig)."""
+    if instrument not in cfg.instruments:
+        raise ConfigError(f"instrument {instrument!r} is not in the configuration's [instruments]")
+    icfg = cfg.instruments[instrument]
+    return CaseProblemPlan(
+        instrument=instrument, label=f"{instrument}/{case.name}", curvature=case.curvature,
+        radius=case.scaffold_radius_si, space=design_space(cfg, case), options=objective_options(cfg, icfg),
+        full_options=objective_options(cfg, icfg, position_weight=0.0), reduced_weights=cfg.task.reduced_weights,
+        standard=standard_fit_plan(cfg, icfg))
+
+
+def case_problems(plan: CaseProblemPlan, ts_full: TaskSpace, ts_red: TaskSpace, *,
                   fit_stage: Callable[[], Any] | None = None,
                   echo: Callable[[str], Any] | None = None) -> CaseProblems:
-    """The problems and standards of one instrument × case, built as every study and bench builds them.
+    """The problems and standards of one instrument × case (``plan``: :func:`case_problem_plan`), built as
+    every study and bench builds them.
 
     ``fit_stage`` (e.g. ``lambda: timer.stage("…/standard fit")``) gives a context manager the
     standard fits run in, to time them; ``echo`` gets the lines saying a fitted standard broke a
     constraint and was fitted again among admissible designs."""
-    import contextlib
-
     stage = fit_stage or contextlib.nullcontext
-    icfg = cfg.instruments[instrument]
-    radius = case.scaffold_radius_si
+    instrument, radius, space = plan.instrument, plan.radius, plan.space
     track = track_of(ts_full, instrument)
-    space = design_space(cfg, case)
-    reduced = build_problem(cfg, instrument, case, track_of(ts_red, instrument), space=space,
-                            sample_weights=reduced_weights(cfg, track, ts_red, instrument))
-    full_obj = build_problem(cfg, instrument, case, track, space=space)
-    full = build_problem(cfg, instrument, case, track, space=space, position_weight=0.0)
+    reduced = DesignProblem(space, track_of(ts_red, instrument), plan.options,
+                            sample_weights=sample_weights_for(plan.reduced_weights, track, ts_red, instrument))
+    full_obj = DesignProblem(space, track, plan.options)
+    full = DesignProblem(space, track, plan.full_options)
     with stage():
         # The seed's standard, or the one fitted among admissible designs when it breaks a constraint
         # on the full task (issue 28 item 3): a start that is itself inadmissible keeps the swarm there.
-        standard = admissible_standard_for(cfg, track, icfg, radius, full, measure="area", curvature=case.curvature,
-                                           echo=echo, label=f"{instrument}/{case.name}")
+        standard = admissible_standard_for(plan.standard, track, radius, full, measure="area",
+                                           curvature=plan.curvature, echo=echo, label=plan.label)
     fit = standard.used
     straight = None
-    if case.curvature != "straight":
+    if plan.curvature != "straight":
         with stage():
-            straight = fit_standard_for(cfg, track, icfg, radius, measure="area")
+            straight = fit_standard_for(plan.standard, track, radius, measure="area")
 
     def vec(f):
         return vector_of(f.design, space) if f is not None and f.design is not None else None
@@ -717,8 +822,9 @@ def case_problems(cfg: StudyBase, instrument: str, case: CaseConfig, ts_full: Ta
     return CaseProblems(reduced, full_obj, full, fit, straight, vec(fit), vec(straight), standard)
 
 
-def seed_for(base: int, label: str) -> int:
-    """A stable per-task seed from the study seed and a label (independent of order)."""
+def rng_seed_for(base: int, label: str) -> int:
+    """A stable per-task random seed (a job's ``rng_seed``) from the study's ``[optimiser] seed`` and a label
+    (independent of order). Named ``seed_for`` before issue 26: "seed" alone also means the seed paper."""
     digest = hashlib.sha256(f"{base}/{label}".encode()).digest()
     return int.from_bytes(digest[:4], "little")
 
@@ -755,8 +861,6 @@ def run_optimiser(problem, initial, options: Mapping[str, Any], *, study: str, m
     reported here, and the caller keeps the standard configuration if nothing better was found.
     The result carries ``res.method``.
     """
-    from ..optim import minimize
-
     opts = dict(options)
     method = opts["method"]
     echo(f"  optimising {label} ({method}): {problem.dim} parameters, {len(problem.track)} task "

@@ -23,7 +23,7 @@ validation. ``cyclopt study`` runs it (``docs/study.md``).
 4. ``out/results.json`` (its ``study`` section), the designs, ``report.html``.
 
 Each optimisation is one job of :func:`cyclopt.parallel.run_matrix` with its own
-seed (``_seed_for(optimiser.seed, "instrument/case/method/fold")``) and checkpoint
+seed (``rng_seed_for(optimiser.seed, "instrument/case/method/fold")``) and checkpoint
 (``out/checkpoints/jobs/``); a finished fold is stored as JSON
 (``out/checkpoints/<instrument-case>/<method>.<fold>.json``, written atomically), so
 ``resume=True`` skips it. A study that finishes removes ``out/checkpoints/`` after its
@@ -49,29 +49,48 @@ import json
 import os
 import sys
 import time
-import tomllib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
-from pydantic import Field, ValidationError, model_validator
+from pydantic import Field, model_validator
 
-from ..data.taskspace import TaskSpace
+from ..data.pipeline import ingest
+from ..data.synth import cohort_profiles, cohort_recordings
+from ..data.taskspace import TaskSpace, load_taskspace, save_taskspace
+from ..design import Design, save_design
+from ..optim.checkpoint import CheckpointMismatch
+from ..parallel import Job, Problem, make_executor, parse_dask_option, run_matrix
+from ..problem import DesignProblem
+from ..report.figures import _plt, _save, figures_dir
+from ..report.schema import Results, collect_meta, save_results
 from .aggregate import AGGREGATIONS, AggregateProblem, Aggregation, pool_tracks
 from .config import (
     CaseConfig,
     ConfigError,
+    ConfigFamily,
     FrozenModel,
     InstrumentConfig,
     RecordingConfig,
     StudyBase,
     dump_config,
-    format_validation_error,
-    read_config_data,
 )
+from .build import (
+    admissible_standard_for,
+    design_space,
+    fit_standard_for,
+    load_study_task,
+    objective_options,
+    optimiser_options,
+    reduce_for_optimisation,
+    rng_seed_for,
+    standard_fit_plan,
+    studied_config,
+    vector_of,
+)
+from .casestudy import StudyInterrupted
 from .names import case_slug
 from .outdir import (
     RESULTS_NAME,
@@ -94,6 +113,7 @@ __all__ = [
     "Fold",
     "aggregate_problem",
     "format_study_tables",
+    "COHORT_STUDY",
     "load_study_config",
     "load_study_preset",
     "loo_folds",
@@ -170,28 +190,15 @@ class CohortStudyConfig(StudyBase):
         return not self.recordings or all(r.synthetic for r in self.recordings)
 
 
-def study_config_from_dict(data: dict[str, Any], source: str = "configuration") -> CohortStudyConfig:
-    try:
-        return CohortStudyConfig.model_validate(data)
-    except ValidationError as exc:
-        raise ConfigError(format_validation_error(exc, source)) from None
-
-
-def load_study_preset(name: str) -> CohortStudyConfig:
-    """The packaged study presets: ``study`` (default) and ``study-quick`` (CI)."""
-    if name not in STUDY_PRESETS:
-        raise ConfigError(f"unknown study preset {name!r}; presets are {STUDY_PRESETS}")
-    text = resources.files("cyclopt.presets").joinpath(f"{name}.toml").read_text()
-    return study_config_from_dict(tomllib.loads(text), f"preset {name!r}")
-
-
-def load_study_config(path: str | os.PathLike, base: CohortStudyConfig | None = None) -> CohortStudyConfig:
-    """Read a study TOML; keys the file lacks come from ``base`` (a preset) if given.
-
-    Unknown keys are errors naming the file and the key (``cohort.n_surgeon: unknown key``).
-    """
-    data = read_config_data(path, base)
-    return study_config_from_dict(data, str(path))
+#: The cohort study's configuration family (``cyclopt study``; presets ``study``, ``study-quick``): the one loader
+#: of :class:`cyclopt.study.config.ConfigFamily`, as the case study's.
+COHORT_STUDY: ConfigFamily[CohortStudyConfig] = ConfigFamily(CohortStudyConfig, STUDY_PRESETS, "study preset")
+#: :meth:`~cyclopt.study.config.ConfigFamily.from_dict` of the cohort study.
+study_config_from_dict = COHORT_STUDY.from_dict
+#: The packaged study presets: ``study`` (default) and ``study-quick`` (CI).
+load_study_preset = COHORT_STUDY.preset
+#: A cohort study TOML; keys the file lacks come from ``base`` (a preset) if given: ``load_study_config(path, base=None)``.
+load_study_config = COHORT_STUDY.load
 
 
 def _config_key(cfg: CohortStudyConfig) -> str:
@@ -232,10 +239,6 @@ def make_cohort(cohort: CohortConfig, out_dir: str | os.PathLike, *, reuse: bool
         Surgeon-major order (surgeon-1/rep1, surgeon-1/rep2, surgeon-2/rep1, ...);
         deterministic for ``cohort.seed``. The recordings are synthetic.
     """
-    from ..data.pipeline import ingest
-    from ..data.synth import cohort_profiles, cohort_recordings
-    from ..data.taskspace import load_taskspace, save_taskspace
-
     echo = echo or (lambda s: None)
     out = Path(out_dir)
     names = [p.name for p in cohort_profiles(0, cohort.n_surgeons)]  # names only (surgeon-1, ...)
@@ -270,8 +273,6 @@ def load_recordings(cfg: "CohortStudyConfig", out_dir: str | os.PathLike, *, reu
                     echo: Callable[[str], Any] | None = None) -> list[CohortRecording]:
     """The study's recordings: the ``[[recordings]]`` named (each through
     :func:`cyclopt.study.build.load_recording`), else the synthetic ``[cohort]``."""
-    from .build import load_study_task
-
     if not cfg.recordings:
         return make_cohort(cfg.cohort, out_dir, reuse=reuse, echo=echo)
     echo = echo or (lambda s: None)
@@ -331,15 +332,11 @@ def loo_folds(recordings: Sequence[Any], *, leave_one_out: bool = True) -> list[
 # ==================================================================== problems
 def aggregate_problem(space, options, tracks, aggregation: Aggregation, floor: float) -> AggregateProblem:
     """An :class:`AggregateProblem` over ``tracks`` (one DesignProblem per track)."""
-    from ..problem import DesignProblem
-
     return AggregateProblem([DesignProblem(space, t, options) for t in tracks], aggregation, floor)
 
 
 def _job_problem(space, options, tracks, aggregation: Aggregation, floor: float):
     """Job factory (module level, so a Dask worker can unpickle it): builds the problem where it runs."""
-    from ..parallel import Problem
-
     agg = aggregate_problem(space, options, tracks, aggregation, floor)
     return Problem(agg, agg.bounds, agg.periodic, False)
 
@@ -348,15 +345,11 @@ class _Scorer:
     """Coverage of a design on every full recording, and its area on all of them pooled."""
 
     def __init__(self, space, options, tracks):
-        from ..problem import DesignProblem
-
         self.problems = [DesignProblem(space, t, options) for t in tracks]
         self.pooled = DesignProblem(space, pool_tracks(tracks), options)
         self.space = space
 
     def __call__(self, design) -> dict[str, Any]:
-        from .build import vector_of
-
         cov = [100.0 * float(p.coverage(design)[0]) for p in self.problems]
         pooled = 100.0 * float(self.pooled.coverage(design)[0])
         area, _ = self.pooled.workspace(design, "area")
@@ -475,8 +468,6 @@ def run_cohort_study(cfg: CohortStudyConfig, out: str | os.PathLike = "out-study
     preloaded = None
     if cfg.recordings and not any(r.synthetic for r in cfg.recordings):
         preloaded = load_recordings(cfg, Path(out) / "recording", echo=echo)
-        from .build import studied_config
-
         studied_config(cfg, {r.name: r.taskspace for r in preloaded})  # a required hand missing: refused here
     with run_lock(out, command):
         return _run_cohort_study(cfg, Path(out), resume=resume, force=force, dask=dask, echo=echo, command=command,
@@ -486,23 +477,7 @@ def run_cohort_study(cfg: CohortStudyConfig, out: str | os.PathLike = "out-study
 
 def _run_cohort_study(cfg, out: Path, *, resume, force, dask, echo, command, report, on_fold, resume_hint,
                       manifest, preloaded, keep: Keep):
-    from ..design import save_design
-    from ..report.schema import Results, collect_meta, save_results
-    from .build import (
-        design_space,
-        fit_standard_for,
-        objective_options,
-        optimiser_options,
-        reduce_for_optimisation,
-        seed_for,
-        studied_config,
-        vector_of,
-    )
-    from .casestudy import StudyInterrupted
-
     if dask is not None:
-        from ..parallel import parse_dask_option
-
         parse_dask_option(dask)  # a bad spec fails before any work
     if resume:
         keep = keep.resumed(read_manifest(out))
@@ -563,21 +538,20 @@ def _run_cohort_study(cfg, out: Path, *, resume, force, dask, echo, command, rep
                         track = pool_tracks([cohort[i].taskspace[inst] for i in fold.train])
                         # The seed's §IV-C standard: the case's curvature, as the case study fits it; the
                         # straight-tool fit (another basin) joins the first swarm as a second start.
-                        fit = fit_standard_for(cfg, track, icfg, case.scaffold_radius_si, measure="area",
+                        std_plan = standard_fit_plan(cfg, icfg)
+                        fit = fit_standard_for(std_plan, track, case.scaffold_radius_si, measure="area",
                                                curvature=case.curvature)
-                        extra = _admissible_standard(cfg, fit, track, space, options, icfg, case.scaffold_radius_si,
+                        extra = _admissible_standard(std_plan, fit, track, space, options, case.scaffold_radius_si,
                                                      scorer, echo, f"{inst}/{case.name}/standard/{fold.name}",
                                                      curvature=case.curvature)
                         if case.curvature != "straight":
-                            straight = fit_standard_for(cfg, track, icfg, case.scaffold_radius_si, measure="area")
+                            straight = fit_standard_for(std_plan, track, case.scaffold_radius_si, measure="area")
                             extra["straight_design"] = straight.design.to_dict()
                         store(_record(fold, "standard", fit.design, scorer(fit.design), names, key,
                                       l_att_m=fit.l_att, l_entry_m=fit.l_entry, wall_time_s=time.perf_counter() - tf,
                                       **extra),
                               path, inst, case.name)
                     # -- the optimisations of this fold, as jobs --------------------------------------
-                    from ..design import Design
-
                     # The optimisers' start and the candidate they must beat: the standard, or the
                     # standard fitted among admissible designs when it breaks a constraint on the
                     # fold's full task (none: no such standard on the grid).
@@ -593,7 +567,7 @@ def _run_cohort_study(cfg, out: Path, *, resume, force, dask, echo, command, rep
                         opts = options if method not in robust_methods else options.model_copy(
                             update={"robust": cfg.objective.robust.options()})
                         label = f"{inst}/{case.name}/{method}/{fold.name}"
-                        seed = seeds[label] = seed_for(cfg.optimiser.seed, label)
+                        seed = seeds[label] = rng_seed_for(cfg.optimiser.seed, label)
                         path = _fold_path(out, inst, case.name, method, fold.name)
                         rec = _load_fold(path, key) if resume else None
                         if rec is not None:
@@ -629,8 +603,6 @@ def _run_cohort_study(cfg, out: Path, *, resume, force, dask, echo, command, rep
     # -- assemble the results -----------------------------------------------------------------
     designs = out / "designs"
     (designs / "folds").mkdir(parents=True, exist_ok=True)
-    from ..design import Design
-
     entries, notes = [], []
     for inst in cfg.instruments:
         for case in cfg.cases:
@@ -710,8 +682,7 @@ def _run_cohort_study(cfg, out: Path, *, resume, force, dask, echo, command, rep
     results = Results(meta=meta, study={"recordings": recordings, "entries": entries})
     save_results(results, out / RESULTS_NAME, pretty=keep.pretty_results)
     if report:
-        from ..report import write_report
-        from ..report.figures import figures_dir
+        from ..report import write_report  # plotly, an optional extra: imported only to write the report
 
         figs = write_study_figures(results, figures_dir(out))
         write_report(results, out, figures=figs)
@@ -725,16 +696,13 @@ def _judge(space, options, tracks, aggregation, floor, x_std, x):
     return keep_better(aggregate_problem(space, options, tracks, aggregation, floor), x, x_std)
 
 
-def _admissible_standard(cfg, fit, track, space, options, icfg, radius, scorer, echo, label, *,
+def _admissible_standard(std_plan, fit, track, space, options, radius, scorer, echo, label, *,
                          curvature: str | None = None) -> dict[str, Any]:
     """The fold record's keys on the standard's constraints on the fold's full task ``track``:
     ``standard_violation_mm`` ({constraint: mm}, empty when admissible) and, when it breaks one,
     ``admissible_design`` (the standard fitted among the grid's admissible designs; None when the
     grid has none) with its scores (:func:`cyclopt.study.build.admissible_standard_for`)."""
-    from ..problem import DesignProblem
-    from .build import admissible_standard_for
-
-    std = admissible_standard_for(cfg, track, icfg, radius, DesignProblem(space, track, options), measure="area",
+    std = admissible_standard_for(std_plan, track, radius, DesignProblem(space, track, options), measure="area",
                                   curvature=curvature, fit=fit, echo=echo, label=label)
     if not std.violation_mm:
         return {"standard_violation_mm": {}}
@@ -749,11 +717,7 @@ def _admissible_standard(cfg, fit, track, space, options, icfg, radius, scorer, 
 
 def _make_job(cfg, space, options, tracks, method, seed, name, starts, label, echo):
     """One optimisation job; ``starts`` ((k, D) or None): the standards placed in its first swarm."""
-    from ..parallel import Job
-
     o = cfg.optimiser
-    from .build import optimiser_options
-
     opts = {"max_evals": o.max_evals, **optimiser_options(cfg)}
     if starts is not None:
         opts["initial"] = np.atleast_2d(np.asarray(starts, float))
@@ -764,9 +728,6 @@ def _make_job(cfg, space, options, tracks, method, seed, name, starts, label, ec
 
 
 def _run_jobs(cfg, jobs, job_info, out, resume, dask, echo, scorers, names, key, store):
-    from ..optim.checkpoint import CheckpointMismatch
-    from ..parallel import run_matrix
-
     def on_result(r):
         inst, case, method, fold, path, seed, judge, fix = job_info[r.name]
         scorer = scorers[(inst, case)]
@@ -794,11 +755,8 @@ def _run_jobs(cfg, jobs, job_info, out, resume, dask, echo, scorers, names, key,
         w = cfg.optimiser.workers
         echo(f"optimisations: {len(jobs)} jobs one after another, "
              + (f"each evaluating its swarm on {w} local processes" if w > 1 else "serial"))
-        pool = None
-        if w > 1:
-            from ..optim.evaluate import ProcessPool
-
-            pool = ProcessPool(w)  # one pool shared by every job
+        # One pool shared by every job, from the one executor factory (None: serial).
+        pool = make_executor(f"processes:{w}" if w > 1 else None)
         try:
             for j in jobs:
                 echo(f"{j.tags['label']}: optimising, {j.options['max_evals']} evaluations, seed {j.seed}")
@@ -813,8 +771,6 @@ def _run_jobs(cfg, jobs, job_info, out, resume, dask, echo, scorers, names, key,
 # ===================================================================== output
 def write_study_figures(results, out_dir: str | os.PathLike) -> list[Path]:
     """Static PNG + SVG per instrument × case: in-sample and held-out coverage per recording and method."""
-    from ..report.figures import _plt, _save
-
     st = results.study
     if st is None:
         return []

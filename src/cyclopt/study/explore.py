@@ -192,8 +192,8 @@ def run_explore(ecfg: ExploreConfig, *, echo: Callable[[str], Any] | None = None
             key = f"{instrument}/{case.name}"
             if key not in want:
                 continue
-            fit = cb.fit_standard_for(cfg, ts[instrument], cfg.instruments[instrument], case.scaffold_radius_si,
-                                      measure="area", curvature=case.curvature)
+            fit = cb.fit_standard_for(cb.standard_fit_plan(cfg, cfg.instruments[instrument]), ts[instrument],
+                                      case.scaffold_radius_si, measure="area", curvature=case.curvature)
             rows = []
             for lever in levers:
                 lcfg, reduced, full_obj, full = _lever_problems(cfg, lever, case, instrument, ts[instrument],
@@ -207,7 +207,7 @@ def run_explore(ecfg: ExploreConfig, *, echo: Callable[[str], Any] | None = None
                     x, rounds, info = optimise_verified(
                         reduced, full_obj, x0,
                         plan=optimiser_plan(ocfg, max_evals=ecfg.evals,
-                                            rng_seed=cb.seed_for(cfg.optimiser.seed, f"explore/{key}/{lever.name}")),
+                                            rng_seed=cb.rng_seed_for(cfg.optimiser.seed, f"explore/{key}/{lever.name}")),
                         ckpt=Path(d) / "l.ckpt", resume=False, executor=None, label=f"{key} [{lever.name}]",
                         echo=lambda s: None)
                 design = full.space.to_design(x)
