@@ -310,3 +310,22 @@ def test_coverage_matches_the_workspace_module(method, standard):
         assert n_cov == ref.n_feasible and cov == pytest.approx(ref.percent / 100)
         assert min_margin == pytest.approx(ref.min_margin, rel=1e-9, abs=1e-12) or (
             min_margin == ref.min_margin == -np.inf)
+
+
+def test_one_rule_for_which_loads_apply():
+    """ObjectiveOptions.coverage_loads / workspace_weights: the rule every coverage and workspace
+    test takes (the objective, the miss causes, the verification, the figures, the view)."""
+    rng = np.random.default_rng(4)
+    n = 5
+    tr = Track(np.arange(n) * 0.01, rng.normal(0, 0.01, (n, 3)), np.tile(np.eye(3), (n, 1, 1)),
+               rng.normal(0, 1, (n, 3)), rng.normal(0, 0.01, (n, 3)))
+    w = (cyclopt.PointLoad(force=(0.0, 0.0, -0.1), at=0.03),)
+    F, T, weights = ObjectiveOptions(coverage_load="measured", weights=w).coverage_loads(tr)
+    assert np.array_equal(F, tr.forces) and np.array_equal(T, tr.torques) and weights == list(w)
+    F, T, weights = ObjectiveOptions(coverage_load="weight", weights=w).coverage_loads(tr)
+    assert not F.any() and not T.any() and F.shape == (n, 3) and weights == list(w)
+    F, T, weights = ObjectiveOptions(coverage_load="zero", weights=w).coverage_loads(tr)
+    assert not F.any() and not T.any() and weights is None  # zero means no weight either
+    assert ObjectiveOptions(coverage_load="measured").coverage_loads(tr)[2] is None  # no point loads: None
+    assert ObjectiveOptions(workspace_load="zero", weights=w).workspace_weights() is None
+    assert ObjectiveOptions(workspace_load="peak", weights=w).workspace_weights() == list(w)

@@ -124,14 +124,7 @@ def coverage_loads(track, options=None):
     """
     from .problem import ObjectiveOptions
 
-    opt = ObjectiveOptions() if options is None else options
-    if opt.coverage_load == "measured":
-        F, T = np.asarray(track.forces, float), np.asarray(track.torques, float)
-    else:
-        F = np.zeros_like(np.asarray(track.positions, float))
-        T = np.zeros_like(F)
-    weights = list(opt.weights) if opt.coverage_load != "zero" and opt.weights else None
-    return F, T, weights
+    return (ObjectiveOptions() if options is None else options).coverage_loads(track)
 
 
 #: The methods of :func:`closest_tensions`.

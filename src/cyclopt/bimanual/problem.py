@@ -256,11 +256,7 @@ def sample_margins(design: Design, track, options: ObjectiveOptions) -> np.ndarr
     from ..workspace import inside_scaffold
 
     P, R = track.positions, track.rotations
-    if options.coverage_load == "measured":
-        F, T = track.forces, track.torques
-    else:
-        F, T = np.zeros_like(P), np.zeros_like(P)
-    weights = list(options.weights) if options.coverage_load != "zero" and options.weights else None
+    F, T, weights = options.coverage_loads(track)
     ok = inside_scaffold(design, P, R)
     o, d = tool_origins(design, P, R)
     a = o[:, None, 1:] + design.attach[None, :, None] * d[:, None, 1:]

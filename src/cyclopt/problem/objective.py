@@ -214,6 +214,27 @@ class ObjectiveOptions(BaseModel):
     threads: Annotated[int, Field(ge=1)] | None = None
     robust: RobustOptions | None = None
 
+    # The one rule for which loads apply (issue 26): every coverage and workspace test takes them here.
+    def coverage_loads(self, track) -> tuple[np.ndarray, np.ndarray, list[PointLoad] | None]:
+        """The load of each sample of ``track`` as the coverage test applies it:
+        ``(forces (N, 3), torques (N, 3), weights or None)``. ``coverage_load`` "measured": the
+        track's tip loads and the point loads ``weights``; "weight": the point loads only; "zero":
+        nothing (no tip load, no weight)."""
+        if self.coverage_load == "measured":
+            F, T = np.asarray(track.forces, float), np.asarray(track.torques, float)
+        else:
+            F = np.zeros_like(np.asarray(track.positions, float))
+            T = np.zeros_like(F)
+        return F, T, self.coverage_weights()
+
+    def coverage_weights(self) -> list[PointLoad] | None:
+        """The point loads (``weights``) the coverage test applies: None with ``coverage_load = "zero"``."""
+        return list(self.weights) if self.coverage_load != "zero" and self.weights else None
+
+    def workspace_weights(self) -> list[PointLoad] | None:
+        """The point loads the dexterous workspace applies: None with ``workspace_load = "zero"``."""
+        return list(self.weights) if self.workspace_load != "zero" and self.weights else None
+
 
 @dataclass
 class Evaluation:
@@ -348,11 +369,8 @@ class DesignProblem(SpaceView):
         tr = self.track
         self._P = np.ascontiguousarray(tr.positions)
         self._R = np.ascontiguousarray(tr.rotations)
-        if opt.coverage_load == "measured":
-            self._F, self._T = np.ascontiguousarray(tr.forces), np.ascontiguousarray(tr.torques)
-        else:
-            self._F, self._T = np.zeros_like(self._P), np.zeros_like(self._P)
-        self._cov_weights = list(opt.weights) if opt.coverage_load != "zero" and opt.weights else None
+        F, T, self._cov_weights = opt.coverage_loads(tr)
+        self._F, self._T = np.ascontiguousarray(F), np.ascontiguousarray(T)
         # The poses the coverage term tests: the samples, or each sample's robust stencil
         # (sample-major, so robust_margins folds them back to one margin per sample).
         if opt.robust is None:
@@ -371,7 +389,7 @@ class DesignProblem(SpaceView):
             self._ws_F, self._ws_T = tr.forces[k:k + 1].copy(), tr.torques[k:k + 1].copy()
         else:
             self._ws_F, self._ws_T = None, None
-        self._ws_weights = list(opt.weights) if opt.workspace_load != "zero" and opt.weights else None
+        self._ws_weights = opt.workspace_weights()
         self.plane_x = float(tr.positions[:, 0].mean()) if opt.plane_x is None else float(opt.plane_x)
         self.grid_radius = self.space.bowel_diameter / 2.0
         self._plane = np.ascontiguousarray(np.asarray(_ws.plane_grid(self.plane_x, self.grid_radius, opt.grid_step)))

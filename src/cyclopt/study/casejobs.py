@@ -70,10 +70,8 @@ def _subsample_index(n: int, k: int = 600) -> np.ndarray:
 
 def _figure_data(problem, design: Design, track: Track, idx: np.ndarray, step: float) -> dict[str, Any]:
     """Arrays for the report's figures: tensions and margins along the task, cross-section, 3-D points."""
-    weights = list(problem.options.weights) or None
-    measured = problem.options.coverage_load == "measured"
-    F = track.forces[idx] if measured else np.zeros((idx.size, 3))
-    T = track.torques[idx] if measured else np.zeros((idx.size, 3))
+    # the loads the coverage applies (the one rule: ObjectiveOptions.coverage_loads)
+    F, T, weights = problem.options.coverage_loads(track.subset(idx))
     P, R = track.positions[idx], track.rotations[idx]
     tens = tensions(design, P, R, F, T, weights=weights)
     margin = tension_margin(design, P, R, F, T, weights=weights, threads=problem.options.threads)
@@ -83,7 +81,7 @@ def _figure_data(problem, design: Design, track: Track, idx: np.ndarray, step: f
     Y, Z = np.meshgrid(ys, ys)
     pts = np.column_stack([np.full(Y.size, problem.plane_x), Y.ravel(), Z.ravel()])
     inside = (Y.ravel() ** 2 + Z.ravel() ** 2) <= r * r
-    ws_weights = list(problem.options.weights) if problem.options.workspace_load != "zero" and problem.options.weights else None
+    ws_weights = problem.options.workspace_weights()
     mask = np.zeros(Y.size, bool)
     mask[inside] = dexterous_feasible(design, pts[inside], problem.orientations, weights=ws_weights)
     # A coarse 3-D dexterous workspace around the task's x-range for the 3-D view.

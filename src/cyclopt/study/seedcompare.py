@@ -201,7 +201,7 @@ def area_causes(problem, design: Design, ranges_deg: Iterable[float] = (0, 5, 10
     """
     opt = problem.options
     step = opt.grid_step if step is None else float(step)
-    weights = list(opt.weights) if opt.workspace_load != "zero" and opt.weights else None
+    weights = opt.workspace_weights()
     base = {"plane_x": problem.plane_x, "radius": problem.grid_radius, "step": step, "reference": problem.reference,
                 "orientation_step": opt.orientation_step, "weights": weights, "inside": True, "pivot": "tip",
                 "method": opt.method}

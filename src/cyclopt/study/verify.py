@@ -246,10 +246,7 @@ def check_entry(check: dict[str, Any]) -> dict[str, Any]:
 def missed_samples(problem, design: Design) -> np.ndarray:
     """Indices of ``problem``'s task samples that ``design`` does not cover."""
     tr = problem.track
-    measured = problem.options.coverage_load == "measured"
-    F = tr.forces if measured else np.zeros_like(tr.positions)
-    T = tr.torques if measured else np.zeros_like(tr.positions)
-    weights = list(problem.options.weights) if problem.options.coverage_load != "zero" and problem.options.weights else None
+    F, T, weights = problem.options.coverage_loads(tr)
     ok = inside_scaffold(design, tr.positions, tr.rotations)
     m = np.full(len(tr), -np.inf)
     if np.any(ok):

@@ -67,7 +67,7 @@ class HandModel:
         opt = self.options
         self.plane = np.ascontiguousarray(np.asarray(plane_grid(self.problem.plane_x, self.problem.grid_radius,
                                                                 opt.grid_step)))
-        self._ws_weights = list(opt.weights) if opt.workspace_load != "zero" and opt.weights else None
+        self._ws_weights = opt.workspace_weights()
         self._ws_F = self._ws_T = None
         if opt.workspace_load == "peak":  # DesignProblem's rule: the largest measured tip load, constant
             k = int(np.argmax(np.linalg.norm(track.forces, axis=1)))
