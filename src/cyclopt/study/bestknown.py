@@ -23,6 +23,8 @@ import os
 from pathlib import Path
 from typing import Any
 
+from .names import case_label
+
 __all__ = ["load_bestknown", "load_spread", "bestknown_dir", "case_key", "task_tag", "best_known_for",
            "seed_spread_for", "what_it_takes_for"]
 
@@ -30,9 +32,8 @@ __all__ = ["load_bestknown", "load_spread", "bestknown_dir", "case_key", "task_t
 REQUIRED = ("coverage_pct", "method")
 
 
-def case_key(instrument: str | None, case: str | None) -> str:
-    """The key of a case in the index: ``"instrument/case name"``, or ``"baseline"`` (both None)."""
-    return "baseline" if instrument is None and case is None else f"{instrument}/{case}"
+#: The key of a case in the index: its label (:func:`cyclopt.study.names.case_label`).
+case_key = case_label
 
 
 #: The generation of the synthetic ESD recording a stored result was measured on (bumped when

@@ -56,6 +56,7 @@ from ..workspace.placement import place_taskspace
 from ..workspace.standard import fit_standard
 from .bestknown import SYNTHETIC_ESD_GENERATION
 from .config import CaseConfig, ConfigError, InstrumentConfig, RecordingConfig, StudyBase, WorkspaceConfig
+from .names import case_label
 from .robust import violation_mm
 
 __all__ = [
@@ -783,7 +784,7 @@ def case_problem_plan(cfg, instrument: str, case: CaseConfig) -> CaseProblemPlan
         raise ConfigError(f"instrument {instrument!r} is not in the configuration's [instruments]")
     icfg = cfg.instruments[instrument]
     return CaseProblemPlan(
-        instrument=instrument, label=f"{instrument}/{case.name}", curvature=case.curvature,
+        instrument=instrument, label=case_label(instrument, case.name), curvature=case.curvature,
         radius=case.scaffold_radius_si, space=design_space(cfg, case), options=objective_options(cfg, icfg),
         full_options=objective_options(cfg, icfg, position_weight=0.0), reduced_weights=cfg.task.reduced_weights,
         standard=standard_fit_plan(cfg, icfg))

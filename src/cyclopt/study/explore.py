@@ -53,6 +53,7 @@ from ..design import Design
 from ..problem import DesignProblem
 from . import build as cb
 from .bestknown import task_tag
+from .names import case_label
 from .config import PRESETS, ConfigError, FrozenModel, format_validation_error, load_config, load_preset
 from .plan import optimiser_plan
 from .verify import optimise_verified
@@ -175,7 +176,7 @@ def run_explore(ecfg: ExploreConfig, *, echo: Callable[[str], Any] | None = None
     """Optimise every lever of every case; ``{"cases": [{"case", "rows", "answer"}], ...}`` (JSON-ready)."""
     echo = echo or (lambda s: print(s, flush=True))
     cfg = _study_config(ecfg.study)
-    keys = [f"{i}/{c.name}" for i in cfg.instruments for c in cfg.cases]
+    keys = [case_label(i, c.name) for i in cfg.instruments for c in cfg.cases]
     want = keys if ecfg.cases is None else ecfg.cases
     unknown = [k for k in want if k not in keys]
     if unknown:  # before the first computation
@@ -189,7 +190,7 @@ def run_explore(ecfg: ExploreConfig, *, echo: Callable[[str], Any] | None = None
     out_cases = []
     for instrument in cfg.instruments:
         for case in cfg.cases:
-            key = f"{instrument}/{case.name}"
+            key = case_label(instrument, case.name)
             if key not in want:
                 continue
             fit = cb.fit_standard_for(cb.standard_fit_plan(cfg, cfg.instruments[instrument]), ts[instrument],

@@ -57,7 +57,7 @@ from .build import (
     rng_seed_for,
 )
 from .config import CaseConfig, StudyConfig, start_methods
-from .names import case_slug
+from .names import case_label, case_slug
 from .verify import OptimiserPlan, Start, first_round_evals
 
 __all__ = ["PAPER_TABLES", "Start", "OptimiserPlan", "optimiser_plan", "CasePlan", "BaselinePlan", "JointPlan",
@@ -196,7 +196,7 @@ class RunPlan:
 
 # ---------------------------------------------------------------- building it
 def _case_plan(cfg: StudyConfig, instrument: str, case: CaseConfig) -> CasePlan:
-    label = f"{instrument}/{case.name}"
+    label = case_label(instrument, case.name)
     o = cfg.optimiser
     tag = task_tag(cfg.task)
     takes = what_it_takes_for(tag, label)
