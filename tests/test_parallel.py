@@ -154,7 +154,10 @@ def _deserialised(ex) -> int:
     return sum(ex.client.run(T.deserialised).values())
 
 
-def test_objective_is_scattered_once_not_sent_with_every_task(ex2):
+def test_objective_is_scattered_once_not_sent_with_every_task(ex2, monkeypatch):
+    # The fixture's 3 s scatter limit is for the fault tests; here a busy machine must not abandon a
+    # slow (not stalled) broadcast, whose retry would deliver a second copy (seen in CI under load).
+    monkeypatch.setattr(ex2, "scatter_timeout", 300.0)
     obj = T.CountingObjective(payload_bytes=2_000_000)  # stands in for a task-space
     X = np.random.default_rng(0).uniform(-5, 5, (42, 4))
     base, scatters = _deserialised(ex2), ex2.stats["scatters"]
