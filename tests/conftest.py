@@ -27,12 +27,10 @@ def pytest_sessionstart(session):
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
-    from cyclopt.study.warm import PHASES, warm
+    from cyclopt.study.warm import PHASES, warm_in
 
     with ProcessPoolExecutor(max(len(p) for p in PHASES), mp_context=multiprocessing.get_context("spawn")) as pool:
-        for phase in PHASES:  # phase 2's groups load what phase 1 compiled
-            for f in [pool.submit(warm, group) for group in phase]:
-                f.result()
+        warm_in(pool)
 
 
 def sample_poses(rng, design, n_poses, *, spread=0.8):

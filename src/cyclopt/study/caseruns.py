@@ -54,7 +54,7 @@ from ..problem.timing import StageTimer, TimedExecutor
 from .bimanual import compatibility_table, pair_designs, run_bimanual_case
 from .casejobs import run_baseline, run_case
 from .plan import BaselinePlan, BimanualPlan, CasePlan, RunPlan
-from .warm import PHASES, warm
+from .warm import warm_in
 
 __all__ = ["run_jobs", "side_by_side"]
 
@@ -167,13 +167,7 @@ def _warm_workers(pool, timer) -> None:
     groups at the same time, one per worker, then the next phase, which loads what the first
     compiled from numba's cache. A fresh clone compiles each function once instead of once per
     worker; with a warm cache this only loads them (what the jobs would do anyway)."""
-    t = time.perf_counter()
-    for phase in PHASES:
-        futures = [pool.submit(warm, group) for group in phase]
-        wait(futures)
-        for f in futures:
-            f.result()
-    timer.record("kernels compiled or loaded, side by side", {"wall_s": time.perf_counter() - t})
+    timer.record("kernels compiled or loaded, side by side", {"wall_s": warm_in(pool)})
 
 
 def _run_side_by_side(plan: RunPlan, ts, red, n, *, out, resume, echo, timer):

@@ -18,6 +18,7 @@ True
 from __future__ import annotations
 
 import time
+from concurrent.futures import wait
 from typing import Callable
 
 import numpy as np
@@ -26,7 +27,7 @@ from ..kernels.warm import warm_block_kernel, warm_coverage, warm_tension_kernel
 from ..problem.warm import warm_constraints
 from ..workspace.warm import warm_public_loops, warm_workspace_count
 
-__all__ = ["GROUPS", "PHASES", "warm"]
+__all__ = ["GROUPS", "PHASES", "warm", "warm_in"]
 
 
 def _collisions() -> None:
@@ -58,4 +59,17 @@ def warm(group: str) -> float:
     t = time.perf_counter()
     for fn in fns:
         fn()
+    return time.perf_counter() - t
+
+
+def warm_in(pool) -> float:
+    """Compile (or load) every group in ``pool``'s workers (an executor with ``submit``): each
+    phase's groups at the same time, then the next phase, which loads what the first compiled from
+    numba's cache. The wall seconds it took; a worker's error is raised here."""
+    t = time.perf_counter()
+    for phase in PHASES:
+        futures = [pool.submit(warm, group) for group in phase]
+        wait(futures)  # the whole phase, also when one group fails
+        for f in futures:
+            f.result()
     return time.perf_counter() - t
